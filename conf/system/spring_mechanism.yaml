@@ -1,0 +1,2 @@
+# placeholder replaced by the systems work
+name: spring_mechanism

@@ -1,0 +1,138 @@
+"""The one `System` contract shared by rigid, symbolic (YAML) and GVS soft-robot models.
+
+Every stage, controller and the simulator talk to a model only through this object, so none of them
+branches on the kind of model. A model is a Lagrangian system (eq. (1) of Pustina et al. 2024)
+
+    M(q) q̈ + c(q, q̇) + ∂U/∂q + ∂F/∂q̇ = A(q) u,
+
+with mass matrix M, Coriolis/centrifugal forces c, potential U (gravity + elasticity), Rayleigh
+dissipation F and actuation matrix A. Units are SI; q is in the model's own generalized units.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping, NamedTuple
+
+import numpy as np
+import sympy as sp
+
+Array = np.ndarray
+
+
+class Dynamics(NamedTuple):
+    """What the simulator needs at one state (q, q̇), from one call.
+
+    Attributes
+    ----------
+    M : (n, n) array
+        Mass matrix, symmetric positive definite.
+    bias : (n,) array
+        c(q, q̇) + ∂U/∂q + ∂F/∂q̇, so that M q̈ + bias = A u.
+    A : (n, m) array
+        Actuation matrix, eq. (1).
+    y : (m,) array or None
+        Actuation coordinates g(q) when the model knows them by construction (actuator lengths of
+        thread-like actuators, eq. (20)); None otherwise.
+    """
+
+    M: Array
+    bias: Array
+    A: Array
+    y: Array | None
+
+
+@dataclass(frozen=True)
+class SymbolicModel:
+    """Closed-form expressions of a model, when it has them (analytic systems).
+
+    Attributes
+    ----------
+    q : tuple of sympy.Symbol, length n
+        Generalized coordinates.
+    qdot : tuple of sympy.Symbol, length n
+        Generalized velocities (named ``<coordinate>_dot``).
+    parameters : mapping of sympy.Symbol to float
+        Numerical values substituted before lambdifying.
+    A : sympy.Matrix (n, m)
+        Actuation matrix with parameters still symbolic.
+    M, U, F : sympy.Matrix (n, n), sympy.Expr, sympy.Expr or None
+        Mass matrix, potential energy and Rayleigh dissipation function; None when the model gives
+        only A (check and synthesis need nothing else).
+    """
+
+    q: tuple[sp.Symbol, ...]
+    qdot: tuple[sp.Symbol, ...]
+    parameters: Mapping[sp.Symbol, float]
+    A: sp.Matrix
+    M: sp.Matrix | None = None
+    U: sp.Expr | None = None
+    F: sp.Expr | None = None
+
+
+@dataclass(frozen=True)
+class System:
+    """A Lagrangian system with actuation matrix A(q): the contract every model fulfils.
+
+    Attributes
+    ----------
+    name, description : str
+        Registry name and one line for ``collocate systems``.
+    coordinates : tuple of str, length n
+        Names of q's components.
+    n_inputs : int
+        m, the number of inputs (columns of A).
+    domain : (n, 2) array
+        Lower and upper bound of each coordinate where numeric checks sample.
+    reference : (n,) array
+        q*, the reference configuration: integration constant of g (g(q*) = 0 unless the model says
+        otherwise) and default guess for inverses.
+    actuation_matrix : callable q -> (n, m) array
+        A(q).
+    dynamics : callable (q, q̇) -> Dynamics, or None
+        All terms of the equations of motion in one call; None for models that define only A(q)
+        (enough for check and synthesize, not for simulation).
+    potential : callable q -> float, or None
+        U(q) in J.
+    potential_gradient : callable q -> (n,) array, or None
+        ∂U/∂q.
+    damping_matrix : callable q -> (n, n) array, or None
+        D(q) with dissipation F = ½ q̇ᵀ D(q) q̇ (linear Rayleigh damping).
+    actuation_coordinates : callable q -> (m,) array, or None
+        g(q) with J_g = Aᵀ when known by construction (e.g. actuator lengths); None when it has to be
+        synthesized.
+    symbolic : SymbolicModel or None
+        Closed forms, for the symbolic paths of check and synthesis.
+    extras : mapping of str to callable
+        Optional model-specific outputs (e.g. ``"tip_pose"``: q -> (4, 4), ``"backbone"``:
+        q -> (k, 3)) used by plotting; never needed by controllers or the simulator.
+    """
+
+    name: str
+    description: str
+    coordinates: tuple[str, ...]
+    n_inputs: int
+    domain: Array
+    reference: Array
+    actuation_matrix: Callable[[Array], Array]
+    dynamics: Callable[[Array, Array], Dynamics] | None = None
+    potential: Callable[[Array], float] | None = None
+    potential_gradient: Callable[[Array], Array] | None = None
+    damping_matrix: Callable[[Array], Array] | None = None
+    actuation_coordinates: Callable[[Array], Array] | None = None
+    symbolic: SymbolicModel | None = None
+    extras: Mapping[str, Callable[..., Any]] = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        """Number of generalized coordinates."""
+        return len(self.coordinates)
+
+    @property
+    def m(self) -> int:
+        """Number of inputs."""
+        return self.n_inputs
+
+
+class ModelError(ValueError):
+    """A model description is inconsistent (shapes, domain, mass matrix...). Message says where."""
