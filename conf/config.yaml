@@ -22,3 +22,22 @@ synthesize:
   samples: 16             # configurations where the synthesis is verified
   seed: 1
   symbolic_timeout: 10.0
+
+# Hydra's own settings: no timestamped run folders (artifacts live at deterministic paths under
+# outputs/), no .hydra/ copies or log files in tracked folders; sweep jobs each get their own folder
+# named by their overrides (deterministic too).
+hydra:
+  run:
+    dir: .
+  output_subdir: null
+  sweep:
+    dir: outputs/multirun
+    subdir: ${hydra:job.override_dirname}
+  job:
+    chdir: false
+  job_logging:
+    version: 1
+    formatters: {simple: {format: "%(message)s"}}
+    handlers: {console: {class: logging.StreamHandler, formatter: simple, stream: ext://sys.stderr}}
+    root: {level: WARNING, handlers: [console]}
+    disable_existing_loggers: false

@@ -1,0 +1,180 @@
+"""The ``collocate`` command line: a thin click group over hydra-configured stages.
+
+Stage commands (``model``, ``check``, ``synthesize``, ``run``) hand their arguments to hydra untouched,
+so every hydra feature works: overrides (``system=satellite``), ``-m`` sweeps, launchers, ``--cfg job``,
+``--config-dir DIR``. Exit codes: 0 success (for ``check``: collocated), 3 not collocated, 2 usage or
+configuration error, 1 any other failure.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any, Callable
+
+import click
+
+EXIT_OK, EXIT_FAILURE, EXIT_USAGE, EXIT_NOT_COLLOCATED = 0, 1, 2, 3
+_DEBUG_ENV = "COLLOCATE_DEBUG"  # set by --debug; read by the task in this and in launcher processes
+
+
+class StageExit(SystemExit):
+    """Raised by a task to end a single run with a code; hydra lets SystemExit through untouched."""
+
+
+def _user_errors() -> tuple[type[BaseException], ...]:
+    from omegaconf.errors import OmegaConfBaseException
+
+    from collocate.schema import ArtifactError
+    from collocate.system import ModelError
+
+    errors: list[type[BaseException]] = [ModelError, ArtifactError, OmegaConfBaseException]
+    try:
+        from collocate.expressions import ExpressionError
+
+        errors.append(ExpressionError)
+    except ImportError:
+        pass
+    return tuple(errors)
+
+
+def _task(stage: str) -> Callable[[Any], None]:
+    """The hydra task function running the pipeline up to ``stage``."""
+
+    def task(cfg: Any) -> None:
+        from hydra.core.hydra_config import HydraConfig
+        from hydra.types import RunMode
+        from omegaconf import OmegaConf
+
+        from collocate import report, runner
+
+        multirun = HydraConfig.get().mode == RunMode.MULTIRUN
+        try:
+            config = OmegaConf.to_container(cfg, resolve=True)
+            assert isinstance(config, dict)
+            if config.get("output_dir"):
+                out = Path(str(config["output_dir"]))
+            elif multirun:
+                out = Path(HydraConfig.get().runtime.output_dir)
+            else:
+                out = Path("outputs") / str(config["system"]["name"])
+            results = runner.execute(config, stage, out)
+        except _user_errors() as exc:
+            if os.environ.get(_DEBUG_ENV):
+                raise
+            click.echo(f"error: {exc}", err=True)
+            if multirun:
+                raise
+            raise StageExit(EXIT_USAGE) from None
+        except Exception as exc:  # noqa: BLE001 - one clear line; traceback with --debug
+            if os.environ.get(_DEBUG_ENV):
+                raise
+            click.echo(f"error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", err=True)
+            if multirun:
+                raise
+            raise StageExit(EXIT_FAILURE) from None
+        for res in results:
+            if res.recomputed or res.stage == stage:
+                click.echo(report.summary(res.artifact, res.path))
+        code = report.exit_code(results[-1].artifact, stage)
+        if code and not multirun:
+            raise StageExit(code)
+
+    task.__name__ = f"collocate_{stage}"
+    task.__qualname__ = task.__name__
+    return task
+
+
+def _hydra_main(stage: str, overrides: tuple[str, ...]) -> None:
+    import hydra
+
+    main = hydra.main(config_path="pkg://collocate.conf", config_name="config", version_base="1.3")(_task(stage))
+    argv = sys.argv
+    sys.argv = [f"collocate {stage}", *overrides]
+    try:
+        main()
+    except StageExit:
+        raise
+    except SystemExit as exc:
+        # hydra exits 1 on errors it reports itself before the task runs: bad override, unknown config.
+        raise SystemExit(EXIT_USAGE if exc.code == 1 else exc.code) from None
+    finally:
+        sys.argv = argv
+
+
+_HYDRA_CMD = dict(
+    context_settings=dict(ignore_unknown_options=True, allow_extra_args=True, help_option_names=[]),
+    add_help_option=False,
+)
+
+
+def _stage_command(stage: str, help_text: str) -> click.Command:
+    @click.command(stage, help=help_text, **_HYDRA_CMD)  # type: ignore[arg-type]
+    @click.argument("overrides", nargs=-1, type=click.UNPROCESSED)
+    def command(overrides: tuple[str, ...]) -> None:
+        _hydra_main(stage, overrides)
+
+    return command
+
+
+@click.group(context_settings=dict(help_option_names=["-h", "--help"]))
+@click.option("--debug", is_flag=True, help="Show full tracebacks on errors.")
+@click.version_option(package_name="collocate")
+def cli(debug: bool) -> None:
+    """collocate: input decoupling of Lagrangian systems (Pustina et al., IEEE T-RO 2024).
+
+    Stage commands take hydra overrides, e.g. `collocate check system=satellite`,
+    `collocate check -m system=satellite,spring_mechanism`, `collocate run --cfg job`,
+    `collocate check --config-dir ./my_conf system=my_robot`. Use `collocate COMMAND --help` for hydra's help.
+    """
+    if debug:
+        os.environ[_DEBUG_ENV] = "1"
+        os.environ["HYDRA_FULL_ERROR"] = "1"
+
+
+for _stage, _help in (
+    ("model", "Build the model: M, bias forces, potential, damping and A(q) from the system config."),
+    ("check", "Check collocation (eq. (4)) and rank of A(q). Exit 0 collocated, 3 not."),
+    ("synthesize", "Synthesize actuation coordinates y = g(q) and θ = h(q) (Thm 1, Cor 1, Thm 2)."),
+    ("run", "Run every stage in order."),
+):
+    cli.add_command(_stage_command(_stage, _help))
+
+
+@cli.command("systems")
+@click.option("--config-dir", type=click.Path(exists=True, file_okay=False), default=None, help="Extra system configs.")
+def systems_cmd(config_dir: str | None) -> None:
+    """List the available systems: name, n, m and one line of description."""
+    from collocate.report import system_table
+
+    click.echo(system_table(Path(config_dir) if config_dir else None))
+
+
+@cli.command("inspect")
+@click.argument("path", type=click.Path(exists=True, dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Machine-readable output (stable, documented in the README).")
+def inspect_cmd(path: str, as_json: bool) -> None:
+    """Summarize an artifact: stage, system, verdicts, expressions, residuals, provenance."""
+    from collocate.report import inspect_dict, inspect_text
+    from collocate.schema import ArtifactError, read_artifact
+
+    try:
+        art = read_artifact(path)
+    except ArtifactError as exc:
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(EXIT_USAGE)
+    if as_json:
+        click.echo(json.dumps(inspect_dict(art), indent=2, sort_keys=True))
+    else:
+        click.echo(inspect_text(art))
+
+
+def main() -> None:
+    """Console-script entry point."""
+    cli(prog_name="collocate")
+
+
+if __name__ == "__main__":
+    main()

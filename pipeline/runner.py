@@ -1,0 +1,104 @@
+"""Runs stages like make: reuse an upstream artifact when it is current, recompute it when missing.
+
+An upstream artifact is *current* when it is of this schema, describes the configured system, its own
+recorded inputs still hash the same (fresh), and the config sections it depends on equal the current
+ones. Missing or produced from other settings: recomputed and rewritten. Of another schema, version or
+system, or stale: refused with :class:`~collocate.schema.ArtifactError` (the user must decide).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from collocate import schema
+from collocate.stages import ORDER, stage_module
+
+
+@dataclass(frozen=True)
+class StageResult:
+    """One stage's outcome: its artifact, where it lies, and whether it was recomputed."""
+
+    stage: str
+    artifact: schema.Artifact
+    path: Path
+    recomputed: bool
+
+
+def config_sections(config: Mapping[str, Any], stage: str) -> dict[str, Any]:
+    """The parts of ``config`` a stage's result depends on (its own sections and its inputs')."""
+    keys: list[str] = []
+    for name in ORDER[: ORDER.index(stage) + 1]:
+        keys.extend(stage_module(name).SECTIONS)
+    return {k: config.get(k) for k in keys}
+
+
+def artifact_path(output_dir: Path, stage: str) -> Path:
+    """Deterministic artifact location: ``<output_dir>/<stage>.h5``."""
+    return output_dir / f"{stage}.h5"
+
+
+def _current(path: Path, stage: str, system: str, config: Mapping[str, Any]) -> schema.Artifact | None:
+    """The artifact at ``path`` if it is current, None if it must be recomputed; raise if refused."""
+    if not path.is_file():
+        return None
+    art = schema.read_artifact(path, stage=stage, system=system)
+    upstream = {}
+    for name in stage_module(stage).NEEDS:
+        up = artifact_path(path.parent, name)
+        if up.is_file():
+            upstream[name] = schema.read_artifact(up, stage=name, system=system)
+    schema.check_fresh(art, upstream)
+    stored = yaml.safe_load(art.config) or {}
+    if config_sections(stored, stage) != config_sections(config, stage):
+        return None
+    return art
+
+
+def execute(config: Mapping[str, Any], target: str, output_dir: Path, force: bool = False) -> list[StageResult]:
+    """Bring every stage up to ``target`` up to date in ``output_dir`` and return their results.
+
+    Parameters
+    ----------
+    config : mapping
+        Resolved configuration (plain dict).
+    target : str
+        Last stage to run; it is always recomputed (it is what the user asked for).
+    output_dir : Path
+        Folder of the artifacts.
+    force : bool
+        Recompute the upstream stages too.
+    """
+    system = str(config["system"]["name"])
+    results: list[StageResult] = []
+    inputs: dict[str, schema.Artifact] = {}
+    for stage in ORDER[: ORDER.index(target) + 1]:
+        module = stage_module(stage)
+        path = artifact_path(output_dir, stage)
+        art = None if (force or stage == target) else _current(path, stage, system, config)
+        recomputed = art is None
+        if art is None:
+            needed = {name: inputs[name] for name in module.NEEDS}
+            produced = module.run(config, needed)
+            produced = schema.Artifact(
+                stage=produced.stage,
+                system=produced.system,
+                config=produced.config,
+                data=produced.data,
+                inputs={name: schema.file_sha256(a.path) for name, a in needed.items() if a.path is not None},
+                package_version=schema.package_version(),
+                git_revision=schema.git_revision(),
+            )
+            schema.write_artifact(produced, path)
+            art = schema.read_artifact(path, stage=stage, system=system)
+        inputs[stage] = art
+        results.append(StageResult(stage, art, path, recomputed))
+    return results
+
+
+def dump_config(config: Mapping[str, Any]) -> str:
+    """Deterministic YAML text of a resolved config (sorted keys), as stored in artifacts."""
+    return yaml.safe_dump(dict(config), sort_keys=True, default_flow_style=False, allow_unicode=True)

@@ -1,0 +1,112 @@
+"""The HDF5 artifact schema: round trip, atomic writes, refusals, byte-identical reruns."""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+import pytest
+
+from collocate import schema
+from collocate.schema import Artifact, ArtifactError
+
+
+def _artifact(**over):
+    base = dict(
+        stage="check",
+        system="toy",
+        config="system:\n  name: toy\n",
+        data={
+            "matrix": np.arange(6.0).reshape(2, 3),
+            "flag": True,
+            "count": 3,
+            "text": "x**2 + sin(y)",
+            "names": ["q1", "q2"],
+            "nested": {"inner": {"value": 1.5}, "ints": np.array([1, 2], dtype=np.int64)},
+            "skipped": None,
+        },
+        inputs={"model": "ab" * 32},
+        package_version="1.2.3",
+        git_revision="deadbeef",
+    )
+    base.update(over)
+    return Artifact(**base)
+
+
+def test_round_trip(tmp_path):
+    path = schema.write_artifact(_artifact(), tmp_path / "check.h5")
+    art = schema.read_artifact(path, stage="check", system="toy")
+    assert art.stage == "check" and art.system == "toy"
+    assert art.config == "system:\n  name: toy\n"
+    assert art.inputs == {"model": "ab" * 32}
+    assert (art.package_version, art.git_revision, art.schema_version) == ("1.2.3", "deadbeef", schema.SCHEMA_VERSION)
+    np.testing.assert_array_equal(art.data["matrix"], np.arange(6.0).reshape(2, 3))
+    assert art.data["flag"] is True and art.data["count"] == 3
+    assert art.data["text"] == "x**2 + sin(y)" and art.data["names"] == ["q1", "q2"]
+    assert art.data["nested"]["inner"]["value"] == 1.5
+    np.testing.assert_array_equal(art.data["nested"]["ints"], [1, 2])
+    assert "skipped" not in art.data
+
+
+def test_large_config_is_a_dataset_not_an_attribute(tmp_path):
+    big = "key: " + "x" * 200_000 + "\n"  # far above HDF5's ~64 KiB attribute limit
+    path = schema.write_artifact(_artifact(config=big), tmp_path / "a.h5")
+    assert schema.read_artifact(path).config == big
+
+
+def test_byte_identical_rewrites(tmp_path):
+    a = schema.write_artifact(_artifact(), tmp_path / "a.h5")
+    b = schema.write_artifact(_artifact(), tmp_path / "b.h5")
+    assert a.read_bytes() == b.read_bytes()
+
+
+def test_interrupted_write_keeps_previous_file(tmp_path, monkeypatch):
+    path = schema.write_artifact(_artifact(), tmp_path / "check.h5")
+    before = path.read_bytes()
+
+    def crash(*args, **kwargs):
+        raise KeyboardInterrupt  # a crash in the middle of writing the payload
+
+    monkeypatch.setattr(schema, "_write_tree", crash)
+    with pytest.raises(KeyboardInterrupt):
+        schema.write_artifact(_artifact(system="other"), path)
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["check.h5"]  # no temporary left behind
+
+
+@pytest.mark.parametrize(
+    "mutate, message",
+    [
+        (lambda fh: fh.attrs.__setitem__("schema", "something-else"), "not a collocate artifact"),
+        (lambda fh: fh.attrs.__setitem__("schema_version", 99), "schema version 99"),
+    ],
+)
+def test_wrong_schema_refused(tmp_path, mutate, message):
+    path = schema.write_artifact(_artifact(), tmp_path / "check.h5")
+    with h5py.File(path, "r+") as fh:
+        mutate(fh)
+    with pytest.raises(ArtifactError, match=message):
+        schema.read_artifact(path)
+
+
+def test_wrong_stage_system_and_missing_refused(tmp_path):
+    path = schema.write_artifact(_artifact(), tmp_path / "check.h5")
+    with pytest.raises(ArtifactError, match="expected 'model'"):
+        schema.read_artifact(path, stage="model")
+    with pytest.raises(ArtifactError, match="describes system 'toy'"):
+        schema.read_artifact(path, system="satellite")
+    with pytest.raises(ArtifactError, match="no such artifact"):
+        schema.read_artifact(tmp_path / "nothing.h5")
+    (tmp_path / "garbage.h5").write_bytes(b"not hdf5")
+    with pytest.raises(ArtifactError, match="not a readable HDF5"):
+        schema.read_artifact(tmp_path / "garbage.h5")
+
+
+def test_stale_input_refused(tmp_path):
+    model = schema.write_artifact(_artifact(stage="model", inputs={}), tmp_path / "model.h5")
+    check = schema.write_artifact(_artifact(inputs={"model": schema.file_sha256(model)}), tmp_path / "check.h5")
+    upstream = {"model": schema.read_artifact(model)}
+    schema.check_fresh(schema.read_artifact(check), upstream)  # fresh: no error
+    schema.write_artifact(_artifact(stage="model", inputs={}, data={"changed": 1}), model)
+    upstream = {"model": schema.read_artifact(model)}
+    with pytest.raises(ArtifactError, match="stale"):
+        schema.check_fresh(schema.read_artifact(check), upstream)
