@@ -1,0 +1,322 @@
+"""Numerical helpers shared by the check, the synthesis and later stages.
+
+Central finite differences with an error estimate (used for the numeric integrability test of eq. (4)
+and for verifying J_g = Aᵀ, eq. (3)), Gauss–Legendre quadrature on [0, 1] (numeric homotopy integral
+of the passive output), seeded sampling of box domains, and a small helper that runs a function in a
+forked worker process under a wall-clock budget (sympy has no timeout of its own).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import time
+import warnings
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+Array = np.ndarray
+
+EPS = float(np.finfo(float).eps)
+
+
+# --------------------------------------------------------------------------------------------------
+# Finite differences
+# --------------------------------------------------------------------------------------------------
+
+
+def default_fd_step(scale: Array | float) -> Array:
+    """Step of a central difference balancing truncation and round-off error.
+
+    The central difference D(h) = (f(x + h) − f(x − h)) / (2h) has truncation error h² f‴/6 and
+    round-off error ≈ ε |f| / h; their sum is smallest for h ≈ (3ε)^{1/3} · scale, where scale is the
+    length over which f changes appreciably (the domain width of that coordinate). We use
+    h = ε^{1/3} · scale ≈ 6.1e-6 · scale.
+
+    Parameters
+    ----------
+    scale : (n,) array or float
+        Characteristic length of each coordinate, in the coordinate's units (positive).
+
+    Returns
+    -------
+    (n,) array
+        Step per coordinate, same units as ``scale``.
+    """
+    scale = np.asarray(scale, dtype=float)
+    return np.cbrt(EPS) * np.where(scale > 0.0, scale, 1.0)
+
+
+def domain_scale(domain: Array) -> Array:
+    """Characteristic length of each coordinate of a box domain: its width (1 where the width is 0).
+
+    Parameters
+    ----------
+    domain : (n, 2) array
+        Lower and upper bounds.
+
+    Returns
+    -------
+    (n,) array
+    """
+    domain = np.asarray(domain, dtype=float)
+    width = domain[:, 1] - domain[:, 0]
+    return np.where(width > 0.0, width, 1.0)
+
+
+def _evaluate_stack(f: Callable[[Array], Array], X: Array, vectorized: bool) -> Array:
+    """f at every row of X, stacked along a new leading axis."""
+    if vectorized:
+        return np.asarray(f(X), dtype=float)
+    return np.stack([np.asarray(f(x), dtype=float) for x in X])
+
+
+def fd_jacobian(
+    f: Callable[[Array], Array],
+    x: Array,
+    step: Array | float | None = None,
+    *,
+    scale: Array | float | None = None,
+    vectorized: bool = False,
+) -> Array:
+    """Central finite-difference Jacobian ∂f/∂x, error O(h²).
+
+    Parameters
+    ----------
+    f : callable (n,) -> array of shape S
+        Function to differentiate. With ``vectorized=True`` it must accept a (k, n) stack of points
+        and return shape (k,) + S, so all 2n perturbations are evaluated in one call.
+    x : (n,) array
+        Point.
+    step : (n,) array or float, optional
+        Step h per coordinate. Default :func:`default_fd_step` of ``scale`` (or of max(|x|, 1) when
+        no scale is given). Truncation error is h² |f‴| / 6, round-off ε |f| / h.
+    scale : (n,) array or float, optional
+        Characteristic length of each coordinate (e.g. :func:`domain_scale`), used for the default step.
+    vectorized : bool
+        Whether f accepts stacks of points.
+
+    Returns
+    -------
+    array of shape S + (n,)
+        J[..., k] = ∂f/∂x_k.
+    """
+    J, _ = fd_jacobian_with_error(f, x, step, scale=scale, vectorized=vectorized, estimate=False)
+    return J
+
+
+def fd_jacobian_with_error(
+    f: Callable[[Array], Array],
+    x: Array,
+    step: Array | float | None = None,
+    *,
+    scale: Array | float | None = None,
+    vectorized: bool = False,
+    estimate: bool = True,
+) -> tuple[Array, Array | None]:
+    """Central finite-difference Jacobian and an elementwise estimate of its error.
+
+    The error estimate combines truncation and round-off: with D(h) the central difference,
+    D(h) − D(2h) = −3 c h² + O(h⁴) + (round-off of both), so |D(h) − D(2h)| bounds the truncation
+    error of D(h) (which is c h²) by a factor ≈ 3 and also samples its round-off noise; to it we add
+    the round-off bound 8 ε max|f(x ± h e_k)| / h_k so that an accidentally exact Richardson
+    difference does not give a zero estimate.
+
+    Parameters
+    ----------
+    f, x, step, scale, vectorized
+        As in :func:`fd_jacobian`.
+    estimate : bool
+        Whether to also evaluate D(2h) and return the error estimate (2n more evaluations).
+
+    Returns
+    -------
+    J : array of shape S + (n,)
+        Central difference D(h).
+    err : array of shape S + (n,) or None
+        Estimated absolute error of each entry of J (None when ``estimate`` is False).
+    """
+    x = np.asarray(x, dtype=float)
+    n = x.shape[0]
+    if step is None:
+        if scale is None:
+            scale = np.maximum(np.abs(x), 1.0)
+        h = default_fd_step(np.broadcast_to(np.asarray(scale, dtype=float), (n,)))
+    else:
+        h = np.broadcast_to(np.asarray(step, dtype=float), (n,)).copy()
+    E = np.diag(h)
+    multiples = (1.0, 2.0) if estimate else (1.0,)
+    X = np.concatenate([np.concatenate([x + c * E, x - c * E]) for c in multiples])
+    F = _evaluate_stack(f, X, vectorized)  # (len(multiples) * 2n,) + S
+    F = np.moveaxis(F, 0, -1)  # S + (rows,)
+    fp1, fm1 = F[..., :n], F[..., n : 2 * n]
+    D1 = (fp1 - fm1) / (2.0 * h)
+    if not estimate:
+        return D1, None
+    fp2, fm2 = F[..., 2 * n : 3 * n], F[..., 3 * n :]
+    D2 = (fp2 - fm2) / (4.0 * h)
+    fmax = np.maximum.reduce([np.abs(fp1), np.abs(fm1), np.abs(fp2), np.abs(fm2)])
+    err = np.abs(D1 - D2) + 8.0 * EPS * fmax / h
+    return D1, err
+
+
+# --------------------------------------------------------------------------------------------------
+# Quadrature and sampling
+# --------------------------------------------------------------------------------------------------
+
+
+def gauss_legendre_01(k: int) -> tuple[Array, Array]:
+    """Gauss–Legendre nodes and weights on [0, 1] (exact for polynomials of degree ≤ 2k − 1).
+
+    Parameters
+    ----------
+    k : int
+        Number of nodes (≥ 1).
+
+    Returns
+    -------
+    s : (k,) array
+        Nodes in (0, 1), increasing.
+    w : (k,) array
+        Weights, summing to 1.
+    """
+    if k < 1:
+        raise ValueError(f"number of Gauss-Legendre nodes must be >= 1, got {k}")
+    t, w = np.polynomial.legendre.leggauss(k)
+    return 0.5 * (t + 1.0), 0.5 * w
+
+
+def sample_box(domain: Array, n_samples: int, seed: int, method: str = "lhs") -> Array:
+    """Deterministic samples of a box domain.
+
+    Parameters
+    ----------
+    domain : (n, 2) array
+        Lower and upper bounds per coordinate.
+    n_samples : int
+        Number of samples N (0 gives an empty (0, n) array).
+    seed : int
+        Seed of the numpy Generator; the same seed gives the same samples.
+    method : {"lhs", "uniform"}
+        Latin hypercube (each coordinate's range split in N strata, one sample per stratum, strata
+        paired by independent random permutations) or independent uniform draws.
+
+    Returns
+    -------
+    (N, n) array
+        Samples strictly inside the box (with probability one).
+    """
+    domain = np.asarray(domain, dtype=float)
+    lo, hi = domain[:, 0], domain[:, 1]
+    n = domain.shape[0]
+    rng = np.random.default_rng(seed)
+    if method == "lhs":
+        strata = np.stack([rng.permutation(n_samples) for _ in range(n)], axis=1)
+        u = (strata + rng.random((n_samples, n))) / max(n_samples, 1)
+    elif method == "uniform":
+        u = rng.random((n_samples, n))
+    else:
+        raise ValueError(f"unknown sampling method {method!r} (use 'lhs' or 'uniform')")
+    return lo + u * (hi - lo)
+
+
+# --------------------------------------------------------------------------------------------------
+# Time budget
+# --------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TimedCall:
+    """Outcome of :func:`call_with_timeout`.
+
+    Attributes
+    ----------
+    status : {"ok", "timeout", "error"}
+    value : Any
+        Return value when status is "ok"; the error text when "error"; None on timeout.
+    seconds : float
+        Wall time spent, including process start-up.
+    """
+
+    status: str
+    value: Any
+    seconds: float
+
+
+def _child(conn: Any, fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
+    try:
+        result = ("ok", fn(*args))
+    except BaseException as exc:  # report any failure of the worker to the parent
+        result = ("error", f"{type(exc).__name__}: {exc}")
+    try:
+        conn.send(result)
+    except Exception as exc:  # unpicklable result
+        conn.send(("error", f"result could not be sent back: {exc}"))
+    finally:
+        conn.close()
+
+
+def call_with_timeout(fn: Callable[..., Any], args: tuple[Any, ...], timeout: float) -> TimedCall:
+    """Run ``fn(*args)`` in a forked worker process and give up after ``timeout`` seconds.
+
+    Used for sympy simplification and integration, which cannot be interrupted otherwise. A fork
+    shares the parent's imported modules, so start-up costs milliseconds, not a re-import of sympy.
+    Where fork is unavailable (Windows) the call runs in-process without a time limit.
+
+    Parameters
+    ----------
+    fn : callable
+        Must be picklable-free to call (it is inherited through fork) and return a picklable value.
+    args : tuple
+        Positional arguments.
+    timeout : float
+        Wall-clock budget in seconds (≤ 0 returns "timeout" without running).
+
+    Returns
+    -------
+    TimedCall
+    """
+    t0 = time.perf_counter()
+    if timeout <= 0.0:
+        return TimedCall("timeout", None, 0.0)
+    if "fork" not in multiprocessing.get_all_start_methods():  # pragma: no cover - non-POSIX
+        try:
+            return TimedCall("ok", fn(*args), time.perf_counter() - t0)
+        except Exception as exc:
+            return TimedCall("error", f"{type(exc).__name__}: {exc}", time.perf_counter() - t0)
+    ctx = multiprocessing.get_context("fork")
+    parent, child = ctx.Pipe(duplex=False)
+    with warnings.catch_warnings():
+        # The worker runs only sympy (no BLAS, no threads), so fork's multithreading caveat is moot.
+        warnings.simplefilter("ignore", DeprecationWarning)
+        proc = ctx.Process(target=_child, args=(child, fn, args), daemon=True)
+        proc.start()
+    child.close()
+    try:
+        if parent.poll(timeout):
+            try:
+                status, value = parent.recv()
+            except EOFError:
+                status, value = "error", "worker exited without a result"
+        else:
+            status, value = "timeout", None
+    finally:
+        if proc.is_alive():
+            proc.kill()
+        proc.join()
+        parent.close()
+    return TimedCall(status, value, time.perf_counter() - t0)
+
+
+__all__ = [
+    "EPS",
+    "TimedCall",
+    "call_with_timeout",
+    "default_fd_step",
+    "domain_scale",
+    "fd_jacobian",
+    "fd_jacobian_with_error",
+    "gauss_legendre_01",
+    "sample_box",
+]
