@@ -1,0 +1,398 @@
+"""Whitelist parser of expression text (from config files) into sympy, and its inverse printer.
+
+Config files are data, not code: an expression is read by walking the tree that Python's own
+:func:`ast.parse` (``mode="eval"``) builds, and a sympy object is constructed node by node from a fixed
+vocabulary — numbers, declared names, ``+ - * / **`` and a whitelist of elementary functions called by
+bare name. Nothing is ever evaluated by Python (no ``eval``/``exec``/``sympify``/``parse_expr``), so a
+malicious file cannot run code; any other construct is rejected with an :class:`ExpressionError` naming
+the file, the field and the offending token.
+
+:func:`expression_text` writes a sympy expression back as text in the same vocabulary, deterministically
+(no dependence on hashing), so artifacts can store expressions as strings and
+:func:`parse_expression` reads them back to an equal expression.
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+from types import MappingProxyType
+from typing import Callable, Mapping
+
+import sympy as sp
+from sympy.printing.str import StrPrinter
+
+# Denial-of-service caps. Real model expressions are a few hundred characters; these bounds are far above
+# that and far below anything that makes the parser or sympy's automatic evaluation slow.
+MAX_LENGTH = 20_000  # characters of one expression
+MAX_DEPTH = 60  # nesting depth of the syntax tree
+MAX_NODES = 5_000  # nodes of the syntax tree
+MAX_EXPONENT = 1_000  # |p| of a numeric exponent p (x**1001 is rejected: no model needs it)
+MAX_DIGITS = 2_000  # decimal digits of a number computed from a power of two numbers (9**9**9 is rejected)
+
+
+class ExpressionError(ValueError):
+    """An expression is not in the whitelist or is malformed; the message says where and why."""
+
+
+def _arity(lo: int, hi: int | None) -> tuple[int, int | None]:
+    return (lo, hi)
+
+
+# name -> (sympy constructor, (min args, max args or None for unbounded)). Lower-case, numpy-like names.
+_FUNCTIONS: Mapping[str, tuple[Callable[..., sp.Expr], tuple[int, int | None]]] = MappingProxyType(
+    {
+        "sin": (sp.sin, _arity(1, 1)),
+        "cos": (sp.cos, _arity(1, 1)),
+        "tan": (sp.tan, _arity(1, 1)),
+        "cot": (sp.cot, _arity(1, 1)),
+        "sec": (sp.sec, _arity(1, 1)),
+        "csc": (sp.csc, _arity(1, 1)),
+        "asin": (sp.asin, _arity(1, 1)),
+        "acos": (sp.acos, _arity(1, 1)),
+        "atan": (sp.atan, _arity(1, 1)),
+        "acot": (sp.acot, _arity(1, 1)),
+        "atan2": (sp.atan2, _arity(2, 2)),
+        "sinh": (sp.sinh, _arity(1, 1)),
+        "cosh": (sp.cosh, _arity(1, 1)),
+        "tanh": (sp.tanh, _arity(1, 1)),
+        "coth": (sp.coth, _arity(1, 1)),
+        "asinh": (sp.asinh, _arity(1, 1)),
+        "acosh": (sp.acosh, _arity(1, 1)),
+        "atanh": (sp.atanh, _arity(1, 1)),
+        "exp": (sp.exp, _arity(1, 1)),
+        "log": (sp.log, _arity(1, 2)),  # log(x) natural, log(x, b) base b
+        "sqrt": (sp.sqrt, _arity(1, 1)),
+        "abs": (sp.Abs, _arity(1, 1)),
+        "sign": (sp.sign, _arity(1, 1)),
+        "min": (sp.Min, _arity(1, None)),
+        "max": (sp.Max, _arity(1, None)),
+        "floor": (sp.floor, _arity(1, 1)),
+        "ceiling": (sp.ceiling, _arity(1, 1)),
+        "erf": (sp.erf, _arity(1, 1)),
+        "erfc": (sp.erfc, _arity(1, 1)),
+        "heaviside": (lambda x: sp.Heaviside(x, sp.Rational(1, 2)), _arity(1, 1)),
+    }
+)
+_CONSTANTS: Mapping[str, sp.Expr] = MappingProxyType({"pi": sp.pi, "E": sp.E})
+
+#: Names no model may declare (they are functions or constants of the expression language).
+RESERVED_NAMES: frozenset[str] = frozenset(_FUNCTIONS) | frozenset(_CONSTANTS)
+
+#: The whitelisted function names, for documentation and error messages.
+FUNCTION_NAMES: tuple[str, ...] = tuple(sorted(_FUNCTIONS))
+
+# sympy function class -> whitelist name, for printing. Function classes not listed cannot be written.
+_PRINT_NAMES: Mapping[type, str] = MappingProxyType(
+    {
+        sp.sin: "sin", sp.cos: "cos", sp.tan: "tan", sp.cot: "cot", sp.sec: "sec", sp.csc: "csc",
+        sp.asin: "asin", sp.acos: "acos", sp.atan: "atan", sp.acot: "acot", sp.atan2: "atan2",
+        sp.sinh: "sinh", sp.cosh: "cosh", sp.tanh: "tanh", sp.coth: "coth", sp.asinh: "asinh",
+        sp.acosh: "acosh", sp.atanh: "atanh", sp.exp: "exp", sp.log: "log", sp.Abs: "abs",
+        sp.sign: "sign", sp.Min: "min", sp.Max: "max", sp.floor: "floor", sp.ceiling: "ceiling",
+        sp.erf: "erf", sp.erfc: "erfc", sp.Heaviside: "heaviside",
+    }
+)
+
+_BINOPS: Mapping[type, Callable[[sp.Expr, sp.Expr], sp.Expr]] = MappingProxyType(
+    {
+        ast.Add: lambda a, b: a + b,
+        ast.Sub: lambda a, b: a - b,
+        ast.Mult: lambda a, b: a * b,
+        ast.Div: lambda a, b: a / b,
+    }
+)
+
+# Friendly names of rejected syntax, so the message says what the user wrote.
+_REJECTED: Mapping[type, str] = MappingProxyType(
+    {
+        ast.Attribute: "attribute access is not allowed",
+        ast.Subscript: "subscripts are not allowed",
+        ast.Lambda: "lambda is not allowed",
+        ast.ListComp: "comprehensions are not allowed",
+        ast.SetComp: "comprehensions are not allowed",
+        ast.DictComp: "comprehensions are not allowed",
+        ast.GeneratorExp: "comprehensions are not allowed",
+        ast.Compare: "comparisons are not allowed",
+        ast.BoolOp: "boolean operators are not allowed",
+        ast.IfExp: "conditional expressions are not allowed",
+        ast.Starred: "starred arguments are not allowed",
+        ast.NamedExpr: "assignment expressions are not allowed",
+        ast.JoinedStr: "strings are not allowed",
+        ast.List: "lists are not allowed",
+        ast.Tuple: "tuples are not allowed",
+        ast.Dict: "dicts are not allowed",
+        ast.Set: "sets are not allowed",
+        ast.Await: "await is not allowed",
+        ast.Yield: "yield is not allowed",
+        ast.YieldFrom: "yield is not allowed",
+    }
+)
+
+
+def _number(value: object, where: str, token: str) -> sp.Expr:
+    """Exact sympy number of a Python int/float literal (floats via their shortest decimal text)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ExpressionError(f"{where}: only real numbers are allowed, not {token!r}")
+    if isinstance(value, int):
+        return sp.Integer(value)
+    if not math.isfinite(value):
+        raise ExpressionError(f"{where}: number {token!r} is not finite")
+    # repr is the shortest text that reads back to the same double: 1e-3 -> 1/1000 exactly, so symbolic
+    # checks (eq. (4)) stay exact instead of comparing floats.
+    return sp.Rational(repr(value))
+
+
+class _Builder:
+    """Walks one syntax tree; counts nodes and depth against the caps."""
+
+    def __init__(self, text: str, names: Mapping[str, sp.Basic], where: str) -> None:
+        self.text = text
+        self.names = names
+        self.where = where
+        self.nodes = 0
+
+    def token(self, node: ast.AST) -> str:
+        segment = ast.get_source_segment(self.text, node)
+        return segment if segment is not None else type(node).__name__
+
+    def fail(self, node: ast.AST, reason: str) -> ExpressionError:
+        col = getattr(node, "col_offset", None)
+        at = f" (column {col + 1})" if col is not None else ""
+        return ExpressionError(f"{self.where}: {reason}: {self.token(node)!r}{at}")
+
+    def build(self, node: ast.AST, depth: int = 0) -> sp.Expr:
+        self.nodes += 1
+        if self.nodes > MAX_NODES:
+            raise ExpressionError(f"{self.where}: expression too large (more than {MAX_NODES} syntax nodes)")
+        if depth > MAX_DEPTH:
+            raise ExpressionError(f"{self.where}: expression nested too deeply (more than {MAX_DEPTH} levels)")
+        if isinstance(node, ast.Constant):
+            if isinstance(node.value, str):
+                raise self.fail(node, "strings are not allowed")
+            if isinstance(node.value, complex):
+                raise self.fail(node, "complex numbers are not allowed")
+            if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
+                raise self.fail(node, "only real numbers are allowed")
+            return _number(node.value, self.where, self.token(node))
+        if isinstance(node, ast.Name):
+            return self.name(node)
+        if isinstance(node, ast.UnaryOp):
+            operand = self.build(node.operand, depth + 1)
+            if isinstance(node.op, ast.USub):
+                return -operand
+            if isinstance(node.op, ast.UAdd):
+                return operand
+            raise self.fail(node, "operator not allowed (only + - * / **)")
+        if isinstance(node, ast.BinOp):
+            if isinstance(node.op, ast.Pow):
+                return self.power(node, depth)
+            op = _BINOPS.get(type(node.op))
+            if op is None:
+                hint = " (use ** for powers)" if isinstance(node.op, ast.BitXor) else " (only + - * / **)"
+                raise self.fail(node, "operator not allowed" + hint)
+            return op(self.build(node.left, depth + 1), self.build(node.right, depth + 1))
+        if isinstance(node, ast.Call):
+            return self.call(node, depth)
+        raise self.fail(node, _REJECTED.get(type(node), f"{type(node).__name__} is not allowed"))
+
+    def name(self, node: ast.Name) -> sp.Expr:
+        ident = node.id
+        if ident.startswith("_"):
+            raise self.fail(node, "forbidden name")
+        if ident in self.names:
+            return self.names[ident]
+        if ident in _CONSTANTS:
+            return _CONSTANTS[ident]
+        if ident in _FUNCTIONS:
+            raise self.fail(node, "function used without a call")
+        known = sorted(self.names)
+        listing = ", ".join(known[:24]) + (", ..." if len(known) > 24 else "")
+        raise self.fail(node, f"unknown name (allowed: {listing or 'none'}; constants pi, E)")
+
+    def power(self, node: ast.BinOp, depth: int) -> sp.Expr:
+        base = self.build(node.left, depth + 1)
+        exponent = self.build(node.right, depth + 1)
+        if exponent.is_Number:
+            if abs(exponent) > MAX_EXPONENT:
+                raise self.fail(node, f"exponent larger than {MAX_EXPONENT} in magnitude")
+            if base.is_Rational and base != 0 and exponent.is_Rational:
+                # Digits of the exact result before sympy computes it (9**9**9 would never finish).
+                big = max(abs(base.p), abs(base.q))
+                digits = abs(float(exponent)) * math.log10(big) if big > 1 else 0.0
+                if digits > MAX_DIGITS:
+                    raise self.fail(node, f"power of numbers with more than {MAX_DIGITS} digits")
+        return sp.Pow(base, exponent)
+
+    def call(self, node: ast.Call, depth: int) -> sp.Expr:
+        if not isinstance(node.func, ast.Name):
+            raise self.fail(node.func, "only whitelisted functions called by bare name are allowed")
+        ident = node.func.id
+        if ident.startswith("_") or ident not in _FUNCTIONS or ident in self.names:
+            raise self.fail(node.func, f"function not allowed (allowed: {', '.join(FUNCTION_NAMES)})")
+        if node.keywords:
+            raise self.fail(node, "keyword arguments are not allowed")
+        for arg in node.args:
+            if isinstance(arg, ast.Starred):
+                raise self.fail(arg, "starred arguments are not allowed")
+        constructor, (lo, hi) = _FUNCTIONS[ident]
+        count = len(node.args)
+        if count < lo or (hi is not None and count > hi):
+            expected = f"{lo}" if lo == hi else f"{lo} or more" if hi is None else f"{lo} to {hi}"
+            raise self.fail(node, f"{ident} takes {expected} argument(s), got {count}")
+        return constructor(*(self.build(arg, depth + 1) for arg in node.args))
+
+
+def parse_expression(text: str | int | float, names: Mapping[str, sp.Basic], where: str) -> sp.Expr:
+    """Parse expression text into a sympy expression using the whitelist (never evaluates text).
+
+    Parameters
+    ----------
+    text : str, int or float
+        Expression text such as ``"m/2*(r_dot**2 + r**2*phi_dot**2)"``; a YAML number is accepted as is.
+        Float literals become exact rationals of their shortest decimal form (``1e-3`` -> 1/1000).
+    names : mapping of str to sympy object
+        The declared names (coordinates, ``<coordinate>_dot`` velocities, parameters, extra names such
+        as ``X`` or ``s``) and the symbols they stand for. They must not be reserved words
+        (:data:`RESERVED_NAMES`) nor start with ``_``.
+    where : str
+        Context for error messages, e.g. ``"conf/system/x.yaml: actuation_matrix[1][0]"``.
+
+    Returns
+    -------
+    sympy.Expr
+        Allowed: numbers, declared names, constants ``pi`` and ``E``, unary/binary ``+ - * / **`` and
+        calls of :data:`FUNCTION_NAMES` by bare name with positional arguments.
+
+    Raises
+    ------
+    ExpressionError
+        Anything else (attribute access, subscripts, dunder or unknown names, lambda, strings,
+        comprehensions, keyword or starred arguments, comparisons, booleans, syntax errors) or an
+        expression over the size caps; the message names ``where`` and the offending token.
+    """
+    for ident in names:
+        if not ident.isidentifier() or ident.startswith("_") or ident in RESERVED_NAMES:
+            raise ExpressionError(f"{where}: {ident!r} cannot be declared as a name (reserved or not an identifier)")
+    if isinstance(text, bool):
+        raise ExpressionError(f"{where}: expected an expression, got the boolean {text!r}")
+    if isinstance(text, (int, float)):
+        return _number(text, where, repr(text))
+    if not isinstance(text, str):
+        raise ExpressionError(f"{where}: expected an expression as text, got {type(text).__name__}")
+    if len(text) > MAX_LENGTH:
+        raise ExpressionError(f"{where}: expression longer than {MAX_LENGTH} characters")
+    if not text.strip():
+        raise ExpressionError(f"{where}: empty expression")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as exc:
+        col = f" at column {exc.offset}" if exc.offset else ""
+        raise ExpressionError(f"{where}: syntax error{col} in {text!r}: {exc.msg}") from None
+    except (ValueError, MemoryError, RecursionError) as exc:  # null bytes, huge literals, deep nesting
+        raise ExpressionError(f"{where}: cannot parse {text[:80]!r}: {exc}") from None
+    builder = _Builder(text.strip(), names, where)
+    try:
+        return builder.build(tree.body)
+    except RecursionError:
+        raise ExpressionError(f"{where}: expression nested too deeply") from None
+
+
+def symbol(name: str) -> sp.Symbol:
+    """The sympy symbol every model uses for ``name`` (real, so simplification knows q, q̇ ∈ ℝ).
+
+    Readers of stored expressions must build their ``names`` mapping with this function: sympy
+    symbols with different assumptions are different symbols.
+    """
+    return sp.Symbol(name, real=True)
+
+
+def parse_number(text: str | int | float, where: str) -> float:
+    """Parse a numeric expression without names (``"pi/2"``, ``1e-3``) to a finite float.
+
+    Raises
+    ------
+    ExpressionError
+        Not a number, not finite, or not real.
+    """
+    expr = parse_expression(text, {}, where)
+    if expr.free_symbols:
+        raise ExpressionError(f"{where}: expected a number, got {text!r}")
+    value = complex(sp.N(expr, 17))
+    if value.imag != 0.0 or not math.isfinite(value.real):
+        raise ExpressionError(f"{where}: {text!r} is not a finite real number")
+    return float(value.real)
+
+
+class _WhitelistPrinter(StrPrinter):
+    """sympy's str printer, restricted to the whitelist vocabulary and its spellings."""
+
+    def _print_Function(self, expr: sp.Function) -> str:  # noqa: N802 (sympy's naming)
+        name = _PRINT_NAMES.get(type(expr))
+        if name is None:
+            raise ExpressionError(f"cannot write {type(expr).__name__} as text: not in the expression whitelist")
+        args = expr.args
+        if isinstance(expr, sp.Heaviside):
+            if len(args) > 1 and args[1] != sp.Rational(1, 2):
+                raise ExpressionError("cannot write Heaviside with H(0) != 1/2 as text")
+            args = args[:1]
+        return f"{name}({', '.join(self._print(a) for a in args)})"
+
+    # Classes that StrPrinter special-cases; route them through the whitelist spelling.
+    _print_Abs = _print_Function
+    _print_Min = _print_Function
+    _print_Max = _print_Function
+    _print_Heaviside = _print_Function
+    _print_sign = _print_Function
+    _print_exp = _print_Function
+
+    def _print_Float(self, expr: sp.Float) -> str:  # noqa: N802
+        # Written as the shortest decimal of the double (read back as that exact rational).
+        value = float(expr)
+        if not math.isfinite(value):
+            raise ExpressionError(f"cannot write the non-finite number {expr} as text")
+        text = repr(value)
+        return f"({text})" if value < 0 else text
+
+    def _print_Symbol(self, expr: sp.Symbol) -> str:  # noqa: N802
+        if not expr.name.isidentifier() or expr.name.startswith("_") or expr.name in RESERVED_NAMES:
+            raise ExpressionError(f"cannot write symbol {expr.name!r} as text (not a valid declared name)")
+        return expr.name
+
+    def emptyPrinter(self, expr: object) -> str:  # noqa: N802
+        raise ExpressionError(f"cannot write {type(expr).__name__} as text: not in the expression whitelist")
+
+
+_UNWRITABLE = (
+    sp.Integral, sp.Derivative, sp.Piecewise, sp.Subs, sp.Sum, sp.Product, sp.Lambda, sp.Order,
+    sp.core.relational.Relational, sp.logic.boolalg.BooleanFunction, sp.logic.boolalg.BooleanAtom,
+)
+_UNWRITABLE_ATOMS = frozenset({sp.I, sp.oo, sp.S.NegativeInfinity, sp.zoo, sp.nan})
+
+
+def expression_text(expr: sp.Basic) -> str:
+    """Deterministic text of ``expr`` that :func:`parse_expression` reads back to an equal expression.
+
+    The text uses only whitelisted tokens (``Abs`` is written ``abs``, ``Min`` ``min``...), sympy's
+    canonical (hash-independent) argument order, and exact rationals (``x/3``). A ``Float`` is written
+    as the shortest decimal of its double, which reads back as that exact rational: round trips are
+    exact for expressions without floats and exact up to this conversion otherwise.
+
+    Raises
+    ------
+    ExpressionError
+        ``expr`` has something the whitelist cannot express (unevaluated integrals, Piecewise,
+        relations, complex or infinite numbers, undefined functions, symbols that are not identifiers).
+    """
+    if isinstance(expr, bool) or not isinstance(expr, (sp.Basic, int, float)):
+        raise ExpressionError(f"cannot write {type(expr).__name__} as an expression")
+    if isinstance(expr, int):
+        expr = sp.Integer(expr)
+    elif isinstance(expr, float):
+        expr = sp.Float(expr)
+    for node in sp.preorder_traversal(expr):
+        if isinstance(node, _UNWRITABLE) or (node.is_Atom and node in _UNWRITABLE_ATOMS):
+            raise ExpressionError(f"cannot write {type(node).__name__} ({node}) as text: not in the whitelist")
+        if isinstance(node, sp.Function) and type(node) not in _PRINT_NAMES:
+            raise ExpressionError(f"cannot write {type(node).__name__} as text: not in the expression whitelist")
+    return _WhitelistPrinter({"order": None}).doprint(expr)
