@@ -1,0 +1,33 @@
+# Section VII robot of Pustina et al. 2024: tapered tendon-driven arm, n = 15, m = 8.
+# Choices where the paper is silent or contradictory (documented in the README's notes on the paper):
+#  - oblique tendons start 0.016 m from the centre line (printed 0.0016 m read as a misprint: 0.016 m is
+#    0.8 R(0), the same fraction of the radius at which they end); they end at 0.8 R(X_end)
+#    (0.0112 m at L/2, 0.0064 m at the tip), i.e. parallel to the tapered surface;
+#  - short tendons (to L/2) at 0°, 120°, 240°, long ones (to the tip) at 60°, 180°, 300°;
+#  - helical pitch: the printed 0.4/(2π) m is read as the reduced pitch b (angle = X/b), i.e. one turn
+#    over the 0.4 m length (pitch = rise per turn = 0.4 m);
+#  - orientation: base at the origin, rod axis horizontal (+x), gravity −z; Φ_u's fully populated rows
+#    (P0, P1, P2) are the two bendings and the single column is torsion (with the paper's rod along z
+#    and ξ* = (0,0,0,0,0,1) its rows 1–2 are the bendings).
+factory: gvs
+name: soft_arm
+description: "Sec. VII tendon-driven soft arm (8 tendons, strain basis [Σ⁻¹Φ_a(X,q*) | Φ_u], n = 15)"
+material: {density: 680.0, young: 8.88e5, poisson: 0.5, viscosity: 1.0e4}
+segments:
+  - {length: 0.4, radius: [0.02, 0.008], gauss_points: 6}   # 6 per element; elements split at L/2
+base: {position: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 0.0]}
+gravity: [0.0, 0.0, -9.81]
+strain:
+  - {kind: actuation}                                        # Σ⁻¹ Φ_a(X, q*) of the 8 tendons below
+  - {kind: legendre, orders: {bend_y: 2, bend_z: 2, torsion: 0}}   # Φ_u: 7 Legendre columns on [0, L]
+actuators:
+  - {name: t1, type: tendon, span: [0.0, 0.2], routing: {kind: oblique, distance_start: 0.016, distance_end: 0.0112, angle_deg: 0}}
+  - {name: t2, type: tendon, span: [0.0, 0.2], routing: {kind: oblique, distance_start: 0.016, distance_end: 0.0112, angle_deg: 120}}
+  - {name: t3, type: tendon, span: [0.0, 0.2], routing: {kind: oblique, distance_start: 0.016, distance_end: 0.0112, angle_deg: 240}}
+  - {name: t4, type: tendon, span: [0.0, 0.4], routing: {kind: oblique, distance_start: 0.016, distance_end: 0.0064, angle_deg: 60}}
+  - {name: t5, type: tendon, span: [0.0, 0.4], routing: {kind: oblique, distance_start: 0.016, distance_end: 0.0064, angle_deg: 180}}
+  - {name: t6, type: tendon, span: [0.0, 0.4], routing: {kind: oblique, distance_start: 0.016, distance_end: 0.0064, angle_deg: 300}}
+  - {name: h1, type: tendon, span: [0.0, 0.4], routing: {kind: helical, radius: 0.006, pitch: 0.4, phase_deg: 0}}
+  - {name: h2, type: tendon, span: [0.0, 0.4], routing: {kind: helical, radius: 0.006, pitch: 0.4, phase_deg: 180}}
+actuator_points: 8
+domain: {angle: 0.785, strain: 0.05}
