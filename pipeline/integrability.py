@@ -333,16 +333,17 @@ def probe_nonzero(
         subs = dict(base)
         subs.update({qi: sp.Float(float(x), PROBE_DIGITS) for qi, x in zip(q, p)})
         try:
-            vals = [complex(t.evalf(PROBE_DIGITS, subs=subs)) for t in terms]
+            vals = [t.evalf(PROBE_DIGITS, subs=subs) for t in terms]
+            # Sum at 50 digits: converting the terms to doubles first would leave 1e-17 residues.
+            total = abs(complex(sp.Add(*vals).evalf(PROBE_DIGITS)))
+            size = sum(abs(complex(v)) for v in vals)
         except (TypeError, ValueError, ZeroDivisionError):
             continue
-        total = sum(vals)
-        size = sum(abs(v) for v in vals)
         if not np.isfinite(size):
             continue
         conclusive = True
-        largest = max(largest, abs(total))
-        if abs(total) > PROBE_RTOL * (1.0 + size):
+        largest = max(largest, total)
+        if total > PROBE_RTOL * (1.0 + size):
             return True, largest
     return (False if conclusive else None), largest
 
@@ -388,7 +389,8 @@ def decide_zero_batch(
 ) -> tuple[list[str], list[float], float]:
     """Decide whether each expression is identically zero: cheap tests first, proofs under a budget.
 
-    1. structural zero (sympy's automatic simplification already gave 0);
+    1. structural zero (sympy's automatic simplification already gave 0, or ``expand`` does, for
+       small expressions);
     2. 50-digit evaluation at random points of the domain: a clearly nonzero value proves "nonzero";
     3. the numerically vanishing rest is proven zero by :func:`_prove_zero` in a worker process
        killed after ``timeout`` seconds.
@@ -421,7 +423,7 @@ def decide_zero_batch(
     pending: list[int] = []
     points = probe_points(domain, N_PROBES, seed)
     for idx, e in enumerate(exprs):
-        if e == 0:
+        if e == 0 or (sp.count_ops(e) < 200 and sp.expand(e) == 0):  # cheap, in-process
             status.append("zero")
             values.append(0.0)
             continue
