@@ -28,9 +28,10 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     from omegaconf.errors import OmegaConfBaseException
 
     from collocate.schema import ArtifactError
+    from collocate.settings import ConfigError
     from collocate.system import ModelError
 
-    errors: list[type[BaseException]] = [ModelError, ArtifactError, OmegaConfBaseException]
+    errors: list[type[BaseException]] = [ModelError, ArtifactError, ConfigError, OmegaConfBaseException]
     try:
         from collocate.expressions import ExpressionError
 
@@ -38,6 +39,28 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     except ImportError:
         pass
     return tuple(errors)
+
+
+def _system_source(hydra_cfg: Any) -> str | None:
+    """Which file the selected ``system`` option came from, for error messages.
+
+    Package configs are named ``pkg://collocate.conf/system/<name>.yaml`` (location-independent, so
+    artifacts stay byte-identical across clones); a user's ``--config-dir`` file by its path.
+    """
+    choice = hydra_cfg.runtime.choices.get("system")
+    if not choice:
+        return None
+    for src in hydra_cfg.runtime.config_sources:
+        if src.schema == "file":
+            candidate = Path(str(src.path)) / "system" / f"{choice}.yaml"
+            if candidate.is_file():
+                return str(candidate)
+        elif src.schema == "pkg" and src.path == "collocate.conf":
+            from importlib.resources import files
+
+            if files("collocate.conf").joinpath("system", f"{choice}.yaml").is_file():
+                return f"pkg://collocate.conf/system/{choice}.yaml"
+    return None
 
 
 def _task(stage: str) -> Callable[[Any], None]:
@@ -54,6 +77,9 @@ def _task(stage: str) -> Callable[[Any], None]:
         try:
             config = OmegaConf.to_container(cfg, resolve=True)
             assert isinstance(config, dict)
+            source = _system_source(HydraConfig.get())
+            if source and isinstance(config.get("system"), dict):
+                config["system"].setdefault("source", source)
             if config.get("output_dir"):
                 out = Path(str(config["output_dir"]))
             elif multirun:

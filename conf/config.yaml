@@ -3,6 +3,7 @@
 defaults:
   - system: spring_mechanism
   - optional actuation: null
+  - override hydra/job_logging: none
   - _self_
 
 # Where stage artifacts go; null means outputs/<system.name> (multirun: the job's own folder).
@@ -35,9 +36,3 @@ hydra:
     subdir: ${hydra:job.override_dirname}
   job:
     chdir: false
-  job_logging:
-    version: 1
-    formatters: {simple: {format: "%(message)s"}}
-    handlers: {console: {class: logging.StreamHandler, formatter: simple, stream: ext://sys.stderr}}
-    root: {level: WARNING, handlers: [console]}
-    disable_existing_loggers: false

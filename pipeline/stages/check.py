@@ -1,0 +1,117 @@
+"""Stage ``check``: is the system collocated? (Sec. III, eqs. (3)-(4); Cor. 1 and Thm. 2 partitions.)
+
+Rebuilds the `System` from the model artifact's config, runs
+:func:`collocate.integrability.check_system` with the ``check`` settings and stores the verdict per
+column (which method decided, failing (j, k) pairs with their residuals), the rank survey of A over the
+domain and the column/row selections. Wall-clock timings are printed, never stored (reruns must give
+byte-identical files).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+import yaml
+
+from collocate.integrability import CheckResult, check_system
+from collocate.schema import Artifact
+from collocate.settings import choice, setting
+from collocate.stages.model import system_from_config
+
+NEEDS: tuple[str, ...] = ("model",)
+SECTIONS: tuple[str, ...] = ("check",)
+METHODS = ("auto", "symbolic", "numeric")
+
+
+def _column_data(col: Any) -> dict[str, Any]:
+    from collocate.expressions import expression_text
+
+    pairs = col.failing_pairs
+    data: dict[str, Any] = {
+        "integrable": bool(col.integrable),
+        "decided_by": col.decided_by,
+        "symbolic_status": col.symbolic_status,
+        "failing_pairs": np.array([[p.j, p.k] for p in pairs], dtype=np.int64).reshape(-1, 2),
+        "failing_values": np.array([p.value for p in pairs], dtype=float),
+    }
+    residuals = [expression_text(p.residual) if p.residual is not None else "" for p in pairs]
+    if residuals:
+        data["failing_residuals"] = residuals
+    if col.numeric is not None:
+        t = col.numeric
+        data["numeric"] = {
+            "samples": t.samples,
+            "step": t.step,
+            "max_asymmetry": t.max_asymmetry,
+            "relative_asymmetry": t.relative_asymmetry,
+            "tolerance": t.tolerance,
+            "worst_ratio": t.worst_ratio,
+            "worst_pair": np.array(t.worst_pair, dtype=np.int64),
+            "worst_point": t.worst_point,
+            "symmetric": bool(t.symmetric),
+        }
+    return data
+
+
+def encode(result: CheckResult) -> dict[str, Any]:
+    """The artifact payload of a :class:`~collocate.integrability.CheckResult`."""
+    r = result.rank
+    return {
+        "n": result.n,
+        "m": result.m,
+        "coordinates": list(result.coordinates),
+        "actuation": result.actuation,
+        "method": result.method,
+        "collocated": bool(result.collocated),
+        "reasons": list(result.reasons) or None,
+        "columns": {str(c.index): _column_data(c) for c in result.columns},
+        "integrable_columns": np.array(result.integrable_columns, dtype=np.int64),
+        "selected_columns": np.array(result.selected_columns, dtype=np.int64),
+        "other_columns": np.array(result.other_columns, dtype=np.int64),
+        "actuated_rows": np.array(result.actuated_rows, dtype=np.int64),
+        "unactuated_rows": np.array(result.unactuated_rows, dtype=np.int64),
+        "row_selection_point": result.row_selection_point,
+        "A_a_condition": result.A_a_condition,
+        "A_a_condition_scaled": result.A_a_condition_scaled,
+        "A_a_condition_worst": result.A_a_condition_worst,
+        "full_rank_reference": bool(result.full_rank_reference),
+        "rank": {
+            "samples": r.samples,
+            "sigma_min": r.sigma_min,
+            "sigma_max": r.sigma_max,
+            "scaled_ratio": r.scaled_ratio,
+            "ranks": np.asarray(r.ranks, dtype=np.int64),
+            "rtol": r.rtol,
+            "reference_rank": r.reference_rank,
+            "reference_sigma_min": r.reference_sigma_min,
+            "reference_scaled_ratio": r.reference_scaled_ratio,
+            "deficient": np.array(r.deficient, dtype=np.int64),
+            "min_sigma_min": r.min_sigma_min,
+            "argmin_sigma_min": r.argmin_sigma_min,
+            "min_scaled_ratio": r.min_scaled_ratio,
+            "argmin_scaled_ratio": r.argmin_scaled_ratio,
+        },
+    }
+
+
+def check_from_config(config: Mapping[str, Any], model: Artifact) -> CheckResult:
+    """Run the integrability check on the model artifact's system with the ``check`` settings."""
+    system = system_from_config(yaml.safe_load(model.config))
+    fd_step = setting(config, "check.fd_step", lambda v: np.asarray(v, dtype=float), None)
+    return check_system(
+        system,
+        method=choice(config, "check.method", METHODS, "auto"),
+        samples=setting(config, "check.samples", int, 64),
+        seed=setting(config, "check.seed", int, 0),
+        symbolic_timeout=setting(config, "check.symbolic_timeout", float, 5.0),
+        fd_step=fd_step,
+    )
+
+
+def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
+    """Check the model of ``inputs["model"]`` and return the ``check`` artifact (writes nothing)."""
+    from collocate.runner import dump_config
+
+    result = check_from_config(config, inputs["model"])
+    return Artifact(stage="check", system=inputs["model"].system, config=dump_config(config), data=encode(result))

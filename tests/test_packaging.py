@@ -1,0 +1,38 @@
+"""Packaging: one import namespace, every sub-package of pipeline/ listed, configs shipped."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_every_subpackage_is_listed_in_pyproject():
+    cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    listed = set(cfg["packages"])
+    mapping = cfg["package-dir"]
+    found = set()
+    for pkg, folder in mapping.items():
+        for init in (ROOT / folder).rglob("__init__.py"):
+            rel = init.parent.relative_to(ROOT / folder)
+            found.add(".".join([pkg, *rel.parts]))
+    # sub-packages mapped explicitly (collocate.cli, collocate.conf) are found under both roots
+    assert found <= listed, f"add to pyproject [tool.setuptools] packages: {sorted(found - listed)}"
+    assert all(p == "collocate" or p.startswith("collocate.") for p in listed)
+
+
+def test_console_script_and_module_entry_point():
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "collocate", "--help"], capture_output=True, text=True, check=True)
+    assert "collocate" in out.stdout and "check" in out.stdout
+
+
+def test_configs_are_importable_package_data():
+    from importlib.resources import files
+
+    conf = files("collocate.conf")
+    assert conf.joinpath("config.yaml").is_file()
+    assert any(p.name.endswith(".yaml") for p in conf.joinpath("system").iterdir())
