@@ -94,14 +94,7 @@ _PRINT_NAMES: Mapping[type, str] = MappingProxyType(
     }
 )
 
-_BINOPS: Mapping[type, Callable[[sp.Expr, sp.Expr], sp.Expr]] = MappingProxyType(
-    {
-        ast.Add: lambda a, b: a + b,
-        ast.Sub: lambda a, b: a - b,
-        ast.Mult: lambda a, b: a * b,
-        ast.Div: lambda a, b: a / b,
-    }
-)
+_BINOPS: frozenset[type] = frozenset({ast.Add, ast.Sub, ast.Mult, ast.Div})
 
 # Friendly names of rejected syntax, so the message says what the user wrote.
 _REJECTED: Mapping[type, str] = MappingProxyType(
@@ -141,6 +134,13 @@ def _number(value: object, where: str, token: str) -> sp.Expr:
     # repr is the shortest text that reads back to the same double: 1e-3 -> 1/1000 exactly, so symbolic
     # checks (eq. (4)) stay exact instead of comparing floats.
     return sp.Rational(repr(value))
+
+
+def _is_product(node: ast.AST) -> bool:
+    """True for a * or / chain, possibly behind unary signs."""
+    while isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+        node = node.operand
+    return isinstance(node, ast.BinOp) and isinstance(node.op, (ast.Mult, ast.Div))
 
 
 class _Builder:
@@ -187,14 +187,53 @@ class _Builder:
         if isinstance(node, ast.BinOp):
             if isinstance(node.op, ast.Pow):
                 return self.power(node, depth)
-            op = _BINOPS.get(type(node.op))
-            if op is None:
+            if type(node.op) not in _BINOPS:
                 hint = " (use ** for powers)" if isinstance(node.op, ast.BitXor) else " (only + - * / **)"
                 raise self.fail(node, "operator not allowed" + hint)
-            return op(self.build(node.left, depth + 1), self.build(node.right, depth + 1))
+            # A whole chain a*b/c (or a+b-c) becomes one sp.Mul (sp.Add) of all its operands, not nested
+            # binary products: sympy distributes a number over a sum only in a two-factor product, so
+            # building 5*(pi - y)/(7*pi) pairwise would give (5*pi - 5*y)/(7*pi), not the expression whose
+            # text it is (round trip of expression_text).
+            if isinstance(node.op, (ast.Mult, ast.Div)):
+                return sp.Mul(*self.chain(node, (ast.Mult, ast.Div), depth))
+            return sp.Add(*self.chain(node, (ast.Add, ast.Sub), depth))
         if isinstance(node, ast.Call):
             return self.call(node, depth)
         raise self.fail(node, _REJECTED.get(type(node), f"{type(node).__name__} is not allowed"))
+
+    def chain(self, node: ast.AST, ops: tuple[type, ...], depth: int) -> list[sp.Expr]:
+        """Operands of a left-nested chain of ``ops``; divisors as x**-1, subtrahends as -x."""
+        operands: list[sp.Expr] = []
+        while isinstance(node, ast.BinOp) and isinstance(node.op, ops):
+            if isinstance(node.op, ast.Div) and _is_product(node.right):
+                # a/(7*(y + 1)) is Mul(a, 1/7, 1/(y + 1)): invert the divisor factor by factor, as the
+                # printer collected them, instead of building 7*(y + 1) = 7*y + 7 first.
+                operands.extend(sp.Pow(f, -1) for f in reversed(self.chain(node.right, ops, depth + 1)))
+            else:
+                right = self.build(node.right, depth + 1)
+                if isinstance(node.op, ast.Div):
+                    right = sp.Pow(right, -1)
+                elif isinstance(node.op, ast.Sub):
+                    right = -right
+                operands.append(right)
+            node = node.left
+            depth += 1
+            self.nodes += 1
+            if depth > MAX_DEPTH:
+                raise ExpressionError(f"{self.where}: expression nested too deeply (more than {MAX_DEPTH} levels)")
+        if ast.Mult in ops:
+            # -(a)*b is printed for Mul(-1, a, b): keep the sign a separate factor, as for the chain.
+            while isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+                if isinstance(node.op, ast.USub):
+                    operands.append(sp.Integer(-1))
+                node = node.operand
+                depth += 1
+                self.nodes += 1
+            if isinstance(node, ast.BinOp) and isinstance(node.op, ops):
+                operands.extend(reversed(self.chain(node, ops, depth + 1)))
+                return operands[::-1]
+        operands.append(self.build(node, depth + 1))
+        return operands[::-1]
 
     def name(self, node: ast.Name) -> sp.Expr:
         ident = node.id
