@@ -72,6 +72,7 @@ def _task(stage: str) -> Callable[[Any], None]:
         from omegaconf import OmegaConf
 
         from collocate import report, runner
+        from collocate.stages.synthesize import NotCollocated
 
         multirun = HydraConfig.get().mode == RunMode.MULTIRUN
         try:
@@ -87,6 +88,11 @@ def _task(stage: str) -> Callable[[Any], None]:
             else:
                 out = Path("outputs") / str(config["system"]["name"])
             results = runner.execute(config, stage, out)
+        except NotCollocated as exc:
+            click.echo(f"error: {exc}", err=True)
+            if multirun:
+                return
+            raise StageExit(EXIT_NOT_COLLOCATED) from None
         except _user_errors() as exc:
             if os.environ.get(_DEBUG_ENV):
                 raise

@@ -14,7 +14,7 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
-from collocate.integrability import CheckResult, check_system
+from collocate.integrability import CheckResult, ColumnCheck, FailingPair, NumericSymmetryTest, RankReport, check_system
 from collocate.schema import Artifact
 from collocate.settings import choice, setting
 from collocate.stages.model import system_from_config
@@ -49,6 +49,8 @@ def _column_data(col: Any) -> dict[str, Any]:
             "worst_ratio": t.worst_ratio,
             "worst_pair": np.array(t.worst_pair, dtype=np.int64),
             "worst_point": t.worst_point,
+            "pair_ratio": t.pair_ratio,
+            "pair_asymmetry": t.pair_asymmetry,
             "symmetric": bool(t.symmetric),
         }
     return data
@@ -85,6 +87,7 @@ def encode(result: CheckResult) -> dict[str, Any]:
             "rtol": r.rtol,
             "reference_rank": r.reference_rank,
             "reference_sigma_min": r.reference_sigma_min,
+            "reference_sigma_max": r.reference_sigma_max,
             "reference_scaled_ratio": r.reference_scaled_ratio,
             "deficient": np.array(r.deficient, dtype=np.int64),
             "min_sigma_min": r.min_sigma_min,
@@ -93,6 +96,56 @@ def encode(result: CheckResult) -> dict[str, Any]:
             "argmin_scaled_ratio": r.argmin_scaled_ratio,
         },
     }
+
+
+def _ints(x: Any) -> tuple[int, ...]:
+    return tuple(int(i) for i in np.atleast_1d(np.asarray(x, dtype=np.int64)))
+
+
+def decode(data: Mapping[str, Any], system: str) -> CheckResult:
+    """Rebuild the :class:`CheckResult` of a ``check`` artifact's payload (inverse of :func:`encode`).
+
+    Residual expressions of failing pairs stay text in the artifact (``residual`` is None here) and
+    wall-clock timings are not stored (zero here); every other field round-trips.
+    """
+    coords = list(data["coordinates"])
+    columns = []
+    for key in sorted(data["columns"], key=int):
+        c = data["columns"][key]
+        pairs = np.asarray(c["failing_pairs"], dtype=np.int64).reshape(-1, 2)
+        failing = tuple(
+            FailingPair(int(key), int(j), int(k), (coords[j], coords[k]), None, float(v))
+            for (j, k), v in zip(pairs.tolist(), np.atleast_1d(c["failing_values"]))
+        )
+        t = c.get("numeric")
+        numeric = None
+        if t is not None:
+            numeric = NumericSymmetryTest(
+                samples=int(t["samples"]), step=np.asarray(t["step"]), max_asymmetry=t["max_asymmetry"],
+                relative_asymmetry=t["relative_asymmetry"], tolerance=t["tolerance"], worst_ratio=t["worst_ratio"],
+                worst_pair=_ints(t["worst_pair"]), worst_point=np.asarray(t["worst_point"]),  # type: ignore[arg-type]
+                pair_ratio=np.asarray(t["pair_ratio"]), pair_asymmetry=np.asarray(t["pair_asymmetry"]), symmetric=bool(t["symmetric"]),
+            )
+        columns.append(ColumnCheck(int(key), bool(c["integrable"]), c["decided_by"], c["symbolic_status"], failing, 0.0, numeric))
+    r = data["rank"]
+    rank = RankReport(
+        samples=np.asarray(r["samples"]), sigma_min=np.asarray(r["sigma_min"]), sigma_max=np.asarray(r["sigma_max"]),
+        scaled_ratio=np.asarray(r["scaled_ratio"]), ranks=np.asarray(r["ranks"]), rtol=r["rtol"],
+        reference_rank=int(r["reference_rank"]), reference_sigma_min=r["reference_sigma_min"],
+        reference_sigma_max=r["reference_sigma_max"], reference_scaled_ratio=r["reference_scaled_ratio"],
+        deficient=_ints(r["deficient"]), min_sigma_min=r["min_sigma_min"], argmin_sigma_min=np.asarray(r["argmin_sigma_min"]),
+        min_scaled_ratio=r["min_scaled_ratio"], argmin_scaled_ratio=np.asarray(r["argmin_scaled_ratio"]),
+    )
+    return CheckResult(
+        system=system, coordinates=tuple(coords), n=int(data["n"]), m=int(data["m"]), actuation=data["actuation"],
+        method=data["method"], rank=rank, columns=tuple(columns), integrable_columns=_ints(data["integrable_columns"]),
+        selected_columns=_ints(data["selected_columns"]), other_columns=_ints(data["other_columns"]),
+        actuated_rows=_ints(data["actuated_rows"]), unactuated_rows=_ints(data["unactuated_rows"]),
+        row_selection_point=np.asarray(data["row_selection_point"]), A_a_condition=data["A_a_condition"],
+        A_a_condition_scaled=data["A_a_condition_scaled"], A_a_condition_worst=data["A_a_condition_worst"],
+        full_rank_reference=bool(data["full_rank_reference"]), collocated=bool(data["collocated"]),
+        reasons=tuple(data.get("reasons", [])), seconds=0.0, timings=(),
+    )
 
 
 def check_from_config(config: Mapping[str, Any], model: Artifact) -> CheckResult:
