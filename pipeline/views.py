@@ -1,0 +1,166 @@
+"""Typed, read-only views of artifacts, returned by :func:`collocate.open_artifact`.
+
+The synthesis view turns the stored result back into numpy functions — y(q), J_g(q), h(q), J_h(q) and
+the Newton inverse h⁻¹(θ) — so users can drop the coordinates into their own controllers:
+
+- closed form (method ``symbolic``): the stored expression text, parsed with the whitelist parser and
+  lambdified (J_g by symbolic differentiation);
+- ``quadrature``: Gauss–Legendre quadrature of the homotopy integral of A(q), the `System` rebuilt
+  from the artifact's own config;
+- ``model``: the model's own actuation coordinates (e.g. actuator lengths).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any, Callable
+
+import numpy as np
+import sympy as sp
+import yaml
+
+from collocate.coordinates import Coordinates, quadrature_coordinates
+from collocate.schema import Artifact
+from collocate.system import System
+
+Array = np.ndarray
+
+
+def _system(artifact: Artifact) -> System:
+    from collocate.stages.model import system_from_config
+
+    return system_from_config(yaml.safe_load(artifact.config))
+
+
+@dataclass(frozen=True)
+class ModelView:
+    """A ``model`` artifact: ``data`` plus the rebuilt :class:`~collocate.system.System`."""
+
+    artifact: Artifact
+
+    @cached_property
+    def system(self) -> System:
+        """The model, rebuilt from the artifact's config."""
+        return _system(self.artifact)
+
+
+@dataclass(frozen=True)
+class CheckView:
+    """A ``check`` artifact: the verdict and the decoded :class:`~collocate.integrability.CheckResult`."""
+
+    artifact: Artifact
+
+    @property
+    def collocated(self) -> bool:
+        """Verdict of eq. (4) on every needed column."""
+        return bool(self.artifact.data["collocated"])
+
+    @cached_property
+    def result(self) -> Any:
+        """The check result (failing residuals as text in ``artifact.data``)."""
+        from collocate.stages.check import decode
+
+        return decode(self.artifact.data, self.artifact.system)
+
+
+def _lambdify(texts: list[str], names: dict[str, sp.Symbol], q: list[sp.Symbol], values: dict[sp.Symbol, float],
+              where: str) -> tuple[Callable[[Array], Array], Callable[[Array], Array]]:
+    """Numeric f(q) and J_f(q) of stored expression text (parsed with the whitelist)."""
+    from collocate.expressions import parse_expression
+
+    exprs = sp.Matrix([parse_expression(t, names, f"{where}[{i}]") for i, t in enumerate(texts)]).subs(values)
+    jac = exprs.jacobian(q)
+    f = sp.lambdify([q], list(exprs), modules="numpy", cse=True)
+    J = sp.lambdify([q], jac.tolist(), modules="numpy", cse=True)
+    k, n = len(texts), len(q)
+    return (
+        lambda x: np.asarray(np.broadcast_arrays(*f(np.asarray(x, float))), dtype=float).reshape(k),
+        lambda x: np.asarray([np.broadcast_to(np.asarray(v, float), ()) for row in J(np.asarray(x, float)) for v in row],
+                             dtype=float).reshape(k, n),
+    )
+
+
+@dataclass(frozen=True)
+class SynthesisView:
+    """A ``synthesize`` artifact with the coordinates as numpy functions.
+
+    Methods ``y``, ``y_jacobian``, ``h``, ``h_jacobian`` take q of shape (..., n); ``h_inverse(theta,
+    q_guess=None)`` solves h(q) = θ by Newton's method (default guess q*).
+    """
+
+    artifact: Artifact
+
+    @cached_property
+    def system(self) -> System:
+        """The model, rebuilt from the artifact's config."""
+        return _system(self.artifact)
+
+    @cached_property
+    def coordinates(self) -> Coordinates:
+        """The numeric coordinates, rebuilt from the stored result."""
+        d = self.artifact.data
+        system = self.system
+        names = {c: sp.Symbol(c) for c in system.coordinates}
+        q = [names[c] for c in system.coordinates]
+        values = {sp.Symbol(k): float(v) for k, v in d.get("parameters", {}).items()}
+        names |= {str(s): s for s in values}
+        cols = [int(c) for c in np.atleast_1d(d["y_columns"])]
+        if d["method"] == "symbolic":
+            y_fn, y_jac_fn = _lambdify(d["y_expressions"], names, q, values, "y_expressions")
+        else:
+            if d["method"] == "model":
+                model_y = system.actuation_coordinates
+                assert model_y is not None, "artifact says the model gives y, but the rebuilt model has none"
+
+                def y_fn(x: Array) -> Array:
+                    return np.asarray(model_y(x), dtype=float).reshape(-1)[cols]
+            else:
+                y_fn = quadrature_coordinates(system, cols, int(d["quadrature_nodes"]))
+
+            def y_jac_fn(x: Array) -> Array:
+                return np.asarray(system.actuation_matrix(np.asarray(x, float)), dtype=float)[:, cols].T
+
+        theta_u_fn = theta_u_jac_fn = None
+        if d.get("theta_u_expressions"):
+            theta_u_fn, theta_u_jac_fn = _lambdify(d["theta_u_expressions"], names, q, values, "theta_u_expressions")
+        return Coordinates(
+            n=system.n,
+            n_y=len(cols),
+            n_a=len(np.atleast_1d(d["theta_columns"])),
+            reference=np.asarray(system.reference, dtype=float),
+            scale=np.ptp(np.asarray(system.domain, dtype=float), axis=1),
+            y_fn=y_fn,
+            y_jac_fn=y_jac_fn,
+            theta_u_fn=theta_u_fn,
+            theta_u_jac_fn=theta_u_jac_fn,
+        )
+
+    def y(self, q: Array) -> Array:
+        """Actuation coordinates g(q), shape (..., n_y)."""
+        return self.coordinates.y(q)
+
+    def y_jacobian(self, q: Array) -> Array:
+        """J_g(q) = Aᵀ(q), shape (..., n_y, n)."""
+        return self.coordinates.y_jacobian(q)
+
+    def h(self, q: Array) -> Array:
+        """θ = h(q) = (g(q), θ_u(q)), shape (..., n)."""
+        return self.coordinates.h(q)
+
+    def h_jacobian(self, q: Array) -> Array:
+        """J_h(q), shape (..., n, n)."""
+        return self.coordinates.h_jacobian(q)
+
+    def h_inverse(self, theta: Array, q_guess: Array | None = None, **kw: Any) -> Array:
+        """q = h⁻¹(θ) by Newton's method from ``q_guess`` (default q*)."""
+        return self.coordinates.h_inverse(theta, q_guess, **kw)
+
+
+_VIEWS = {"model": ModelView, "check": CheckView, "synthesize": SynthesisView}
+
+
+def view(artifact: Artifact) -> Any:
+    """The typed view of an artifact (the artifact itself for stages without a view)."""
+    cls = _VIEWS.get(artifact.stage)
+    return cls(artifact) if cls else artifact
