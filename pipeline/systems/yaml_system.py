@@ -163,7 +163,8 @@ def parse_bounds(
 
 def check_actuation_at_reference(system: System, where: str) -> None:
     """Raise ModelError if A(q*) is not finite (e.g. a division by zero at the reference)."""
-    A = system.actuation_matrix(system.reference)
+    with np.errstate(all="ignore"):  # a division by zero is reported below, not as a warning
+        A = system.actuation_matrix(system.reference)
     if not np.all(np.isfinite(A)):
         raise ModelError(f"{where}: actuation_matrix is not finite at the reference q* = {system.reference}")
 
