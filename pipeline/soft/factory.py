@@ -130,13 +130,16 @@ def _domain(rod: Rod, spec: Mapping[str, Any]) -> np.ndarray:
             half += [angle, np.pi, strain * s.length]
         half = np.array(half)
     else:
-        Phi = rod.PhiG
-        ang = np.einsum("g,gj->j", rod.w, np.linalg.norm(Phi[:, :3, :], axis=1))
+        # a fine midpoint grid, not the Gauss points (a column may vanish at all of them, e.g. P1 at one)
+        k = 400
+        X = (np.arange(k) + 0.5) * rod.L / k
+        Phi = rod.strain.basis(X)  # type: ignore[attr-defined]
+        ang = (rod.L / k) * np.sum(np.linalg.norm(Phi[:, :3, :], axis=1), axis=0)
         lin = np.max(np.linalg.norm(Phi[:, 3:, :], axis=1), axis=0)
         with np.errstate(divide="ignore"):
             half = np.minimum(np.where(ang > 0, angle / ang, np.inf), np.where(lin > 0, strain / lin, np.inf))
         if not np.all(np.isfinite(half)):
-            raise ModelError("a strain column is zero at every Gauss point: cannot size the domain")
+            raise ModelError("a strain column is identically zero: cannot size the domain")
     return np.stack([-half, half], 1)
 
 

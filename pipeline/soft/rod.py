@@ -68,12 +68,15 @@ class Kinematics:
         Body twists J q̇ at the Gauss points.
     Jdot_qdot : (G, 6) or None
         J̇ q̇ at the Gauss points.
+    J_tip : (6, n)
+        Body Jacobian at X = L.
     """
 
     g: Array
     J: Array
     eta: Array | None
     Jdot_qdot: Array | None
+    J_tip: Array
 
 
 def _frozen(a: Array) -> Array:
@@ -246,8 +249,9 @@ class Rod:
         gG = g[gi]
         AdinvG = Ad_inv(gG[:, :3, :3], gG[:, :3, 3])
         J = AdinvG @ S[gi - 1]
+        J_tip = Ad_inv(g[-1, :3, :3], g[-1, :3, 3]) @ S[-1]
         if qdot is None:
-            return Kinematics(g, J, None, None)
+            return Kinematics(g, J, None, None, J_tip)
         qdot = np.asarray(qdot, dtype=float)
         Omd = Psi @ qdot  # (I, 6)
         TOmd = np.einsum("kab,kb->ka", T, Omd)
@@ -269,7 +273,7 @@ class Rod:
         Sd = np.cumsum(np.einsum("kab,kb->ka", AdG, inner), axis=0)
         eta = np.einsum("gab,gb->ga", AdinvG, Sq[gi - 1])
         Jdq = np.einsum("gab,gb->ga", AdinvG, Sd[gi - 1])
-        return Kinematics(g, J, eta, Jdq)
+        return Kinematics(g, J, eta, Jdq, J_tip)
 
     def poses(self, q: Array, X: Array) -> Array:
         """Poses g(X) (k, 4, 4) at arbitrary abscissae X ∈ [0, L] (one partial Magnus step from a node)."""
@@ -295,6 +299,10 @@ class Rod:
     def tip_pose(self, q: Array) -> Array:
         """g(L), (4, 4)."""
         return self.kinematics(q).g[-1]
+
+    def tip_jacobian(self, q: Array) -> Array:
+        """Body Jacobian J(L, q), (6, n): tip twist η(L) = J(L) q̇; an end wrench W gives τ = J(L)ᵀ W."""
+        return self.kinematics(q).J_tip
 
     def backbone(self, q: Array, k: int = 60) -> Array:
         """Backbone curve p(X) at k equally spaced abscissae, (k, 3)."""
