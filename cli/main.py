@@ -87,7 +87,9 @@ def _task(stage: str) -> Callable[[Any], None]:
                 out = Path(HydraConfig.get().runtime.output_dir)
             else:
                 out = Path("outputs") / str(config["system"]["name"])
-            results = runner.execute(config, stage, out)
+            from collocate.stages import ORDER
+
+            results = runner.execute(config, ORDER[-1] if stage == "run" else stage, out)
         except NotCollocated as exc:
             click.echo(f"error: {exc}", err=True)
             if multirun:
@@ -108,7 +110,7 @@ def _task(stage: str) -> Callable[[Any], None]:
                 raise
             raise StageExit(EXIT_FAILURE) from None
         for res in results:
-            if res.recomputed or res.stage == stage:
+            if res.recomputed or stage in (res.stage, "run"):
                 click.echo(report.summary(res.artifact, res.path))
         code = report.exit_code(results[-1].artifact, stage)
         if code and not multirun:

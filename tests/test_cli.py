@@ -1,0 +1,112 @@
+"""The command line end to end, in subprocesses (hydra owns sys.argv and the process)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXE = [sys.executable, "-m", "collocate"]
+
+
+def collocate(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    return subprocess.run([*EXE, *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=600)
+
+
+def test_check_exit_codes(tmp_path):
+    ok = collocate("check", "system=spring_mechanism", cwd=tmp_path)
+    assert ok.returncode == 0, ok.stderr
+    assert "COLLOCATED" in ok.stdout and (tmp_path / "outputs/spring_mechanism/check.h5").is_file()
+    bad = collocate("check", "system=satellite", cwd=tmp_path)
+    assert bad.returncode == 3, bad.stderr
+    assert "NOT COLLOCATED" in bad.stdout and "(r, phi): -1" in bad.stdout
+    syn = collocate("synthesize", "system=satellite", cwd=tmp_path)
+    assert syn.returncode == 3 and "column(s) 2" in syn.stderr
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["check", "system=no_such_system"], "Could not find 'system/no_such_system'"),
+        (["check", "check.samples=abc"], "check.samples: expected int"),
+        (["check", "check.method=magic"], "check.method: 'magic' is not one of"),
+        (["check", "system=satellite", 'system.actuation_matrix=[["1","0"],["0","r.__class__"]]'],
+         "pkg://collocate.conf/system/satellite.yaml: actuation_matrix[1][1]: attribute access"),
+    ],
+)
+def test_usage_errors_exit_2_in_one_or_two_lines(tmp_path, args, message):
+    res = collocate(*args, cwd=tmp_path)
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    assert message in res.stderr
+    if "Could not find" not in message:  # hydra's own message lists the options; ours are one line
+        assert len(res.stderr.strip().splitlines()) <= 2 and "Traceback" not in res.stderr
+
+
+def test_debug_flag_shows_traceback(tmp_path):
+    res = collocate("--debug", "check", "check.method=magic", cwd=tmp_path)
+    assert res.returncode != 0 and "Traceback" in res.stderr
+
+
+def test_user_config_dir_and_malicious_expression(tmp_path):
+    conf = tmp_path / "my_conf" / "system"
+    conf.mkdir(parents=True)
+    marker = tmp_path / "pwned"
+    (conf / "evil.yaml").write_text(
+        "name: evil\ncoordinates: [x]\nparameters: {}\n"
+        f"actuation_matrix: [[\"__import__('os').system('touch {marker}')\"]]\n"
+        "domain: {x: [0, 1]}\nreference: {x: 0.5}\n"
+    )
+    (conf / "mine.yaml").write_text(
+        "name: mine\ndescription: a user system\ncoordinates: [x, z]\nparameters: {k: 2.0}\n"
+        'actuation_matrix: [["k*z"], ["k*x"]]\ndomain: {x: [-1, 1], z: [-1, 1]}\nreference: {x: 0.0, z: 0.0}\n'
+    )
+    res = collocate("check", "--config-dir", str(tmp_path / "my_conf"), "system=evil", cwd=tmp_path)
+    assert res.returncode == 2 and "evil.yaml" in res.stderr and "__import__" in res.stderr
+    assert not marker.exists()
+    res = collocate("synthesize", "--config-dir", str(tmp_path / "my_conf"), "system=mine", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert "y1 = k*x*z" in res.stdout  # g = k x z is the potential of (k z, k x)
+    listing = collocate("systems", "--config-dir", str(tmp_path / "my_conf"), cwd=tmp_path)
+    assert listing.returncode == 0
+    assert any(line.split()[:3] == ["mine", "2", "1"] for line in listing.stdout.splitlines())
+
+
+def test_systems_lists_every_shipped_system(tmp_path):
+    res = collocate("systems", cwd=tmp_path)
+    assert res.returncode == 0
+    rows = {line.split()[0]: line.split()[1:3] for line in res.stdout.splitlines()[1:]}
+    assert rows["satellite"] == ["2", "2"] and rows["tendon_finger"] == ["1", "2"] and rows["pcc"] == ["6", "3"]
+    assert "cannot be built" not in res.stdout
+
+
+def test_multirun_sweep_of_three_systems(tmp_path):
+    res = collocate("check", "-m", "system=satellite,spring_mechanism,tendon_finger", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr  # a non-collocated job is a verdict, not a failure
+    for name in ("satellite", "spring_mechanism", "tendon_finger"):
+        assert (tmp_path / f"outputs/multirun/system={name}/check.h5").is_file()
+    assert res.stdout.count("NOT COLLOCATED") == 1
+
+
+def test_cfg_job_prints_resolved_config(tmp_path):
+    res = collocate("run", "system=pcc", "--cfg", "job", cwd=tmp_path)
+    assert res.returncode == 0 and "factory: pcc" in res.stdout
+    assert not (tmp_path / "outputs").exists()
+
+
+def test_inspect_json_is_stable(tmp_path):
+    assert collocate("run", "system=tendon_finger", cwd=tmp_path).returncode == 0
+    res = collocate("inspect", "outputs/tendon_finger/synthesize.h5", "--json", cwd=tmp_path)
+    assert res.returncode == 0
+    doc = json.loads(res.stdout)
+    assert set(doc) == {"format", "stage", "system", "verdict", "provenance", "data"}
+    assert (doc["format"], doc["stage"], doc["system"], doc["verdict"]) == (1, "synthesize", "tendon_finger", True)
+    assert set(doc["provenance"]) == {"schema", "schema_version", "package_version", "git_revision", "inputs"}
+    assert set(doc["provenance"]["inputs"]) == {"model", "check"}
+    assert doc["data"]["actuation"] == "over" and doc["data"]["method"] == "symbolic"
+    text = collocate("inspect", "outputs/tendon_finger/check.h5", cwd=tmp_path)
+    assert text.returncode == 0 and "overactuated" in text.stdout

@@ -1,0 +1,74 @@
+"""The staged pipeline through the runner: reuse, recomputation, refusals, reproducibility,
+symbolic and numeric paths agreeing on every example."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import collocate
+from collocate import runner, schema
+from collocate.schema import ArtifactError
+
+EXAMPLES = ["spring_mechanism", "tendon_finger", "cartesian_forces", "pcc", "double_well"]
+
+
+def test_reruns_are_byte_identical(tmp_path, config):
+    cfg = config("system=tendon_finger")
+    runner.execute(cfg, "synthesize", tmp_path / "a", force=True)
+    runner.execute(cfg, "synthesize", tmp_path / "b", force=True)
+    for stage in ("model", "check", "synthesize"):
+        a, b = (tmp_path / d / f"{stage}.h5" for d in "ab")
+        assert a.read_bytes() == b.read_bytes(), stage
+
+
+def test_inputs_are_hashed_and_reused_when_current(tmp_path, config):
+    cfg = config("system=spring_mechanism")
+    first = runner.execute(cfg, "synthesize", tmp_path)
+    assert [r.recomputed for r in first] == [True, True, True]
+    syn = first[-1].artifact
+    assert syn.inputs == {s: schema.file_sha256(tmp_path / f"{s}.h5") for s in ("model", "check")}
+    again = runner.execute(cfg, "synthesize", tmp_path)
+    assert [r.recomputed for r in again] == [False, False, True]  # the target is always rerun
+    changed = runner.execute(config("system=spring_mechanism", "check.samples=8"), "synthesize", tmp_path)
+    assert [r.recomputed for r in changed] == [False, True, True]
+
+
+def test_stale_and_foreign_inputs_are_refused(tmp_path, config):
+    cfg = config("system=spring_mechanism")
+    runner.execute(cfg, "check", tmp_path)
+    # The model is rebuilt with other parameters: check.h5 now records a hash that no longer matches.
+    runner.execute(config("system=spring_mechanism", "system.parameters.l1=0.37"), "model", tmp_path)
+    with pytest.raises(ArtifactError, match="stale"):
+        runner.execute(config("system=spring_mechanism", "system.parameters.l1=0.37"), "synthesize", tmp_path)
+    with pytest.raises(ArtifactError, match="describes system 'spring_mechanism'"):
+        runner.execute(config("system=satellite"), "check", tmp_path)
+
+
+@pytest.mark.parametrize("system", EXAMPLES)
+def test_symbolic_and_numeric_paths_agree(tmp_path, config, system):
+    """Forced through config: symbolic check + closed-form g versus FD check + quadrature g."""
+    sym = runner.execute(config(f"system={system}", "check.method=symbolic", "synthesize.method=symbolic"),
+                         "synthesize", tmp_path / "sym")
+    num = runner.execute(config(f"system={system}", "check.method=numeric", "synthesize.method=numeric"),
+                         "synthesize", tmp_path / "num")
+    assert sym[1].artifact.data["collocated"] and num[1].artifact.data["collocated"]
+    assert all(c["decided_by"] == "numeric" for c in num[1].artifact.data["columns"].values())
+    assert num[2].artifact.data["method"] == "quadrature"
+    vs, vn = (collocate.open_artifact(r[2].path) for r in (sym, num))
+    assert vs.artifact.data["method"] == "symbolic" and vs.artifact.data["verification"]["jacobian_exact"]
+    lo, hi = vs.system.domain.T
+    q = lo + (hi - lo) * np.random.default_rng(3).uniform(0.2, 0.8, size=(8, vs.system.n))
+    scale = max(1.0, float(np.abs(vs.y(q)).max()))
+    np.testing.assert_allclose(vn.y(q), vs.y(q), rtol=0, atol=1e-10 * scale)
+    np.testing.assert_allclose(vn.h(q), vs.h(q), rtol=0, atol=1e-10 * scale)
+
+
+def test_no_closed_form_takes_the_quadrature_path_end_to_end(tmp_path, config):
+    res = runner.execute(config("system=no_closed_form"), "synthesize", tmp_path)
+    data = res[-1].artifact.data
+    assert data["method"] == "quadrature" and data["verified"]
+    assert any("quadrature" in note for note in data["notes"])
+    view = collocate.open_artifact(res[-1].path)
+    q = view.system.reference + 0.3
+    np.testing.assert_allclose(view.h_inverse(view.h(q)), q, atol=1e-10)
