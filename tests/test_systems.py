@@ -193,6 +193,23 @@ def test_cartesian_forces_columns_are_gradients_of_d_dot_p() -> None:
     np.testing.assert_allclose(system.extras["points"](np.zeros(3))[-1], [1.2, 0.0], atol=1e-15)
 
 
+def test_cartesian_forces_kinetic_energy_from_point_velocities() -> None:
+    """½ q̇ᵀ M q̇ equals Σ ½ m_k |v_ck|² + ½ (m_k l_k²/12) ω_k² with v_ck from differences of the joint points."""
+    system = load("cartesian_forces")
+    masses = [param(system, k) for k in ("m1", "m2", "m3")]
+    lengths = [param(system, k) for k in ("l1", "l2", "l3")]
+    rng = np.random.default_rng(4)
+    for qv in samples(system, 5, 9):
+        qd = rng.normal(size=3)
+        h = 1e-6
+        pts_p, pts_m = system.extras["points"](qv + h * qd), system.extras["points"](qv - h * qd)
+        v = ((pts_p[:-1] + pts_p[1:]) - (pts_m[:-1] + pts_m[1:])) / (4 * h)  # centre velocities (3, 2)
+        omega = np.cumsum(qd)
+        T = sum(0.5 * mk * v[k] @ v[k] + 0.5 * mk * lengths[k] ** 2 / 12 * omega[k] ** 2 for k, mk in enumerate(masses))
+        M = system.dynamics(qv, qd).M
+        assert abs(0.5 * qd @ M @ qd - T) < 1e-8 * T
+
+
 def test_cartesian_forces_gravity_is_minus_the_weight_work() -> None:
     """∂U/∂q = −Σ_k J_ck ᵀ m_k g (0, −1): checked numerically from the joint points."""
     system = load("cartesian_forces")

@@ -122,17 +122,23 @@ def cartesian_forces(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, 
     masses = [p["m1"], p["m2"], p["m3"]]
     phi, joints = planar_chain_points(q, lengths)
 
-    # Kinetic and potential energy of the three rods (centres of mass at mid-link).
+    # Kinetic and potential energy of the three rods (centres of mass at mid-link). The centre of link k
+    # moves with v_k = Σ_i a_i φ̇_i (−sin φ_i, cos φ_i), a_i = l_i (i < k) or l_k/2 (i = k), so
+    # |v_k|² = Σ_ij a_i a_j cos(φ_i − φ_j) φ̇_i φ̇_j: written this way M comes out compact (no sin² + cos²
+    # left for a slow trigsimp).
+    phidot = [sum(qdot[: i + 1]) for i in range(3)]
     T = sp.Integer(0)
     U = sp.Integer(0)
-    qd = sp.Matrix(qdot)
     for k in range(3):
-        centre = (joints[k] + joints[k + 1]) / 2
-        v = centre.jacobian(q) * qd
-        omega = sum(qdot[: k + 1])
-        T += masses[k] * (v.T * v)[0, 0] / 2 + masses[k] * lengths[k] ** 2 / 24 * omega**2
-        U += masses[k] * p["g"] * centre[1]
-    M = mass_matrix_from_kinetic_energy(T, qdot, f"{where}: kinetic energy")
+        arm = [lengths[i] for i in range(k)] + [lengths[k] / 2]
+        v2 = sum(
+            arm[i] * arm[j] * sp.cos(sum(q[min(i, j) + 1 : max(i, j) + 1])) * phidot[i] * phidot[j]
+            for i in range(k + 1)
+            for j in range(k + 1)
+        )
+        T += masses[k] * v2 / 2 + masses[k] * lengths[k] ** 2 / 24 * phidot[k] ** 2
+        U += masses[k] * p["g"] * (joints[k][1] + joints[k + 1][1]) / 2
+    M = mass_matrix_from_kinetic_energy(T, qdot, f"{where}: kinetic energy").applyfunc(sp.expand)
 
     forces = cfg.get("forces")
     forces = list(CARTESIAN_FORCES) if forces is None else forces
