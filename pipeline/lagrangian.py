@@ -230,7 +230,7 @@ def lambdify_q(expr: Any, model: SymbolicModel, shape: tuple[int, ...]) -> Calla
     return _Vector(fn, shape)
 
 
-def build_system(
+def system_from_model(
     model: SymbolicModel,
     *,
     name: str,

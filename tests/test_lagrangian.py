@@ -12,12 +12,12 @@ from collocate.lagrangian import (
     EXTRA_SYMBOLIC_THETA_U,
     EXTRA_SYMBOLIC_Y,
     EXTRA_THETA_U,
-    build_system,
     coriolis_matrix,
     coriolis_vector,
     damping_matrix_from_rayleigh,
     derive_terms,
     mass_matrix_from_kinetic_energy,
+    system_from_model,
 )
 from collocate.system import ModelError, SymbolicModel
 
@@ -116,7 +116,7 @@ def _energy(system, x: np.ndarray) -> float:
 
 
 def test_energy_is_conserved_along_a_trajectory() -> None:
-    system = build_system(
+    system = system_from_model(
         model(), name="dp", description="", coordinates=("q1", "q2"), domain=[[-4, 4], [-4, 4]],
         reference=[0, 0], where="t",
     )
@@ -132,7 +132,7 @@ def test_energy_is_conserved_along_a_trajectory() -> None:
 def test_damped_energy_balance() -> None:
     """H(t) − H(0) = −∫ q̇ᵀ D q̇ dt with F = ½ b (q̇₁² + (q̇₂ − q̇₁)²) (Property 1 with u = 0)."""
     F = b / 2 * (q1d**2 + (q2d - q1d) ** 2)
-    system = build_system(
+    system = system_from_model(
         model(F), name="dp", description="", coordinates=("q1", "q2"), domain=[[-4, 4], [-4, 4]],
         reference=[0, 0], where="t",
     )
@@ -148,7 +148,7 @@ def test_damped_energy_balance() -> None:
 
 def test_dynamics_bias_and_gradient_consistency() -> None:
     F = b / 2 * (q1d**2 + q2d**2)
-    system = build_system(
+    system = system_from_model(
         model(F), name="dp", description="", coordinates=("q1", "q2"), domain=[[-4, 4], [-4, 4]],
         reference=[0.1, 0.2], where="t",
     )
@@ -187,7 +187,7 @@ def test_velocity_dependent_terms_are_refused() -> None:
 
 def test_only_A_model_and_extras() -> None:
     sym = SymbolicModel(q=Q, qdot=QD, parameters={l1: 2.0}, A=sp.Matrix([[l1 * sp.cos(q1)], [0]]))
-    system = build_system(
+    system = system_from_model(
         sym, name="a", description="", coordinates=("q1", "q2"), domain=[[-1, 1], [-1, 1]], reference=[0, 0],
         actuation_coordinates=sp.Matrix([l1 * sp.sin(q1)]), theta_u=sp.Matrix([q2 + q1]), where="t",
     )

@@ -17,7 +17,7 @@ import numpy as np
 import sympy as sp
 
 from collocate.expressions import ExpressionError, parse_expression, symbol
-from collocate.lagrangian import build_system, check_mass_matrix, mass_matrix_from_kinetic_energy
+from collocate.lagrangian import check_mass_matrix, mass_matrix_from_kinetic_energy, system_from_model
 from collocate.system import ModelError, SymbolicModel, System
 from collocate.systems import register
 from collocate.systems.yaml_system import check_actuation_at_reference, config_origin, parse_bounds, to_plain
@@ -164,7 +164,7 @@ def cartesian_forces(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, 
 
     domain, reference = parse_bounds(cfg.get("domain"), cfg.get("reference"), coordinates, where)
     model = SymbolicModel(q=q, qdot=qdot, parameters=values, A=A, M=M, U=U, F=None)
-    system = build_system(
+    system = system_from_model(
         model,
         name=str(cfg.get("name") or "cartesian_forces"),
         description=str(
@@ -291,7 +291,7 @@ def pcc(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] | None =
     y = sp.Matrix([sum(ell[i][j] for i in range(bodies)) for j in range(3)])
     theta_u = sp.Matrix([ell[i][j] for i in range(bodies - 1) for j in range(3)]) if bodies > 1 else None
     model = SymbolicModel(q=q, qdot=qdot, parameters=values, A=A)
-    system = build_system(
+    system = system_from_model(
         model,
         name=str(cfg.get("name") or "pcc"),
         description=str(

@@ -29,7 +29,7 @@ import numpy as np
 import sympy as sp
 
 from collocate.expressions import RESERVED_NAMES, ExpressionError, parse_expression, parse_number, symbol
-from collocate.lagrangian import build_system, check_mass_matrix, mass_matrix_from_kinetic_energy
+from collocate.lagrangian import check_mass_matrix, mass_matrix_from_kinetic_energy, system_from_model
 from collocate.system import ModelError, SymbolicModel, System
 from collocate.systems import register
 
@@ -259,7 +259,7 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
 
     domain, reference = parse_bounds(cfg["domain"], cfg.get("reference"), coordinates, where)
     model = SymbolicModel(q=q, qdot=qdot, parameters=values, A=A, M=M, U=U, F=F)
-    system = build_system(
+    system = system_from_model(
         model,
         name=name,
         description=str(cfg.get("description") or ""),
