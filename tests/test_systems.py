@@ -501,5 +501,9 @@ def test_pcc_reference_per_body_and_single_body() -> None:
     system = build_system(cfg)
     assert system.coordinates == ("kappa_1", "phi_1", "delta_L_1", "kappa_2", "phi_2", "delta_L_2")
     np.testing.assert_allclose(system.reference, [1.0, 0.1, 0.0, 3.0, 0.2, 0.0])
+    del cfg["reference"]
+    default = build_system(cfg)
+    np.testing.assert_allclose(default.reference, [2.0, 0.5, 0.0] * 2)
+    assert np.linalg.matrix_rank(default.actuation_matrix(default.reference)) == 3
     one = load("pcc", bodies=1)
     assert (one.n, one.m) == (3, 3) and EXTRA_SYMBOLIC_THETA_U not in one.extras

@@ -200,6 +200,8 @@ PCC_DEFAULTS: Mapping[str, float] = {"d": 0.01}
 #: Coordinate kinds of one PCC body: curvature κ (1/m as printed in eq. (15)), bending direction φ (rad),
 #: elongation δL (m).
 PCC_KINDS: tuple[str, ...] = ("kappa", "phi", "delta_L")
+#: Default reference of every body (bent, so eq. (15) has rank 3 there).
+PCC_REFERENCE: Mapping[str, float] = {"kappa": 2.0, "phi": 0.5, "delta_L": 0.0}
 
 
 def pcc_tendon_lengths(q: Sequence[sp.Symbol], bodies: int, d: sp.Expr) -> list[list[sp.Expr]]:
@@ -257,7 +259,8 @@ def pcc(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] | None =
 
     Config keys read: ``name``, ``description``, ``source``, ``bodies`` (int ≥ 1, default 2),
     ``parameters`` ({d}), ``domain`` ({kappa|phi|delta_L: [lo, hi]}, the same for every body) and
-    ``reference`` ({kappa|phi|delta_L: value or list of one value per body}).
+    ``reference`` ({kappa|phi|delta_L: value or list of one value per body}; default
+    :data:`PCC_REFERENCE`).
     """
     cfg = to_plain(system_cfg)
     where = config_origin(cfg)
@@ -277,13 +280,13 @@ def pcc(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] | None =
     if not isinstance(raw_domain, Mapping) or set(raw_domain) != set(PCC_KINDS):
         raise ModelError(f"{where}: domain must give [lower, upper] for each of {list(PCC_KINDS)} (shared by all bodies)")
     domain = {f"{kind}_{i + 1}": raw_domain[kind] for i in range(bodies) for kind in PCC_KINDS}
-    reference = None
+    # Without a reference, a bent configuration (the domain's centre is the stretched, rank-deficient one).
     raw_ref = cfg.get("reference")
-    if raw_ref is not None:
-        if not isinstance(raw_ref, Mapping) or set(raw_ref) != set(PCC_KINDS):
-            raise ModelError(f"{where}: reference must give a value (or one per body) for each of {list(PCC_KINDS)}")
-        per_kind = {kind: _per_body(raw_ref[kind], bodies, f"{where}: reference.{kind}") for kind in PCC_KINDS}
-        reference = {f"{kind}_{i + 1}": per_kind[kind][i] for i in range(bodies) for kind in PCC_KINDS}
+    raw_ref = PCC_REFERENCE if raw_ref is None else raw_ref
+    if not isinstance(raw_ref, Mapping) or set(raw_ref) != set(PCC_KINDS):
+        raise ModelError(f"{where}: reference must give a value (or one per body) for each of {list(PCC_KINDS)}")
+    per_kind = {kind: _per_body(raw_ref[kind], bodies, f"{where}: reference.{kind}") for kind in PCC_KINDS}
+    reference = {f"{kind}_{i + 1}": per_kind[kind][i] for i in range(bodies) for kind in PCC_KINDS}
     domain_arr, reference_arr = parse_bounds(domain, reference, coordinates, where)
 
     A = pcc_actuation_matrix(q, bodies, d)
