@@ -153,6 +153,21 @@ def test_spring_mechanism_matches_example_3() -> None:
         assert np.linalg.matrix_rank(system.actuation_matrix(np.array(q)), tol=1e-12) == 1
 
 
+def test_spring_mechanism_dynamics_are_the_two_rod_arm() -> None:
+    """M of the chosen dynamics equals the textbook two-rod arm (relative angle q2)."""
+    system = load("spring_mechanism")
+    q1, q2 = system.symbolic.q
+    l1, l2, m1, m2 = (symbol(s) for s in ("l1", "l2", "m1", "m2"))
+    c2 = sp.cos(q2)
+    M_hand = sp.Matrix(
+        [
+            [m1 * l1**2 / 3 + m2 * (l1**2 + l2**2 / 3 + l1 * l2 * c2), m2 * (l2**2 / 3 + l1 * l2 * c2 / 2)],
+            [m2 * (l2**2 / 3 + l1 * l2 * c2 / 2), m2 * l2**2 / 3],
+        ]
+    )
+    assert is_zero(system.symbolic.M - M_hand)
+
+
 def test_tendon_finger_matches_example_4() -> None:
     system = load("tendon_finger")
     (q,) = system.symbolic.q
