@@ -22,6 +22,10 @@ Array = np.ndarray
 _SOLVERS = {"BDF": BDF, "Radau": Radau}
 
 
+class _NonFinite(Exception):
+    """Raised inside the right-hand side to abort a step whose state or inputs became non-finite."""
+
+
 @dataclass(frozen=True)
 class Trajectory:
     """Result of :func:`integrate`.
@@ -33,7 +37,8 @@ class Trajectory:
     q, qdot : (k, n) arrays
         Configuration and velocity at ``t``.
     status : str
-        ``"success"`` (reached t_end), ``"nan"`` (non-finite state, stopped), ``"stopped"`` (callback
+        ``"success"`` (reached t_end), ``"nan"`` (non-finite state, dynamics or input: stopped at the
+        last finite step), ``"stopped"`` (callback
         asked to stop) or ``"failed"`` (solver failure, see ``message``).
     message : str
     steps, nfev, njev, nlu : int
@@ -105,6 +110,8 @@ def integrate(
     def accel(t: float, q: Array, qd: Array) -> Array:
         dyn = system.dynamics(q, qd)
         rhs = dyn.A @ np.asarray(u_fn(t, q, qd), dtype=float) - dyn.bias
+        if not np.all(np.isfinite(rhs)) or not np.all(np.isfinite(dyn.M)):
+            raise _NonFinite(f"non-finite dynamics or input at t = {t:.6g}")
         return np.linalg.solve(dyn.M, rhs)
 
     def fun(t: float, x: Array) -> Array:
@@ -126,6 +133,11 @@ def integrate(
     t0, t1 = float(t_span[0]), float(t_span[1])
     te = None if t_eval is None else np.asarray(t_eval, dtype=float)
     start = time.perf_counter()
+    try:
+        if not np.all(np.isfinite(fun(t0, x0))):
+            raise _NonFinite("non-finite velocity")
+    except _NonFinite as exc:
+        raise ModelError(f"non-finite initial state or input: {exc}") from None
     solver = _SOLVERS[method](fun, t0, x0, t1, rtol=rtol, atol=atol, max_step=max_step, jac=jac)
     ts, xs = [], []
     if te is None:
@@ -138,7 +150,11 @@ def integrate(
     status, message, steps = "success", "reached t_end", 0
     while solver.status == "running":
         t_prev = solver.t
-        msg = solver.step()
+        try:
+            msg = solver.step()
+        except _NonFinite as exc:
+            status, message = "nan", str(exc)
+            break
         if solver.status == "failed":
             status, message = "failed", str(msg)
             break
