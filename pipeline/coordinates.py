@@ -681,11 +681,9 @@ def synthesize(
         if not jacobian_exact:
             bad = [s for s in status if s != "zero"]
             notes.append(f"J_g - A^T not proven zero for {len(bad)} entries ({sorted(set(bad))})")
-        # Tidy the closed form for the report when it is small (the raw staircase form is correct).
-        if max(sp.count_ops(e) for e in y_exprs) < 80:
-            tidy = call_with_timeout(_simplify_list, (list(y_exprs),), min(symbolic_timeout, 1.0))
-            if tidy.status == "ok":
-                y_exprs = tuple(tidy.value)
+        # Tidy the (expanded) closed form by pulling out common factors: cheap, unlike simplify,
+        # which costs ~0.6 s on Ex. 5 for a cosmetic gain.
+        y_exprs = tuple(sp.factor_terms(e) for e in y_exprs)
         Jg_sym = sp.Matrix(y_exprs).jacobian(sym.q)
         y_fn = _lambdify_vector(y_exprs, sym.q, pvals)
         y_jac_fn = _lambdify_matrix(Jg_sym, sym.q, pvals)
