@@ -12,6 +12,7 @@ strain : list of basis blocks (`collocate.soft.bases`), or {map: pcc} for the no
 actuators : list of actuators (`collocate.soft.routing.build_actuator`): the inputs by default
 basis_actuators : list of actuators used by ``kind: actuation`` blocks (default: ``actuators``)
 actuator_points : Gauss points per actuator-span piece (default: the segment's gauss_points)
+backend : auto | numpy | numba       evaluation of dynamics (auto: compiled kernel when numba is importable)
 domain : {angle: rad, strain: -} or {bounds: [[lo, hi], ...]}   sampling box (see `_domain`)
 
 ``actuation`` group: ``{name, actuators: [...]}`` replaces the system's input actuators, leaving the rod
@@ -106,6 +107,7 @@ def build_rod(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] | 
         base_rotation=R,
         base_position=np.asarray(base.get("position", [0.0, 0.0, 0.0]), dtype=float),
         actuator_points=cfg.get("actuator_points"),
+        backend=str(cfg.get("backend", "auto")),
     )
 
 

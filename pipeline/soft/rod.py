@@ -102,6 +102,10 @@ class Rod:
         Pose g_0 of the base frame w.r.t. the world frame.
     actuator_points : int or None
         Gauss points per element piece of each actuator span (default: the segment's gauss_points).
+    backend : {"auto", "numpy", "numba"}
+        Evaluation of `dynamics` for linear bases: the compiled kernel of `collocate.soft.kernel`
+        ("auto" uses it when numba is importable) or the vectorized numpy path (always used for
+        nonlinear maps and for every other method).
     """
 
     def __init__(
@@ -113,6 +117,7 @@ class Rod:
         base_rotation: Array | None = None,
         base_position: Array | None = None,
         actuator_points: int | None = None,
+        backend: str = "auto",
     ) -> None:
         self.segments = tuple(segments)
         self.strain = strain
@@ -137,6 +142,33 @@ class Rod:
         self.y_ref = _frozen(np.zeros(self.m))
         if self.m:
             self.y_ref = _frozen(self._actuation_raw(np.zeros(self.n))[1])
+        self._kernel_args = self._resolve_backend(backend)
+        self.backend = "numba" if self._kernel_args is not None else "numpy"
+
+    def _resolve_backend(self, backend: str) -> tuple | None:
+        from collocate.soft import kernel
+
+        if backend not in ("auto", "numpy", "numba"):
+            raise ModelError(f"backend must be auto, numpy or numba, got {backend!r}")
+        if backend == "numpy" or not self.strain.linear:
+            return None
+        if not kernel.available():
+            if backend == "numba":
+                raise ModelError("backend numba requested but numba is not installed")
+            return None
+        nodes = self.X_nodes.size
+        is_gauss = np.zeros(nodes, dtype=np.bool_)
+        is_gauss[self.gauss_idx] = True
+        w_node = np.zeros(nodes)
+        w_node[self.gauss_idx] = self.w
+        Ms_node = np.zeros((nodes, 6))
+        Ms_node[self.gauss_idx] = self.Ms
+        if self.m:
+            act = (self.Phi_act, self.d_act, self.dp_act, self.W_act, self.sign_act, self.y_ref)
+        else:
+            act = (np.zeros((0, 6, self.n)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 0)), np.zeros(0), np.zeros(0))
+        args = (self.Phi1, self.Phi2, self.h, is_gauss, w_node, Ms_node, self.g0, self.gravity, self.K, self.D, self.xi_star, *act)
+        return tuple(np.ascontiguousarray(a) for a in args)
 
     # ------------------------------------------------------------------ discretization
     def _build_grid(self) -> None:
@@ -391,6 +423,16 @@ class Rod:
     # ------------------------------------------------------------------ all at once
     def dynamics(self, q: Array, qdot: Array) -> Dynamics:
         """M(q), bias = c + ∂U/∂q + D q̇, A(q), y(q) at one state (see module docstring)."""
+        q = np.asarray(q, dtype=float)
+        qdot = np.asarray(qdot, dtype=float)
+        if self._kernel_args is not None:
+            from collocate.soft.kernel import dynamics_kernel
+
+            return Dynamics(*dynamics_kernel(q, qdot, *self._kernel_args))
+        return self.dynamics_numpy(q, qdot)
+
+    def dynamics_numpy(self, q: Array, qdot: Array) -> Dynamics:
+        """The vectorized numpy evaluation of :meth:`dynamics` (reference for the compiled kernel)."""
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
         kin = self.kinematics(q, qdot)

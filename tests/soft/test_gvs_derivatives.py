@@ -40,7 +40,8 @@ def test_actuation_matrix_is_gradient_of_actuation_coordinates(which, soft_arm, 
         err = np.abs(A - Jy.T).max() / np.abs(A).max()
         assert err <= 1e-7, err
         _, y = s.dynamics(q, 0 * q)[2:]
-        np.testing.assert_allclose(y, s.actuation_coordinates(q), rtol=0, atol=0)
+        # dynamics may run the compiled kernel: same quadrature, round-off differences only
+        np.testing.assert_allclose(y, s.actuation_coordinates(q), rtol=0, atol=1e-15 * max(1.0, np.abs(y).max()))
 
 
 @pytest.mark.parametrize("which", ["all_routings", "soft_arm", "pcc_soft"])

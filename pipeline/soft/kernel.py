@@ -1,0 +1,369 @@
+"""Optional compiled (numba) kernel of `Rod.dynamics` for linear strain bases.
+
+Same mathematics as the numpy path in `collocate.soft.rod` (module docstring there: Magnus/Zanna steps,
+spatial-frame cumulative sums for J and J̇ q̇, complex-step derivative of the tangent operator, Gauss
+quadrature of M, c, τ_g, and the actuation quadrature of A, y), written as explicit loops over the Magnus
+intervals so one call costs a few tens of µs instead of the ~100 numpy calls (each ~2-5 µs of overhead)
+of the vectorized path. Why hand-written: no library provides a compiled GVS rod; the numpy path stays the
+reference and the tests require both to agree to round-off.
+
+`available()` tells whether numba can be imported; nothing here is imported by the package otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+try:
+    import numba as _nb
+except ImportError:  # pragma: no cover - depends on the environment
+    _nb = None
+
+from collocate.soft.lie import _EXP_COEFFS, _NTERMS, _SERIES_S, _TAN_COEFFS
+
+
+def available() -> bool:
+    """True when numba is importable."""
+    return _nb is not None
+
+
+def _njit(fn):  # noqa: ANN001, ANN202
+    return _nb.njit(cache=True, fastmath=False)(fn) if _nb is not None else fn
+
+
+_C4 = math.sqrt(3.0) / 12.0
+_CSTEP = 1e-30
+
+
+@_njit
+def _ad(x, out):  # noqa: ANN001, ANN202 - ad_x = [w~ 0; v~ w~] into out (6, 6)
+    for i in range(6):
+        for j in range(6):
+            out[i, j] = 0.0
+    w0, w1, w2, v0, v1, v2 = x[0], x[1], x[2], x[3], x[4], x[5]
+    for o in (0, 3):
+        out[o + 0, o + 1] = -w2
+        out[o + 0, o + 2] = w1
+        out[o + 1, o + 0] = w2
+        out[o + 1, o + 2] = -w0
+        out[o + 2, o + 0] = -w1
+        out[o + 2, o + 1] = w0
+    out[3, 1] = -v2
+    out[3, 2] = v1
+    out[4, 0] = v2
+    out[4, 2] = -v0
+    out[5, 0] = -v1
+    out[5, 1] = v0
+
+
+@_njit
+def _matvec(A, x, out):  # noqa: ANN001, ANN202
+    for i in range(A.shape[0]):
+        acc = 0.0 * x[0]
+        for j in range(A.shape[1]):
+            acc += A[i, j] * x[j]
+        out[i] = acc
+
+
+@_njit
+def _mm(A, B, out):  # noqa: ANN001, ANN202 - small matmul without BLAS call overhead
+    for i in range(A.shape[0]):
+        for j in range(B.shape[1]):
+            acc = 0.0
+            for k in range(A.shape[1]):
+                acc += A[i, k] * B[k, j]
+            out[i, j] = acc
+
+
+@_njit
+def _mm_add(A, B, out):  # noqa: ANN001, ANN202 - out += A @ B
+    for i in range(A.shape[0]):
+        for j in range(B.shape[1]):
+            acc = 0.0
+            for k in range(A.shape[1]):
+                acc += A[i, k] * B[k, j]
+            out[i, j] += acc
+
+
+@_njit
+def _mv_add(A, x, out):  # noqa: ANN001, ANN202 - out += A @ x
+    for i in range(A.shape[0]):
+        acc = 0.0
+        for j in range(A.shape[1]):
+            acc += A[i, j] * x[j]
+        out[i] += acc
+
+
+@_njit
+def _coeffs(s, table, kind):  # noqa: ANN001, ANN202 - series or closed forms of exp (kind 0) / tangent (1)
+    k = table.shape[1]
+    out = np.zeros(k, dtype=np.complex128)
+    if abs(s) < _SERIES_S:
+        p = 1.0 + 0.0j
+        for i in range(_NTERMS):
+            for j in range(k):
+                out[j] += table[i, j] * p
+            p *= s
+        return out
+    t = np.sqrt(s + 0.0j)
+    st, ct = np.sin(t), np.cos(t)
+    if kind == 0:
+        out[0] = st / t
+        out[1] = (1 - ct) / t**2
+        out[2] = (t - st) / t**3
+    else:
+        out[0] = (4 - 4 * ct - t * st) / (2 * t**2)
+        out[1] = (4 * t - 5 * st + t * ct) / (2 * t**3)
+        out[2] = (2 - 2 * ct - t * st) / (2 * t**4)
+        out[3] = (2 * t - 3 * st + t * ct) / (2 * t**5)
+    return out
+
+
+@_njit
+def _dT_apply(Om, d, tan_table):  # noqa: ANN001, ANN202 - d/dε T(Ω + ε d) d by the complex step
+    z = np.empty(6, dtype=np.complex128)
+    for i in range(6):
+        z[i] = Om[i] + 1j * _CSTEP * d[i]
+    s = z[0] * z[0] + z[1] * z[1] + z[2] * z[2]
+    f = _coeffs(s, tan_table, 1)
+    adz = np.empty((6, 6), dtype=np.complex128)
+    _ad(z, adz)
+    a = np.empty(6, dtype=np.complex128)
+    b = np.empty(6, dtype=np.complex128)
+    acc = np.empty(6, dtype=np.complex128)
+    for i in range(6):
+        a[i] = d[i] + 0j
+        acc[i] = d[i] + 0j
+    for p in range(4):
+        _matvec(adz, a, b)
+        for i in range(6):
+            acc[i] += f[p] * b[i]
+            a[i] = b[i]
+    out = np.empty(6)
+    for i in range(6):
+        out[i] = acc[i].imag / _CSTEP
+    return out
+
+
+@_njit
+def _Ad(g, out, inverse):  # noqa: ANN001, ANN202 - Ad_g or Ad_g⁻¹ of a 4x4 pose into out (6, 6)
+    R = np.empty((3, 3))
+    p = np.empty(3)
+    if inverse:
+        for i in range(3):
+            for j in range(3):
+                R[i, j] = g[j, i]
+        for i in range(3):
+            p[i] = -(R[i, 0] * g[0, 3] + R[i, 1] * g[1, 3] + R[i, 2] * g[2, 3])
+    else:
+        for i in range(3):
+            for j in range(3):
+                R[i, j] = g[i, j]
+            p[i] = g[i, 3]
+    for i in range(6):
+        for j in range(6):
+            out[i, j] = 0.0
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = R[i, j]
+            out[i + 3, j + 3] = R[i, j]
+    # lower-left p~ R
+    P = np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
+    for i in range(3):
+        for j in range(3):
+            out[i + 3, j] = P[i, 0] * R[0, j] + P[i, 1] * R[1, j] + P[i, 2] * R[2, j]
+
+
+@_njit
+def dynamics_kernel(  # noqa: ANN201, PLR0913, PLR0915 - one flat kernel on purpose
+    q, qd, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, grav, K, D, xs, Phi_a, d_a, dp_a, W_a, sign, y_ref
+):
+    """(M, bias, A, y) of a linear-basis rod; arguments are the `Rod`'s precomputed arrays."""
+    I = h.size
+    n = q.size
+    exp_table = _EXP_COEFFS
+    tan_table = _TAN_COEFFS
+    M = np.zeros((n, n))
+    bias = np.zeros(n)
+    _mv_add(K, q, bias)
+    _mv_add(D, qd, bias)
+    g = g0.copy()
+    S = np.zeros((6, n))
+    Sq = np.zeros(6)
+    Sd = np.zeros(6)
+    eta = np.zeros(6)
+    ad1 = np.empty((6, 6))
+    ad2 = np.empty((6, 6))
+    AdG = np.empty((6, 6))
+    Ainv = np.empty((6, 6))
+    Psi = np.empty((6, n))
+    T = np.empty((6, 6))
+    xi1 = np.empty(6)
+    xi2 = np.empty(6)
+    xd1 = np.empty(6)
+    xd2 = np.empty(6)
+    Om = np.empty(6)
+    tmp = np.empty(6)
+    ada = np.empty((6, 6))
+    A2 = np.empty((6, 6))
+    A3 = np.empty((6, 6))
+    A4 = np.empty((6, 6))
+    TPsi = np.empty((6, n))
+    Omd = np.empty(6)
+    TOmd = np.empty(6)
+    inner = np.empty(6)
+    gn = np.empty((4, 4))
+    J = np.empty((6, n))
+    Jdq = np.empty(6)
+    for k in range(I):
+        hk = h[k]
+        for a in range(6):
+            s1 = xs[a]
+            s2 = xs[a]
+            v1 = 0.0
+            v2 = 0.0
+            for j in range(n):
+                s1 += Phi1[k, a, j] * q[j]
+                s2 += Phi2[k, a, j] * q[j]
+                v1 += Phi1[k, a, j] * qd[j]
+                v2 += Phi2[k, a, j] * qd[j]
+            xi1[a], xi2[a], xd1[a], xd2[a] = s1, s2, v1, v2
+        _ad(xi1, ad1)
+        _ad(xi2, ad2)
+        c = _C4 * hk * hk
+        _matvec(ad1, xi2, tmp)
+        for a in range(6):
+            Om[a] = 0.5 * hk * (xi1[a] + xi2[a]) + c * tmp[a]
+        for a in range(6):
+            for j in range(n):
+                acc = 0.5 * hk * (Phi1[k, a, j] + Phi2[k, a, j])
+                for b in range(6):
+                    acc += c * (ad1[a, b] * Phi2[k, b, j] - ad2[a, b] * Phi1[k, b, j])
+                Psi[a, j] = acc
+        # exponential
+        w0, w1, w2 = Om[0], Om[1], Om[2]
+        s = w0 * w0 + w1 * w1 + w2 * w2
+        fe = _coeffs(s + 0j, exp_table, 0)
+        fa, fb, fc = fe[0].real, fe[1].real, fe[2].real
+        W = np.array([[0.0, -w2, w1], [w2, 0.0, -w0], [-w1, w0, 0.0]])
+        W2 = W @ W
+        E = np.eye(4)
+        for i in range(3):
+            for j in range(3):
+                E[i, j] += fa * W[i, j] + fb * W2[i, j]
+            E[i, 3] = Om[3 + i]
+            for j in range(3):
+                E[i, 3] += (fb * W[i, j] + fc * W2[i, j]) * Om[3 + j]
+        # tangent operator
+        ft = _coeffs(s + 0j, tan_table, 1)
+        _ad(Om, ada)
+        _mm(ada, ada, A2)
+        _mm(A2, ada, A3)
+        _mm(A2, A2, A4)
+        f1, f2, f3, f4 = ft[0].real, ft[1].real, ft[2].real, ft[3].real
+        for i in range(6):
+            for j in range(6):
+                T[i, j] = f1 * ada[i, j] + f2 * A2[i, j] + f3 * A3[i, j] + f4 * A4[i, j]
+            T[i, i] += 1.0
+        _Ad(g, AdG, False)
+        _mm(T, Psi, TPsi)
+        _mm_add(AdG, TPsi, S)
+        _matvec(Psi, qd, Omd)
+        _matvec(T, Omd, TOmd)
+        # ad_{η_k} T Ω̇ with η_k the body twist at the interval start (eta holds it)
+        _ad(eta, ad1)
+        dT = _dT_apply(Om, Omd, tan_table)
+        _matvec(ad1, TOmd, inner)
+        _ad(xd1, ad2)
+        _matvec(ad2, xd2, tmp)
+        for a in range(6):
+            tmp[a] *= 2.0 * c
+            inner[a] += dT[a]
+        _mv_add(T, tmp, inner)
+        _mv_add(AdG, TOmd, Sq)
+        _mv_add(AdG, inner, Sd)
+        _mm(g, E, gn)
+        for i in range(4):
+            for j in range(4):
+                g[i, j] = gn[i, j]
+        _Ad(g, Ainv, True)
+        _matvec(Ainv, Sq, eta)
+        if is_gauss[k + 1]:
+            _mm(Ainv, S, J)
+            _matvec(Ainv, Sd, Jdq)
+            wk = w_node[k + 1]
+            Msk = Ms_node[k + 1]
+            f = np.empty(6)
+            Meta = np.empty(6)
+            for a in range(6):
+                Meta[a] = Msk[a] * eta[a]
+            # ad_ηᵀ (M_s η): (m × ω + f × v; f × ω)
+            co = np.empty(6)
+            co[0] = Meta[1] * eta[2] - Meta[2] * eta[1] + Meta[4] * eta[5] - Meta[5] * eta[4]
+            co[1] = Meta[2] * eta[0] - Meta[0] * eta[2] + Meta[5] * eta[3] - Meta[3] * eta[5]
+            co[2] = Meta[0] * eta[1] - Meta[1] * eta[0] + Meta[3] * eta[4] - Meta[4] * eta[3]
+            co[3] = Meta[4] * eta[2] - Meta[5] * eta[1]
+            co[4] = Meta[5] * eta[0] - Meta[3] * eta[2]
+            co[5] = Meta[3] * eta[1] - Meta[4] * eta[0]
+            for a in range(6):
+                f[a] = wk * (Msk[a] * Jdq[a] - co[a])
+            # gravity: (0; ρA Rᵀ g_vec)
+            for a in range(3):
+                f[3 + a] -= wk * Msk[3] * (g[0, a] * grav[0] + g[1, a] * grav[1] + g[2, a] * grav[2])
+            for i in range(n):
+                acc = 0.0
+                for a in range(6):
+                    acc += J[a, i] * f[a]
+                bias[i] += acc
+            for i in range(n):
+                for j in range(i, n):
+                    acc = 0.0
+                    for a in range(6):
+                        acc += J[a, i] * Msk[a] * J[a, j]
+                    M[i, j] += wk * acc
+    for i in range(n):
+        for j in range(i):
+            M[i, j] = M[j, i]
+    # actuation
+    m = W_a.shape[0]
+    P = Phi_a.shape[0]
+    A = np.zeros((n, m))
+    Lw = np.zeros(m)
+    if m > 0:
+        G = np.empty((n, P))
+        for p in range(P):
+            xi = np.empty(6)
+            for a in range(6):
+                acc = xs[a]
+                for j in range(n):
+                    acc += Phi_a[p, a, j] * q[j]
+                xi[a] = acc
+            d = d_a[p]
+            tau = np.empty(3)
+            tau[0] = xi[3] + dp_a[p, 0] + xi[1] * d[2] - xi[2] * d[1]
+            tau[1] = xi[4] + dp_a[p, 1] + xi[2] * d[0] - xi[0] * d[2]
+            tau[2] = xi[5] + dp_a[p, 2] + xi[0] * d[1] - xi[1] * d[0]
+            nrm = math.sqrt(tau[0] ** 2 + tau[1] ** 2 + tau[2] ** 2)
+            t = tau / nrm
+            phi = np.empty(6)
+            phi[0] = d[1] * t[2] - d[2] * t[1]
+            phi[1] = d[2] * t[0] - d[0] * t[2]
+            phi[2] = d[0] * t[1] - d[1] * t[0]
+            phi[3], phi[4], phi[5] = t[0], t[1], t[2]
+            for j in range(n):
+                acc = 0.0
+                for a in range(6):
+                    acc += Phi_a[p, a, j] * phi[a]
+                G[j, p] = acc
+            for i in range(m):
+                Lw[i] += W_a[i, p] * nrm
+        for i in range(m):
+            for j in range(n):
+                acc = 0.0
+                for p in range(P):
+                    acc += G[j, p] * W_a[i, p]
+                A[j, i] = sign[i] * acc
+    y = sign * (Lw - y_ref)
+    return M, bias, A, y

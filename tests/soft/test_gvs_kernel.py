@@ -1,0 +1,37 @@
+"""The compiled kernel (numba) and the numpy path of Rod.dynamics agree to round-off."""
+
+import numpy as np
+import pytest
+from gvs_helpers import build_rod, build_system, load_conf, random_q, rod_cfg, tendon
+
+from collocate.soft import kernel
+from collocate.system import ModelError
+
+
+@pytest.mark.parametrize("name", ["soft_arm", "uniform_rod", "fluidic_rod", "no_actuator"])
+def test_backends_agree(name):
+    cfg = rod_cfg({"torsion": 1, "bend_y": 2, "stretch": 0}, gravity=(0.3, -1, -9.81)) if name == "no_actuator" else load_conf("system", name)
+    if not kernel.available():
+        # without numba "auto" falls back to numpy and asking for numba is an error
+        assert build_rod(cfg).backend == "numpy"
+        cfg = {**cfg, "backend": "numba"}
+        with pytest.raises(ModelError, match="numba"):
+            build_rod(cfg)
+        return
+    s = build_system(cfg)
+    rod = s.extras["rod"]()
+    assert rod.backend == "numba"
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        q = random_q(s, rng, 0.8)
+        qd = rng.normal(size=s.n) * np.abs(s.domain).max(axis=1)
+        fast, ref = rod.dynamics(q, qd), rod.dynamics_numpy(q, qd)
+        for a, b in zip(fast, ref):
+            assert a.shape == b.shape
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * np.abs(b).max(initial=0.0))
+        np.testing.assert_array_equal(fast.M, fast.M.T)
+
+
+def test_backend_option_numpy_is_honoured():
+    cfg = {**rod_cfg({"bend_y": 1}, actuators=[tendon(0.005, 0.0)]), "backend": "numpy"}
+    assert build_rod(cfg).backend == "numpy"
