@@ -162,9 +162,10 @@ class ColumnCheck:
 class RankReport:
     """Rank of A(q) at the reference and at sampled configurations.
 
-    Rank is decided on the equilibrated matrix Ã = diag(s) A diag(1/‖(diag(s) A)_i‖), with s the
-    domain widths, so that coordinates and inputs of different units are comparable (row and column
-    scalings do not change the rank). The raw singular values of A are reported as well.
+    Rank is decided on the equilibrated matrix Ã = diag(s) A diag(1/c), with s the domain widths and
+    c_i the largest norm of column i of diag(s) A over reference and samples, so that coordinates and
+    inputs of different units are comparable (fixed row and column scalings do not change the rank).
+    The raw singular values of A are reported as well.
 
     Attributes
     ----------
@@ -459,11 +460,20 @@ def _A(system: System, q: Array) -> Array:
     return A.reshape(system.n, system.m)
 
 
-def equilibrate(A: Array, scale: Array) -> Array:
-    """Ã = diag(scale) A with unit-norm columns (zero columns stay zero); rank(Ã) = rank(A)."""
-    As = scale[:, None] * A
-    norms = np.linalg.norm(As, axis=0)
-    return As / np.where(norms > 0.0, norms, 1.0)
+def equilibrate(A: Array, scale: Array, col_scale: Array) -> Array:
+    """Ã = diag(scale) A diag(1/col_scale); rank(Ã) = rank(A).
+
+    The column scales are fixed (not per configuration), so a column that vanishes at some q still
+    shows up as small there.
+    """
+    return (scale[:, None] * A) / col_scale[None, :]
+
+
+def column_scale(system: System, points: Array) -> Array:
+    """Largest norm of each column of diag(s) A over ``points`` (1 for columns vanishing everywhere)."""
+    scale = domain_scale(system.domain)
+    norms = np.max([np.linalg.norm(scale[:, None] * _A(system, q), axis=0) for q in points], axis=0)
+    return np.where(norms > 0.0, norms, 1.0)
 
 
 def _ratio(M: Array) -> tuple[float, float, float]:
@@ -478,11 +488,13 @@ def rank_report(system: System, samples: Array, rtol: float = RANK_RTOL) -> Rank
     """Rank and singular values of A at q* and at ``samples`` (see :class:`RankReport`)."""
     scale = domain_scale(system.domain)
     r = min(system.n, system.m)
+    all_q = np.vstack([np.asarray(system.reference, float)[None, :], samples])
+    cs = column_scale(system, all_q)
 
     def one(q: Array) -> tuple[float, float, float, int]:
         A = _A(system, q)
         smin, smax, _ = _ratio(A)
-        s_eq = np.linalg.svd(equilibrate(A, scale), compute_uv=False)
+        s_eq = np.linalg.svd(equilibrate(A, scale, cs), compute_uv=False)
         ratio = float(s_eq[-1] / s_eq[0]) if s_eq[0] > 0.0 else 0.0
         rank = int(np.sum(s_eq > rtol * s_eq[0])) if s_eq[0] > 0.0 else 0
         return smin, smax, ratio, rank
@@ -493,7 +505,6 @@ def rank_report(system: System, samples: Array, rtol: float = RANK_RTOL) -> Rank
     smax = np.array([x[1] for x in rows])
     ratio = np.array([x[2] for x in rows])
     ranks = np.array([x[3] for x in rows], dtype=int)
-    all_q = np.vstack([np.asarray(system.reference, float)[None, :], samples])
     all_smin = np.concatenate([[ref[0]], smin])
     all_ratio = np.concatenate([[ref[2]], ratio])
     return RankReport(
@@ -605,7 +616,8 @@ def select_independent_columns(
     keeps that value above ``rtol``.
     """
     scale = domain_scale(system.domain)
-    mats = [equilibrate(_A(system, q), scale) for q in points]
+    cs = column_scale(system, points)
+    mats = [equilibrate(_A(system, q), scale, cs) for q in points]
     chosen: list[int] = []
     while len(chosen) < system.n:
         best, best_score = None, -1.0
@@ -622,16 +634,22 @@ def select_independent_columns(
 
 
 def select_actuated_rows(system: System, q: Array) -> tuple[int, ...]:
-    """m independent rows of A (Thm. 2, eq. (9)) by QR with column pivoting of the equilibrated Aᵀ at q."""
-    At = equilibrate(_A(system, q), domain_scale(system.domain)).T  # (m, n)
+    """m independent rows of A (Thm. 2, eq. (9)) by QR with column pivoting of the equilibrated Aᵀ at q.
+
+    Rows are scaled by the domain widths (so rows of coordinates in different units compare as
+    energies per unit input) and columns to unit norm at q.
+    """
+    As = domain_scale(system.domain)[:, None] * _A(system, q)
+    norms = np.linalg.norm(As, axis=0)
+    At = (As / np.where(norms > 0.0, norms, 1.0)).T  # (m, n)
     _, _, piv = scipy.linalg.qr(At, pivoting=True, mode="economic")
     return tuple(sorted(int(p) for p in piv[: system.m]))
 
 
-def _square_block(system: System, q: Array, rows: Sequence[int], cols: Sequence[int], scaled: bool) -> Array:
+def _square_block(system: System, q: Array, rows: Sequence[int], cols: Sequence[int], col_scale: Array | None) -> Array:
     A = _A(system, q)
-    if scaled:
-        A = equilibrate(A, domain_scale(system.domain))
+    if col_scale is not None:
+        A = equilibrate(A, domain_scale(system.domain), col_scale)
     return A[np.ix_(list(rows), list(cols))]
 
 
@@ -814,9 +832,10 @@ def check_system(
     unact = tuple(k for k in range(n) if k not in rows)
     cols_a = selected if len(selected) == min(n, m) else tuple(range(min(n, m)))
     block_rows = rows if m <= n else tuple(range(n))
-    A_a_cond = _cond(_square_block(system, row_point, block_rows, cols_a, scaled=False))
-    A_a_cond_s = _cond(_square_block(system, row_point, block_rows, cols_a, scaled=True))
-    worst = max((_cond(_square_block(system, q, block_rows, cols_a, scaled=True)) for q in Q), default=A_a_cond_s)
+    cs = column_scale(system, points)
+    A_a_cond = _cond(_square_block(system, row_point, block_rows, cols_a, None))
+    A_a_cond_s = _cond(_square_block(system, row_point, block_rows, cols_a, cs))
+    worst = max((_cond(_square_block(system, q, block_rows, cols_a, cs)) for q in Q), default=A_a_cond_s)
     timings.append(("partition", time.perf_counter() - t0))
 
     return CheckResult(
