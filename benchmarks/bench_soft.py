@@ -23,6 +23,7 @@ import numpy as np
 import yaml
 
 from collocate.integrate import integrate
+from collocate.soft import kernel
 from collocate.systems import build_system
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -47,8 +48,9 @@ def _table(title: str, header: list[str], rows: list[list[str]]) -> None:
         print("  ".join(c.rjust(w) for c, w in zip(r, widths)))
 
 
-def _rod_cfg(order: int, gauss: int, segments: int = 1, tendons: int = 2) -> dict:
+def _rod_cfg(order: int, gauss: int, segments: int = 1, tendons: int = 2, backend: str = "auto") -> dict:
     return {
+        "backend": backend,
         "factory": "gvs",
         "name": f"rod_p{order}_g{gauss}",
         "material": {"density": 680.0, "young": 8.88e5, "poisson": 0.5, "viscosity": 1.0e4},
@@ -62,8 +64,9 @@ def _rod_cfg(order: int, gauss: int, segments: int = 1, tendons: int = 2) -> dic
     }
 
 
-def bench_dynamics(repeats: int, inner: int) -> None:
-    arm = build_system(yaml.safe_load((CONF / "system" / "soft_arm.yaml").read_text()))
+def bench_dynamics(repeats: int, inner: int, backend: str) -> None:
+    cfg = yaml.safe_load((CONF / "system" / "soft_arm.yaml").read_text())
+    arm = build_system({**cfg, "backend": backend})
     rng = np.random.default_rng(0)
     q = rng.uniform(arm.domain[:, 0], arm.domain[:, 1]) * 0.3
     qd = rng.normal(size=arm.n)
@@ -84,7 +87,7 @@ def bench_dynamics(repeats: int, inner: int) -> None:
             runs.append((time.perf_counter() - t) / inner)
         parts.append([label, f"{statistics.median(runs) * 1e6:.0f}"])
     _table(
-        f"soft_arm dynamics (n = {arm.n}, m = {arm.m}, {rod.X_gauss.size} Gauss points, {rod.h.size} Magnus steps)",
+        f"[{rod.backend}] soft_arm (n = {arm.n}, m = {arm.m}, {rod.X_gauss.size} Gauss points, {rod.h.size} Magnus steps)",
         ["call", "µs (median)"],
         [["dynamics(q, q̇)", f"{t_dyn * 1e6:.0f}"], *parts],
     )
@@ -92,16 +95,17 @@ def bench_dynamics(repeats: int, inner: int) -> None:
 
     rows = []
     for order in (0, 1, 2, 3, 5):
-        s = build_system(_rod_cfg(order, 6))
+        s = build_system(_rod_cfg(order, 6, backend=backend))
         rows.append([str(s.n), "6", f"{_median_eval(s, np.full(s.n, 0.1), np.full(s.n, 0.2), repeats, inner) * 1e6:.0f}"])
     for gauss in (3, 6, 12, 24):
-        s = build_system(_rod_cfg(2, gauss))
+        s = build_system(_rod_cfg(2, gauss, backend=backend))
         rows.append([str(s.n), str(gauss), f"{_median_eval(s, np.full(s.n, 0.1), np.full(s.n, 0.2), repeats, inner) * 1e6:.0f}"])
-    _table("cost growth (uniform rod, Legendre on 4 modes, 2 tendons)", ["n", "Gauss pts", "µs / dynamics"], rows)
+    _table(f"[{rod.backend}] cost growth (uniform rod, Legendre on 4 modes, 2 tendons)", ["n", "Gauss pts", "µs / dynamics"], rows)
 
 
-def bench_simulation(methods: list[str], rtol: float, atol: float) -> None:
-    s = build_system(_rod_cfg(1, 5, segments=2))
+def bench_simulation(methods: list[str], rtol: float, atol: float, backend: str) -> None:
+    s = build_system(_rod_cfg(1, 5, segments=2, backend=backend))
+    s.dynamics(np.zeros(s.n), np.zeros(s.n))  # compile/load the kernel outside the timing
     assert s.n == 16
     u = np.array([1.0, 0.5])
     rows, last = [], None
@@ -112,7 +116,8 @@ def bench_simulation(methods: list[str], rtol: float, atol: float) -> None:
         )
         last = tr if last is None else last
     _table(
-        f"3-s open-loop simulation, two-segment rod n = {s.n}, 2 tendons (u = {u.tolist()} N), rtol {rtol:g}, atol {atol:g}",
+        f"[{s.extras['rod']().backend}] 3-s open-loop simulation from rest, two-segment rod n = {s.n}, "
+        f"2 straight tendons (u = {u.tolist()} N), rtol {rtol:g}, atol {atol:g}",
         ["solver", "status", "wall s", "steps", "nfev", "njev", "nlu", "jac dyn evals"],
         rows,
     )
@@ -126,7 +131,7 @@ def bench_simulation(methods: list[str], rtol: float, atol: float) -> None:
     out = io.StringIO()
     pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(8)
     print(f"\nprofile of the {methods[0]} run (top 8 by own time):")
-    print("\n".join(line for line in out.getvalue().splitlines() if line.strip())[-1400:])
+    print("\n".join(line for line in out.getvalue().splitlines() if line.strip()))
 
 
 def main() -> None:
@@ -134,8 +139,11 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="fewer repeats")
     args = ap.parse_args()
     repeats, inner = (3, 50) if args.quick else (7, 200)
-    bench_dynamics(repeats, inner)
-    bench_simulation(["BDF", "Radau"], rtol=1e-6, atol=1e-8)
+    backends = ["numba", "numpy"] if kernel.available() else ["numpy"]
+    for backend in backends:
+        bench_dynamics(repeats, inner, backend)
+    for backend in backends:
+        bench_simulation(["BDF", "Radau"], rtol=1e-6, atol=1e-8, backend=backend)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,8 @@
 """Invariants along trajectories: energy conservation without damping and input, and the power balance
 Ḣ = q̇ᵀ A u − q̇ᵀ D q̇ (Property 1) with both; plus the generic integrator on an analytic oscillator."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from gvs_helpers import build_system, rod_cfg, tendon
@@ -96,3 +98,21 @@ def test_integrator_stops_on_nan_and_on_callback():
     assert tr.status == "nan" and tr.t[-1] < 2.0
     tr = integrate(s, lambda t, q, qd: np.zeros(1), [1.0], [0.0], (0, 2), callback=lambda t, q, qd: t > 0.3)
     assert tr.status == "stopped" and 0.3 < tr.t[-1] < 2.0
+
+
+def test_energy_conserved_for_nonlinear_pcc_map(pcc_soft):
+    """The PCC map's Coriolis term (J̇_φ q̇ from its second derivatives) conserves energy too."""
+    s = pcc_soft
+    rod = s.extras["rod"]()
+
+    def undamped_dynamics(q, qd):
+        d = rod.dynamics(q, qd)
+        return d._replace(bias=d.bias - rod.damping_matrix(q) @ qd)
+
+    undamped = replace(s, dynamics=undamped_dynamics)
+    q0 = np.array([0.6, 0.4, 0.002, -0.5, 1.2, -0.001])
+    qd0 = np.array([0.5, 1.0, 0.0, -1.0, 2.0, 0.0])
+    zero = lambda t, q, qd: np.zeros(3)  # noqa: E731
+    t, q, qd = _reference(undamped, zero, q0, qd0, 0.2, np.linspace(0, 0.2, 5), 1e-9)
+    H = np.array([_energy(s, a, b) for a, b in zip(q, qd)])
+    assert np.abs(H - H[0]).max() <= 1e-6 * abs(H[0])

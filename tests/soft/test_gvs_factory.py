@@ -95,3 +95,13 @@ def test_config_errors_are_model_errors():
     cfg = rod_cfg({"bend_y": 1}, actuators=[{"span": [0.3, 0.1]}])
     with pytest.raises(ModelError, match="span"):
         build_system(cfg)
+
+
+def test_factory_accepts_omegaconf_nodes():
+    from omegaconf import OmegaConf
+
+    plain = build_system(load_conf("system", "uniform_rod"), load_conf("actuation", "helical_pair"))
+    node = build_system(OmegaConf.create(load_conf("system", "uniform_rod")), OmegaConf.create(load_conf("actuation", "helical_pair")))
+    q = np.linspace(-0.3, 0.3, plain.n)
+    np.testing.assert_array_equal(node.actuation_matrix(q), plain.actuation_matrix(q))
+    assert node.coordinates == plain.coordinates and "helical_pair" in node.description
