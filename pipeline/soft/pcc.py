@@ -55,13 +55,13 @@ class PCCMap:
         X = np.atleast_1d(np.asarray(X, dtype=float))
         idx = segment_of(self.segments, X)
         ell = np.array([s.length for s in self.segments])[idx]
-        Q = np.asarray(q, dtype=float).reshape(-1, 3)[idx]
+        Q = np.asarray(q).reshape(-1, 3)[idx]  # real, or complex for complex-step derivatives
         return idx, ell, Q[:, 0], Q[:, 1], Q[:, 2]
 
     def xi(self, X: Array, q: Array) -> Array:
         """ξ (p, 6), ξ* included."""
         _, ell, kap, phi, dl = self._split(X, q)
-        out = np.tile(XI_STAR, (ell.size, 1))
+        out = np.tile(XI_STAR.astype(np.result_type(kap, float)), (ell.size, 1))
         out[:, 1] = -kap * np.sin(phi) / ell
         out[:, 2] = kap * np.cos(phi) / ell
         out[:, 3] += dl / ell
@@ -71,7 +71,7 @@ class PCCMap:
         """J_φ = ∂ξ/∂q (p, 6, n)."""
         idx, ell, kap, phi, _ = self._split(X, q)
         p = ell.size
-        out = np.zeros((p, 6, self.n))
+        out = np.zeros((p, 6, self.n), dtype=np.result_type(kap, float))
         r = np.arange(p)
         s, c = np.sin(phi), np.cos(phi)
         out[r, 1, 3 * idx] = -s / ell
@@ -84,10 +84,10 @@ class PCCMap:
     def second(self, X: Array, q: Array, qdot: Array) -> Array:
         """J̇_φ q̇ = Σ_ab ∂²ξ/∂q_a∂q_b q̇_a q̇_b (p, 6)."""
         idx, ell, kap, phi, _ = self._split(X, q)
-        Qd = np.asarray(qdot, dtype=float).reshape(-1, 3)[idx]
+        Qd = np.asarray(qdot).reshape(-1, 3)[idx]
         kd, pd = Qd[:, 0], Qd[:, 1]
         s, c = np.sin(phi), np.cos(phi)
-        out = np.zeros((ell.size, 6))
+        out = np.zeros((ell.size, 6), dtype=np.result_type(kap, Qd, float))
         out[:, 1] = (-2.0 * kd * pd * c + kap * pd**2 * s) / ell
         out[:, 2] = (-2.0 * kd * pd * s - kap * pd**2 * c) / ell
         return out

@@ -307,6 +307,46 @@ class Rod:
         Jdq = np.einsum("gab,gb->ga", AdinvG, Sd[gi - 1])
         return Kinematics(g, J, eta, Jdq, J_tip)
 
+    def jacobian_dot(self, q: Array, qdot: Array) -> Array:
+        """J̇(X, q, q̇) at the Gauss points, (G, 6, n) (the matrix; `kinematics` gives J̇ q̇ cheaper).
+
+        J̇_k = Ad_{g_k}⁻¹ Ṡ_k − ad_{η_k} J_k with Ṡ_{k+1} = Ṡ_k + Ad_{g_k}(ad_{η_k} T_k Ψ_k + Ṫ_k Ψ_k + T_k Ψ̇_k);
+        Ṫ and J̇_φ by the complex step (exact to round-off for analytic maps).
+        """
+        q = np.asarray(q, dtype=float)
+        qdot = np.asarray(qdot, dtype=float)
+        eps = _CSTEP
+        xi1, J1 = self._strain("z1", q)
+        xi2, J2 = self._strain("z2", q)
+        if self.strain.linear:
+            Jd1 = np.zeros_like(J1)
+            Jd2 = np.zeros_like(J2)
+        else:
+            Jd1 = self.strain.jac(self.Z[:, 0], q + 1j * eps * qdot).imag / eps
+            Jd2 = self.strain.jac(self.Z[:, 1], q + 1j * eps * qdot).imag / eps
+        xid1, xid2 = J1 @ qdot, J2 @ qdot
+        h2 = (self.h / 2)[:, None, None]
+        ch2 = (_C4 * self.h**2)[:, None, None]
+        Om = h2[:, :, 0] * (xi1 + xi2) + ch2[:, :, 0] * ad_vec(xi1, xi2)
+        Psi = h2 * (J1 + J2) + ch2 * (ad(xi1) @ J2 - ad(xi2) @ J1)
+        Psid = h2 * (Jd1 + Jd2) + ch2 * (ad(xid1) @ J2 + ad(xi1) @ Jd2 - ad(xid2) @ J1 - ad(xi2) @ Jd1)
+        Omd = Psi @ qdot
+        T = tangent_se3(Om)
+        Tdot = tangent_se3(Om + 1j * eps * Omd).imag / eps
+        kin = self.kinematics(q, qdot)
+        g = kin.g
+        I = self.h.size
+        AdG = Ad(g[:-1, :3, :3], g[:-1, :3, 3])
+        Sq = np.cumsum(np.einsum("kab,kb->ka", AdG, np.einsum("kab,kb->ka", T, Omd)), axis=0)
+        eta_start = np.zeros((I, 6))
+        if I > 1:
+            eta_start[1:] = np.einsum("kab,kb->ka", Ad_inv(g[1:-1, :3, :3], g[1:-1, :3, 3]), Sq[:-1])
+        TPsi = T @ Psi
+        Sdot = np.cumsum(AdG @ (ad(eta_start) @ TPsi + Tdot @ Psi + T @ Psid), axis=0)
+        gi = self.gauss_idx
+        AdinvG = Ad_inv(g[gi, :3, :3], g[gi, :3, 3])
+        return AdinvG @ Sdot[gi - 1] - ad(kin.eta) @ kin.J
+
     def poses(self, q: Array, X: Array) -> Array:
         """Poses g(X) (k, 4, 4) at arbitrary abscissae X ∈ [0, L] (one partial Magnus step from a node)."""
         q = np.asarray(q, dtype=float)

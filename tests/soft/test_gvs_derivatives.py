@@ -116,3 +116,17 @@ def test_shipped_soft_arm_dimensions(soft_arm):
     q = random_q(soft_arm, np.random.default_rng(0))
     np.testing.assert_allclose(swapped.dynamics(q, q).M, soft_arm.dynamics(q, q).M, rtol=0, atol=0)
     np.testing.assert_allclose(swapped.actuation_matrix(q), soft_arm.actuation_matrix(q)[:, 6:], rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("which", ["all_routings", "pcc_soft"])
+def test_jacobian_dot_matrix(which, pcc_soft):
+    s = {"all_routings": _all_routings_rod, "pcc_soft": lambda: pcc_soft}[which]()
+    rod = s.extras["rod"]()
+    rng = np.random.default_rng(12)
+    q = random_q(s, rng)
+    qd = rng.normal(size=s.n) * np.abs(s.domain).max(axis=1)
+    Jdot = rod.jacobian_dot(q, qd)
+    ref = fd(lambda x: rod.kinematics(x).J.reshape(-1), q, direction=qd, h=1e-5).reshape(Jdot.shape)
+    assert np.abs(Jdot - ref).max() / np.abs(ref).max() <= 1e-7
+    kin = rod.kinematics(q, qd)
+    np.testing.assert_allclose(np.einsum("gai,i->ga", Jdot, qd), kin.Jdot_qdot, rtol=0, atol=1e-12 * np.abs(kin.Jdot_qdot).max())
