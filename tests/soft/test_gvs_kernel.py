@@ -10,7 +10,10 @@ from collocate.system import ModelError
 
 @pytest.mark.parametrize("name", ["soft_arm", "uniform_rod", "fluidic_rod", "no_actuator"])
 def test_backends_agree(name):
-    cfg = rod_cfg({"torsion": 1, "bend_y": 2, "stretch": 0}, gravity=(0.3, -1, -9.81)) if name == "no_actuator" else load_conf("system", name)
+    if name == "no_actuator":  # also: gravity off-axis and a rotated, shifted base
+        cfg = {**rod_cfg({"torsion": 1, "bend_y": 2, "stretch": 0}, gravity=(0.3, -1, -9.81)), "base": {"position": [0.1, 0, 2], "rpy_deg": [10, -30, 45]}}
+    else:
+        cfg = load_conf("system", name)
     if not kernel.available():
         # without numba "auto" falls back to numpy and asking for numba is an error
         assert build_rod(cfg).backend == "numpy"
