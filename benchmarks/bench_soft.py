@@ -103,22 +103,27 @@ def bench_dynamics(repeats: int, inner: int, backend: str) -> None:
     _table(f"[{rod.backend}] cost growth (uniform rod, Legendre on 4 modes, 2 tendons)", ["n", "Gauss pts", "µs / dynamics"], rows)
 
 
-def bench_simulation(methods: list[str], rtol: float, atol: float, backend: str) -> None:
+def bench_simulation(methods: list[str], rtol: float, atol: float, backend: str, repeats: int) -> None:
     s = build_system(_rod_cfg(1, 5, segments=2, backend=backend))
     s.dynamics(np.zeros(s.n), np.zeros(s.n))  # compile/load the kernel outside the timing
     assert s.n == 16
     u = np.array([1.0, 0.5])
     rows, last = [], None
     for method in methods:
-        tr = integrate(s, lambda t, q, qd: u, np.zeros(s.n), np.zeros(s.n), (0.0, 3.0), method=method, rtol=rtol, atol=atol)
+        runs = [
+            integrate(s, lambda t, q, qd: u, np.zeros(s.n), np.zeros(s.n), (0.0, 3.0), method=method, rtol=rtol, atol=atol)
+            for _ in range(repeats)
+        ]
+        tr = runs[0]
+        wall = statistics.median(r.wall_time for r in runs)
         rows.append(
-            [method, tr.status, f"{tr.wall_time:.2f}", str(tr.steps), str(tr.nfev), str(tr.njev), str(tr.nlu), str(tr.jac_fev)]
+            [method, tr.status, f"{wall:.2f}", str(tr.steps), str(tr.nfev), str(tr.njev), str(tr.nlu), str(tr.jac_fev)]
         )
         last = tr if last is None else last
     _table(
         f"[{s.extras['rod']().backend}] 3-s open-loop simulation from rest, two-segment rod n = {s.n}, "
         f"2 straight tendons (u = {u.tolist()} N), rtol {rtol:g}, atol {atol:g}",
-        ["solver", "status", "wall s", "steps", "nfev", "njev", "nlu", "jac dyn evals"],
+        ["solver", "status", f"wall s (median of {repeats})", "steps", "nfev", "njev", "nlu", "jac dyn evals"],
         rows,
     )
     best = min(float(r[2]) for r in rows)
@@ -143,7 +148,7 @@ def main() -> None:
     for backend in backends:
         bench_dynamics(repeats, inner, backend)
     for backend in backends:
-        bench_simulation(["BDF", "Radau"], rtol=1e-6, atol=1e-8, backend=backend)
+        bench_simulation(["BDF", "Radau"], rtol=1e-6, atol=1e-8, backend=backend, repeats=1 if args.quick else 3)
 
 
 if __name__ == "__main__":
