@@ -55,6 +55,9 @@ from collocate.system import System
 
 Array = np.ndarray
 
+#: Seconds allowed for solving det J_h = 0 (a report item; never worth the synthesis' whole budget).
+SOLVE_BUDGET = 0.5
+
 
 class NotCollocatedError(ValueError):
     """The system fails the integrability check; the message names the failing columns."""
@@ -420,15 +423,22 @@ def _integrate_columns(A: sp.Matrix, cols: Sequence[int], q: Sequence[sp.Symbol]
     return [staircase_integral([A[k, i] for k in range(A.rows)], q, q_star) for i in cols]
 
 
-def _simplify_and_solve(det: sp.Expr, q: Sequence[sp.Symbol]) -> tuple[sp.Expr, tuple[sp.Eq, ...] | None]:
-    """Simplify det J_h and solve det = 0 factor by factor (worker)."""
+def _simplify_det(det: sp.Expr) -> sp.Expr:
+    """Simplified det J_h (worker)."""
     # expand + trigsimp first: ~10 times faster than simplify on Berkowitz determinants of
     # trigonometric matrices (0.7 s against 5.4 s for Ex. 5 with the paper's θ_u).
     det_s = sp.trigsimp(sp.expand(det))
     if sp.count_ops(det_s) > 40:
         det_s = sp.simplify(det_s)
     try:
-        det_s = sp.factor(det_s)
+        return sp.factor(det_s)
+    except sp.PolynomialError:
+        return det_s
+
+
+def _solve_det(det_s: sp.Expr, q: Sequence[sp.Symbol]) -> tuple[sp.Eq, ...]:
+    """Solutions of det J_h = 0, factor by factor, each for its first coordinate (worker)."""
+    try:
         factors = [f for f, _mult in sp.factor_list(det_s)[1]]
     except sp.PolynomialError:  # not a polynomial in its generators (e.g. sqrt·sin): use the product
         factors = list(sp.Mul.make_args(det_s))
@@ -445,7 +455,7 @@ def _simplify_and_solve(det: sp.Expr, q: Sequence[sp.Symbol]) -> tuple[sp.Expr, 
         except NotImplementedError:
             continue
         zeros.extend(sp.Eq(x, sol) for sol in solutions)
-    return det_s, tuple(zeros)
+    return tuple(zeros)
 
 
 def _simplify_list(exprs: Sequence[sp.Expr]) -> list[sp.Expr]:
@@ -556,7 +566,14 @@ def _lambdify_matrix(M: sp.Matrix, q: Sequence[sp.Symbol], values: Mapping[sp.Sy
 
 
 def _exact(x: float) -> sp.Expr:
-    return sp.nsimplify(float(x), rational=True)
+    """Exact image of a float: a simple multiple of π or surd when it reproduces x to rounding
+    (π/6 from 0.5235987755982988 keeps closed forms readable), else the exact rational."""
+    x = float(x)
+    tol = 4.0 * np.finfo(float).eps * max(1.0, abs(x))
+    guess = sp.nsimplify(x, [sp.pi], tolerance=tol)
+    if guess.is_number and sp.count_ops(guess) <= 4 and abs(float(guess) - x) <= tol:
+        return guess
+    return sp.nsimplify(x, rational=True)
 
 
 def synthesize(
@@ -750,12 +767,18 @@ def synthesize(
             det_raw = sign * sp.Matrix(sym.A[list(rows), list(theta_cols)]).det(method="berkowitz")
         else:
             det_raw = J_h.det(method="berkowitz")
-        dz = call_with_timeout(_simplify_and_solve, (det_raw, sym.q), symbolic_timeout)
-        if dz.status == "ok":
-            det_J_h, det_zeros = dz.value
+        ds = call_with_timeout(_simplify_det, (det_raw,), symbolic_timeout)
+        if ds.status == "ok":
+            det_J_h = ds.value
+            # Where det J_h vanishes is a report item: a short budget, not the synthesis' one.
+            dz = call_with_timeout(_solve_det, (det_J_h, sym.q), min(symbolic_timeout, SOLVE_BUDGET))
+            if dz.status == "ok":
+                det_zeros = dz.value
+            else:
+                notes.append(f"det J_h = 0 not solved within {min(symbolic_timeout, SOLVE_BUDGET):.1f} s ({dz.status})")
         else:
             det_J_h = det_raw
-            notes.append(f"det J_h not simplified/solved within budget ({dz.status})")
+            notes.append(f"det J_h not simplified within budget ({ds.status})")
         if m > n and check.other_columns:
             A_a = sym.A[:, list(check.selected_columns)]
             A_o = sym.A[:, list(check.other_columns)]
