@@ -63,3 +63,23 @@ def test_rank_loss_at_straight_configuration(pcc_soft):
     assert np.linalg.matrix_rank(pcc_soft.actuation_matrix(q), tol=1e-12) < 3
     q[[0, 3]] = [0.4, -0.2]
     assert np.linalg.matrix_rank(pcc_soft.actuation_matrix(q), tol=1e-12) == 3
+
+
+def test_cross_check_with_analytic_pcc_system(pcc_soft):
+    """Two independent computations: the GVS quadrature of pcc_soft vs the foundation's symbolic eq. (15)
+    (``system=pcc``, A only). Ours has u = tension (A = −∂L/∂q) and κ_i = bending angle; theirs is eq. (15)
+    as printed, so A_gvs = −A_pcc coordinate by coordinate."""
+    import yaml
+    from gvs_helpers import CONF, build_system
+
+    cfg = yaml.safe_load((CONF / "system" / "pcc.yaml").read_text())
+    cfg["bodies"] = 2
+    cfg["parameters"] = {"d": 0.008}
+    analytic = build_system(cfg)
+    assert analytic.coordinates == ("kappa_1", "phi_1", "delta_L_1", "kappa_2", "phi_2", "delta_L_2")
+    rng = np.random.default_rng(21)
+    for _ in range(10):
+        q = random_q(pcc_soft, rng, 1.0)
+        np.testing.assert_allclose(pcc_soft.actuation_matrix(q), -analytic.actuation_matrix(q), rtol=0, atol=1e-15)
+        # actuation coordinates: ours y = L* − L, theirs Σ_i ℓ_ij = L − L* (both zero at q = 0)
+        np.testing.assert_allclose(pcc_soft.actuation_coordinates(q), -analytic.actuation_coordinates(q), rtol=0, atol=1e-15)
