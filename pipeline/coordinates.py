@@ -55,7 +55,7 @@ from collocate.system import System
 
 Array = np.ndarray
 
-#: Seconds allowed for solving det J_h = 0 (a report item; never worth the synthesis' whole budget).
+#: Default seconds allowed for solving det J_h = 0 (a report item, not worth the synthesis' budget).
 SOLVE_BUDGET = 0.5
 
 
@@ -585,6 +585,7 @@ def synthesize(
     samples: int = 16,
     seed: int = 1,
     symbolic_timeout: float = 10.0,
+    solve_timeout: float = SOLVE_BUDGET,
 ) -> Synthesis:
     """Actuation coordinates g and change of coordinates θ = h(q) (Thm. 1, Cor. 1, Thm. 2).
 
@@ -609,6 +610,8 @@ def synthesize(
         Seed of those samples.
     symbolic_timeout : float
         Budget (s) of the symbolic integration, and again of the det J_h simplification.
+    solve_timeout : float
+        Budget (s) of solving det J_h = 0 (``det_J_h_zeros`` is None when it runs out).
 
     Returns
     -------
@@ -771,11 +774,11 @@ def synthesize(
         if ds.status == "ok":
             det_J_h = ds.value
             # Where det J_h vanishes is a report item: a short budget, not the synthesis' one.
-            dz = call_with_timeout(_solve_det, (det_J_h, sym.q), min(symbolic_timeout, SOLVE_BUDGET))
+            dz = call_with_timeout(_solve_det, (det_J_h, sym.q), solve_timeout)
             if dz.status == "ok":
                 det_zeros = dz.value
             else:
-                notes.append(f"det J_h = 0 not solved within {min(symbolic_timeout, SOLVE_BUDGET):.1f} s ({dz.status})")
+                notes.append(f"det J_h = 0 not solved within {solve_timeout:.1f} s ({dz.status})")
         else:
             det_J_h = det_raw
             notes.append(f"det J_h not simplified within budget ({ds.status})")

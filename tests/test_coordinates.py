@@ -109,7 +109,7 @@ def jacobian_is_AT(system: System, syn) -> bool:  # noqa: ANN001
 
 def test_spring_g_exact_and_vanishing_at_reference() -> None:
     s = spring()
-    syn = synthesize(s, check_system(s))
+    syn = synthesize(s, check_system(s), solve_timeout=30.0)
     assert syn.method == "symbolic" and syn.actuation == "fully" and syn.verified
     assert syn.jacobian_exact and syn.power_invariance_exact
     assert jacobian_is_AT(s, syn)
@@ -163,7 +163,7 @@ def test_tendon_printed_g_and_A_o_theta() -> None:
 def test_tendon_with_first_column_as_A_a() -> None:
     s = tendon()
     chk = dataclasses.replace(check_system(s), selected_columns=(0,), other_columns=(1,))
-    syn = synthesize(s, chk)
+    syn = synthesize(s, chk, solve_timeout=30.0)
     assert syn.y_columns == (0, 1) and syn.verified
     expected = -R / (sp.sqrt(a**2 + b**2) * sp.sin(sp.atan(a / b) + qt / 2))
     assert sp.simplify(syn.A_o_theta[0, 0] - expected) == 0
