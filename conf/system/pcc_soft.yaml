@@ -15,4 +15,6 @@ actuators:
   - {name: t1, type: tendon, routing: {kind: straight, distance: 0.008, angle_deg: 0}}
   - {name: t2, type: tendon, routing: {kind: straight, distance: 0.008, angle_deg: 120}}
   - {name: t3, type: tendon, routing: {kind: straight, distance: 0.008, angle_deg: 240}}
-domain: {angle: 1.0, strain: 0.05}
+domain: {angle: 1.0, strain: 0.05}    # κ_i ∈ ±1 rad, φ_i ∈ ±π, δL_i ∈ ±5 % of ℓ_i (contains the singular κ_i = 0)
+# q* (kappa_1, phi_1, dL_1, kappa_2, phi_2, dL_2): bent, so that M(q*) > 0 and rank A(q*) = 3; y(q*) = 0.
+reference: [0.4, 0.5, 0.0, 0.4, 0.5, 0.0]

@@ -14,6 +14,7 @@ basis_actuators : list of actuators used by ``kind: actuation`` blocks (default:
 actuator_points : Gauss points per actuator-span piece (default: the segment's gauss_points)
 backend : auto | numpy | numba       evaluation of dynamics (auto: compiled kernel when numba is importable)
 domain : {angle: rad, strain: -} or {bounds: [[lo, hi], ...]}   sampling box (see `_domain`)
+reference : list of n values or null    q* (default 0, the stress-free configuration); y(q*) = 0
 
 ``actuation`` group: ``{name, actuators: [...]}`` replaces the system's input actuators, leaving the rod
 (and its strain basis) unchanged: ``system=soft_arm actuation=helical_pair``.
@@ -108,6 +109,7 @@ def build_rod(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] | 
         base_position=np.asarray(base.get("position", [0.0, 0.0, 0.0]), dtype=float),
         actuator_points=cfg.get("actuator_points"),
         backend=str(cfg.get("backend", "auto")),
+        reference=cfg.get("reference"),
     )
 
 
@@ -161,7 +163,7 @@ def gvs_factory(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
         coordinates=rod.strain.labels,
         n_inputs=rod.m,
         domain=_domain(rod, cfg.get("domain", {}) or {}),
-        reference=np.zeros(rod.n),
+        reference=np.array(rod.reference),
         actuation_matrix=rod.actuation_matrix,
         dynamics=rod.dynamics,
         potential=rod.potential,

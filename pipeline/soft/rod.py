@@ -102,6 +102,8 @@ class Rod:
         Pose g_0 of the base frame w.r.t. the world frame.
     actuator_points : int or None
         Gauss points per element piece of each actuator span (default: the segment's gauss_points).
+    reference : (n,) array or None
+        q* where the actuation coordinates vanish, y(q*) = 0 (default: the stress-free q = 0).
     backend : {"auto", "numpy", "numba"}
         Evaluation of `dynamics` for linear bases: the compiled kernel of `collocate.soft.kernel`
         ("auto" uses it when numba is importable) or the vectorized numpy path (always used for
@@ -118,6 +120,7 @@ class Rod:
         base_position: Array | None = None,
         actuator_points: int | None = None,
         backend: str = "auto",
+        reference: Array | None = None,
     ) -> None:
         self.segments = tuple(segments)
         self.strain = strain
@@ -139,9 +142,12 @@ class Rod:
         self.m = len(self.actuators)
         self._build_grid()
         self._build_actuation(actuator_points)
+        self.reference = _frozen(np.zeros(self.n) if reference is None else np.asarray(reference, dtype=float))
+        if self.reference.shape != (self.n,):
+            raise ModelError(f"reference must have {self.n} components, got {self.reference.shape}")
         self.y_ref = _frozen(np.zeros(self.m))
         if self.m:
-            self.y_ref = _frozen(self._actuation_raw(np.zeros(self.n))[1])
+            self.y_ref = _frozen(self._actuation_raw(self.reference)[1])
         self._kernel_args = self._resolve_backend(backend)
         self.backend = "numba" if self._kernel_args is not None else "numpy"
 

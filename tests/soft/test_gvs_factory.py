@@ -21,7 +21,8 @@ def test_shipped_systems_build(name):
     q = np.zeros(s.n) if name != "pcc_soft" else np.array([0.3, 0.5, 0.0, 0.2, -1.0, 0.0])
     dyn = s.dynamics(q, np.zeros(s.n))
     assert dyn.M.shape == (s.n, s.n) and dyn.A.shape == (s.n, s.m) and dyn.y.shape == (s.m,)
-    np.testing.assert_allclose(s.actuation_coordinates(np.zeros(s.n)), 0.0, atol=1e-15)  # y(q*) = 0
+    np.testing.assert_allclose(s.actuation_coordinates(s.reference), 0.0, atol=1e-15)  # y(q*) = 0
+    assert np.linalg.eigvalsh(s.dynamics(s.reference, np.zeros(s.n)).M).min() > 0
     assert s.extras["tip_pose"](q).shape == (4, 4)
     bb = s.extras["backbone"](q)
     assert bb.shape[1] == 3

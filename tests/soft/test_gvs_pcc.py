@@ -81,5 +81,6 @@ def test_cross_check_with_analytic_pcc_system(pcc_soft):
     for _ in range(10):
         q = random_q(pcc_soft, rng, 1.0)
         np.testing.assert_allclose(pcc_soft.actuation_matrix(q), -analytic.actuation_matrix(q), rtol=0, atol=1e-15)
-        # actuation coordinates: ours y = L* − L, theirs Σ_i ℓ_ij = L − L* (both zero at q = 0)
-        np.testing.assert_allclose(pcc_soft.actuation_coordinates(q), -analytic.actuation_coordinates(q), rtol=0, atol=1e-15)
+        # actuation coordinates: ours y = L(q*) − L(q), theirs Σ_i ℓ_ij = L(q) − L(0)
+        theirs = analytic.actuation_coordinates(q) - analytic.actuation_coordinates(pcc_soft.reference)
+        np.testing.assert_allclose(pcc_soft.actuation_coordinates(q), -theirs, rtol=0, atol=1e-15)
