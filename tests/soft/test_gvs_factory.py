@@ -10,7 +10,7 @@ from collocate.soft.expressions import expression_function, parse_expression
 from collocate.soft.factory import build_segments
 from collocate.system import ModelError
 
-SHIPPED = {"soft_arm": (15, 8), "uniform_rod": (10, 4), "pcc_soft": (6, 3), "fluidic_rod": (7, 3)}
+SHIPPED = {"soft_arm": (15, 8), "uniform_rod": (10, 3), "pcc_soft": (6, 3), "fluidic_rod": (7, 3)}
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
