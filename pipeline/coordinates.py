@@ -41,7 +41,6 @@ from collocate.integrability import (
     FD_SAFETY,
     CheckResult,
     decide_zero_batch,
-    rational_parameters,
 )
 from collocate.numeric import (
     call_with_timeout,
@@ -75,7 +74,9 @@ class CoordinateInverseError(RuntimeError):
 def _batched(fn: Callable[[Array], Array], q: Array, n: int) -> Array:
     """Apply fn (defined on one (n,) point) over the leading axes of q (..., n)."""
     q = np.asarray(q, dtype=float)
-    if q.shape[-1] != n:
+    if q.ndim == 0 and n == 1:  # a bare scalar configuration of a 1-DOF system
+        q = q.reshape(1)
+    if q.ndim == 0 or q.shape[-1] != n:
         raise ValueError(f"expected configurations with last axis of length {n}, got shape {q.shape}")
     if q.ndim == 1:
         return np.asarray(fn(q), dtype=float)

@@ -267,7 +267,7 @@ def call_with_timeout(fn: Callable[..., Any], args: tuple[Any, ...], timeout: fl
     Parameters
     ----------
     fn : callable
-        Must be picklable-free to call (it is inherited through fork) and return a picklable value.
+        Runs in the forked child (so it need not be picklable); its return value must be picklable.
     args : tuple
         Positional arguments.
     timeout : float
