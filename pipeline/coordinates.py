@@ -829,7 +829,8 @@ def synthesize(
     timings.append(("verify_numeric", time.perf_counter() - t0))
 
     verified = bool(
-        jac_ratio <= 1.0
+        (samples > 0 or jacobian_exact is True)  # something must have been checked
+        and jac_ratio <= 1.0
         and pow_res <= 1e-8
         and np.isfinite(max_cond)
         and jacobian_exact is not False

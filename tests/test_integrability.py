@@ -11,8 +11,10 @@ import sympy as sp
 from collocate.integrability import (
     check_system,
     decide_zero_batch,
+    probe_nonzero,
     rank_report,
     select_actuated_rows,
+    symmetry_test,
 )
 from collocate.system import SymbolicModel, System
 
@@ -269,3 +271,20 @@ def test_check_is_deterministic() -> None:
     r1, r2 = check_system(spring(), seed=5), check_system(spring(), seed=5)
     np.testing.assert_array_equal(r1.rank.samples, r2.rank.samples)
     assert r1.columns[1].numeric.worst_ratio == r2.columns[1].numeric.worst_ratio
+
+
+def test_symmetry_test_on_exact_jacobians() -> None:
+    # J of column (q2, 0) is [[0, 1], [0, 0]]: asymmetry 1 at pair (0, 1); of (q2, q1) symmetric
+    samples = np.zeros((3, 2))
+    err = np.full((3, 2, 2), 1e-10)
+    bad = symmetry_test(np.tile([[0.0, 1.0], [0.0, 0.0]], (3, 1, 1)), err, samples, np.ones(2))
+    assert not bad.symmetric and bad.worst_pair == (0, 1) and bad.max_asymmetry == 1.0
+    assert bad.relative_asymmetry == 1.0 and bad.pair_ratio[1, 0] == 0.0  # upper triangle only
+    good = symmetry_test(np.tile([[0.0, 1.0], [1.0 + 1e-10, 0.0]], (3, 1, 1)), err, samples, np.ones(2))
+    assert good.symmetric and good.worst_ratio < 1.0
+
+
+def test_probe_undecidable_expression() -> None:
+    f = sp.Function("f")
+    nonzero, _ = probe_nonzero(f(q1) - q1, (q1,), {}, np.array([[0.3], [0.7]]))
+    assert nonzero is None
