@@ -178,7 +178,7 @@ def _Ad(g, out, inverse):  # noqa: ANN001, ANN202 - Ad_g or Ad_g⁻¹ of a 4x4 p
 
 @_njit
 def dynamics_kernel(  # noqa: ANN201, PLR0913, PLR0915 - one flat kernel on purpose
-    q, qd, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, grav, K, D, xs, Phi_a, d_a, dp_a, W_a, sign, y_ref
+    q, qd, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, grav, K, D, xs, Phi_a, d_a, dp_a, W_a, sign, q_ref, tau_ref, nrm_ref
 ):
     """(M, bias, A, y) of a linear-basis rod; arguments are the `Rod`'s precomputed arrays."""
     I = h.size
@@ -357,13 +357,26 @@ def dynamics_kernel(  # noqa: ANN201, PLR0913, PLR0915 - one flat kernel on purp
                 for a in range(6):
                     acc += Phi_a[p, a, j] * phi[a]
                 G[j, p] = acc
+            # ‖τ‖ − ‖τ*‖ = (τ − τ*)·(τ + τ*)/(‖τ‖ + ‖τ*‖), τ − τ* from Φ (q − q*) (see Rod.actuation)
+            dx = np.empty(6)
+            for a in range(6):
+                acc = 0.0
+                for j in range(n):
+                    acc += Phi_a[p, a, j] * (q[j] - q_ref[j])
+                dx[a] = acc
+            dt0 = dx[3] + dx[1] * d[2] - dx[2] * d[1]
+            dt1 = dx[4] + dx[2] * d[0] - dx[0] * d[2]
+            dt2 = dx[5] + dx[0] * d[1] - dx[1] * d[0]
+            dn = (dt0 * (tau[0] + tau_ref[p, 0]) + dt1 * (tau[1] + tau_ref[p, 1]) + dt2 * (tau[2] + tau_ref[p, 2])) / (
+                nrm + nrm_ref[p]
+            )
             for i in range(m):
-                Lw[i] += W_a[i, p] * nrm
+                Lw[i] += W_a[i, p] * dn
         for i in range(m):
             for j in range(n):
                 acc = 0.0
                 for p in range(P):
                     acc += G[j, p] * W_a[i, p]
                 A[j, i] = sign[i] * acc
-    y = sign * (Lw - y_ref)
+    y = sign * Lw
     return M, bias, A, y

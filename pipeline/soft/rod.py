@@ -145,9 +145,11 @@ class Rod:
         self.reference = _frozen(np.zeros(self.n) if reference is None else np.asarray(reference, dtype=float))
         if self.reference.shape != (self.n,):
             raise ModelError(f"reference must have {self.n} components, got {self.reference.shape}")
-        self.y_ref = _frozen(np.zeros(self.m))
-        if self.m:
-            self.y_ref = _frozen(self._actuation_raw(self.reference)[1])
+        if self.m:  # actuation at q*, the zero of y
+            xi_ref = self._strain("act", self.reference)[0]
+            self.xi_act_ref = _frozen(xi_ref)
+            self.tau_act_ref = _frozen(self._tau(xi_ref))
+            self.nrm_act_ref = _frozen(np.linalg.norm(self.tau_act_ref, axis=1))
         self._kernel_args = self._resolve_backend(backend)
         self.backend = "numba" if self._kernel_args is not None else "numpy"
 
@@ -170,9 +172,10 @@ class Rod:
         Ms_node = np.zeros((nodes, 6))
         Ms_node[self.gauss_idx] = self.Ms
         if self.m:
-            act = (self.Phi_act, self.d_act, self.dp_act, self.W_act, self.sign_act, self.y_ref)
+            act = (self.Phi_act, self.d_act, self.dp_act, self.W_act, self.sign_act, self.reference, self.tau_act_ref, self.nrm_act_ref)
         else:
-            act = (np.zeros((0, 6, self.n)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 0)), np.zeros(0), np.zeros(0))
+            z3 = np.zeros((0, 3))
+            act = (np.zeros((0, 6, self.n)), z3, z3, np.zeros((0, 0)), np.zeros(0), self.reference, z3, np.zeros(0))
         args = (self.Phi1, self.Phi2, self.h, is_gauss, w_node, Ms_node, self.g0, self.gravity, self.K, self.D, self.xi_star, *act)
         return tuple(np.ascontiguousarray(a) for a in args)
 
@@ -440,6 +443,10 @@ class Rod:
         return B.T @ B
 
     # ------------------------------------------------------------------ actuation
+    def _tau(self, xi: Array) -> Array:
+        """τ = ν + d' − d̃ k at the actuation points, (P, 3)."""
+        return xi[:, 3:] + self.dp_act - (self.dskew_act @ xi[:, :3, None])[:, :, 0]
+
     def _actuation_raw(self, q: Array) -> tuple[Array, Array]:
         """(∫ w Φ_ξᵀ Φ_a dX (n, m), ∫ w ‖τ‖ dX (m,)) before the sign convention."""
         from collocate.soft.routing import wrench_and_length
@@ -450,11 +457,29 @@ class Rod:
         return G @ self.W_act.T, self.W_act @ nrm
 
     def actuation(self, q: Array) -> tuple[Array, Array]:
-        """A(q) (n, m) and y(q) (m,) with the sign convention of `collocate.soft.routing` (J_y = Aᵀ)."""
+        """A(q) (n, m) and y(q) (m,) with the sign convention of `collocate.soft.routing` (J_y = Aᵀ).
+
+        y is accumulated as ∫ w (‖τ‖ − ‖τ*‖) dX with ‖τ‖ − ‖τ*‖ = (τ − τ*)·(τ + τ*)/(‖τ‖ + ‖τ*‖) and
+        τ − τ* computed from ξ(q) − ξ(q*) directly: its round-off is relative to y itself, not to the
+        actuator length (L − L* would lose ~log10(L/|y|) digits, which finite-difference checks of
+        J_y = Aᵀ would see as noise).
+        """
         if not self.m:
             return np.zeros((self.n, 0)), np.zeros(0)
-        G, Lw = self._actuation_raw(np.asarray(q, dtype=float))
-        return G * self.sign_act, self.sign_act * (Lw - self.y_ref)
+        from collocate.soft.routing import wrench_and_length
+
+        q = np.asarray(q, dtype=float)
+        xi, Jp = self._strain("act", q)
+        phi_a, nrm = wrench_and_length(xi, self.d_act, self.dp_act, self.dskew_act)
+        A = np.einsum("pai,pa->ip", Jp, phi_a) @ self.W_act.T * self.sign_act
+        if self.strain.linear:
+            dxi = self.Phi_act @ (q - self.reference)
+        else:
+            dxi = xi - self.xi_act_ref
+        dtau = dxi[:, 3:] - (self.dskew_act @ dxi[:, :3, None])[:, :, 0]
+        tau = self._tau(xi)
+        dnrm = np.einsum("pi,pi->p", dtau, tau + self.tau_act_ref) / (nrm + self.nrm_act_ref)
+        return A, self.sign_act * (self.W_act @ dnrm)
 
     def actuator_lengths(self, q: Array) -> Array:
         """Lengths L_i (tendons, m) or volumes V_i (chambers, m³), (m,)."""

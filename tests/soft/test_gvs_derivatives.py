@@ -130,3 +130,13 @@ def test_jacobian_dot_matrix(which, pcc_soft):
     assert np.abs(Jdot - ref).max() / np.abs(ref).max() <= 1e-7
     kin = rod.kinematics(q, qd)
     np.testing.assert_allclose(np.einsum("gai,i->ga", Jdot, qd), kin.Jdot_qdot, rtol=0, atol=1e-12 * np.abs(kin.Jdot_qdot).max())
+
+
+def test_actuation_coordinates_are_length_changes(soft_arm, pcc_soft):
+    """y = ∓(L(q) − L(q*)) (tendons / chambers), accumulated without cancellation (see Rod.actuation)."""
+    for s in (soft_arm, pcc_soft, _all_routings_rod()):
+        rod = s.extras["rod"]()
+        q = random_q(s, np.random.default_rng(30))
+        expected = rod.sign_act * (rod.actuator_lengths(q) - rod.actuator_lengths(s.reference))
+        np.testing.assert_allclose(s.actuation_coordinates(q), expected, rtol=0, atol=4e-16 * rod.actuator_lengths(q).max())
+        np.testing.assert_allclose(s.actuation_coordinates(s.reference), 0.0, atol=0)
