@@ -266,45 +266,65 @@ def _newton(fun: Any, x0: Array, tol: float, max_iter: int, what: str) -> Array:
 def equilibrium_from_theta(
     system: System, coords: CoordinatesLike, theta_ad: Array, q_guess: Array | None = None, *,
     tol: float = 1e-10, max_iter: int = 50,
-) -> Array:
-    """q with g_a(q) = θ_ad and [∂U_θ/∂θ]_u(q) = 0 (n equations), by Newton's method.
+) -> tuple[Array, Array]:
+    """Equilibrium q_d with g_a(q_d) = θ_ad and its holding input u_ff, by Newton's method.
 
-    The initial guess is projected first: q₀ = h⁻¹(θ_ad, θ_u(q_guess)) (default guess q*). Residuals are
-    scaled by the variation of θ across the domain and by the variation of G = J_h^{-T}∇U, so ``tol`` is
-    relative. For m ≥ n this is q = h⁻¹(θ_ad) (the first n components of θ_ad when m > n).
+    For m < n the n equations g_a(q) = θ_ad, [∂U_θ/∂θ]_u(q) = 0 are solved in the equivalent, inverse-free
+    form of the statics with the input as unknown (n + m equations in (q, u)):
+
+        ∇U(q) − A(q) u = 0,   g(q) − θ_ad = 0,
+
+    equivalent because A = J_hᵀ S (power invariance): A u = ∇U ⇔ J_h^{-T}∇U = (u; 0), i.e. u = [∂U_θ/∂θ]_a
+    and [∂U_θ/∂θ]_u = 0. It needs no J_h⁻¹, so it also works where J_h is singular (straight rods). The
+    Jacobian [[∇²U − ∂(Au)/∂q, −A], [Aᵀ, 0]] uses central differences for the first block and J_g = Aᵀ.
+    The initial guess is projected first, q₀ = h⁻¹(θ_ad, θ_u(q_guess)) (default guess q*; q_guess itself if
+    that inverse fails), u₀ = A(q₀)⁺∇U(q₀). Residual rows are scaled by |∇U| + |Au| + |∇²U|·widths and by
+    |θ_ad| + the variation of g across the domain, so ``tol`` is relative.
+    For m ≥ n: q_d = h⁻¹(θ_ad) (first n components when m > n) and u_ff from :func:`feedforward`.
 
     Returns
     -------
-    (n,) array
-        q_d.
+    q_d : (n,) array
+    u_ff : (m,) array
 
     Raises
     ------
     EquilibriumError
     """
-    n, n_a = system.n, n_actuated(system)
+    n, m, n_a = system.n, system.m, n_actuated(system)
     theta_ad = np.asarray(theta_ad, dtype=float).reshape(-1)
     guess = np.asarray(system.reference if q_guess is None else q_guess, dtype=float)
     theta0 = np.asarray(coords.h(guess), dtype=float).copy()
     theta0[:n_a] = theta_ad[:n_a]
-    q0 = np.asarray(coords.h_inverse(theta0, guess), dtype=float)
+    try:
+        q0 = np.asarray(coords.h_inverse(theta0, guess), dtype=float)
+    except (RuntimeError, np.linalg.LinAlgError):
+        if n_a == n:
+            raise
+        q0 = guess.copy()
     if n_a == n:
-        return q0
+        return q0, feedforward(system, coords, q0)
     width = domain_scale(system.domain)
     step = default_fd_step(width)
-    th_scale = _theta_scale(system, coords, q0)[:n_a]
-    th_ref = np.abs(theta_ad[:n_a]) + th_scale
-    DG0 = fd_jacobian(lambda x: theta_gradient(system, coords, x), q0, step)
-    G_ref = np.abs(theta_gradient(system, coords, q0))[n_a:] + np.abs(DG0[n_a:]) @ width
+    A0 = actuation_matrix(system, q0)
+    gradU0 = potential_gradient(system, q0)
+    u0 = np.linalg.lstsq(A0, gradU0, rcond=None)[0]
+    F_ref = np.abs(gradU0) + np.abs(A0 @ u0) + np.abs(potential_hessian(system, q0)) @ width
+    F_ref = np.where(F_ref > 0, F_ref, 1.0)
+    th_ref = np.abs(theta_ad[:m]) + np.abs(A0.T) @ width
+    th_ref = np.where(th_ref > 0, th_ref, 1.0)
 
-    def fun(q: Array) -> tuple[Array, Array]:
-        Jh = np.asarray(coords.h_jacobian(q), dtype=float)
-        ra = (np.asarray(coords.h(q), dtype=float)[:n_a] - theta_ad[:n_a]) / th_ref
-        ru = theta_gradient(system, coords, q)[n_a:] / G_ref
-        DG = fd_jacobian(lambda x: theta_gradient(system, coords, x)[n_a:], q, step)
-        return np.concatenate([ra, ru]), np.vstack([Jh[:n_a] / th_ref[:, None], DG / G_ref[:, None]])
+    def fun(x: Array) -> tuple[Array, Array]:
+        q, u = x[:n], x[n:]
+        A = actuation_matrix(system, q)
+        rf = (potential_gradient(system, q) - A @ u) / F_ref
+        rg = (np.asarray(coords.y(q), dtype=float)[:m] - theta_ad[:m]) / th_ref
+        Kq = fd_jacobian(lambda z: potential_gradient(system, z) - actuation_matrix(system, z) @ u, q, step)
+        J = np.block([[Kq / F_ref[:, None], -A / F_ref[:, None]], [A.T / th_ref[:, None], np.zeros((m, m))]])
+        return np.concatenate([rf, rg]), J
 
-    return _newton(fun, q0, tol, max_iter, f"equilibrium for theta_ad = {theta_ad.tolist()}")
+    x = _newton(fun, np.concatenate([q0, u0]), tol, max_iter, f"equilibrium for theta_ad = {theta_ad.tolist()}")
+    return x[:n], x[n:]
 
 
 def equilibrium_from_inputs(
@@ -352,7 +372,7 @@ def make_target(
       that θ_ad (what (23)-(24) converge to), the requested q is kept in ``q_requested`` with its
       ``equilibrium_residual`` (is ∇U(q_d) in range A(q_d)?).
 
-    θ_ud = θ_u(q_d), u_ff from :func:`feedforward`.
+    θ_ud = θ_u(q_d); u_ff is the holding input of the solve (= [∂U_θ/∂θ]_a of :func:`feedforward`).
     """
     keys = [k for k in ("theta_a", "q_d", "u") if k in step]
     t = float(step.get("t", 0.0))
@@ -365,15 +385,17 @@ def make_target(
     q_req = u_req = None
     if kind == "theta_a":
         theta_ad = config_vector(step["theta_a"], m, f"schedule step t = {t}: theta_a")
-        q_d = equilibrium_from_theta(system, coords, theta_ad, q_guess)
+        q_d, u_ff = equilibrium_from_theta(system, coords, theta_ad, q_guess)
     elif kind == "u":
         u_req = config_vector(step["u"], m, f"schedule step t = {t}: u")
         q_d = equilibrium_from_inputs(system, u_req, q_guess)
         theta_ad = np.asarray(coords.y(q_d), dtype=float)[:m]
+        # the given input holds q_d; for m ≤ n it is also [∂U_θ/∂θ]_a (tested), unique
+        u_ff = u_req.copy()
     else:
         q_req = config_vector(step["q_d"], n, f"schedule step t = {t}: q_d")
         theta_ad = np.asarray(coords.y(q_req), dtype=float)[:m]
-        q_d = equilibrium_from_theta(system, coords, theta_ad, q_req)
+        q_d, u_ff = equilibrium_from_theta(system, coords, theta_ad, q_req)
     if kind == "theta_a" and m > n:  # the other actuation coordinates follow from q_d: must agree
         y_d = np.asarray(coords.y(q_d), dtype=float)[:m]
         scale = _theta_scale(system, coords, q_d)
@@ -381,7 +403,6 @@ def make_target(
             raise ValueError(f"schedule step t = {t}: theta_a = {theta_ad.tolist()} is not reachable (overactuated: "
                              f"the first {n} components give g(q_d) = {y_d.tolist()})")
     theta_ud = np.asarray(coords.h(q_d), dtype=float)[n_a:]
-    u_ff = u_req.copy() if (u_req is not None and m > n) else feedforward(system, coords, q_d)
     residual = range_residual(system, q_req if q_req is not None else q_d)
     return ScheduledTarget(
         t_start=t, theta_ad=theta_ad, theta_ud=theta_ud, q_d=q_d, u_ff=u_ff,
@@ -496,8 +517,9 @@ def parse_gains(gains_cfg: Mapping[str, Any], m: int) -> GainSpec:
 def auto_kp(alpha: float, stiffness_scale: float, margin: float) -> float:
     """The ``auto`` rule: k_P = max(α, 0) + margin · max(|α|, s), K_P = k_P I.
 
-    s is a characteristic stiffness of the potential (median over the samples of ‖∇²_θU_θ‖₂), so the
-    margin stays meaningful when α ≈ 0 or α < 0 (an open-loop stable potential still gets a positive K_P).
+    s is the typical effective stiffness at the actuation coordinates, the median over the samples of
+    ‖U_au U_uu⁻¹ U_ua − U_aa‖₂ (units of K_P), so the margin stays meaningful when α ≈ 0 or α < 0 (an
+    open-loop stable potential still gets a positive K_P).
     With margin = 0.5 and α > s this is K_P = 1.5 α I.
     """
     return max(alpha, 0.0) + margin * max(abs(alpha), stiffness_scale)
@@ -673,7 +695,7 @@ class GainReport:
     kp_margin : float
         λ_min(K_P) − α (> 0 is the gain condition of Cor. 2).
     stiffness_scale : float
-        Median over samples of ‖∇²_θU_θ‖₂ (used by the auto rule).
+        Median over samples of ‖U_au U_uu⁻¹ U_ua − U_aa‖₂ (units of K_P; used by the auto rule).
     cond22_min_eig, cond22_argmin : float, (n,) array
         min over samples (and targets) of λ_min(U_uu) and where (inf, q* when fully actuated).
     cond22_targets : (T,) array
@@ -774,7 +796,8 @@ def select_gains(
     seed : int
         Seed of those samples.
     refine : int or None
-        Max function evaluations of the local refinement of α (default 60·n; 0 disables it).
+        Max function evaluations of the local refinement of α (default min(40·n, 200); 0 disables it;
+        each evaluation is one FD θ-Hessian, 2n gradient evaluations).
     domain : (n, 2) array, optional
         Box sampled for (21), (22) and α (default ``system.domain``). Use a smaller box when the model's
         domain contains singularities of J_h, near which ∇²_θU_θ (hence α) is unbounded.
@@ -805,12 +828,13 @@ def select_gains(
         except np.linalg.LinAlgError:
             notes.append(f"J_h singular at sample q = {q.tolist()}; skipped")
             continue
-        norms.append(float(np.linalg.norm(H, 2)))
         lu = _lam_min(H[n_a:, n_a:])
         if lu < c22:
             c22, c22_q = lu, q.copy()
         try:
-            a = _lam_max(schur_matrix(H, n_a))
+            Sq = schur_matrix(H, n_a)
+            a = _lam_max(Sq)
+            norms.append(float(np.linalg.norm(Sq, 2)))
         except np.linalg.LinAlgError:
             a = np.inf
         if a > alpha:
@@ -823,7 +847,7 @@ def select_gains(
         a = _lam_max(schur_matrix(H, n_a))
         if a > alpha:
             alpha, alpha_q, alpha_src = a, tg.q_d.copy(), "target"
-    max_evals = 60 * n if refine is None else int(refine)
+    max_evals = min(40 * n, 200) if refine is None else int(refine)
     if max_evals > 0 and np.isfinite(alpha):
         a_ref, q_ref = _refine_alpha(system, coords, box, alpha_q, n_a, max_evals)
         if a_ref > alpha:

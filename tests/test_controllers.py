@@ -62,6 +62,7 @@ CASES = [
     ("cartesian_forces", {"t": 0.0, "u": [2.0, 15.0]}, [0.5, 0.9, 0.6]),  # underactuated, A(q), gravity
     ("double_well", {"t": 0.0, "theta_a": [0.3]}, None),  # underactuated, nonconvex U
     ("spring_mass_2dof", {"t": 0.0, "theta_a": [0.2]}, None),
+    ("pcc_soft", {"t": 0.0, "u": [0.6, 0.35, 0.1]}, None),  # GVS soft rod, tendons, model y (no branching)
 ]
 
 
@@ -129,8 +130,8 @@ def test_double_well_low_gain_converges_to_wrong_equilibrium() -> None:
 def test_pd_plus_lyapunov_never_increases(name: str, step: dict, q0: list, kp: float) -> None:
     """V = ½q̇ᵀMq̇ + U_cl never increases and V(t) + ∫(q̇ᵀDq̇ + θ̇ᵀK_Dθ̇) = V(0) (power balance).
 
-    Tolerance: with rtol = 1e-10, atol = 1e-12 (DOP853) the balance holds to 1e-7 V(0), so successive V
-    may rise by at most that much.
+    Tolerance: with rtol = 1e-10, atol = 1e-12 (DOP853) the balance holds to ~3e-10 (measured); asserted
+    to 1e-8 |V(0) − V(T)|, and successive V may rise by at most that much.
     """
     system, syn = load(name)
     n = system.n
@@ -151,7 +152,7 @@ def test_pd_plus_lyapunov_never_increases(name: str, step: dict, q0: list, kp: f
 
     Vs = np.array([V(X[:, k]) for k in range(ts.size)])
     W = X[-1]
-    tol = 1e-7 * abs(Vs[0] - Vs[-1])
+    tol = 1e-8 * abs(Vs[0] - Vs[-1])
     assert Vs[0] - Vs[-1] > 0.1 * abs(Vs[0])  # the test moves: a real decrease
     assert np.max(np.diff(Vs)) <= tol
     np.testing.assert_allclose(Vs + W, Vs[0], atol=tol)

@@ -372,3 +372,19 @@ def test_sati_certificate_consistent_with_abscissa() -> None:
     lin = G.linearize(system, rep.schedule.targets[0].q_d, rep.schedule.targets[0].u_ff)
     F = lambda g: G.closed_loop_matrix(lin, rep.gains.K_P, rep.gains.K_D, rep.gains.K_I, g)  # noqa: E731
     assert G.spectral_abscissa(F(gb * 1.001)) < 0 <= G.spectral_abscissa(F(gb * 0.999))
+
+
+def test_soft_rod_targets_round_trip() -> None:
+    """GVS soft rod (pcc_soft, model y): the u step and the θ step of its θ_ad give the same equilibrium
+    and holding input (two different solves: statics in q, and the (q, u) statics with g(q) = θ_ad)."""
+    system, syn = load("pcc_soft")
+    u = np.array([0.6, 0.35, 0.1])
+    by_u = G.make_target(system, syn.coords, {"t": 0.0, "u": u.tolist()})
+    by_theta = G.make_target(system, syn.coords, {"t": 0.0, "theta_a": by_u.theta_ad.tolist()})
+    assert np.max(np.abs(by_theta.q_d - by_u.q_d) / np.ptp(system.domain, axis=1)) <= 1e-8
+    np.testing.assert_allclose(by_theta.u_ff, u, rtol=1e-7)
+    # [∂U_θ/∂θ]_a = u and [∂U_θ/∂θ]_u = 0 at the equilibrium (Property 2 with J_h^{-T} A = (I; 0))
+    Gq = G.theta_gradient(system, syn.coords, by_u.q_d)
+    np.testing.assert_allclose(Gq[:3], u, rtol=1e-8)
+    np.testing.assert_allclose(Gq[3:], 0.0, atol=1e-8 * np.max(np.abs(u)))
+    np.testing.assert_allclose(by_u.theta_ud, syn.coords.h(by_u.q_d)[3:])
