@@ -46,12 +46,16 @@ def compose(system: str, overrides: list[str]) -> dict:
 
 def in_process(system: str, overrides: list[str]) -> float:
     from collocate import runner
+    from collocate.stages.synthesize import NotCollocated
 
     config = compose(system, overrides)
     out = Path(tempfile.mkdtemp())
     try:
         t0 = time.perf_counter()
-        runner.execute(config, "synthesize", out, force=True)
+        try:
+            runner.execute(config, "synthesize", out, force=True)
+        except NotCollocated:  # satellite: model + check is the whole pipeline
+            pass
         return time.perf_counter() - t0
     finally:
         shutil.rmtree(out)
@@ -81,7 +85,7 @@ def dominant(system: str, overrides: list[str], top: int = 3) -> str:
     stats = pstats.Stats(prof, stream=buf).sort_stats("cumulative")
     rows = []
     for (file, line, func), (_, _, tt, ct, _) in stats.stats.items():  # type: ignore[attr-defined]
-        if "collocate" in file and func not in {"run", "execute", "in_process"}:
+        if ("collocate" in file or "pipeline" in file) and func not in {"run", "execute", "in_process"}:
             rows.append((ct, f"{Path(file).name}:{func}"))
     rows.sort(reverse=True)
     return ", ".join(f"{name} {ct:.2f}s" for ct, name in rows[:top])
