@@ -35,6 +35,7 @@ import numpy as np
 from collocate.control import Gains, Measurement, Schedule, register_controller
 from collocate.gains import config_vector, actuation_matrix, potential_gradient
 from collocate.system import System
+from collocate.systems.yaml_system import to_plain
 
 Array = np.ndarray
 
@@ -210,6 +211,7 @@ def _frozen(a: Array) -> Array:
 @register_controller("pd_plus")
 def pd_plus(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: Gains) -> PDPlus:
     """PD+ with feedforward (23); needs the schedule's u_ff (from the model, computed once per target)."""
+    cfg = to_plain(cfg)
     return PDPlus(
         starts=_starts(schedule), theta_ad=_frozen(_stack(schedule, "theta_ad")), u_ff=_frozen(_stack(schedule, "u_ff")),
         K_P=_frozen(gains.K_P), K_D=_frozen(gains.K_D), limits=input_limits(cfg, system.m),
@@ -219,6 +221,7 @@ def pd_plus(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: G
 @register_controller("p_sati_d")
 def p_sati_d(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: Gains) -> PSatID:
     """P-satI-D (24) (model-free law; the schedule supplies θ_ad only, u_ff only for ``z0: feedforward``)."""
+    cfg = to_plain(cfg)
     m = system.m
     z0_cfg = cfg.get("z0")
     if z0_cfg is None:
@@ -237,6 +240,7 @@ def p_sati_d(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: 
 @register_controller("pd_plus_q")
 def pd_plus_q(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: Gains) -> PDPlusQ:
     """q-space PD+ (25); A⁺(q_d)∇U(q_d) once per target."""
+    cfg = to_plain(cfg)
     ref = str(cfg.get("reference", "requested"))
     if ref not in ("requested", "equilibrium"):
         raise ValueError(f"pd_plus_q: reference must be 'requested' or 'equilibrium', got {ref!r}")
@@ -254,6 +258,7 @@ def pd_plus_q(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains:
 @register_controller("open_loop")
 def open_loop(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: Gains) -> OpenLoop:
     """Open loop: ``u`` constant, ``steps`` scheduled, or the schedule's feedforward."""
+    cfg = to_plain(cfg)
     m = system.m
     if cfg.get("u") is not None and cfg.get("steps") is not None:
         raise ValueError("open_loop: give either u or steps, not both")

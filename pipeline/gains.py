@@ -38,6 +38,7 @@ import scipy.optimize
 from collocate.control import Gains, Schedule, Target
 from collocate.numeric import default_fd_step, domain_scale, fd_jacobian, fd_jacobian_with_error, sample_box
 from collocate.system import System
+from collocate.systems.yaml_system import to_plain
 
 Array = np.ndarray
 
@@ -354,6 +355,7 @@ def config_vector(value: Any, size: int, where: str) -> Array:
     scalar is accepted when size is 1."""
     from collocate.expressions import parse_number
 
+    value = to_plain(value)
     if isinstance(value, (int, float, str)) and size == 1:
         value = [value]
     if not isinstance(value, (list, tuple)) or len(value) != size:
@@ -374,6 +376,7 @@ def make_target(
 
     θ_ud = θ_u(q_d); u_ff is the holding input of the solve (= [∂U_θ/∂θ]_a of :func:`feedforward`).
     """
+    step = to_plain(step)
     keys = [k for k in ("theta_a", "q_d", "u") if k in step]
     t = float(step.get("t", 0.0))
     if len(keys) != 1:
@@ -417,6 +420,7 @@ def build_schedule(system: System, coords: CoordinatesLike, steps: Sequence[Mapp
     Steps are sorted by ``t``; the first must start at t = 0. Each step's Newton solve starts from the
     previous target's q_d (the first from q*), unless the step gives ``q_guess``.
     """
+    steps = to_plain(steps)
     if not steps:
         raise ValueError("schedule: needs at least one step")
     ordered = sorted(steps, key=lambda s: float(s.get("t", 0.0)))
@@ -494,8 +498,10 @@ def parse_gains(gains_cfg: Mapping[str, Any], m: int) -> GainSpec:
     ``auto_margin``
         Relative margin of ``k_p: auto``, default 0.5.
 
-    Other keys are ignored (the config may be the whole controller group).
+    Other keys are ignored (the config may be the whole controller group). OmegaConf containers are
+    accepted (converted to plain Python first).
     """
+    gains_cfg = to_plain(gains_cfg)
     if "k_d" not in gains_cfg or gains_cfg["k_d"] is None:
         raise ValueError("gains: k_d is required (a scalar, a list of m or an m x m matrix)")
     kp = gains_cfg.get("k_p", "auto")

@@ -293,3 +293,21 @@ def test_open_loop_and_initial_integral_config() -> None:
 
 def test_registry_lists_the_shipped_controllers() -> None:
     assert {"pd_plus", "p_sati_d", "pd_plus_q", "open_loop"} <= set(controllers())
+
+
+def test_omegaconf_configs_are_accepted() -> None:
+    """The lead passes hydra (OmegaConf) groups: schedule, gains and controller configs as DictConfig."""
+    from omegaconf import OmegaConf
+
+    system, syn = load("spring_mass_2dof")
+    cfg = OmegaConf.create({
+        "schedule": [{"t": 0.0, "theta_a": [0.2]}, {"t": 1.0, "q_d": [0.1, "1/4"]}],
+        "controller": {"name": "p_sati_d", "k_p": 5.0, "k_d": 1.0, "k_i": [2.0], "gamma": 1.0,
+                       "u_min": [-10.0], "u_max": 10.0, "z0": [0.5]},
+    })
+    rep = G.select_gains(system, syn.coords, cfg.schedule, cfg.controller, samples=8, refine=0)
+    np.testing.assert_array_equal(rep.schedule.targets[1].q_requested, [0.1, 0.25])
+    ctrl = build("p_sati_d", cfg.controller, system, rep.schedule, rep.gains)
+    np.testing.assert_array_equal(ctrl.z0, [0.5])
+    u, _ = ctrl(measure(system, syn.coords, 0.0, np.array([5.0, 0.0]), np.zeros(2)), ctrl.z0)
+    assert u[0] == -10.0  # clipped: K_P θ̃ + (K_I/γ) z = 5 (0.2 − 5) + 2 · 0.5 = −23 < −10
