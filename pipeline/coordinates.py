@@ -17,10 +17,13 @@ g is obtained in one of three ways (``Synthesis.method``):
     Exact line integral of the 1-form Aᵢᵀ dq from q* along the coordinate-axis (staircase) path,
     g_i(q) = Σ_k ∫_{q*_k}^{q_k} r_ik(t) dt with r_ik = A_ki − ∂/∂q_k (terms so far) and the
     coordinates before k set to q* (exact, because r_ik does not depend on them when eq. (4)
-    holds). Every piece is a one-dimensional antiderivative, which sympy finds quickly; the radial
-    homotopy path ∫₀¹ A(q* + s(q − q*))ᵀ (q − q*) ds gives the same g (path independence) but makes
-    sympy produce removable singularities such as (sin q₂ − sin q₂*)/(q₂ − q₂*) that take seconds to
-    simplify (2.3 s + 0.5 s for one column of Ex. 5, against milliseconds here).
+    holds). Every piece is a one-dimensional antiderivative, which sympy finds quickly. The radial
+    homotopy path ∫₀¹ A(q* + s(q − q*))ᵀ (q − q*) ds gives the same g (path independence) but sympy
+    handles it badly (measured, sympy 1.14): removable singularities such as
+    (sin q₂ − sin q₂*)/(q₂ − q₂*) and Piecewise results for q_k = q*_k (Ex. 3, column 1: 0.5 s), an
+    unevaluated Integral after 4.1 s (Ex. 3, column 2), 2.3 s + 0.5 s of simplification for Ex. 5;
+    the staircase path takes 0.1–0.3 s for all of them. The quadrature path below does use the
+    radial formula, so the symbolic/numeric agreement tests are also a path-independence check.
 "quadrature"
     The radial homotopy formula by Gauss–Legendre quadrature, which needs only numeric A(q).
 "model"
