@@ -29,7 +29,7 @@ abscissa and the smallest γ making it negative, a numerical, local certificate 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any, Mapping, Protocol, Sequence
 
 import numpy as np
@@ -237,7 +237,9 @@ def _theta_scale(system: System, coords: CoordinatesLike, q: Array) -> Array:
 def _newton(fun: Any, x0: Array, tol: float, max_iter: int, what: str) -> Array:
     """Newton's method on a scaled residual with backtracking line search (Armijo, c = 1e-4).
 
-    ``fun(x) -> (r, J)`` with r already scaled so that ‖r‖∞ ≤ tol means converged.
+    ``fun(x) -> (r, J)`` with r already scaled so that ‖r‖∞ ≤ tol means converged. Hand-written (a dozen
+    lines) because scipy.optimize.root's hybr/lm stop on the relative step size, not on a residual in
+    the physical scales we need, and we want the central-difference Jacobian we already compute.
     """
     x = np.array(x0, dtype=float)
     r, J = fun(x)
@@ -756,6 +758,39 @@ class GainReport:
     violations: tuple[str, ...]
     notes: tuple[str, ...]
 
+    def as_dict(self) -> dict[str, Any]:
+        """Flat mapping name → numpy array, float, bool or str (for HDF5 datasets and attributes).
+
+        Targets are stacked along a leading axis T: ``t_start`` (T,), ``theta_ad`` (T, m), ``theta_ud``
+        (T, n − n_a), ``q_d`` (T, n), ``u_ff`` (T, m), ``q_requested`` (T, n) and ``u_requested`` (T, m) with
+        NaN rows where not given, ``kind`` (T,) str; gains ``K_P``, ``K_D``, ``K_I`` (m, m), ``gamma``,
+        ``k_P``, ``k_D``; ``violations`` and ``notes`` joined by newlines; every other field by its name.
+        """
+        tg = self.schedule.targets
+        n, m = tg[0].q_d.size, tg[0].u_ff.size
+
+        def opt(attr: str, size: int) -> Array:
+            rows = [getattr(t, attr, None) for t in tg]
+            return np.stack([np.full(size, np.nan) if r is None else np.asarray(r, dtype=float) for r in rows])
+
+        out: dict[str, Any] = {
+            "t_start": np.array([t.t_start for t in tg]),
+            "theta_ad": np.stack([t.theta_ad for t in tg]),
+            "theta_ud": np.stack([t.theta_ud for t in tg]),
+            "q_d": np.stack([t.q_d for t in tg]),
+            "u_ff": np.stack([t.u_ff for t in tg]),
+            "q_requested": opt("q_requested", n),
+            "u_requested": opt("u_requested", m),
+            "kind": np.array([getattr(t, "kind", "theta_a") for t in tg], dtype=str),
+            "K_P": self.gains.K_P, "K_D": self.gains.K_D, "K_I": self.gains.K_I,
+            "gamma": float(self.gains.gamma), "k_P": float(self.gains.k_P), "k_D": float(self.gains.k_D),
+            "violations": "\n".join(self.violations), "notes": "\n".join(self.notes),
+        }
+        for f in fields(self):
+            if f.name not in ("schedule", "gains", "violations", "notes"):
+                out[f.name] = getattr(self, f.name)
+        return out
+
 
 def _refine_alpha(system: System, coords: CoordinatesLike, box: Array, q0: Array, n_a: int,
                   max_evals: int) -> tuple[float, Array]:
@@ -819,7 +854,9 @@ def select_gains(
     notes: list[str] = []
     if m > n:
         notes.append("overactuated: theta = g_a (first n actuation coordinates); alpha and (22) refer to them, "
-                     "u_ff is the minimum-norm holding input")
+                     "u_ff is the minimum-norm holding input; the linearization of (24) has m - n zero "
+                     "eigenvalues (integral directions in ker A(q_d) K_I, which do not move q), so its "
+                     "spectral abscissa is 0 at best")
 
     box = np.asarray(system.domain if domain is None else domain, dtype=float)
     Q = sample_box(box, samples, seed=seed, method="lhs")

@@ -388,3 +388,18 @@ def test_soft_rod_targets_round_trip() -> None:
     np.testing.assert_allclose(Gq[:3], u, rtol=1e-8)
     np.testing.assert_allclose(Gq[3:], 0.0, atol=1e-8 * np.max(np.abs(u)))
     np.testing.assert_allclose(by_u.theta_ud, syn.coords.h(by_u.q_d)[3:])
+
+
+def test_report_as_dict_is_flat_and_complete() -> None:
+    system, syn = load("spring_mass_2dof")
+    rep = G.select_gains(system, syn.coords, [{"t": 0.0, "theta_a": [0.2]}, {"t": 1.0, "q_d": [0.1, 0.3]},
+                                             {"t": 2.0, "u": [1.0]}], {"k_p": 5.0, "k_d": 1.0, "k_i": 2.0},
+                         samples=8, refine=0)
+    d = rep.as_dict()
+    assert d["q_d"].shape == (3, 2) and d["theta_ad"].shape == (3, 1) and d["theta_ud"].shape == (3, 1)
+    assert list(d["kind"]) == ["theta_a", "q_d", "u"]
+    assert np.isnan(d["q_requested"][0]).all() and not np.isnan(d["q_requested"][1]).any()
+    np.testing.assert_array_equal(d["u_requested"][2], [1.0])
+    assert d["alpha"] == rep.alpha and d["gamma_bar"].shape == (3,) and isinstance(d["certificate"], str)
+    for v in d.values():
+        assert isinstance(v, (np.ndarray, float, bool, str, np.floating)), type(v)
