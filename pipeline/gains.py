@@ -631,7 +631,9 @@ def gamma_bar(lin: Linearization, K_P: Array, K_D: Array, K_I: Array, gamma: flo
 
     γ is scanned on a log grid over [10^-decades γ_cfg, 10^decades γ_cfg] (``per_decade`` points per decade);
     the largest unstable grid point γ_u is followed by bisection in log γ between γ_u and the next grid
-    point, to relative accuracy 2^-bisections per decade.
+    point (final bracket ln(10)/per_decade · 2^-bisections in ln γ). Instability is abscissa ≥ 0. The
+    abscissa tends to 0⁻ as γ → ∞ (the integral modes are ≈ −eig(Aᵀ K⁻¹ A K_I)/γ), so large γ is
+    stabilizing, as in Cor. 2 (γ > γ̄).
 
     Returns
     -------
