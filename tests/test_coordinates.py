@@ -301,7 +301,7 @@ def test_symbolic_and_quadrature_agree(factory) -> None:  # noqa: ANN001
 
 def test_symbolic_timeout_falls_back_to_quadrature() -> None:
     s = spring()
-    syn = synthesize(s, check_system(s), symbolic_timeout=1e-6)
+    syn = synthesize(s, check_system(s), symbolic_timeout=0.0)
     assert syn.method == "quadrature" and syn.verified
     assert any("quadrature" in note for note in syn.notes)
 

@@ -15,6 +15,7 @@ from collocate.integrability import (
     rank_report,
     select_actuated_rows,
     symmetry_test,
+    trig_polynomial_zero,
 )
 from collocate.system import SymbolicModel, System
 
@@ -194,10 +195,10 @@ def test_residual_needing_trig_expansion_is_proven_zero() -> None:
 
 def test_symbolic_timeout_falls_back_to_numeric() -> None:
     # column (q2 cos 2q1, sin q1 cos q1): residual cos 2q1 − cos² q1 + sin² q1 needs a proof, and a
-    # budget of 1 µs cannot hold one (a forked worker alone takes milliseconds to start)
+    # zero budget leaves none (deterministic: small positive budgets round up to a 1 ms poll)
     A = sp.Matrix([[q2 * sp.cos(2 * q1)], [sp.sin(q1) * sp.cos(q1)]])
     s = make_system("trig", (q1, q2), A, {}, [[-1, 1], [-1, 1]], [0.1, 0.2])
-    res = check_system(s, symbolic_timeout=1e-6)
+    res = check_system(s, symbolic_timeout=0.0)
     c = res.columns[0]
     assert c.symbolic_status == "timeout" and c.decided_by == "numeric" and c.integrable
     assert res.collocated
@@ -288,3 +289,17 @@ def test_probe_undecidable_expression() -> None:
     f = sp.Function("f")
     nonzero, _ = probe_nonzero(f(q1) - q1, (q1,), {}, np.array([[0.3], [0.7]]))
     assert nonzero is None
+
+
+def test_trig_polynomial_zero_decides_identities() -> None:
+    x, y = sp.symbols("x y")
+    k = sp.Symbol("k", positive=True)
+    assert trig_polynomial_zero(sp.sin(x + y) - sp.sin(x) * sp.cos(y) - sp.cos(x) * sp.sin(y), (x, y))
+    assert trig_polynomial_zero(sp.sin(2 * x) - 2 * sp.sin(x) * sp.cos(x), (x, y))
+    assert trig_polynomial_zero(sp.sqrt(k) * (sp.sin(x) ** 2 + sp.cos(x) ** 2) - sp.sqrt(k), (x, y))
+    assert trig_polynomial_zero((sp.sin(x) ** 2 - 1) / (y * sp.cos(x)) + sp.cos(x) / y, (x, y))
+    assert trig_polynomial_zero(sp.sin(x) - sp.cos(x), (x, y)) is False
+    assert trig_polynomial_zero(x * sp.sin(y) ** 2 - x + x * sp.cos(y) ** 2 + 1e-3, (x, y)) is False
+    # dependent arguments (x/2 and x) or other functions of q: the method does not apply
+    assert trig_polynomial_zero(sp.sin(x / 2) ** 2 - (1 - sp.cos(x)) / 2, (x, y)) is None
+    assert trig_polynomial_zero(sp.exp(x) - sp.sin(y), (x, y)) is None
