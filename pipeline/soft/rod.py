@@ -34,6 +34,10 @@ M = ∫ Jᵀ M_s J dX;  c = ∫ Jᵀ (M_s J̇ q̇ − ad_ηᵀ M_s η) dX;  τ_g
 U_g = −∫ ρ A g_vecᵀ p dX;  U_K = ½ ∫ (ξ − ξ*)ᵀ Σ (ξ − ξ*) dX (= ½ qᵀ K q, K = ∫ Φᵀ Σ Φ for linear bases);
 F = ½ q̇ᵀ D q̇ with D = ∫ J_φᵀ Υ J_φ dX;  M q̈ + c + ∂U/∂q + D q̇ = A(q) u.
 Thread-like actuation (A, y) uses its own Gauss points on each actuator's span (see `collocate.soft.routing`).
+
+Backends: for linear bases `Rod.dynamics` runs the compiled kernel of `collocate.soft.kernel` when numba is
+importable (same formulas, explicit loops; ~5x faster); `Rod.dynamics_numpy` is the vectorized reference
+and the only path for nonlinear maps. Every other method is numpy.
 """
 
 from __future__ import annotations
