@@ -38,7 +38,7 @@ def test_actuation_matrix_is_gradient_of_actuation_coordinates(which, soft_arm, 
         scale = np.abs(s.domain).max(axis=1)
         Jy = fd(lambda x: s.actuation_coordinates(q + scale * x), np.zeros(s.n), h=1e-3) / scale[None, :]
         err = np.abs(A - Jy.T).max() / np.abs(A).max()
-        assert err <= 1e-7, err
+        assert err <= 1e-10, err  # measured ~1e-13 (4th-order FD); the issue asks for 1e-7
         _, y = s.dynamics(q, 0 * q)[2:]
         # dynamics may run the compiled kernel: same quadrature, round-off differences only
         np.testing.assert_allclose(y, s.actuation_coordinates(q), rtol=0, atol=1e-15 * max(1.0, np.abs(y).max()))
@@ -53,10 +53,10 @@ def test_gravity_force_and_elastic_force_are_potential_gradients(which, soft_arm
     scale = np.abs(s.domain).max(axis=1)
     grad_fd = fd(lambda x: np.atleast_1d(rod.gravity_potential(q + scale * x)), np.zeros(s.n), h=1e-3)[0] / scale
     tau_g = rod.gravity_force(q)
-    assert np.abs(tau_g + grad_fd).max() / np.abs(tau_g).max() <= 1e-7
+    assert np.abs(tau_g + grad_fd).max() / np.abs(tau_g).max() <= 1e-10
     dU_fd = fd(lambda x: np.atleast_1d(s.potential(q + scale * x)), np.zeros(s.n), h=1e-3)[0] / scale
     dU = s.potential_gradient(q)
-    assert np.abs(dU - dU_fd).max() / np.abs(dU).max() <= 1e-7
+    assert np.abs(dU - dU_fd).max() / np.abs(dU).max() <= 1e-10
 
 
 @pytest.mark.parametrize("which", ["all_routings", "soft_arm", "pcc_soft"])
