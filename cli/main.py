@@ -86,7 +86,7 @@ def _task(stage: str) -> Callable[[Any], None]:
             elif multirun:
                 out = Path(HydraConfig.get().runtime.output_dir)
             else:
-                out = Path("outputs") / str(config["system"]["name"])
+                out = Path("outputs") / runner.default_folder(config)
             from collocate.stages import ORDER
 
             results = runner.execute(config, ORDER[-1] if stage == "run" else stage, out)

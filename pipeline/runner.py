@@ -36,6 +36,16 @@ def config_sections(config: Mapping[str, Any], stage: str) -> dict[str, Any]:
     return {k: config.get(k) for k in keys}
 
 
+def default_folder(config: Mapping[str, Any]) -> str:
+    """``<system>``, or ``<system>+<actuation>`` when an actuation routing is selected (so routings of
+    the same rod do not overwrite each other's artifacts)."""
+    name = str(config["system"]["name"])
+    actuation = config.get("actuation")
+    if isinstance(actuation, Mapping) and actuation.get("name"):
+        name += f"+{actuation['name']}"
+    return name
+
+
 def artifact_path(output_dir: Path, stage: str) -> Path:
     """Deterministic artifact location: ``<output_dir>/<stage>.h5``."""
     return output_dir / f"{stage}.h5"
