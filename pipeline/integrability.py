@@ -595,6 +595,10 @@ def actuation_jacobians(system: System, samples: Array, fd_step: Array | float |
     Js, errs = [], []
     for q in samples:
         J, err = fd_jacobian_with_error(lambda x: _A(system, x), q, step)
+        # Round-off of an entry computed by quadrature (soft models) scales with the largest entries
+        # of its column, not with the entry itself: a near-zero entry still carries their noise.
+        colmax = np.max(np.abs(_A(system, q)), axis=0)  # (m,)
+        err = err + 8.0 * EPS * colmax[None, :, None] / step[None, None, :]
         Js.append(J)
         errs.append(err)
     shape = (0, system.n, system.m, system.n)

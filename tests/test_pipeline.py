@@ -72,3 +72,23 @@ def test_no_closed_form_takes_the_quadrature_path_end_to_end(tmp_path, config):
     view = collocate.open_artifact(res[-1].path)
     q = view.system.reference + 0.3
     np.testing.assert_allclose(view.h_inverse(view.h(q)), q, atol=1e-10)
+
+
+@pytest.mark.parametrize("system", ["soft_arm", "uniform_rod", "pcc_soft", "fluidic_rod"])
+def test_soft_models_are_collocated_numerically_and_synthesized(tmp_path, config, system):
+    """Sec. VI: thread-like actuators are always collocated; the check can only decide it numerically
+    (no closed form of A), the synthesis uses the actuator lengths/volumes with J_y = Aᵀ verified."""
+    res = runner.execute(config(f"system={system}"), "synthesize", tmp_path)
+    check, syn = res[1].artifact.data, res[2].artifact.data
+    assert check["collocated"]
+    assert all(c["decided_by"] == "numeric" and c["symbolic_status"] == "unavailable"
+               for c in check["columns"].values())
+    assert syn["method"] == "model" and syn["verified"]
+    assert syn["verification"]["power_invariance_residual"] < 1e-10
+
+
+def test_numeric_check_still_rejects_the_satellite(tmp_path, config):
+    res = runner.execute(config("system=satellite", "check.method=numeric"), "check", tmp_path)
+    cols = res[1].artifact.data["columns"]
+    assert cols["0"]["integrable"] and not cols["1"]["integrable"]
+    np.testing.assert_array_equal(cols["1"]["failing_pairs"], [[0, 1]])
