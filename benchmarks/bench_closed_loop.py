@@ -1,0 +1,119 @@
+"""Benchmark of the Section VII closed loop (run: ``python benchmarks/bench_closed_loop.py [--quick]``).
+
+The soft arm of conf/system/soft_arm.yaml (n = 15, m = 8 tendons), coordinates from check_system +
+synthesize (the model's own y: actuator lengths), three q_d targets of eq. (26) 2 s apart, gains
+k_P = 2.5e3 N/m, k_D = 10 N s/m, k_I = 2e3 N/(m s), γ = 1; P-satI-D (24) in y and PD+ (25) in q, 6 s from
+the straight configuration at rest. Targets: ≤ 30 s wall per controller, stretch ≤ 6 s.
+
+Prints, per controller and solver setting: median wall time over repeats, steps, nfev, njev, nlu, FD-Jacobian
+evaluations; the steady-state tip error per window next to the paper's figures (5.8e-5 m for the P-satI-D,
+1.2e-2 m for the PD+ in q); and the top of a cProfile of one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import pstats
+import statistics
+from pathlib import Path
+
+import numpy as np
+from omegaconf import OmegaConf
+
+from collocate.control import controllers
+from collocate.coordinates import synthesize
+from collocate.gains import select_gains
+from collocate.integrability import check_system
+from collocate.metrics import compute_metrics  # noqa: E402
+from collocate.simulation import simulate
+from collocate.systems import build_system
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+
+#: Eq. (26) of the paper (printed after Sec. VIII): the three desired configurations.
+Q_D = (
+    (-8.85, -4.70, -1.39, -26.30, -23.41, -26.33, -1.74, -1.79, 0.19, -0.08, -0.09, 0.70, -0.68, -0.05, -1.55),
+    (-13.21, -11.74, -9.91, -15.40, -14.20, -14.25, -0.26, -0.72, 0.09, -0.35, -0.11, 0.20, -2.08, -0.75, -1.75),
+    (-12.99, -11.52, -20.49, -22.94, -19.77, -20.40, -0.86, -0.87, -0.55, -0.50, -0.43, -2.01, -1.33, 0.10, 1.51),
+)
+GAINS = {"k_p": 2.5e3, "k_d": 10.0, "k_i": 2.0e3, "gamma": 1.0}
+PAPER_TIP_ERROR = {"p_sati_d": 5.8e-5, "pd_plus_q": 1.2e-2}
+T_END = 6.0
+
+
+def setup() -> tuple:
+    system = build_system(OmegaConf.load(CONF / "system" / "soft_arm.yaml"))
+    syn = synthesize(system, check_system(system))
+    steps = [{"t": 2.0 * i, "q_d": list(q)} for i, q in enumerate(Q_D)]
+    report = select_gains(system, syn, steps, GAINS, samples=16, refine=0)
+    return system, syn, report
+
+
+def run(system, syn, report, name: str, solver: dict, mode: str = "model"):
+    ctrl = controllers()[name]({}, system, report.schedule, report.gains)
+    return simulate(system, ctrl, report.schedule, mode, syn.y, system.reference, np.zeros(system.n), T_END, solver,
+                    progress=False)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="one repeat, default settings only")
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    repeats = 1 if args.quick else args.repeats
+    system, syn, report = setup()
+    print(f"soft_arm: n = {system.n}, m = {system.m}, coordinates from {syn.method!r}; gains {GAINS}")
+    for i, tg in enumerate(report.schedule.targets):
+        print(f"  target {i} at t = {tg.t_start:.1f} s: equilibrium residual of the requested q_d "
+              f"{tg.equilibrium_residual:.3g}, |q_eq - q_req| = {np.linalg.norm(tg.q_d - tg.q_requested):.3g}, "
+              f"tip(q_eq) - tip(q_req) = {np.linalg.norm(system.extras['tip_pose'](tg.q_d)[:3, 3] - system.extras['tip_pose'](tg.q_requested)[:3, 3]):.3g} m")
+    settings = [("BDF fd rtol1e-6", {"method": "BDF", "rtol": 1e-6, "atol": 1e-8, "jacobian": "fd"})]
+    if not args.quick:
+        settings += [
+            ("BDF scipy-jac rtol1e-6", {"method": "BDF", "rtol": 1e-6, "atol": 1e-8, "jacobian": "scipy"}),
+            ("Radau fd rtol1e-6", {"method": "Radau", "rtol": 1e-6, "atol": 1e-8, "jacobian": "fd"}),
+            ("BDF fd rtol1e-4", {"method": "BDF", "rtol": 1e-4, "atol": 1e-7, "jacobian": "fd"}),
+        ]
+    header = ["controller", "solver", "status", f"wall s (med of {repeats})", "steps", "nfev", "njev", "nlu",
+              "jac fev", "dyn calls"]
+    rows, results = [], {}
+    for name in ("p_sati_d", "pd_plus_q"):
+        for label, solver in settings:
+            runs = [run(system, syn, report, name, solver) for _ in range(repeats)]
+            r = runs[0]
+            results[(name, label)] = r
+            rows.append([name, label, r.status, f"{statistics.median(x.wall_time for x in runs):.2f}", str(r.steps),
+                         str(r.nfev), str(r.njev), str(r.nlu), str(r.jac_fev), str(r.dynamics_calls)])
+    widths = [max(len(h), *(len(row[i]) for row in rows)) for i, h in enumerate(header)]
+    print("\n6-s closed loop, Section VII")
+    print("  ".join(h.rjust(w) for h, w in zip(header, widths)))
+    for row in rows:
+        print("  ".join(c.rjust(w) for c, w in zip(row, widths)))
+
+    print("\nsteady-state tip error (mean over the last 10 % of each window), m")
+    for name in ("p_sati_d", "pd_plus_q"):
+        r = results[(name, settings[0][0])]
+        met = compute_metrics(r, report.schedule, system)
+        w = [met[f"window_{i}"] for i in range(len(report.schedule.targets))]
+        def fmt(key: str) -> str:
+            return "[" + ", ".join(f"{x[key]:.3g}" for x in w) + "]"
+
+        print(f"  {name:10s} vs equilibrium q_d: {fmt('tip_error_ss')} mean {met['summary']['tip_error_ss_mean']:.3g};"
+              f"  vs requested q_d: {fmt('tip_error_ss_requested')} mean "
+              f"{met['summary']['tip_error_ss_requested_mean']:.3g};  theta error {fmt('theta_error_ss')} m;"
+              f"  paper {PAPER_TIP_ERROR[name]:.2g}")
+
+    prof = cProfile.Profile()
+    prof.enable()
+    run(system, syn, report, "p_sati_d", settings[0][1])
+    prof.disable()
+    out = io.StringIO()
+    pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(12)
+    print("\nprofile of one P-satI-D run (top 12 by own time):")
+    print("\n".join(line for line in out.getvalue().splitlines() if line.strip()))
+
+
+if __name__ == "__main__":
+    main()
