@@ -27,7 +27,10 @@ g is obtained in one of three ways (``Synthesis.method``):
 "quadrature"
     The radial homotopy formula by Gauss–Legendre quadrature, which needs only numeric A(q).
 "model"
-    The model's own actuation coordinates (``System.actuation_coordinates``, e.g. tendon lengths).
+    The model's own actuation coordinates (``System.actuation_coordinates``, e.g. tendon lengths),
+    used when there is no closed form of A (soft rods). When the model has both a closed form and its
+    own y (Ex. 1, Ex. 5), g is still derived from A and compared with the model's y at the samples
+    (they must differ by a constant only).
 """
 
 from __future__ import annotations
@@ -600,7 +603,8 @@ def synthesize(
         Result of :func:`collocate.integrability.check_system` for the same system; supplies the
         verdict and the partitions (A_a columns, A_a rows).
     method : {"auto", "symbolic", "numeric"}
-        "auto": the model's own y if it has one, else closed form, else quadrature. "symbolic":
+        "auto": closed form if the model has one (compared with the model's own y when it has one),
+        else the model's own y, else quadrature. "symbolic":
         closed form required (falls back to quadrature, with a note, if sympy fails or runs out of
         time). "numeric": quadrature (the model's y is ignored).
     theta_u : sequence of sympy.Expr, optional
@@ -683,7 +687,7 @@ def synthesize(
     # ---------------------------------------------------------------- g
     t0 = time.perf_counter()
     y_exprs: tuple[sp.Expr, ...] | None = None
-    if method == "auto" and system.actuation_coordinates is not None:
+    if method == "auto" and system.actuation_coordinates is not None and sym is None:
         chosen = "model"
     elif method == "numeric" or sym is None:
         chosen = "quadrature"
@@ -829,6 +833,15 @@ def synthesize(
             target[:, n:] = np.linalg.solve(A[:, list(theta_cols)], A[:, perm_cols[n:]])
         pow_res = max(pow_res, float(np.max(np.abs(T - target))) / max(1.0, float(np.max(np.abs(target)))))
     g_ref = np.asarray(y_fn(system.reference), dtype=float)
+    model_y_deviation = None
+    if chosen != "model" and system.actuation_coordinates is not None and len(Q):
+        # The model's own y may differ from g by a constant only (Remark after eq. (4)).
+        own = np.asarray(system.actuation_coordinates(system.reference), dtype=float).reshape(-1)[list(y_cols)]
+        dev = [np.asarray(system.actuation_coordinates(q), dtype=float).reshape(-1)[list(y_cols)] - own
+               - (np.asarray(y_fn(q), dtype=float) - g_ref) for q in Q]
+        model_y_deviation = float(np.max(np.abs(dev))) / max(1.0, float(np.max(np.abs(g_ref))), float(np.max(np.abs(own))))
+        agree = "agrees with" if model_y_deviation <= 1e-9 else "DISAGREES with"
+        notes.append(f"the model's own y {agree} g up to a constant (max deviation {model_y_deviation:.2e})")
     timings.append(("verify_numeric", time.perf_counter() - t0))
 
     verified = bool(
@@ -838,6 +851,7 @@ def synthesize(
         and np.isfinite(max_cond)
         and jacobian_exact is not False
         and power_exact is not False
+        and (model_y_deviation is None or model_y_deviation <= 1e-9)
     )
     if not np.isfinite(max_cond) or min_det == 0.0:
         notes.append("J_h is singular at some verification sample")

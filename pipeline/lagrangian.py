@@ -13,7 +13,7 @@ common subexpressions).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
@@ -21,14 +21,6 @@ import sympy as sp
 
 from collocate.system import Array, Dynamics, ModelError, SymbolicModel, System
 
-#: ``System.extras`` key of a zero-argument callable returning g(q) as a sympy (m, 1) Matrix (parameters
-#: symbolic), when the model knows its actuation coordinates by construction.
-EXTRA_SYMBOLIC_Y = "symbolic_actuation_coordinates"
-#: ``System.extras`` key of a zero-argument callable returning the model's own θ_u(q) (Thm. 2) as a sympy
-#: (n - m, 1) Matrix (parameters symbolic), when the model proposes one (Ex. 5).
-EXTRA_SYMBOLIC_THETA_U = "symbolic_theta_u"
-#: ``System.extras`` key of the numeric θ_u: q -> (n - m,) array, when the model proposes one.
-EXTRA_THETA_U = "theta_u"
 
 
 def quadratic_form_matrix(form: sp.Expr, qdot: Sequence[sp.Symbol], what: str, where: str) -> sp.Matrix:
@@ -259,9 +251,10 @@ def system_from_model(
     reference : (n,) array
         q*.
     actuation_coordinates : sympy.Matrix (m, 1) or None
-        g(q) when known by construction (J_g = Aᵀ is *not* assumed: the check stage verifies it).
+        g(q) when known by construction (J_g = Aᵀ is *not* assumed: the synthesis verifies it);
+        stored as ``model.y`` and lambdified as ``System.actuation_coordinates``.
     theta_u : sympy.Matrix (n - m, 1) or None
-        The model's own choice of unactuated coordinates (Thm. 2), stored in ``extras``.
+        The model's own choice of unactuated coordinates (Thm. 2), stored as ``model.theta_u``.
     extras : mapping or None
         Further model-specific callables.
     where : str
@@ -270,23 +263,18 @@ def system_from_model(
     Returns
     -------
     System
-        With ``symbolic`` set to ``model``; extras gain :data:`EXTRA_SYMBOLIC_Y`,
-        :data:`EXTRA_SYMBOLIC_THETA_U` and :data:`EXTRA_THETA_U` when given.
+        With ``symbolic`` set to ``model`` (its ``y`` and ``theta_u`` filled in when given).
     """
     terms = derive_terms(model, where)
     n, m = model.A.shape
     q, qdot = tuple(model.q), tuple(model.qdot)
     A_fn = lambdify_q(model.A, model, (n, m))
     y_fn = None
-    all_extras: dict[str, Callable[..., Any]] = dict(extras or {})
     if actuation_coordinates is not None:
-        g = sp.Matrix(actuation_coordinates).reshape(m, 1)
-        y_fn = lambdify_q(g, model, (m,))
-        all_extras[EXTRA_SYMBOLIC_Y] = _Constant(g)
+        model = replace(model, y=sp.Matrix(actuation_coordinates).reshape(m, 1))
+        y_fn = lambdify_q(model.y, model, (m,))
     if theta_u is not None:
-        th = sp.Matrix(theta_u).reshape(n - m, 1)
-        all_extras[EXTRA_SYMBOLIC_THETA_U] = _Constant(th)
-        all_extras[EXTRA_THETA_U] = lambdify_q(th, model, (n - m,))
+        model = replace(model, theta_u=sp.Matrix(theta_u).reshape(n - m, 1))
     dynamics = None
     if terms.M is not None:
         bias = terms.c + terms.dU + terms.D * sp.Matrix(qdot)
@@ -315,18 +303,8 @@ def system_from_model(
         damping_matrix=damping,
         actuation_coordinates=y_fn,
         symbolic=model,
-        extras=all_extras,
+        extras=dict(extras or {}),
     )
-
-
-class _Constant:
-    """Zero-argument callable returning a stored sympy object (for ``System.extras``)."""
-
-    def __init__(self, value: Any) -> None:
-        self._value = value
-
-    def __call__(self) -> Any:
-        return self._value
 
 
 def check_mass_matrix(system: System, where: str, at: Array | None = None) -> None:

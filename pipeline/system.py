@@ -59,6 +59,11 @@ class SymbolicModel:
     M, U, F : sympy.Matrix (n, n), sympy.Expr, sympy.Expr or None
         Mass matrix, potential energy and Rayleigh dissipation function; None when the model gives
         only A (check and synthesis need nothing else).
+    y : sympy.Matrix (m, 1) or None
+        Actuation coordinates the model knows by construction (e.g. tendon lengths); the synthesis
+        still derives g from A and compares (they may differ by a constant).
+    theta_u : sympy.Matrix (n - m, 1) or None
+        The model's own choice of unactuated coordinates of Thm. 2 (default: eq. (11)).
     """
 
     q: tuple[sp.Symbol, ...]
@@ -68,6 +73,8 @@ class SymbolicModel:
     M: sp.Matrix | None = None
     U: sp.Expr | None = None
     F: sp.Expr | None = None
+    y: sp.Matrix | None = None
+    theta_u: sp.Matrix | None = None
 
 
 @dataclass(frozen=True)

@@ -399,7 +399,9 @@ def test_model_coordinates_are_used_and_verified() -> None:
     q = s0.symbolic.q
     y_true = [e.subs(d, -d) for e in pcc_printed_y(q)]  # correct y up to a constant
     f = sp.lambdify([list(q)], [e.subs(d, 0.01) + 5.0 for e in y_true], "numpy")
-    s = dataclasses.replace(s0, actuation_coordinates=lambda x: np.asarray(f(np.asarray(x, float)), float))
+    own_y = lambda x: np.asarray(f(np.asarray(x, float)), float)  # noqa: E731
+    # Without a closed form of A (as for soft rods) the model's y is used and verified numerically.
+    s = dataclasses.replace(s0, actuation_coordinates=own_y, symbolic=None)
     chk = check_system(s)
     syn = synthesize(s, chk)
     assert syn.method == "model" and syn.verified and syn.jacobian_ratio <= 1.0
@@ -408,3 +410,18 @@ def test_model_coordinates_are_used_and_verified() -> None:
     assert quad.method == "quadrature"
     Q = syn.samples
     np.testing.assert_allclose(syn.y(Q) - syn.g_at_reference, quad.y(Q), atol=1e-12)
+
+
+def test_closed_form_is_derived_and_compared_with_the_models_own_y() -> None:
+    """With a closed form, g is derived from A even when the model knows y; the model's y must agree up
+    to a constant. The paper's printed y of Ex. 5 (d-terms of the wrong sign) is caught."""
+    s0 = pcc(2)
+    q = s0.symbolic.q
+    chk = check_system(s0)
+    for y_exprs, agrees in (([e.subs(d, -d) for e in pcc_printed_y(q)], True), (pcc_printed_y(q), False)):
+        f = sp.lambdify([list(q)], [e.subs(d, 0.01) + 5.0 for e in y_exprs], "numpy")
+        s = dataclasses.replace(s0, actuation_coordinates=lambda x, f=f: np.asarray(f(np.asarray(x, float)), float))
+        syn = synthesize(s, chk)
+        assert syn.method == "symbolic" and syn.jacobian_exact
+        assert syn.verified is agrees
+        assert any(("agrees with" if agrees else "DISAGREES with") in note for note in syn.notes)

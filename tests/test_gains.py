@@ -15,7 +15,6 @@ from omegaconf import OmegaConf
 from collocate import gains as G
 from collocate.coordinates import synthesize
 from collocate.integrability import check_system
-from collocate.lagrangian import EXTRA_SYMBOLIC_Y
 from collocate.system import System
 from collocate.systems import build_system
 
@@ -241,7 +240,7 @@ def _exact_theta_hessian(system: System, h_exprs: list[sp.Expr]):
 def test_theta_hessian_fd_matches_exact_chain_rule_cartesian_forces() -> None:
     """Underactuated, nonlinear g (model y) and gravity: FD Hessian at non-equilibrium q vs exact."""
     system, syn = load("cartesian_forces")
-    y = list(system.extras[EXTRA_SYMBOLIC_Y]())
+    y = list(system.symbolic.y)
     u_rows = syn.unactuated_rows
     h = [*y, *(system.symbolic.q[k] for k in u_rows)]
     H_exact = _exact_theta_hessian(system, h)

@@ -9,9 +9,6 @@ from scipy.integrate import solve_ivp
 
 from collocate.expressions import symbol
 from collocate.lagrangian import (
-    EXTRA_SYMBOLIC_THETA_U,
-    EXTRA_SYMBOLIC_Y,
-    EXTRA_THETA_U,
     coriolis_matrix,
     coriolis_vector,
     damping_matrix_from_rayleigh,
@@ -185,7 +182,7 @@ def test_velocity_dependent_terms_are_refused() -> None:
             derive_terms(bad, "t")
 
 
-def test_only_A_model_and_extras() -> None:
+def test_only_A_model_with_known_y_and_theta_u() -> None:
     sym = SymbolicModel(q=Q, qdot=QD, parameters={l1: 2.0}, A=sp.Matrix([[l1 * sp.cos(q1)], [0]]))
     system = system_from_model(
         sym, name="a", description="", coordinates=("q1", "q2"), domain=[[-1, 1], [-1, 1]], reference=[0, 0],
@@ -194,6 +191,5 @@ def test_only_A_model_and_extras() -> None:
     assert system.dynamics is None and system.potential is None and system.damping_matrix is None
     np.testing.assert_allclose(system.actuation_matrix(np.array([0.5, 0.0])), [[2 * np.cos(0.5)], [0.0]])
     np.testing.assert_allclose(system.actuation_coordinates(np.array([0.5, 0.0])), [2 * np.sin(0.5)])
-    assert system.extras[EXTRA_SYMBOLIC_Y]() == sp.Matrix([l1 * sp.sin(q1)])
-    assert system.extras[EXTRA_SYMBOLIC_THETA_U]() == sp.Matrix([q2 + q1])
-    np.testing.assert_allclose(system.extras[EXTRA_THETA_U](np.array([0.5, 0.25])), [0.75])
+    assert system.symbolic.y == sp.Matrix([l1 * sp.sin(q1)])
+    assert system.symbolic.theta_u == sp.Matrix([q2 + q1])

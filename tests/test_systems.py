@@ -13,7 +13,6 @@ import sympy as sp
 from omegaconf import OmegaConf
 
 from collocate.expressions import expression_text, parse_expression, symbol
-from collocate.lagrangian import EXTRA_SYMBOLIC_THETA_U, EXTRA_SYMBOLIC_Y
 from collocate.system import ModelError, System
 from collocate.systems import build_system, factories
 from collocate.systems.builtin import pcc_actuation_matrix, pcc_tendon_lengths
@@ -188,7 +187,7 @@ def test_cartesian_forces_columns_are_gradients_of_d_dot_p() -> None:
     """Example 1: A_i = J_{p_i}ᵀ d_i integrates to g_i = d_iᵀ p_i (stored as the known y)."""
     system = load("cartesian_forces")
     q = system.symbolic.q
-    y = system.extras[EXTRA_SYMBOLIC_Y]()
+    y = system.symbolic.y
     assert y.shape == (2, 1)
     assert is_zero(jacobian(y, q) - system.symbolic.A.T)
     # Independently: f_1 horizontal at the tip of link 2, f_2 vertical at the end effector.
@@ -263,9 +262,9 @@ def test_pcc_matches_eq_15_and_generalizes_body_by_body() -> None:
     assert system.symbolic.A == printed
     assert system.dynamics is None and system.potential is None
     # The stored tendon length changes integrate A exactly; θ_u = tendon changes of body 1.
-    y = system.extras[EXTRA_SYMBOLIC_Y]()
+    y = system.symbolic.y
     assert is_zero(jacobian(y, q) - printed.T)
-    theta_u = system.extras[EXTRA_SYMBOLIC_THETA_U]()
+    theta_u = system.symbolic.theta_u
     J_h = jacobian(sp.Matrix.vstack(y, theta_u), q)
     assert is_zero(J_h.T * sp.Matrix.vstack(sp.eye(3), sp.zeros(3, 3)) - printed)  # power invariance, Thm. 2
     qv = system.reference
@@ -277,8 +276,8 @@ def test_pcc_matches_eq_15_and_generalizes_body_by_body() -> None:
     for i in range(4):
         block = big.symbolic.A[3 * i : 3 * i + 3, :]
         assert block == pcc_actuation_matrix(qb[3 * i : 3 * i + 3], 1, d)
-    assert is_zero(jacobian(big.extras[EXTRA_SYMBOLIC_Y](), qb) - big.symbolic.A.T)
-    assert big.extras[EXTRA_SYMBOLIC_THETA_U]().shape == (9, 1)
+    assert is_zero(jacobian(big.symbolic.y, qb) - big.symbolic.A.T)
+    assert big.symbolic.theta_u.shape == (9, 1)
 
 
 def test_pcc_printed_y_has_the_opposite_sign_of_its_d_terms() -> None:
@@ -307,7 +306,7 @@ def test_pcc_printed_y_has_the_opposite_sign_of_its_d_terms() -> None:
     A = system.symbolic.A
     assert not is_zero(jacobian(y_printed(+1), q) - A.T)
     assert is_zero(jacobian(y_printed(-1), q) - A.T)
-    assert is_zero(y_printed(-1) - system.extras[EXTRA_SYMBOLIC_Y]())
+    assert is_zero(y_printed(-1) - system.symbolic.y)
 
 
 def test_pcc_rank_drops_only_in_the_stretched_configuration() -> None:
@@ -483,8 +482,8 @@ def test_omegaconf_config_and_known_coordinates() -> None:
     system = build_system(cfg)
     x, th = system.symbolic.q
     assert system.description == "toy system"
-    assert system.extras[EXTRA_SYMBOLIC_Y]() == sp.Matrix([x + x**2 / 2])
-    assert system.extras[EXTRA_SYMBOLIC_THETA_U]() == sp.Matrix([th])
+    assert system.symbolic.y == sp.Matrix([x + x**2 / 2])
+    assert system.symbolic.theta_u == sp.Matrix([th])
     np.testing.assert_allclose(system.dynamics(np.array([0.5, 0.1]), np.zeros(2)).y, [0.625])
 
 
@@ -521,4 +520,4 @@ def test_pcc_reference_per_body_and_single_body() -> None:
     np.testing.assert_allclose(default.reference, [2.0, 0.5, 0.0] * 2)
     assert np.linalg.matrix_rank(default.actuation_matrix(default.reference)) == 3
     one = load("pcc", bodies=1)
-    assert (one.n, one.m) == (3, 3) and EXTRA_SYMBOLIC_THETA_U not in one.extras
+    assert (one.n, one.m) == (3, 3) and one.symbolic.theta_u is None

@@ -3,8 +3,8 @@
 Rebuilds the `System` from the model artifact's config and the check result from the check
 artifact, runs :func:`collocate.coordinates.synthesize` with the ``synthesize`` settings, and stores the
 expressions as text (when there is a closed form), the method used and every verification residual.
-θ_u comes from ``synthesize.theta_u`` (expressions in the config), else the system's own choice
-(``theta_u`` of its config), else the complementary coordinates of eq. (11).
+θ_u comes from ``synthesize.theta_u`` (expressions in the config), else the model's own choice
+(``SymbolicModel.theta_u``), else the complementary coordinates of eq. (11).
 """
 
 from __future__ import annotations
@@ -80,22 +80,18 @@ def encode(syn: Synthesis, quadrature_nodes: int) -> dict[str, Any]:
 
 
 def theta_u_expressions(config: Mapping[str, Any], system: System) -> list[sp.Expr] | None:
-    """θ_u from the config (``synthesize.theta_u``, parsed with the whitelist) or the system's own."""
-    from collocate.expressions import parse_expression
+    """θ_u: ``synthesize.theta_u`` (expressions, parsed with the whitelist), else the model's own
+    (``SymbolicModel.theta_u``, e.g. the ``theta_u`` of a YAML system), else None (eq. (11))."""
+    from collocate.expressions import parse_expression, symbol
 
     texts = setting(config, "synthesize.theta_u", list, None)
-    if texts is None:
-        texts = (config.get("system") or {}).get("theta_u")
-        where = "system.theta_u"
-    else:
-        where = "synthesize.theta_u"
-    if texts is None:
-        return None
     sym = system.symbolic
-    names: dict[str, Any] = {c: sp.Symbol(c) for c in system.coordinates}
+    if texts is None:
+        return None if sym is None or sym.theta_u is None else list(sym.theta_u)
+    names: dict[str, Any] = {c: symbol(c) for c in system.coordinates}
     if sym is not None:
         names = {str(s): s for s in sym.q} | {str(p): p for p in sym.parameters}
-    return [parse_expression(str(t), names, f"{where}[{i}]") for i, t in enumerate(texts)]
+    return [parse_expression(str(t), names, f"synthesize.theta_u[{i}]") for i, t in enumerate(texts)]
 
 
 def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
