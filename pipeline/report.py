@@ -53,6 +53,11 @@ def _check_lines(d: Mapping[str, Any]) -> list[str]:
         f"  rank at q*: {r['reference_rank']} (σ_min {_fmt(r['reference_sigma_min'])}); over "
         f"{len(r['sigma_min'])} samples min σ_min = {_fmt(r['min_sigma_min'])} at q = {_fmt(r['argmin_sigma_min'])}"
     )
+    if "origin" in r:
+        o = r["origin"]
+        full = "full rank" if o["rank"] == min(d["n"], d["m"]) else "RANK DROP"
+        lines.append(f"  rank at q = 0 (e.g. a straight soft rod): {o['rank']} ({full}, "
+                     f"scaled σ_min/σ_max {_fmt(o['scaled_ratio'])})")
     if drops.size:
         lines.append(f"  rank drops at {drops.size} samples, e.g. q = {_fmt(np.asarray(r['samples'])[drops[0]])}")
     if d["actuation"] == "under":

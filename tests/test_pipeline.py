@@ -92,3 +92,10 @@ def test_numeric_check_still_rejects_the_satellite(tmp_path, config):
     cols = res[1].artifact.data["columns"]
     assert cols["0"]["integrable"] and not cols["1"]["integrable"]
     np.testing.assert_array_equal(cols["1"]["failing_pairs"], [[0, 1]])
+
+
+@pytest.mark.parametrize("system", ["pcc", "pcc_soft"])
+def test_pcc_rank_loss_at_the_straight_configuration_is_reported(tmp_path, config, system):
+    """Ex. 5: rank A = 3 except at the stretched arm (all κ = 0, equal φ): q = 0 is such a point."""
+    data = runner.execute(config(f"system={system}"), "check", tmp_path)[1].artifact.data
+    assert data["rank"]["reference_rank"] == 3 and data["rank"]["origin"]["rank"] == 2

@@ -14,10 +14,19 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
-from collocate.integrability import CheckResult, ColumnCheck, FailingPair, NumericSymmetryTest, RankReport, check_system
+from collocate.integrability import (
+    CheckResult,
+    ColumnCheck,
+    FailingPair,
+    NumericSymmetryTest,
+    RankReport,
+    check_system,
+    rank_report,
+)
 from collocate.schema import Artifact
 from collocate.settings import choice, setting
 from collocate.stages.model import system_from_config
+from collocate.system import System
 
 NEEDS: tuple[str, ...] = ("model",)
 SECTIONS: tuple[str, ...] = ("check",)
@@ -148,9 +157,8 @@ def decode(data: Mapping[str, Any], system: str) -> CheckResult:
     )
 
 
-def check_from_config(config: Mapping[str, Any], model: Artifact) -> CheckResult:
-    """Run the integrability check on the model artifact's system with the ``check`` settings."""
-    system = system_from_config(yaml.safe_load(model.config))
+def check_from_config(config: Mapping[str, Any], system: System) -> CheckResult:
+    """Run the integrability check on ``system`` with the ``check`` settings."""
     fd_step = setting(config, "check.fd_step", lambda v: np.asarray(v, dtype=float), None)
     return check_system(
         system,
@@ -166,5 +174,24 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     """Check the model of ``inputs["model"]`` and return the ``check`` artifact (writes nothing)."""
     from collocate.runner import dump_config
 
-    result = check_from_config(config, inputs["model"])
-    return Artifact(stage="check", system=inputs["model"].system, config=dump_config(config), data=encode(result))
+    system = system_from_config(yaml.safe_load(inputs["model"].config))
+    result = check_from_config(config, system)
+    data = encode(result)
+    origin = origin_rank(system, result.rank.rtol)
+    if origin is not None:
+        data["rank"]["origin"] = origin
+    return Artifact(stage="check", system=inputs["model"].system, config=dump_config(config), data=data)
+
+
+def origin_rank(system: System, rtol: float) -> dict[str, Any] | None:
+    """Rank of A at q = 0 when the domain contains it: the straight, stress-free configuration of a
+    soft rod, where PCC coordinates lose rank (Ex. 5) — a point random samples never hit."""
+    lo, hi = np.asarray(system.domain, dtype=float).T
+    zero = np.zeros(system.n)
+    if np.allclose(zero, system.reference) or not np.all((lo <= 0.0) & (0.0 <= hi)):
+        return None
+    try:
+        r = rank_report(system, zero[None, :], rtol)
+    except (np.linalg.LinAlgError, ValueError, ZeroDivisionError, FloatingPointError):
+        return None
+    return {"rank": int(r.ranks[0]), "sigma_min": float(r.sigma_min[0]), "scaled_ratio": float(r.scaled_ratio[0])}
