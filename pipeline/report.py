@@ -79,6 +79,11 @@ def _synthesize_lines(d: Mapping[str, Any]) -> list[str]:
         lines.append(f"  θ_u{i + 1} = {text}")
     if "det_J_h" in d:
         lines.append(f"  det J_h = {d['det_J_h']}")
+    if d.get("det_J_h_zeros"):
+        lines.append(f"  det J_h = 0 where: {'; '.join(d['det_J_h_zeros'])}")
+    if "A_o_theta" in d:
+        entries = d["A_o_theta"]["entries"]
+        lines.append(f"  A_o,θ = A_a⁻¹ A_o (eq. (8)): [{', '.join(entries)}]")
     v = d["verification"]
     exact = v.get("jacobian_exact")
     lines.append(
