@@ -44,7 +44,7 @@ T_END = 6.0
 
 
 def setup() -> tuple:
-    system = build_system(OmegaConf.load(CONF / "system" / "soft_arm.yaml"))
+    system = build_system(OmegaConf.to_container(OmegaConf.load(CONF / "system" / "soft_arm.yaml"), resolve=True))
     syn = synthesize(system, check_system(system))
     steps = [{"t": 2.0 * i, "q_d": list(q)} for i, q in enumerate(Q_D)]
     report = select_gains(system, syn, steps, GAINS, samples=16, refine=0)
