@@ -105,6 +105,25 @@ def main() -> None:
               f"{met['summary']['tip_error_ss_requested_mean']:.3g};  theta error {fmt('theta_error_ss')} m;"
               f"  paper {PAPER_TIP_ERROR[name]:.2g}")
 
+    # Why the P-satI-D has not settled within 2 s: hold the first target for 30 s (z0 = 0 as in the paper,
+    # and z0 = the holding input), and the slowest eigenvalue of (24) linearized there.
+    from collocate.control import Schedule
+
+    tg0 = report.schedule.targets[0]
+    sched = Schedule((tg0,))
+    tip_d = system.extras["tip_pose"](tg0.q_d)[:3, 3]
+    print("\nP-satI-D holding target 1 for 30 s: ‖θ_a − θ_ad‖ (m) / tip error (m) at t = 1, 2, 5, 10, 30 s;"
+          f" spectral abscissa of the linearized (24) there: {report.sati_abscissa[0]:.3g} 1/s")
+    for cfg in ({}, {"z0": "feedforward"}):
+        ctrl = controllers()["p_sati_d"](cfg, system, sched, report.gains)
+        r = simulate(system, ctrl, sched, "model", syn.y, system.reference, np.zeros(system.n), 30.0,
+                     {**settings[0][1], "output_dt": 0.05}, progress=False)
+        e = np.linalg.norm(r.theta_a - r.theta_a_target, axis=1)
+        et = np.linalg.norm(r.tip - tip_d, axis=1)
+        at = [int(np.searchsorted(r.t, x)) for x in (1.0, 2.0, 5.0, 10.0, 30.0)]
+        print(f"  z0 = {cfg.get('z0', 0)!s:12s} " + "  ".join(f"{e[i]:.2e}/{et[i]:.2e}" for i in at)
+              + f"  (wall {r.wall_time:.2f} s)")
+
     prof = cProfile.Profile()
     prof.enable()
     run(system, syn, report, "p_sati_d", settings[0][1])

@@ -3,7 +3,7 @@
 Stage commands (``model``, ``check``, ``synthesize``, ``run``) hand their arguments to hydra untouched,
 so every hydra feature works: overrides (``system=satellite``), ``-m`` sweeps, launchers, ``--cfg job``,
 ``--config-dir DIR``. Exit codes: 0 success (for ``check``: collocated), 3 not collocated, 2 usage or
-configuration error, 1 any other failure.
+configuration error, 1 any other failure, 4 (``gains --strict``) gain conditions violated.
 """
 
 from __future__ import annotations
@@ -16,8 +16,9 @@ from typing import Any, Callable
 
 import click
 
-EXIT_OK, EXIT_FAILURE, EXIT_USAGE, EXIT_NOT_COLLOCATED = 0, 1, 2, 3
+EXIT_OK, EXIT_FAILURE, EXIT_USAGE, EXIT_NOT_COLLOCATED, EXIT_NOT_CERTIFIED = 0, 1, 2, 3, 4
 _DEBUG_ENV = "COLLOCATE_DEBUG"  # set by --debug; read by the task in this and in launcher processes
+_STRICT_ENV = "COLLOCATE_STRICT"  # set by --strict (stage commands)
 
 
 class StageExit(SystemExit):
@@ -89,7 +90,8 @@ def _task(stage: str) -> Callable[[Any], None]:
                 out = Path("outputs") / runner.default_folder(config)
             from collocate.stages import ORDER
 
-            results = runner.execute(config, ORDER[-1] if stage == "run" else stage, out)
+            every = stage == "run"
+            results = runner.execute(config, ORDER[-1] if every else stage, out, force=every, every=every)
         except NotCollocated as exc:
             click.echo(f"error: {exc}", err=True)
             if multirun:
@@ -112,7 +114,7 @@ def _task(stage: str) -> Callable[[Any], None]:
         for res in results:
             if res.recomputed or stage in (res.stage, "run"):
                 click.echo(report.summary(res.artifact, res.path))
-        code = report.exit_code(results[-1].artifact, stage)
+        code = report.exit_code(results[-1].artifact, strict=bool(os.environ.get(_STRICT_ENV)))
         if code and not multirun:
             raise StageExit(code)
 
@@ -148,6 +150,9 @@ def _stage_command(stage: str, help_text: str) -> click.Command:
     @click.command(stage, help=help_text, **_HYDRA_CMD)  # type: ignore[arg-type]
     @click.argument("overrides", nargs=-1, type=click.UNPROCESSED)
     def command(overrides: tuple[str, ...]) -> None:
+        if "--strict" in overrides:  # ours, not hydra's: violated gain conditions exit 4
+            os.environ[_STRICT_ENV] = "1"
+            overrides = tuple(o for o in overrides if o != "--strict")
         _hydra_main(stage, overrides)
 
     return command
@@ -172,6 +177,7 @@ for _stage, _help in (
     ("model", "Build the model: M, bias forces, potential, damping and A(q) from the system config."),
     ("check", "Check collocation (eq. (4)) and rank of A(q). Exit 0 collocated, 3 not."),
     ("synthesize", "Synthesize actuation coordinates y = g(q) and θ = h(q) (Thm 1, Cor 1, Thm 2)."),
+    ("gains", "Targets and gains with the certificate of Cor. 2 (K_P > αI, γ > γ̄, (21)-(22)); --strict: exit 4 if violated."),
     ("run", "Run every stage in order."),
 ):
     cli.add_command(_stage_command(_stage, _help))

@@ -3,6 +3,7 @@
 defaults:
   - system: spring_mechanism
   - optional actuation: null
+  - controller: p_sati_d
   - override hydra/job_logging: none
   - _self_
 
@@ -23,6 +24,17 @@ synthesize:
   samples: 16             # configurations where the synthesis is verified
   seed: 1
   symbolic_timeout: 10.0
+
+# Target schedule of the gains/simulate stages: steps [{t: s, theta_a: [...] | q_d: [...] | u: [...]}].
+# null = the selected system's experiment.targets.
+targets: null
+
+gains:
+  samples: 256            # domain samples for (21), (22) and α = sup λ_max(U_au U_uu⁻¹ U_ua − U_aa)
+  seed: 0
+  refine: null            # evaluations of the local refinement of α (null = min(40 n, 200), 0 = off)
+  domain: null            # a smaller box [[lo, hi], ...] to sample (when the model's domain has singularities)
+  strict: false           # true: violated conditions fail the stage (exit 4), as `collocate gains --strict`
 
 # Hydra's own settings: no timestamped run folders (artifacts live at deterministic paths under
 # outputs/), no .hydra/ copies or log files in tracked folders; sweep jobs each get their own folder

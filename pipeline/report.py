@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
+import yaml
 
 from collocate.schema import Artifact
 
@@ -102,7 +103,28 @@ def _model_lines(d: Mapping[str, Any]) -> list[str]:
     return [f"  n = {d['n']}, m = {d['m']} ({kind}, {dyn}); q = ({', '.join(d['coordinates'])})"]
 
 
-_LINES = {"model": _model_lines, "check": _check_lines, "synthesize": _synthesize_lines}
+def _gains_lines(d: Mapping[str, Any]) -> list[str]:
+    K_P = np.atleast_2d(d["K_P"])
+    lines = [
+        f"  α = {_fmt(d['alpha'])} (sup of λ_max(U_au U_uu⁻¹ U_ua − U_aa), {d['alpha_source']}); "
+        f"λ_min(K_P) = {_fmt(float(np.linalg.eigvalsh(0.5 * (K_P + K_P.T))[0]))}"
+        f"{' (auto)' if d['kp_auto'] else ''}, margin {_fmt(d['kp_margin'])}",
+        f"  (22) min eig U_uu = {_fmt(d['cond22_min_eig'])}; (21) min eig D = {_fmt(d['cond21_min_eig'])}",
+    ]
+    gb = np.atleast_1d(d["gamma_bar"])
+    for i, t in enumerate(np.atleast_1d(d["t_start"])):
+        lines.append(
+            f"  target {i + 1} (t = {_fmt(t)} s, {d['kind'][i]}): spectral abscissa P-satI-D "
+            f"{_fmt(np.atleast_1d(d['sati_abscissa'])[i])}, PD+ {_fmt(np.atleast_1d(d['pd_plus_abscissa'])[i])}, "
+            f"PD+ in q {_fmt(np.atleast_1d(d['pd_plus_q_abscissa'])[i])}; γ̄ = {_fmt(gb[i])} (γ = {_fmt(d['gamma'])})"
+        )
+    lines.append(f"  {d['certificate']}")
+    for v in d.get("violations", []):
+        lines.append(f"  WARNING: {v}")
+    return lines
+
+
+_LINES = {"model": _model_lines, "check": _check_lines, "synthesize": _synthesize_lines, "gains": _gains_lines}
 
 
 def summary(artifact: Artifact, path: Path) -> str:
@@ -111,10 +133,14 @@ def summary(artifact: Artifact, path: Path) -> str:
     return "\n".join([head, *_LINES.get(artifact.stage, lambda d: [])(artifact.data)])
 
 
-def exit_code(artifact: Artifact, stage: str) -> int:
-    """Exit status of the command that produced ``artifact``: 3 when the system is not collocated."""
+def exit_code(artifact: Artifact, strict: bool = False) -> int:
+    """Exit status of the command whose last artifact is ``artifact``: 3 when the system is not
+    collocated; 4 when gain conditions are violated and ``strict`` (or the config's gains.strict)."""
     if artifact.stage == "check" and not artifact.data["collocated"]:
         return 3
+    if artifact.stage == "gains" and not artifact.data["certified"]:
+        strict = strict or bool(((yaml.safe_load(artifact.config) or {}).get("gains") or {}).get("strict"))
+        return 4 if strict else 0
     return 0
 
 
@@ -144,7 +170,9 @@ def inspect_dict(artifact: Artifact) -> dict[str, Any]:
     synthesize: verified true/false, model: null).
     """
     d = artifact.data
-    verdict = {"check": d.get("collocated"), "synthesize": d.get("verified")}.get(artifact.stage)
+    verdict = {"check": d.get("collocated"), "synthesize": d.get("verified"), "gains": d.get("certified")}.get(
+        artifact.stage
+    )
     return {
         "format": JSON_FORMAT_VERSION,
         "stage": artifact.stage,

@@ -15,6 +15,7 @@ from typing import Any, Mapping
 import yaml
 
 from collocate import schema
+from collocate.settings import ConfigError
 from collocate.stages import ORDER, stage_module
 
 
@@ -68,7 +69,9 @@ def _current(path: Path, stage: str, system: str, config: Mapping[str, Any]) -> 
     return art
 
 
-def execute(config: Mapping[str, Any], target: str, output_dir: Path, force: bool = False) -> list[StageResult]:
+def execute(
+    config: Mapping[str, Any], target: str, output_dir: Path, force: bool = False, every: bool = False
+) -> list[StageResult]:
     """Bring every stage up to ``target`` up to date in ``output_dir`` and return their results.
 
     Parameters
@@ -81,14 +84,29 @@ def execute(config: Mapping[str, Any], target: str, output_dir: Path, force: boo
         Folder of the artifacts.
     force : bool
         Recompute the upstream stages too.
+    every : bool
+        ``collocate run``: stop quietly before the first stage that does not apply to this system
+        (e.g. gains for a model with A(q) only) instead of refusing.
+
+    Raises
+    ------
+    ConfigError
+        ``target`` (or a stage before it) does not apply to the system, and ``every`` is False.
     """
     system = str(config["system"]["name"])
     results: list[StageResult] = []
     inputs: dict[str, schema.Artifact] = {}
     for stage in ORDER[: ORDER.index(target) + 1]:
         module = stage_module(stage)
+        why_not = module.inapplicable(config, inputs) if hasattr(module, "inapplicable") else None
+        if why_not:
+            if every:
+                break
+            raise ConfigError(f"stage {stage!r} does not apply to system {system!r}: {why_not}")
         path = artifact_path(output_dir, stage)
-        art = None if (force or stage == target) else _current(path, stage, system, config)
+        # An input recomputed in this run makes this stage out of date (not stale: we changed it).
+        rerun = force or stage == target or any(r.recomputed for r in results if r.stage in module.NEEDS)
+        art = None if rerun else _current(path, stage, system, config)
         recomputed = art is None
         if art is None:
             needed = {name: inputs[name] for name in module.NEEDS}

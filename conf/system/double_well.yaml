@@ -36,3 +36,10 @@ domain:
 reference:        # the saddle between the wells: y = x1 - 0 = x1
   x1: 0.0
   x2: 0.0
+
+# Default experiment: from the saddle into the right well, then across to the left one.
+experiment:
+  t_end: 20.0
+  targets:
+    - {t: 0.0, theta_a: [0.5]}
+    - {t: 10.0, theta_a: [-0.5]}

@@ -31,3 +31,14 @@ actuators:
   - {name: h2, type: tendon, span: [0.0, 0.4], routing: {kind: helical, radius: 0.006, pitch: 0.4, phase_deg: 180}}
 actuator_points: 8
 domain: {angle: 0.785, strain: 0.05}
+
+# Sec. VII experiment: the three desired shapes of eq. (26) as steps 2 s apart (6 s in all), starting
+# straight at rest. Each q_d is converted into θ_ad = y(q_d) (the paper does the same); the regulators
+# in actuation coordinates converge to the equilibrium with those tendon displacements, the q-space
+# PD+ (25) regulates towards q_d itself.
+experiment:
+  t_end: 6.0
+  targets:
+    - {t: 0.0, q_d: [-8.85, -4.70, -1.39, -26.30, -23.41, -26.33, -1.74, -1.79, 0.19, -0.08, -0.09, 0.70, -0.68, -0.05, -1.55]}
+    - {t: 2.0, q_d: [-13.21, -11.74, -9.91, -15.40, -14.20, -14.25, -0.26, -0.72, 0.09, -0.35, -0.11, 0.20, -2.08, -0.75, -1.75]}
+    - {t: 4.0, q_d: [-12.99, -11.52, -20.49, -22.94, -19.77, -20.40, -0.86, -0.87, -0.55, -0.50, -0.43, -2.01, -1.33, 0.10, 1.51]}

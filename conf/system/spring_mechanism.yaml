@@ -37,3 +37,10 @@ domain:
 reference:              # away from the singularities: s1 = sqrt(2)/2, c12 = 1
   q1: "pi/4"
   q2: "-pi/4"
+
+# Default experiment: two steps of the carts' positions (actuation coordinates y = g(q), in m).
+experiment:
+  t_end: 6.0
+  targets:
+    - {t: 0.0, theta_a: [0.05, 0.08]}
+    - {t: 3.0, theta_a: [-0.05, 0.02]}

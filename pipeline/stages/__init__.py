@@ -3,7 +3,8 @@
 ``config`` is the resolved configuration (a plain nested dict), ``inputs`` maps the names of the
 upstream stages to their artifacts; ``run`` writes nothing (the runner does) and is deterministic.
 Each module also declares ``NEEDS`` (upstream stages), ``SECTIONS`` (config sections its result depends
-on, beyond those of its inputs) and ``summary(artifact) -> str`` (the table printed on stdout).
+on, beyond those of its inputs) and, optionally, ``inapplicable(config, inputs) -> str | None`` (why the
+stage does not apply to this system, e.g. no dynamics).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from __future__ import annotations
 import importlib
 from types import ModuleType
 
-ORDER: tuple[str, ...] = ("model", "check", "synthesize")
+ORDER: tuple[str, ...] = ("model", "check", "synthesize", "gains")
 
 
 def stage_module(name: str) -> ModuleType:

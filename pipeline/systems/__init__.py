@@ -18,6 +18,7 @@ Factory = Callable[[Mapping[str, Any], Mapping[str, Any] | None], System]
 # Modules whose import registers the shipped factories.
 _SHIPPED = ("collocate.systems.yaml_system", "collocate.systems.builtin", "collocate.soft.factory")
 _FACTORIES: dict[str, Factory] = {}
+NOT_MODEL_KEYS = frozenset({"experiment"})
 
 
 def register(name: str) -> Callable[[Factory], Factory]:
@@ -59,6 +60,13 @@ def build_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any]
         Unknown factory or an inconsistent description.
     """
     name = str(system_cfg.get("factory", "yaml"))
+    # ``experiment`` (default targets and run settings of this system) is for the later stages,
+    # not part of the model.
+    from omegaconf import DictConfig, OmegaConf
+
+    if isinstance(system_cfg, DictConfig):
+        system_cfg = OmegaConf.to_container(system_cfg, resolve=True)  # type: ignore[assignment]
+    system_cfg = {k: v for k, v in system_cfg.items() if k not in NOT_MODEL_KEYS}
     registry = factories()
     if name not in registry:
         known = ", ".join(sorted(registry))
