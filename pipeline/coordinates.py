@@ -636,7 +636,7 @@ def synthesize(
         raise ValueError(f"check result is for {check.system!r} (n={check.n}, m={check.m}), not {system.name!r}")
     if not check.collocated:
         raise NotCollocatedError(
-            f"{system.name} is not collocated: columns {list(check.failing_columns)} of A violate eq. (4)"
+            f"{system.name} is not collocated: columns {[c + 1 for c in check.failing_columns]} of A violate eq. (4)"
             if check.failing_columns
             else f"{system.name} is not collocated: {'; '.join(check.reasons)}"
         )

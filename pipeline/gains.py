@@ -962,16 +962,16 @@ def select_gains(
         pd_sa[i] = spectral_abscissa(closed_loop_matrix(lin, K_P, spec.K_D))
         pdq_sa[i] = spectral_abscissa(q_pd_matrix(lin, gains.k_P, gains.k_D))
         if pd_sa[i] >= 0:
-            violations.append(f"target {i}: PD+ (23) linearization unstable (spectral abscissa {pd_sa[i]:.4g})")
+            violations.append(f"target {i + 1}: PD+ (23) linearization unstable (spectral abscissa {pd_sa[i]:.4g})")
         if has_i:
             sat_sa[i] = spectral_abscissa(closed_loop_matrix(lin, K_P, spec.K_D, spec.K_I, spec.gamma))
             gbar[i], _ = gamma_bar(lin, K_P, spec.K_D, spec.K_I, spec.gamma)
             if not sat_sa[i] < 0:
-                violations.append(f"target {i}: P-satI-D (24) linearization unstable for gamma = {spec.gamma:.4g} "
+                violations.append(f"target {i + 1}: P-satI-D (24) linearization unstable for gamma = {spec.gamma:.4g} "
                                   f"(spectral abscissa {sat_sa[i]:.4g}; gamma_bar = {gbar[i]:.4g})")
         q_req = getattr(tg, "q_requested", None)
         if q_req is not None and resid[i] > 1e-6:
-            notes.append(f"target {i}: requested q_d is not an equilibrium (relative residual of grad U outside "
+            notes.append(f"target {i + 1}: requested q_d is not an equilibrium (relative residual of grad U outside "
                          f"range A: {resid[i]:.3g}); (23)-(24) regulate to the equilibrium with the same theta_ad")
     if not has_i:
         notes.append("k_i not given: no P-satI-D (24) certificate")

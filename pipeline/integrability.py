@@ -860,11 +860,11 @@ def check_system(
         rows: tuple[int, ...] = tuple(range(n))
         collocated = len(selected) == n
         if collocated:
-            reasons.append(f"overactuated: columns {list(selected)} are integrable and independent (Cor. 1)")
+            reasons.append(f"overactuated: columns {[c + 1 for c in selected]} are integrable and independent (Cor. 1)")
         else:
             reasons.append(
                 f"overactuated: only {len(selected)} independent integrable columns, {n} needed "
-                f"(failing columns {failing_cols})"
+                f"(failing columns {[c + 1 for c in failing_cols]})"
             )
     else:
         selected = tuple(range(m))
@@ -873,7 +873,7 @@ def check_system(
         if collocated:
             reasons.append("every column of A satisfies eq. (4)")
         else:
-            reasons.append(f"columns {failing_cols} violate eq. (4)")
+            reasons.append(f"columns {[c + 1 for c in failing_cols]} violate eq. (4)")
         rows = tuple(range(n))
     if full_rank_reference or samples == 0:
         row_point = np.asarray(system.reference, float).copy()

@@ -110,3 +110,25 @@ def test_inspect_json_is_stable(tmp_path):
     assert doc["data"]["actuation"] == "over" and doc["data"]["method"] == "symbolic"
     text = collocate("inspect", "outputs/tendon_finger/check.h5", cwd=tmp_path)
     assert text.returncode == 0 and "overactuated" in text.stdout
+
+
+def test_gains_strict_exit_4_on_violated_certificate(tmp_path):
+    """double_well: α = k2 = 4 N/m (Cor. 2); K_P = 1 < α is flagged, and --strict makes it an error."""
+    args = ("gains", "system=double_well", "controller=pd_plus", "controller.k_p=1.0", "controller.k_d=1.0")
+    lax = collocate(*args, cwd=tmp_path)
+    assert lax.returncode == 0, lax.stderr
+    assert "WARNING: K_P > alpha I violated" in lax.stdout
+    strict = collocate(*args, "--strict", cwd=tmp_path)
+    assert strict.returncode == 4
+    ok = collocate("gains", "system=double_well", "controller=pd_plus", "controller.k_p=8.0", "controller.k_d=1.0",
+                   "--strict", cwd=tmp_path)
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    assert "α = 4 " in ok.stdout
+
+
+def test_run_stops_before_stages_that_do_not_apply(tmp_path):
+    res = collocate("run", "system=pcc", cwd=tmp_path)  # A(q) only: no gains
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "outputs/pcc/synthesize.h5").is_file() and not (tmp_path / "outputs/pcc/gains.h5").exists()
+    res = collocate("gains", "system=pcc", cwd=tmp_path)
+    assert res.returncode == 2 and "does not apply" in res.stderr

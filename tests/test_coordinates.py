@@ -308,7 +308,7 @@ def test_symbolic_timeout_falls_back_to_quadrature() -> None:
 
 def test_not_collocated_raises_naming_the_column() -> None:
     s = satellite()
-    with pytest.raises(NotCollocatedError, match=r"columns \[1\]"):
+    with pytest.raises(NotCollocatedError, match=r"columns \[2\] of A"):
         synthesize(s, check_system(s))
 
 

@@ -99,3 +99,21 @@ def test_pcc_rank_loss_at_the_straight_configuration_is_reported(tmp_path, confi
     """Ex. 5: rank A = 3 except at the stretched arm (all κ = 0, equal φ): q = 0 is such a point."""
     data = runner.execute(config(f"system={system}"), "check", tmp_path)[1].artifact.data
     assert data["rank"]["reference_rank"] == 3 and data["rank"]["origin"]["rank"] == 2
+
+
+def test_gains_artifact_round_trips_schedule_and_gains(tmp_path, config):
+    from collocate.gains import select_gains
+    from collocate.stages.gains import schedule_and_gains, targets_config
+
+    cfg = config("system=double_well", "controller=pd_plus", "controller.k_d=1.0", "gains.samples=32")
+    res = runner.execute(cfg, "gains", tmp_path)
+    schedule, gains = schedule_and_gains(res[-1].artifact)
+    view = collocate.open_artifact(res[2].path)
+    direct = select_gains(view.system, view.coordinates, targets_config(cfg), cfg["controller"], samples=32, seed=0)
+    assert len(schedule.targets) == 2
+    for a, b in zip(schedule.targets, direct.schedule.targets):
+        assert a.t_start == b.t_start and a.kind == b.kind
+        for f in ("theta_ad", "theta_ud", "q_d", "u_ff"):
+            np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    np.testing.assert_array_equal(gains.K_P, direct.gains.K_P)
+    assert gains.gamma == direct.gains.gamma and res[-1].artifact.data["alpha"] == pytest.approx(4.0, rel=1e-6)
