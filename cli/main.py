@@ -76,6 +76,8 @@ def _task(stage: str) -> Callable[[Any], None]:
         from collocate.stages.synthesize import NotCollocated
 
         multirun = HydraConfig.get().mode == RunMode.MULTIRUN
+        if multirun:  # no progress bars interleaved from sweep jobs
+            os.environ["COLLOCATE_PROGRESS"] = "0"
         try:
             config = OmegaConf.to_container(cfg, resolve=True)
             assert isinstance(config, dict)
@@ -178,6 +180,7 @@ for _stage, _help in (
     ("check", "Check collocation (eq. (4)) and rank of A(q). Exit 0 collocated, 3 not."),
     ("synthesize", "Synthesize actuation coordinates y = g(q) and θ = h(q) (Thm 1, Cor 1, Thm 2)."),
     ("gains", "Targets and gains with the certificate of Cor. 2 (K_P > αI, γ > γ̄, (21)-(22)); --strict: exit 4 if violated."),
+    ("simulate", "Simulate the closed loop(s) (PD+ (23), P-satI-D (24), q-space PD+ (25)); writes metrics.json."),
     ("run", "Run every stage in order."),
 ):
     cli.add_command(_stage_command(_stage, _help))

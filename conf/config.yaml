@@ -4,6 +4,7 @@ defaults:
   - system: spring_mechanism
   - optional actuation: null
   - controller: p_sati_d
+  - controller@baselines.pd_plus_q: pd_plus_q   # compared with the selected controller (Sec. VII)
   - override hydra/job_logging: none
   - _self_
 
@@ -35,6 +36,21 @@ gains:
   refine: null            # evaluations of the local refinement of α (null = min(40 n, 200), 0 = off)
   domain: null            # a smaller box [[lo, hi], ...] to sample (when the model's domain has singularities)
   strict: false           # true: violated conditions fail the stage (exit 4), as `collocate gains --strict`
+
+simulation:
+  t_end: null             # s; null = the system's experiment.t_end
+  q0: null                # initial configuration; null = q* (the straight rod for soft models), at rest
+  qdot0: null
+  theta_a: auto           # θ_a read by the controllers: auto (closed form / quadrature / the model's y, as
+                          # synthesized), closed_form, quadrature, model, or online (∫ Aᵀq̇ dt, as the paper)
+  compare: true           # also simulate every controller of `baselines` on the same targets
+  solver:
+    method: BDF           # BDF or Radau (implicit: soft rods are stiff)
+    rtol: 1.0e-6
+    atol: 1.0e-8
+    max_step: null        # s; null = no limit
+    output_dt: 0.01       # s, uniform output grid
+    jacobian: fd          # fd (forward differences, N + 1 evaluations) or scipy (its adaptive num_jac)
 
 # Hydra's own settings: no timestamped run folders (artifacts live at deterministic paths under
 # outputs/), no .hydra/ copies or log files in tracked folders; sweep jobs each get their own folder

@@ -124,13 +124,43 @@ def _gains_lines(d: Mapping[str, Any]) -> list[str]:
     return lines
 
 
-_LINES = {"model": _model_lines, "check": _check_lines, "synthesize": _synthesize_lines, "gains": _gains_lines}
+def _simulate_lines(d: Mapping[str, Any], config: Mapping[str, Any]) -> list[str]:
+    import json
+
+    paper = (((config.get("system") or {}).get("experiment") or {}).get("paper_tip_error") or {})
+    lines = [f"  θ_a from: {d['theta_a_mode']}; {d['t_end']:g} s simulated"]
+    head = f"  {'controller':<12} {'status':<8} {'steps':>6} {'nfev':>6} {'njev':>5}  steady-state |θ̃_a| per window"
+    lines.append(head + "   tip error (m) per window   mean tip error (paper)")
+    for label in d["labels"]:
+        r = d["runs"][label]
+        met = json.loads(r["metrics_json"])
+        wins = [met[k] for k in sorted(met) if k.startswith("window_")]
+        th = ", ".join(_fmt(w["theta_error_ss"]) for w in wins)
+        tip = ", ".join(_fmt(w["tip_error_ss"]) if w["tip_error_ss"] is not None else "—" for w in wins)
+        mean = met["summary"]["tip_error_ss_mean"]
+        ref = f" ({_fmt(paper[label])})" if label in paper else ""
+        lines.append(
+            f"  {label:<12} {r['status']:<8} {r['steps']:>6} {r['nfev']:>6} {r['njev']:>5}  {th:<32} {tip:<26} "
+            f"{_fmt(mean) if mean is not None else '—'}{ref}"
+        )
+        if r["status"] != "success":
+            lines.append(f"  {label}: stopped at t = {_fmt(r['t_reached'])} s: {r['message']}")
+    return lines
+
+
+_LINES = {"model": _model_lines, "check": _check_lines, "synthesize": _synthesize_lines, "gains": _gains_lines,
+          "simulate": _simulate_lines}
 
 
 def summary(artifact: Artifact, path: Path) -> str:
     """The readable table a stage prints after writing ``path``."""
     head = f"[{artifact.stage}] {artifact.system} -> {path}"
-    return "\n".join([head, *_LINES.get(artifact.stage, lambda d: [])(artifact.data)])
+    fn = _LINES.get(artifact.stage)
+    if fn is None:
+        return head
+    if artifact.stage == "simulate":
+        return "\n".join([head, *fn(artifact.data, yaml.safe_load(artifact.config) or {})])
+    return "\n".join([head, *fn(artifact.data)])
 
 
 def exit_code(artifact: Artifact, strict: bool = False) -> int:
@@ -138,6 +168,8 @@ def exit_code(artifact: Artifact, strict: bool = False) -> int:
     collocated; 4 when gain conditions are violated and ``strict`` (or the config's gains.strict)."""
     if artifact.stage == "check" and not artifact.data["collocated"]:
         return 3
+    if artifact.stage == "simulate" and any(r["status"] != "success" for r in artifact.data["runs"].values()):
+        return 1
     if artifact.stage == "gains" and not artifact.data["certified"]:
         strict = strict or bool(((yaml.safe_load(artifact.config) or {}).get("gains") or {}).get("strict"))
         return 4 if strict else 0

@@ -122,6 +122,8 @@ def execute(
             )
             schema.write_artifact(produced, path)
             art = schema.read_artifact(path, stage=stage, system=system)
+            for name, blob in (module.exports(art) if hasattr(module, "exports") else {}).items():
+                schema.write_bytes_atomic(blob, output_dir / name)
         inputs[stage] = art
         results.append(StageResult(stage, art, path, recomputed))
     return results

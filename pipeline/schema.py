@@ -171,6 +171,24 @@ def write_artifact(artifact: Artifact, path: str | os.PathLike[str]) -> Path:
     return target
 
 
+def write_bytes_atomic(data: bytes, path: str | os.PathLike[str]) -> Path:
+    """Write ``data`` to ``path`` atomically (temporary file in the same folder, then ``os.replace``).
+
+    Used for the files a stage exports beside its artifact (``metrics.json``, figures).
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return target
+
+
 def read_artifact(path: str | os.PathLike[str], stage: str | None = None, system: str | None = None) -> Artifact:
     """Read an artifact, checking schema, version and (optionally) its stage and system.
 

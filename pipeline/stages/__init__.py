@@ -4,7 +4,8 @@
 upstream stages to their artifacts; ``run`` writes nothing (the runner does) and is deterministic.
 Each module also declares ``NEEDS`` (upstream stages), ``SECTIONS`` (config sections its result depends
 on, beyond those of its inputs) and, optionally, ``inapplicable(config, inputs) -> str | None`` (why the
-stage does not apply to this system, e.g. no dynamics).
+stage does not apply to this system, e.g. no dynamics) and ``exports(artifact) -> {file name: bytes}`` (files
+written beside the artifact, e.g. ``metrics.json``).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from __future__ import annotations
 import importlib
 from types import ModuleType
 
-ORDER: tuple[str, ...] = ("model", "check", "synthesize", "gains")
+ORDER: tuple[str, ...] = ("model", "check", "synthesize", "gains", "simulate")
 
 
 def stage_module(name: str) -> ModuleType:
