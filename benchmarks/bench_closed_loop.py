@@ -5,9 +5,11 @@ synthesize (the model's own y: actuator lengths), three q_d targets of eq. (26) 
 k_P = 2.5e3 N/m, k_D = 10 N s/m, k_I = 2e3 N/(m s), γ = 1; P-satI-D (24) in y and PD+ (25) in q, 6 s from
 the straight configuration at rest. Targets: ≤ 30 s wall per controller, stretch ≤ 6 s.
 
-Prints, per controller and solver setting: median wall time over repeats, steps, nfev, njev, nlu, FD-Jacobian
-evaluations; the steady-state tip error per window next to the paper's figures (5.8e-5 m for the P-satI-D,
-1.2e-2 m for the PD+ in q); and the top of a cProfile of one run.
+Prints, per controller and solver setting (BDF and Radau with the hand FD Jacobian at rtol 1e-6, BDF at
+rtol 1e-4): median wall time over repeats, steps, nfev, njev, nlu, FD-Jacobian evaluations; hand FD vs scipy's
+num_jac over the first 0.2 s (scipy's does not finish the 6-s run in 150 s); the steady-state tip error per window next to the paper's figures (5.8e-5 m for the P-satI-D,
+1.2e-2 m for the PD+ in q); the P-satI-D holding the first target for 30 s (its slow integral mode); and the
+top of a cProfile of one run.
 """
 
 from __future__ import annotations
@@ -72,7 +74,6 @@ def main() -> None:
     settings = [("BDF fd rtol1e-6", {"method": "BDF", "rtol": 1e-6, "atol": 1e-8, "jacobian": "fd"})]
     if not args.quick:
         settings += [
-            ("BDF scipy-jac rtol1e-6", {"method": "BDF", "rtol": 1e-6, "atol": 1e-8, "jacobian": "scipy"}),
             ("Radau fd rtol1e-6", {"method": "Radau", "rtol": 1e-6, "atol": 1e-8, "jacobian": "fd"}),
             ("BDF fd rtol1e-4", {"method": "BDF", "rtol": 1e-4, "atol": 1e-7, "jacobian": "fd"}),
         ]
@@ -104,6 +105,16 @@ def main() -> None:
               f"  vs requested q_d: {fmt('tip_error_ss_requested')} mean "
               f"{met['summary']['tip_error_ss_requested_mean']:.3g};  theta error {fmt('theta_error_ss')} m;"
               f"  paper {PAPER_TIP_ERROR[name]:.2g}")
+
+    # scipy's own FD Jacobian (jac=None): fine at first, then Newton keeps failing and it recomputes the Jacobian
+    # ever more often (measured: > 150 s for the 6-s run, not finished); compare the first 0.2 s only.
+    print("\nJacobian by hand FD (exact q̇ block) vs scipy's num_jac, P-satI-D, first 0.2 s:")
+    for jac in ("fd", "scipy"):
+        ctrl = controllers()["p_sati_d"]({}, system, report.schedule, report.gains)
+        r = simulate(system, ctrl, report.schedule, "model", syn.y, system.reference, np.zeros(system.n), 0.2,
+                     {**settings[0][1], "jacobian": jac}, progress=False)
+        print(f"  {jac:6s} wall {r.wall_time:.2f} s, steps {r.steps}, nfev {r.nfev}, njev {r.njev}, nlu {r.nlu}, "
+              f"FD-Jacobian evaluations {r.jac_fev}")
 
     # Why the P-satI-D has not settled within 2 s: hold the first target for 30 s (z0 = 0 as in the paper,
     # and z0 = the holding input), and the slowest eigenvalue of (24) linearized there.
