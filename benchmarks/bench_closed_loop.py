@@ -135,6 +135,21 @@ def main() -> None:
         print(f"  z0 = {cfg.get('z0', 0)!s:12s} " + "  ".join(f"{e[i]:.2e}/{et[i]:.2e}" for i in at)
               + f"  (wall {r.wall_time:.2f} s)")
 
+    # The slow mode is the integral's, quasi-statically ż ≈ tanh(θ̃), θ̃ ≈ −Aᵀ K⁻¹ A (K_I/γ) z with
+    # K = K_U + A K_P Aᵀ: rate k_I λ_min(Aᵀ K⁻¹ A) ≈ k_I / (k_P + k_t), k_t the stiffest tendon-space direction.
+    from collocate.gains import linearize
+
+    print("\nquasi-static integral rates k_I·eig(Aᵀ K⁻¹ A) (1/s), stiffest open-loop tendon-space stiffness (N/m), "
+          "slowest tendon direction:")
+    g = report.gains
+    for i, tg in enumerate(report.schedule.targets):
+        lin = linearize(system, tg.q_d, tg.u_ff)
+        S = lin.A.T @ np.linalg.solve(lin.K_U + lin.A @ g.K_P @ lin.A.T, lin.A)
+        w, V = np.linalg.eigh(0.5 * (S + S.T))
+        Kt = np.linalg.inv(lin.A.T @ np.linalg.solve(lin.K_U, lin.A))
+        print(f"  target {i + 1}: rates {np.round(np.sort(w)[:3] * g.K_I[0, 0] / g.gamma, 4).tolist()}, "
+              f"k_t {np.max(np.linalg.eigvalsh(0.5 * (Kt + Kt.T))):.3g}, direction {np.round(V[:, 0], 2).tolist()}")
+
     prof = cProfile.Profile()
     prof.enable()
     run(system, syn, report, "p_sati_d", settings[0][1])
