@@ -181,6 +181,7 @@ for _stage, _help in (
     ("synthesize", "Synthesize actuation coordinates y = g(q) and θ = h(q) (Thm 1, Cor 1, Thm 2)."),
     ("gains", "Targets and gains with the certificate of Cor. 2 (K_P > αI, γ > γ̄, (21)-(22)); --strict: exit 4 if violated."),
     ("simulate", "Simulate the closed loop(s) (PD+ (23), P-satI-D (24), q-space PD+ (25)); writes metrics.json."),
+    ("plot", "Figures 6-8 and energy/Lyapunov plots (PNG + PDF) under <output>/figures/."),
     ("run", "Run every stage in order."),
 ):
     cli.add_command(_stage_command(_stage, _help))

@@ -52,6 +52,10 @@ simulation:
     output_dt: 0.01       # s, uniform output grid
     jacobian: fd          # fd (forward differences, N + 1 evaluations) or scipy (its adaptive num_jac)
 
+plot:
+  window_length: 1.0      # s shown after each target step in Fig. 7 (the paper's 1-s sub-intervals)
+  units: {}               # axis units {theta, q, u}; default the system's experiment.units, else m / N
+
 # Hydra's own settings: no timestamped run folders (artifacts live at deterministic paths under
 # outputs/), no .hydra/ copies or log files in tracked folders; sweep jobs each get their own folder
 # named by their overrides (deterministic too).

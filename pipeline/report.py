@@ -148,8 +148,13 @@ def _simulate_lines(d: Mapping[str, Any], config: Mapping[str, Any]) -> list[str
     return lines
 
 
+def _plot_lines(d: Mapping[str, Any]) -> list[str]:
+    lines = [f"  figures/: {', '.join(n for n in d['names'] if n.endswith('.png'))} (and .pdf)"]
+    return lines + [f"  note: {note}" for note in d.get("notes", [])]
+
+
 _LINES = {"model": _model_lines, "check": _check_lines, "synthesize": _synthesize_lines, "gains": _gains_lines,
-          "simulate": _simulate_lines}
+          "simulate": _simulate_lines, "plot": _plot_lines}
 
 
 def summary(artifact: Artifact, path: Path) -> str:

@@ -27,9 +27,11 @@ from typing import Any, Mapping
 import h5py
 import numpy as np
 
+from collocate.stages import ORDER
+
 SCHEMA_NAME = "collocate-artifact"
 SCHEMA_VERSION = 1
-STAGES = ("model", "check", "synthesize", "gains", "simulate")
+STAGES = ORDER  # the pipeline's stages, in order (collocate.stages owns the list)
 
 _STR = h5py.string_dtype(encoding="utf-8")
 

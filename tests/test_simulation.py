@@ -316,3 +316,30 @@ def test_settling_time_edge_cases() -> None:
     assert settling_time(t, np.zeros(11), 0.1) == 0.0
     assert math.isnan(settling_time(t, np.linspace(1, 0.5, 11), 0.1))
     assert settling_time(t, np.array([1.0, 0.0] + [0.0] * 9), 0.5) == pytest.approx(0.05)
+
+
+def test_one_dynamics_call_per_right_hand_side_and_model_y_reused() -> None:
+    """Every right-hand side makes exactly one System.dynamics call; in the "model" mode θ_a is the
+    Dynamics.y of that call (y_fn only checked once at q0), giving the same trajectory as the closed form."""
+    system, syn, report, ctrl = setup(SPRING["name"], [{"t": 0.0, "q_d": [0.9, -0.5]}], SPRING["gains_cfg"],
+                                      "p_sati_d", SPRING["domain"])
+    calls = {"dyn": 0, "y": 0}
+
+    def dynamics(q: Array, qd: Array) -> Any:
+        calls["dyn"] += 1
+        return system.dynamics(q, qd)._replace(y=syn.y(q))
+
+    def y_fn(q: Array) -> Array:
+        calls["y"] += 1
+        return syn.y(q)
+
+    counted = dataclasses.replace(system, dynamics=dynamics)
+    solver = {"rtol": 1e-8, "atol": 1e-10, "output_dt": 0.01}
+    r = simulate(counted, ctrl, report.schedule, "model", y_fn, system.reference, np.zeros(2), 1.0, solver,
+                 progress=False)
+    assert r.status == "success"
+    assert r.dynamics_calls == 1 + r.nfev + r.jac_fev  # initial check + solver + hand FD Jacobian
+    assert calls["dyn"] == r.dynamics_calls + 1 + r.t.size  # + the start-up call + one per output sample
+    assert calls["y"] == 1
+    ref = run(system, syn, report, ctrl, 1.0, solver=solver)
+    np.testing.assert_array_equal(r.q, ref.q)

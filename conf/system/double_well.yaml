@@ -39,6 +39,7 @@ reference:        # the saddle between the wells: y = x1 - 0 = x1
 
 # Default experiment: from the saddle into the right well, then across to the left one.
 experiment:
+  units: {theta: m, q: m, u: N}
   t_end: 20.0
   targets:
     - {t: 0.0, theta_a: [0.5]}

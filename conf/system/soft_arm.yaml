@@ -38,6 +38,8 @@ domain: {angle: 0.785, strain: 0.05}
 # PD+ (25) regulates towards q_d itself.
 experiment:
   t_end: 6.0
+  units: {theta: m, q: 'strain coordinates', u: N}
+  paper_tip_error: {p_sati_d: 5.8e-5, pd_plus_q: 1.2e-2}   # m, mean steady-state Cartesian tip error
   targets:
     - {t: 0.0, q_d: [-8.85, -4.70, -1.39, -26.30, -23.41, -26.33, -1.74, -1.79, 0.19, -0.08, -0.09, 0.70, -0.68, -0.05, -1.55]}
     - {t: 2.0, q_d: [-13.21, -11.74, -9.91, -15.40, -14.20, -14.25, -0.26, -0.72, 0.09, -0.35, -0.11, 0.20, -2.08, -0.75, -1.75]}

@@ -40,6 +40,7 @@ reference:              # away from the singularities: s1 = sqrt(2)/2, c12 = 1
 
 # Default experiment: two steps of the carts' positions (actuation coordinates y = g(q), in m).
 experiment:
+  units: {theta: m, q: rad, u: N}
   t_end: 6.0
   targets:
     - {t: 0.0, theta_a: [0.05, 0.08]}

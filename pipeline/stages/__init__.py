@@ -13,7 +13,7 @@ from __future__ import annotations
 import importlib
 from types import ModuleType
 
-ORDER: tuple[str, ...] = ("model", "check", "synthesize", "gains", "simulate")
+ORDER: tuple[str, ...] = ("model", "check", "synthesize", "gains", "simulate", "plot")
 
 
 def stage_module(name: str) -> ModuleType:
