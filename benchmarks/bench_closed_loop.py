@@ -99,7 +99,7 @@ def main() -> None:
         met = compute_metrics(r, report.schedule, system)
         w = [met[f"window_{i}"] for i in range(len(report.schedule.targets))]
         def fmt(key: str) -> str:
-            return "[" + ", ".join(f"{x[key]:.3g}" for x in w) + "]"
+            return "[" + ", ".join("n/a" if x[key] is None else f"{x[key]:.3g}" for x in w) + "]"
 
         print(f"  {name:10s} vs equilibrium q_d: {fmt('tip_error_ss')} mean {met['summary']['tip_error_ss_mean']:.3g};"
               f"  vs requested q_d: {fmt('tip_error_ss_requested')} mean "

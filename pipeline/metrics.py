@@ -143,6 +143,7 @@ def compute_metrics(result: Any, schedule: Schedule, system: System | None = Non
     Returns
     -------
     dict
+        JSON-ready (Python floats/ints/str; undefined values, NaN in :func:`window_metrics`, are None):
         ``{"controller", "status", "theta_a_mode", "window_0": {...}, ..., "summary": {...}, "solver": {...}}``;
         window entries have the keys of :data:`WINDOW_KEYS`; ``summary`` has ``theta_error_ss_mean``,
         ``tip_error_ss_mean``, ``tip_error_ss_requested_mean`` (means over the windows), ``u_peak`` and
@@ -169,7 +170,7 @@ def compute_metrics(result: Any, schedule: Schedule, system: System | None = Non
 
     def mean(key: str) -> float:
         vals = [w[key] for w in wins]
-        return float(np.mean(vals)) if vals else math.nan
+        return float(np.mean(vals)) if vals else math.nan  # NaN if any window's value is undefined
 
     out["summary"] = {
         "theta_error_ss_mean": mean("theta_error_ss"),
@@ -180,7 +181,7 @@ def compute_metrics(result: Any, schedule: Schedule, system: System | None = Non
     }
     out["solver"] = {k: (float(getattr(result, k)) if k == "wall_time" else int(getattr(result, k)))
                      for k in ("wall_time", "steps", "nfev", "njev", "nlu", "jac_fev", "restarts")}
-    return out
+    return json_safe(out)
 
 
 def json_safe(obj: Any) -> Any:

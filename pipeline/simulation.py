@@ -24,8 +24,12 @@ Jacobian (``jacobian`` key of the solver config)
     components, with the exact [0 I 0 0] block of q̇; the (q̇, q̈, ż, ẏ_o) rows come from the differences.
     Step h_j = √ε · max(|x_j|, 1). ``"scipy"``: ``jac=None``, scipy's own adaptive ``num_jac`` (≈ N
     evaluations, plus retries when it refines steps). Either way both scipy solvers reuse a Jacobian across
-    steps and recompute it only when Newton's iteration converges slowly, so ``njev`` ≪ ``steps``
-    (measured in benchmarks/bench_closed_loop.py).
+    steps and recompute it only when Newton's iteration converges slowly, so ``njev`` ≪ ``steps``.
+    Measured on the Section VII soft arm (N = 38, benchmarks/bench_closed_loop.py): over the first 0.2 s the
+    hand FD needs 14 Jacobians (546 evaluations) and 374 steps, scipy's num_jac 116 Jacobians and 665 steps
+    (4× the wall time), and with num_jac the 6-s run did not finish in 150 s (Newton failures make it
+    recompute ever more often), against 1.5 s with the hand FD (70 Jacobians, 2476 steps). The hand FD's
+    Jacobian evaluations are ~30 % of all dynamics calls there.
 
 Failure never raises: a solver failure gives status ``"failed"``, a non-finite state, dynamics or input
 ``"nan"``, a state rejected by ``System.extras["valid"](q) -> bool`` ``"invalid"``, and the partial

@@ -4,6 +4,7 @@ steps, online θ_a vs the closed form g(q), P-satI-D regulation, partial runs on
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from functools import lru_cache
 from importlib.resources import files
@@ -141,8 +142,8 @@ def test_p_sati_d_reaches_the_target_with_the_holding_input_in_its_integral() ->
     met = compute_metrics(r, report.schedule, system)
     w = met["window_0"]
     assert w["theta_error_ss"] < 1e-7 and 0 < w["settling_time"] < 15.0
-    assert math.isnan(w["tip_error_ss"])  # no tip_pose on this model
-    assert json_safe(met)["window_0"]["tip_error_ss"] is None
+    assert w["tip_error_ss"] is None and met["summary"]["tip_error_ss_mean"] is None  # no tip_pose on this model
+    assert json_safe(met) == met and json.loads(json.dumps(met, allow_nan=False)) == met
 
 
 def test_closed_loop_of_a_linear_system_is_exact_across_target_steps() -> None:
