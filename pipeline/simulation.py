@@ -175,6 +175,9 @@ class SimResult:
     controller : str
         Controller name.
     theta_a_mode : str
+    theta_a_source : {"y_fn", "dynamics", "online"}
+        Where θ_a came from: ``y_fn(q)``, the model's ``Dynamics.y`` (mode "model" when it agrees with y_fn at
+        q0 to 1e-12, or y_fn is None) or the online integral.
     method : str
         Solver.
     steps, nfev, njev, nlu : int
@@ -213,6 +216,7 @@ class SimResult:
     message: str
     controller: str
     theta_a_mode: str
+    theta_a_source: str
     method: str
     steps: int
     nfev: int
@@ -516,7 +520,8 @@ def simulate(
         target_index=tidx.astype(np.int64), u=U_arr, tip=tip, energy=H, lyapunov=lyap, input_power=p_in,
         dissipated_power=p_diss, target_times=starts, segment_times=bounds[:-1].copy(), t_reached=float(t_reached),
         status=status, message=message, controller=str(getattr(controller, "name", type(controller).__name__)),
-        theta_a_mode=theta_a_mode, method=st.method, steps=stats["steps"], nfev=stats["nfev"], njev=stats["njev"],
+        theta_a_mode=theta_a_mode, theta_a_source="online" if online else ("dynamics" if use_model_y else "y_fn"),
+        method=st.method, steps=stats["steps"], nfev=stats["nfev"], njev=stats["njev"],
         nlu=stats["nlu"], jac_fev=jac_fev[0], dynamics_calls=n_calls, restarts=restarts,
         wall_time=wall, postprocess_time=post,
     )

@@ -125,6 +125,7 @@ def test_online_theta_a_agrees_with_the_closed_form() -> None:
     assert np.max(np.abs(r_on.theta_a - g)) <= 1e-8 * travel
     assert np.max(np.abs(r_on.q - r_cf.q)) <= 1e-7
     assert r_on.dynamics_calls > 0 and r_on.restarts == 1
+    assert (r_on.theta_a_source, r_cf.theta_a_source) == ("online", "y_fn")
 
 
 def test_p_sati_d_reaches_the_target_with_the_holding_input_in_its_integral() -> None:
@@ -341,6 +342,6 @@ def test_one_dynamics_call_per_right_hand_side_and_model_y_reused() -> None:
     assert r.status == "success"
     assert r.dynamics_calls == 1 + r.nfev + r.jac_fev  # initial check + solver + hand FD Jacobian
     assert calls["dyn"] == r.dynamics_calls + 1 + r.t.size  # + the start-up call + one per output sample
-    assert calls["y"] == 1
+    assert calls["y"] == 1 and r.theta_a_source == "dynamics"
     ref = run(system, syn, report, ctrl, 1.0, solver=solver)
     np.testing.assert_array_equal(r.q, ref.q)
