@@ -18,7 +18,7 @@ from scipy.integrate import simpson
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
-from collocate.control import Measurement, Schedule, controllers
+from collocate.control import Measurement, controllers
 from collocate.coordinates import synthesize
 from collocate.gains import select_gains
 from collocate.integrability import check_system
