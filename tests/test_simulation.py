@@ -57,7 +57,7 @@ def run(system: System, syn: Any, report: Any, ctrl: Any, t_end: float, mode: st
 
 
 def window_integral(r: SimResult, f: Array, i: int) -> tuple[float, float, float]:
-    """(∫ f over window i by Simpson on the samples strictly inside plus its left end, f's value there at t0, t1)."""
+    """(Simpson integral of f over the samples of window i, first and last sample time of the window)."""
     sel = np.nonzero(r.target_index == i)[0]
     return float(simpson(f[sel], x=r.t[sel])), float(r.t[sel[0]]), float(r.t[sel[-1]])
 
