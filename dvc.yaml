@@ -1,37 +1,44 @@
-# Reproducible pipeline of the default analytic system: model -> check -> synthesize.
-# `dvc repro` runs what is out of date; a second `dvc repro` does nothing.
-# Each stage's command recomputes its own artifact and reuses the (current) upstream ones.
+# The default experiment (Sec. VII: soft arm, P-satI-D in y against the q-space PD+) as a dvc pipeline.
+# params.yaml is conf/ composed by hydra (dvc does it on `dvc exp run`, see .dvc/config [hydra]);
+# every stage command reads it (`--params`), so `dvc exp run -S controller.k_i=1000` reaches the program.
+# `dvc repro` runs what is out of date; a second `dvc repro` does nothing; `dvc metrics show` prints
+# metrics.json. Each command recomputes its own artifact and reuses the (current) upstream ones.
 vars:
-  - system: spring_mechanism
+  - out: outputs/soft_arm
 
 stages:
   model:
-    cmd: collocate model system=${system}
-    deps:
-      - conf/config.yaml
-      - conf/system/${system}.yaml
-      - pipeline/stages/model.py
-      - pipeline/systems
-      - pipeline/system.py
-      - pipeline/expressions.py
-      - pipeline/lagrangian.py
-    outs:
-      - outputs/${system}/model.h5
+    cmd: collocate model --params params.yaml
+    params: [system]
+    deps: [pipeline/stages/model.py, pipeline/systems, pipeline/soft, pipeline/system.py, pipeline/expressions.py,
+           pipeline/lagrangian.py]
+    outs: ["${out}/model.h5"]
   check:
-    cmd: collocate check system=${system}
-    deps:
-      - outputs/${system}/model.h5
-      - pipeline/stages/check.py
-      - pipeline/integrability.py
-      - pipeline/numeric.py
-    outs:
-      - outputs/${system}/check.h5
+    cmd: collocate check --params params.yaml
+    params: [check]
+    deps: ["${out}/model.h5", pipeline/stages/check.py, pipeline/integrability.py, pipeline/numeric.py]
+    outs: ["${out}/check.h5"]
   synthesize:
-    cmd: collocate synthesize system=${system}
-    deps:
-      - outputs/${system}/model.h5
-      - outputs/${system}/check.h5
-      - pipeline/stages/synthesize.py
-      - pipeline/coordinates.py
-    outs:
-      - outputs/${system}/synthesize.h5
+    cmd: collocate synthesize --params params.yaml
+    params: [synthesize]
+    deps: ["${out}/model.h5", "${out}/check.h5", pipeline/stages/synthesize.py, pipeline/coordinates.py]
+    outs: ["${out}/synthesize.h5"]
+  gains:
+    cmd: collocate gains --params params.yaml
+    params: [targets, controller, gains]
+    deps: ["${out}/synthesize.h5", pipeline/stages/gains.py, pipeline/gains.py, pipeline/control.py]
+    outs: ["${out}/gains.h5"]
+  simulate:
+    cmd: collocate simulate --params params.yaml
+    params: [simulation, baselines]
+    deps: ["${out}/gains.h5", pipeline/stages/simulate.py, pipeline/simulation.py, pipeline/controllers.py,
+           pipeline/metrics.py]
+    outs: ["${out}/simulate.h5"]
+    metrics:
+      - ${out}/metrics.json:
+          cache: false
+  plot:
+    cmd: collocate plot --params params.yaml
+    params: [plot]
+    deps: ["${out}/simulate.h5", pipeline/stages/plot.py, pipeline/plots.py]
+    outs: ["${out}/plot.h5", "${out}/figures"]

@@ -64,6 +64,46 @@ def _system_source(hydra_cfg: Any) -> str | None:
     return None
 
 
+def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: bool) -> None:
+    """Run the pipeline up to ``stage`` on a resolved config, print the summaries, end with the exit code."""
+    from collocate import report, runner
+    from collocate.stages import ORDER
+    from collocate.stages.synthesize import NotCollocated
+
+    try:
+        if config.get("output_dir"):
+            out = Path(str(config["output_dir"]))
+        elif out is None:
+            out = Path("outputs") / runner.default_folder(config)
+        every = stage == "run"
+        results = runner.execute(config, ORDER[-1] if every else stage, out, force=every, every=every)
+    except NotCollocated as exc:
+        click.echo(f"error: {exc}", err=True)
+        if multirun:
+            return
+        raise StageExit(EXIT_NOT_COLLOCATED) from None
+    except _user_errors() as exc:
+        if os.environ.get(_DEBUG_ENV):
+            raise
+        click.echo(f"error: {exc}", err=True)
+        if multirun:
+            raise
+        raise StageExit(EXIT_USAGE) from None
+    except Exception as exc:  # noqa: BLE001 - one clear line; traceback with --debug
+        if os.environ.get(_DEBUG_ENV):
+            raise
+        click.echo(f"error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", err=True)
+        if multirun:
+            raise
+        raise StageExit(EXIT_FAILURE) from None
+    for res in results:
+        if res.recomputed or stage in (res.stage, "run"):
+            click.echo(report.summary(res.artifact, res.path))
+    code = report.exit_code(results[-1].artifact, strict=bool(os.environ.get(_STRICT_ENV)))
+    if code and not multirun:
+        raise StageExit(code)
+
+
 def _task(stage: str) -> Callable[[Any], None]:
     """The hydra task function running the pipeline up to ``stage``."""
 
@@ -72,53 +112,20 @@ def _task(stage: str) -> Callable[[Any], None]:
         from hydra.types import RunMode
         from omegaconf import OmegaConf
 
-        from collocate import report, runner
-        from collocate.stages.synthesize import NotCollocated
-
-        multirun = HydraConfig.get().mode == RunMode.MULTIRUN
+        hc = HydraConfig.get()
+        multirun = hc.mode == RunMode.MULTIRUN
         if multirun:  # no progress bars interleaved from sweep jobs
             os.environ["COLLOCATE_PROGRESS"] = "0"
         try:
             config = OmegaConf.to_container(cfg, resolve=True)
-            assert isinstance(config, dict)
-            source = _system_source(HydraConfig.get())
-            if source and isinstance(config.get("system"), dict):
-                config["system"].setdefault("source", source)
-            if config.get("output_dir"):
-                out = Path(str(config["output_dir"]))
-            elif multirun:
-                out = Path(HydraConfig.get().runtime.output_dir)
-            else:
-                out = Path("outputs") / runner.default_folder(config)
-            from collocate.stages import ORDER
-
-            every = stage == "run"
-            results = runner.execute(config, ORDER[-1] if every else stage, out, force=every, every=every)
-        except NotCollocated as exc:
-            click.echo(f"error: {exc}", err=True)
-            if multirun:
-                return
-            raise StageExit(EXIT_NOT_COLLOCATED) from None
         except _user_errors() as exc:
-            if os.environ.get(_DEBUG_ENV):
-                raise
             click.echo(f"error: {exc}", err=True)
-            if multirun:
-                raise
             raise StageExit(EXIT_USAGE) from None
-        except Exception as exc:  # noqa: BLE001 - one clear line; traceback with --debug
-            if os.environ.get(_DEBUG_ENV):
-                raise
-            click.echo(f"error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", err=True)
-            if multirun:
-                raise
-            raise StageExit(EXIT_FAILURE) from None
-        for res in results:
-            if res.recomputed or stage in (res.stage, "run"):
-                click.echo(report.summary(res.artifact, res.path))
-        code = report.exit_code(results[-1].artifact, strict=bool(os.environ.get(_STRICT_ENV)))
-        if code and not multirun:
-            raise StageExit(code)
+        assert isinstance(config, dict)
+        source = _system_source(hc)
+        if source and isinstance(config.get("system"), dict):
+            config["system"].setdefault("source", source)
+        _execute(stage, config, Path(hc.runtime.output_dir) if multirun else None, multirun)
 
     task.__name__ = f"collocate_{stage}"
     task.__qualname__ = task.__name__
@@ -142,6 +149,31 @@ def _hydra_main(stage: str, overrides: tuple[str, ...]) -> None:
         sys.argv = argv
 
 
+def _params_main(stage: str, args: tuple[str, ...]) -> None:
+    """``collocate STAGE --params FILE``: run on a config composed beforehand, without hydra.
+
+    dvc's hydra composition (``dvc exp run -S key=value``) composes ``conf/`` into ``params.yaml``;
+    the dvc stages read it this way so that every ``-S`` override reaches the program.
+    """
+    import yaml
+
+    i = args.index("--params")
+    if i + 1 >= len(args) or len(args) != 2:
+        click.echo("error: --params takes one file and no other overrides (edit the file instead)", err=True)
+        raise SystemExit(EXIT_USAGE)
+    path = Path(args[i + 1])
+    try:
+        config = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        click.echo(f"error: --params {path}: {exc}", err=True)
+        raise SystemExit(EXIT_USAGE) from None
+    if not isinstance(config, dict) or "system" not in config:
+        click.echo(f"error: --params {path}: not a composed collocate config (no `system` section)", err=True)
+        raise SystemExit(EXIT_USAGE)
+    config.pop("hydra", None)
+    _execute(stage, config, None, multirun=False)
+
+
 _HYDRA_CMD = dict(
     context_settings=dict(ignore_unknown_options=True, allow_extra_args=True, help_option_names=[]),
     add_help_option=False,
@@ -155,7 +187,10 @@ def _stage_command(stage: str, help_text: str) -> click.Command:
         if "--strict" in overrides:  # ours, not hydra's: violated gain conditions exit 4
             os.environ[_STRICT_ENV] = "1"
             overrides = tuple(o for o in overrides if o != "--strict")
-        _hydra_main(stage, overrides)
+        if "--params" in overrides:  # ours: a config composed beforehand (dvc's params.yaml)
+            _params_main(stage, overrides)
+        else:
+            _hydra_main(stage, overrides)
 
     return command
 

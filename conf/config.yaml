@@ -1,7 +1,7 @@
 # collocate's root config. Groups: system/ (which model), actuation/ (thread routing of soft models),
 # controller/ (later stages). Keep ${hydra:...} interpolations out of this tree: dvc composes it.
 defaults:
-  - system: spring_mechanism
+  - system: soft_arm            # the Sec. VII experiment is the default `collocate run`
   - optional actuation: null
   - controller: p_sati_d
   - controller@baselines.pd_plus_q: pd_plus_q   # compared with the selected controller (Sec. VII)
