@@ -250,6 +250,32 @@ def inspect_cmd(path: str, as_json: bool) -> None:
         click.echo(inspect_text(art))
 
 
+@cli.command("sweep-report")
+@click.argument("sweep_dir", type=click.Path(exists=True, file_okay=False))
+@click.option("--x", "x_key", default=None, help="Swept key on the x axis (default: the first numeric one).")
+@click.option("--y", "y_key", default="tip_error_ss_mean", show_default=True, help="Summary metric on the y axis.")
+def sweep_report_cmd(sweep_dir: str, x_key: str | None, y_key: str) -> None:
+    """Metrics of every job of a sweep: a table (stdout and DIR/sweep_report.csv) and a plot
+    (DIR/sweep_report.png|pdf, the metric against a swept parameter, one line per controller)."""
+    from collocate import sweep
+    from collocate.plots import figure_sweep, save_figure
+    from collocate.schema import write_bytes_atomic
+
+    root = Path(sweep_dir)
+    rows, keys = sweep.collect(root)
+    if not rows:
+        click.echo(f"error: {root}: no job folder with a simulate.h5 (run `collocate simulate -m ...` first)", err=True)
+        sys.exit(EXIT_USAGE)
+    click.echo(sweep.to_table(rows, keys))
+    write_bytes_atomic(sweep.to_csv(rows, keys).encode(), root / "sweep_report.csv")
+    x = x_key or sweep.numeric_key(rows, keys)
+    if x is None:
+        click.echo("note: no numeric swept key: no sweep plot (choose one with --x)")
+    else:
+        save_figure(figure_sweep(rows, x, y_key, group="run", logx=True), root / "sweep_report")
+    click.echo(f"wrote {root / 'sweep_report.csv'}" + ("" if x is None else f" and {root / 'sweep_report'}.png|pdf"))
+
+
 def main() -> None:
     """Console-script entry point."""
     cli(prog_name="collocate")

@@ -132,3 +132,36 @@ def test_run_stops_before_stages_that_do_not_apply(tmp_path):
     assert (tmp_path / "outputs/pcc/synthesize.h5").is_file() and not (tmp_path / "outputs/pcc/gains.h5").exists()
     res = collocate("gains", "system=pcc", cwd=tmp_path)
     assert res.returncode == 2 and "does not apply" in res.stderr
+
+
+FAST = ("system=double_well", "controller=pd_plus", "controller.k_d=1.0", "gains.samples=16", "simulation.t_end=4")
+
+
+def test_every_stage_end_to_end_on_a_small_system(tmp_path):
+    res = collocate("run", *FAST, cwd=tmp_path)
+    assert res.returncode == 0, res.stdout + res.stderr
+    out = tmp_path / "outputs/double_well"
+    for stage in ("model", "check", "synthesize", "gains", "simulate", "plot"):
+        assert f"[{stage}] double_well" in res.stdout and (out / f"{stage}.h5").is_file()
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert set(metrics) == {"pd_plus", "pd_plus_q"} and metrics["pd_plus"]["status"] == "success"
+    assert (out / "figures/fig6_inputs.png").stat().st_size > 0 and (out / "figures/energy.pdf").is_file()
+    doc = json.loads(collocate("inspect", "outputs/double_well/simulate.h5", "--json", cwd=tmp_path).stdout)
+    assert set(doc["provenance"]["inputs"]) == {"model", "check", "synthesize", "gains"}
+
+
+def test_two_job_sweep_and_sweep_report(tmp_path):
+    res = collocate("simulate", "-m", *FAST, "controller.k_p=6,12", "simulation.compare=false", cwd=tmp_path)
+    assert res.returncode == 0, res.stdout + res.stderr
+    rep = collocate("sweep-report", "outputs/multirun", "--y", "theta_error_ss_mean", cwd=tmp_path)
+    assert rep.returncode == 0, rep.stderr
+    lines = rep.stdout.splitlines()
+    assert lines[0].split()[:2] == ["run", "controller.k_p"] and len([ln for ln in lines if ln.startswith("pd_plus")]) == 2
+    import csv
+
+    with open(tmp_path / "outputs/multirun/sweep_report.csv", newline="") as fh:
+        csv_rows = list(csv.DictReader(fh))
+    assert len(csv_rows) == 2 and (tmp_path / "outputs/multirun/sweep_report.png").is_file()
+    # A stiffer K_P leaves a smaller steady-state error of the PD+ (23) on this system.
+    errors = {row["controller.k_p"]: float(row["theta_error_ss_mean"]) for row in csv_rows}
+    assert errors["12"] < errors["6"]
