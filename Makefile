@@ -26,7 +26,8 @@ test-fast: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_pipeline.py
-	@if [ -f benchmarks/bench_soft.py ]; then $(BIN)/python benchmarks/bench_soft.py; fi
+	$(BIN)/python benchmarks/bench_soft.py
+	$(BIN)/python benchmarks/bench_closed_loop.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info outputs/multirun

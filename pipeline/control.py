@@ -8,11 +8,11 @@ never depends on whether the model is rigid, symbolic or a soft rod.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from types import MappingProxyType
 from typing import Any, Callable, Mapping, NamedTuple, Protocol
 
 import numpy as np
 
+from collocate.registry import Registry
 from collocate.system import System
 
 Array = np.ndarray
@@ -116,23 +116,13 @@ class Controller(Protocol):
 
 
 ControllerFactory = Callable[[Mapping[str, Any], System, Schedule, Gains], Controller]
-_CONTROLLERS: dict[str, ControllerFactory] = {}
-
-
-def register_controller(name: str) -> Callable[[ControllerFactory], ControllerFactory]:
-    """Decorator registering a controller factory ``factory(cfg, system, schedule, gains)``."""
-
-    def deco(factory: ControllerFactory) -> ControllerFactory:
-        if name in _CONTROLLERS and _CONTROLLERS[name] is not factory:
-            raise ValueError(f"controller {name!r} is registered twice")
-        _CONTROLLERS[name] = factory
-        return factory
-
-    return deco
+_CONTROLLERS: Registry[ControllerFactory] = Registry("controller")
+#: Decorator registering a controller factory ``factory(cfg, system, schedule, gains)`` under a name.
+register_controller = _CONTROLLERS.register
 
 
 def controllers() -> Mapping[str, ControllerFactory]:
     """Read-only view of the registered controllers (shipped ones imported)."""
     import collocate.controllers  # noqa: F401 - registers the shipped controllers
 
-    return MappingProxyType(_CONTROLLERS)
+    return _CONTROLLERS.view()

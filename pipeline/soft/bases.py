@@ -29,6 +29,7 @@ from numpy.polynomial import legendre as npleg
 from collocate.soft.expressions import expression_function
 from collocate.soft.geometry import MODES, XI_STAR, Segment, section_field
 from collocate.soft.routing import Actuator, wrench_and_length
+from collocate.registry import Registry
 from collocate.system import ModelError
 
 Array = np.ndarray
@@ -57,23 +58,10 @@ class BasisContext:
 
 
 BlockBuilder = Callable[[Mapping[str, Any], BasisContext], BasisBlock]
-_BLOCKS: dict[str, BlockBuilder] = {}
-
-
-def register_basis(kind: str) -> Callable[[BlockBuilder], BlockBuilder]:
-    """Register a block builder ``builder(spec, context) -> BasisBlock`` under ``kind``."""
-
-    def deco(fn: BlockBuilder) -> BlockBuilder:
-        if kind in _BLOCKS and _BLOCKS[kind] is not fn:
-            raise ValueError(f"basis {kind!r} registered twice")
-        _BLOCKS[kind] = fn
-        return fn
-
-    return deco
-
-
-def basis_kinds() -> tuple[str, ...]:
-    return tuple(sorted(_BLOCKS))
+_BLOCKS: Registry[BlockBuilder] = Registry("basis")
+#: Register a block builder ``builder(spec, context) -> BasisBlock`` under a kind.
+register_basis = _BLOCKS.register
+basis_kinds = _BLOCKS.names
 
 
 def _mode_index(name: str) -> int:

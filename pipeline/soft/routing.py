@@ -27,29 +27,17 @@ import numpy as np
 
 from collocate.soft.expressions import expression_function
 from collocate.soft.lie import skew
+from collocate.registry import Registry
 from collocate.system import ModelError
 
 Array = np.ndarray
 OffsetFn = Callable[[Array], Array]  # X (p,) -> (p, 3)
 RoutingBuilder = Callable[[Mapping[str, Any], float, float, float], tuple[OffsetFn, OffsetFn]]
 
-_ROUTINGS: dict[str, RoutingBuilder] = {}
-
-
-def register_routing(kind: str) -> Callable[[RoutingBuilder], RoutingBuilder]:
-    """Register ``builder(spec, x_start, x_end, total_length) -> (d, d')`` under ``kind``."""
-
-    def deco(fn: RoutingBuilder) -> RoutingBuilder:
-        if kind in _ROUTINGS and _ROUTINGS[kind] is not fn:
-            raise ValueError(f"routing {kind!r} registered twice")
-        _ROUTINGS[kind] = fn
-        return fn
-
-    return deco
-
-
-def routings() -> tuple[str, ...]:
-    return tuple(sorted(_ROUTINGS))
+_ROUTINGS: Registry[RoutingBuilder] = Registry("routing")
+#: Register ``builder(spec, x_start, x_end, total_length) -> (d, d')`` under a kind.
+register_routing = _ROUTINGS.register
+routings = _ROUTINGS.names
 
 
 def _planar(spec: Mapping[str, Any], key: str, dist_key: str, angle_key: str = "angle_deg") -> Array:

@@ -8,29 +8,19 @@ without one it is a YAML-described analytic system (factory ``yaml``). Factories
 from __future__ import annotations
 
 import importlib
-from types import MappingProxyType
 from typing import Any, Callable, Mapping
 
+from collocate.registry import Registry
 from collocate.system import ModelError, System
 
 Factory = Callable[[Mapping[str, Any], Mapping[str, Any] | None], System]
 
 # Modules whose import registers the shipped factories.
 _SHIPPED = ("collocate.systems.yaml_system", "collocate.systems.builtin", "collocate.soft.factory")
-_FACTORIES: dict[str, Factory] = {}
+_FACTORIES: Registry[Factory] = Registry("system factory")
 NOT_MODEL_KEYS = frozenset({"experiment"})
-
-
-def register(name: str) -> Callable[[Factory], Factory]:
-    """Decorator registering ``factory`` under ``name`` (called at import of the defining module)."""
-
-    def deco(factory: Factory) -> Factory:
-        if name in _FACTORIES and _FACTORIES[name] is not factory:
-            raise ValueError(f"system factory {name!r} is registered twice")
-        _FACTORIES[name] = factory
-        return factory
-
-    return deco
+#: Decorator registering a factory under a name (called at import of the defining module).
+register = _FACTORIES.register
 
 
 def factories() -> Mapping[str, Factory]:
@@ -41,7 +31,7 @@ def factories() -> Mapping[str, Factory]:
         except ModuleNotFoundError as exc:  # a shipped module not written yet must not hide the others
             if exc.name != module:
                 raise
-    return MappingProxyType(_FACTORIES)
+    return _FACTORIES.view()
 
 
 def build_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] | None = None) -> System:
