@@ -2,8 +2,8 @@
 pcc with 4 bodies ≤ 20 s).
 
 Two figures per system, medians of ``--repeat`` runs: the stages in process (config composed with
-hydra's compose API, artifacts written to a temporary folder) and the whole ``collocate run`` command
-(interpreter start-up and imports included). Also prints the three slowest functions of one in-process
+hydra's compose API, artifacts written to a temporary folder) and the whole ``collocate synthesize`` command
+(`collocate synthesize`: model + check + synthesize, interpreter start-up and imports included). Also prints the three slowest functions of one in-process
 run (cProfile), i.e. what dominates.
 
 Usage: python benchmarks/bench_pipeline.py [--repeat 3] [--systems a,b,...] [--no-cli]
@@ -67,7 +67,7 @@ def cli_wall(system: str, overrides: list[str]) -> float:
     try:
         t0 = time.perf_counter()
         subprocess.run(
-            [str(exe), "run", f"system={system}", f"output_dir={out}", *overrides],
+            [str(exe), "synthesize", f"system={system}", f"output_dir={out}", *overrides],
             check=False,
             capture_output=True,
         )

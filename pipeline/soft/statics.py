@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import root
 
+from collocate.numeric import fd_jacobian
 from collocate.system import ModelError, System
 
 Array = np.ndarray
@@ -35,17 +36,9 @@ class Equilibrium:
     nfev: int
 
 
-def _fd_jac(fun, x: Array, step: float) -> Array:  # noqa: ANN001
-    cols = []
-    for j in range(x.size):
-        e = np.zeros_like(x)
-        e[j] = step * max(1.0, abs(x[j]))
-        cols.append((fun(x + e) - fun(x - e)) / (2 * e[j]))
-    return np.stack(cols, 1)
-
-
 def _solve(fun, x0: Array, tol: float, what: str, step: float) -> tuple[Array, float, int]:  # noqa: ANN001
-    sol = root(fun, x0, jac=lambda x: _fd_jac(fun, x, step), method="hybr", options={"xtol": 1e-13})
+    jac = lambda x: fd_jacobian(fun, x, step * np.maximum(1.0, np.abs(x)))  # noqa: E731 - central differences
+    sol = root(fun, x0, jac=jac, method="hybr", options={"xtol": 1e-13})
     res = float(np.max(np.abs(fun(sol.x)))) if sol.x.size else 0.0
     if not np.all(np.isfinite(sol.x)) or res > tol:
         raise StaticsError(f"{what}: no convergence (residual {res:.3e} > {tol:.1e}; solver: {sol.message})")
