@@ -92,12 +92,13 @@ def test_integrator_on_harmonic_oscillator(method):
     assert tr.steps > 0 and tr.nfev > 0 and tr.njev >= 1 and tr.nlu >= 1 and tr.jac_fev == tr.njev * 3
 
 
-def test_integrator_stops_on_nan_and_on_callback():
+def test_integrator_stops_on_nan_and_on_an_invalid_state():
     s = _oscillator()
     tr = integrate(s, lambda t, q, qd: np.array([np.nan if t > 0.5 else 0.0]), [1.0], [0.0], (0, 2))
     assert tr.status == "nan" and tr.t[-1] < 2.0
-    tr = integrate(s, lambda t, q, qd: np.zeros(1), [1.0], [0.0], (0, 2), callback=lambda t, q, qd: t > 0.3)
-    assert tr.status == "stopped" and 0.3 < tr.t[-1] < 2.0
+    guarded = replace(s, extras={"valid": lambda q: bool(q[0] > 0.0)})  # cos(2t) > 0 until π/4
+    tr = integrate(guarded, lambda t, q, qd: np.zeros(1), [1.0], [0.0], (0, 2))
+    assert tr.status == "invalid" and 0.3 < tr.t[-1] < np.pi / 4
 
 
 def test_energy_conserved_for_nonlinear_pcc_map(pcc_soft):
