@@ -62,6 +62,10 @@ Array = np.ndarray
 
 #: Default seconds allowed for solving det J_h = 0 (a report item, not worth the synthesis' budget).
 SOLVE_BUDGET = 0.5
+#: Budget (s) of computing and simplifying det J_h symbolically: a report item (nonsingularity is verified
+#: numerically at the samples either way), so it must not dominate the synthesis (Ex. 5 with 4 bodies and
+#: the paper's θ_u needs ~12 s).
+DET_BUDGET = 1.5
 
 
 class NotCollocatedError(ValueError):
@@ -430,8 +434,9 @@ def _integrate_columns(A: sp.Matrix, cols: Sequence[int], q: Sequence[sp.Symbol]
     return [staircase_integral([A[k, i] for k in range(A.rows)], q, q_star) for i in cols]
 
 
-def _simplify_det(det: sp.Expr) -> sp.Expr:
-    """Simplified det J_h (worker)."""
+def _simplify_det(matrix: sp.Matrix, sign: int = 1) -> sp.Expr:
+    """Simplified ``sign * det(matrix)`` (worker)."""
+    det = sign * matrix.det(method="berkowitz")
     # expand + trigsimp first: ~10 times faster than simplify on Berkowitz determinants of
     # trigonometric matrices (0.7 s against 5.4 s for Ex. 5 with the paper's θ_u).
     det_s = sp.trigsimp(sp.expand(det))
@@ -593,6 +598,7 @@ def synthesize(
     seed: int = 1,
     symbolic_timeout: float = 10.0,
     solve_timeout: float = SOLVE_BUDGET,
+    det_timeout: float = DET_BUDGET,
 ) -> Synthesis:
     """Actuation coordinates g and change of coordinates θ = h(q) (Thm. 1, Cor. 1, Thm. 2).
 
@@ -617,9 +623,11 @@ def synthesize(
     seed : int
         Seed of those samples.
     symbolic_timeout : float
-        Budget (s) of the symbolic integration, and again of the det J_h simplification.
+        Budget (s) of the symbolic integration and of each exact verification.
     solve_timeout : float
         Budget (s) of solving det J_h = 0 (``det_J_h_zeros`` is None when it runs out).
+    det_timeout : float
+        Budget (s) of computing and simplifying det J_h (``det_J_h`` is None when it runs out).
 
     Returns
     -------
@@ -774,11 +782,10 @@ def synthesize(
         # det J_h: by blocks for the complementary θ_u (unit rows), directly otherwise.
         if theta_u_source == "complementary":
             perm = list(rows) + list(unact)
-            sign = Permutation(perm).signature()
-            det_raw = sign * sp.Matrix(sym.A[list(rows), list(theta_cols)]).det(method="berkowitz")
+            det_args = (sp.Matrix(sym.A[list(rows), list(theta_cols)]), Permutation(perm).signature())
         else:
-            det_raw = J_h.det(method="berkowitz")
-        ds = call_with_timeout(_simplify_det, (det_raw,), symbolic_timeout)
+            det_args = (J_h, 1)
+        ds = call_with_timeout(_simplify_det, det_args, min(symbolic_timeout, det_timeout))
         if ds.status == "ok":
             det_J_h = ds.value
             # Where det J_h vanishes is a report item: a short budget, not the synthesis' one.
@@ -788,8 +795,8 @@ def synthesize(
             else:
                 notes.append(f"det J_h = 0 not solved within {solve_timeout:.1f} s ({dz.status})")
         else:
-            det_J_h = det_raw
-            notes.append(f"det J_h not simplified within budget ({ds.status})")
+            notes.append(f"det J_h not computed within {min(symbolic_timeout, det_timeout):.1f} s ({ds.status}); "
+                         "J_h is verified nonsingular numerically at the samples")
         if m > n and check.other_columns:
             A_a = sym.A[:, list(check.selected_columns)]
             A_o = sym.A[:, list(check.other_columns)]
