@@ -65,7 +65,7 @@ SOLVE_BUDGET = 0.5
 #: Budget (s) of computing and simplifying det J_h symbolically: a report item (nonsingularity is verified
 #: numerically at the samples either way), so it must not dominate the synthesis (Ex. 5 with 4 bodies and
 #: the paper's θ_u needs ~12 s).
-DET_BUDGET = 1.5
+DET_BUDGET = 1.0
 
 
 class NotCollocatedError(ValueError):
