@@ -34,12 +34,8 @@ from collocate.systems import build_system
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
-#: Eq. (26) of the paper (printed after Sec. VIII): the three desired configurations.
-Q_D = (
-    (-8.85, -4.70, -1.39, -26.30, -23.41, -26.33, -1.74, -1.79, 0.19, -0.08, -0.09, 0.70, -0.68, -0.05, -1.55),
-    (-13.21, -11.74, -9.91, -15.40, -14.20, -14.25, -0.26, -0.72, 0.09, -0.35, -0.11, 0.20, -2.08, -0.75, -1.75),
-    (-12.99, -11.52, -20.49, -22.94, -19.77, -20.40, -0.86, -0.87, -0.55, -0.50, -0.43, -2.01, -1.33, 0.10, 1.51),
-)
+#: Eq. (26) of the paper: the three desired configurations, as shipped in the soft arm's experiment.
+Q_D = tuple(tuple(float(v) for v in step["q_d"]) for step in OmegaConf.load(CONF / "system/soft_arm.yaml").experiment.targets)
 GAINS = {"k_p": 2.5e3, "k_d": 10.0, "k_i": 2.0e3, "gamma": 1.0}
 PAPER_TIP_ERROR = {"p_sati_d": 5.8e-5, "pd_plus_q": 1.2e-2}
 T_END = 6.0
