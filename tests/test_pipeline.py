@@ -85,6 +85,12 @@ def test_soft_models_are_collocated_numerically_and_synthesized(tmp_path, config
                for c in check["columns"].values())
     assert syn["method"] == "model" and syn["verified"]
     assert syn["verification"]["power_invariance_residual"] < 1e-10
+    # open_artifact on a soft synthesis: y = actuator lengths/volumes with J_y = Aᵀ, and h⁻¹(h(q)) = q
+    view = collocate.open_artifact(res[2].path)
+    lo, hi = view.system.domain.T
+    q = view.system.reference + 0.1 * (hi - lo) * np.random.default_rng(5).uniform(-1, 1, view.system.n)
+    np.testing.assert_allclose(view.y_jacobian(q), view.system.actuation_matrix(q).T, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(view.h_inverse(view.h(q)), q, rtol=0, atol=1e-9 * float(np.max(hi - lo)))
 
 
 def test_numeric_check_still_rejects_the_satellite(tmp_path, config):
