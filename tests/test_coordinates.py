@@ -109,7 +109,7 @@ def jacobian_is_AT(system: System, syn) -> bool:  # noqa: ANN001
 
 def test_spring_g_exact_and_vanishing_at_reference() -> None:
     s = spring()
-    syn = synthesize(s, check_system(s), solve_timeout=30.0)
+    syn = synthesize(s, check_system(s), solve_timeout=30.0, det_timeout=60.0)
     assert syn.method == "symbolic" and syn.actuation == "fully" and syn.verified
     assert syn.jacobian_exact and syn.power_invariance_exact
     assert jacobian_is_AT(s, syn)
@@ -163,7 +163,7 @@ def test_tendon_printed_g_and_A_o_theta() -> None:
 def test_tendon_with_first_column_as_A_a() -> None:
     s = tendon()
     chk = dataclasses.replace(check_system(s), selected_columns=(0,), other_columns=(1,))
-    syn = synthesize(s, chk, solve_timeout=30.0)
+    syn = synthesize(s, chk, solve_timeout=30.0, det_timeout=60.0)
     assert syn.y_columns == (0, 1) and syn.verified
     expected = -R / (sp.sqrt(a**2 + b**2) * sp.sin(sp.atan(a / b) + qt / 2))
     assert sp.simplify(syn.A_o_theta[0, 0] - expected) == 0
@@ -210,11 +210,12 @@ def test_pcc_printed_y_has_the_sign_of_d_flipped() -> None:
 def test_pcc_with_paper_theta_u() -> None:
     s = pcc(2)
     q = s.symbolic.q
-    syn = synthesize(s, check_system(s), theta_u=pcc_printed_theta_u(q))
+    # det J_h is a report item under its own budget: generous here so the test does not depend on load
+    syn = synthesize(s, check_system(s), theta_u=pcc_printed_theta_u(q), det_timeout=60.0)
     assert syn.theta_u_source == "user" and syn.verified
     assert syn.jacobian_exact and syn.power_invariance_exact
     assert syn.power_invariance_residual < 1e-10
-    assert syn.det_J_h is not None and sp.simplify(syn.det_J_h) != 0
+    assert syn.det_J_h is not None and sp.simplify(syn.det_J_h + sp.Rational(27, 4) * d**4 * q[0] * q[3]) == 0
     assert np.isfinite(syn.max_condition) and syn.min_abs_det > 0.0
     Q = syn.samples[:4]
     guess = Q + 1e-2 * np.array([1.0, 0.1, 1e-3] * 2)
@@ -268,7 +269,7 @@ def test_pcc_equation_17_misprints() -> None:
 def test_pcc_complementary_theta_u(bodies: int) -> None:
     s = pcc(bodies)
     chk = check_system(s)
-    syn = synthesize(s, chk)
+    syn = synthesize(s, chk, det_timeout=60.0)  # det J_h has its own budget: generous here (load)
     assert syn.method == "symbolic" and syn.verified and syn.theta_u_source == "complementary"
     assert jacobian_is_AT(s, syn)
     q = s.symbolic.q
