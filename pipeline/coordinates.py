@@ -564,7 +564,7 @@ def quadrature_coordinates(system: System, columns: Sequence[int], nodes: int = 
 
 
 def _lambdify_vector(exprs: Sequence[sp.Expr], q: Sequence[sp.Symbol], values: Mapping[sp.Symbol, sp.Expr]) -> Callable[[Array], Array]:
-    subs = [sp.sympify(e).xreplace(dict(values)) for e in exprs]
+    subs = [_as_expr(e).xreplace(dict(values)) for e in exprs]
     f = sp.lambdify([list(q)], subs, "numpy", cse=True)
     size = len(subs)
     return lambda x: np.asarray(f(np.asarray(x, float)), dtype=float).reshape(size)
@@ -575,6 +575,16 @@ def _lambdify_matrix(M: sp.Matrix, q: Sequence[sp.Symbol], values: Mapping[sp.Sy
     f = sp.lambdify([list(q)], Mn, "numpy", cse=True)
     shape = M.shape
     return lambda x: np.asarray(f(np.asarray(x, float)), dtype=float).reshape(shape)
+
+
+def _as_expr(e: Any) -> sp.Expr:
+    """A sympy expression from a sympy object or a number; text is refused (parse it with the whitelist
+    parser, :func:`collocate.expressions.parse_expression`, never with sympify)."""
+    if isinstance(e, sp.Basic):
+        return e  # type: ignore[return-value]
+    if isinstance(e, (int, float)) and not isinstance(e, bool):
+        return sp.Float(e) if isinstance(e, float) else sp.Integer(e)
+    raise TypeError(f"expected a sympy expression or a number, got {type(e).__name__}")
 
 
 def _exact(x: float) -> sp.Expr:
@@ -683,10 +693,10 @@ def synthesize(
     if theta_u_source == "user":
         allowed = set(q_syms) | set(params)
         for e in theta_u:  # type: ignore[union-attr]
-            extra = sp.sympify(e).free_symbols - allowed
+            extra = _as_expr(e).free_symbols - allowed
             if extra:
                 raise ValueError(f"θ_u expression {e} uses unknown symbols {sorted(map(str, extra))}")
-        theta_u_exprs: tuple[sp.Expr, ...] | None = tuple(sp.sympify(e) for e in theta_u)  # type: ignore[union-attr]
+        theta_u_exprs: tuple[sp.Expr, ...] | None = tuple(_as_expr(e) for e in theta_u)  # type: ignore[union-attr]
     elif theta_u_source == "complementary":
         theta_u_exprs = tuple(q_syms[k] for k in unact)
     else:
