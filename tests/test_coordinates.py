@@ -8,7 +8,7 @@ Printed closed forms of the paper are checked against its printed A(q), never co
 from __future__ import annotations
 
 import dataclasses
-from typing import Mapping, Sequence
+from typing import Sequence
 
 import numpy as np
 import pytest
@@ -24,31 +24,8 @@ from collocate.coordinates import (
 )
 from collocate.integrability import check_system, decide_zero_batch
 from collocate.numeric import gauss_legendre_01
-from collocate.system import SymbolicModel, System
-
-
-def make_system(
-    name: str,
-    q: Sequence[sp.Symbol],
-    A: sp.Matrix,
-    parameters: Mapping[sp.Symbol, float],
-    domain: Sequence[Sequence[float]],
-    reference: Sequence[float],
-) -> System:
-    """A System carrying sympy A(q) and a lambdified numpy A (parameters substituted)."""
-    A = sp.Matrix(A)
-    f = sp.lambdify([list(q)], A.xreplace({k: sp.Float(v) for k, v in parameters.items()}), "numpy")
-    n, m = A.shape
-
-    def A_num(x: np.ndarray) -> np.ndarray:
-        return np.asarray(f(np.asarray(x, float)), float).reshape(n, m)
-
-    sym = SymbolicModel(q=tuple(q), qdot=tuple(sp.Symbol(f"{s}_dot") for s in q), parameters=dict(parameters), A=A)
-    return System(
-        name=name, description=name, coordinates=tuple(str(s) for s in q), n_inputs=m,
-        domain=np.asarray(domain, float), reference=np.asarray(reference, float),
-        actuation_matrix=A_num, symbolic=sym,
-    )
+from collocate.system import System
+from symbolic_systems import make_system
 
 
 q1, q2, q3 = sp.symbols("q1 q2 q3")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Callable, Mapping, Sequence
+from typing import Sequence
 
 import numpy as np
 import pytest
@@ -17,34 +17,8 @@ from collocate.integrability import (
     symmetry_test,
     trig_polynomial_zero,
 )
-from collocate.system import SymbolicModel, System
-
-
-def make_system(
-    name: str,
-    q: Sequence[sp.Symbol],
-    A: sp.Matrix,
-    parameters: Mapping[sp.Symbol, float],
-    domain: Sequence[Sequence[float]],
-    reference: Sequence[float],
-    symbolic: bool = True,
-) -> System:
-    """A System carrying sympy A(q) and a lambdified numpy A (parameters substituted)."""
-    A = sp.Matrix(A)
-    f = sp.lambdify([list(q)], A.xreplace({k: sp.Float(v) for k, v in parameters.items()}), "numpy")
-    n, m = A.shape
-
-    def A_num(x: np.ndarray) -> np.ndarray:
-        return np.asarray(f(np.asarray(x, float)), float).reshape(n, m)
-
-    sym = SymbolicModel(
-        q=tuple(q), qdot=tuple(sp.Symbol(f"{s}_dot") for s in q), parameters=dict(parameters), A=A
-    )
-    return System(
-        name=name, description=name, coordinates=tuple(str(s) for s in q), n_inputs=m,
-        domain=np.asarray(domain, float), reference=np.asarray(reference, float),
-        actuation_matrix=A_num, symbolic=sym if symbolic else None,
-    )
+from collocate.system import System
+from symbolic_systems import make_system
 
 
 r, phi = sp.symbols("r phi")
