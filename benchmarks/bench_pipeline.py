@@ -2,9 +2,9 @@
 pcc with 4 bodies ≤ 20 s).
 
 Two figures per system, medians of ``--repeat`` runs: the stages in process (config composed with
-hydra's compose API, artifacts written to a temporary folder) and the whole ``collocate synthesize`` command
-(`collocate synthesize`: model + check + synthesize, interpreter start-up and imports included). Also prints the three slowest functions of one in-process
-run (cProfile), i.e. what dominates.
+hydra's compose API, artifacts written to a temporary folder) and the whole ``collocate synthesize``
+command (model + check + synthesize, interpreter start-up and imports included). Also prints the three
+slowest functions of one in-process run (cProfile), i.e. what dominates.
 
 Usage: python benchmarks/bench_pipeline.py [--repeat 3] [--systems a,b,...] [--no-cli]
 """
