@@ -61,11 +61,11 @@ from collocate.system import System
 Array = np.ndarray
 
 #: Default seconds allowed for solving det J_h = 0 (a report item, not worth the synthesis' budget).
-SOLVE_BUDGET = 0.5
+SOLVE_BUDGET = 0.25
 #: Budget (s) of computing and simplifying det J_h symbolically: a report item (nonsingularity is verified
 #: numerically at the samples either way), so it must not dominate the synthesis (Ex. 5 with 4 bodies and
 #: the paper's θ_u needs ~12 s).
-DET_BUDGET = 1.0
+DET_BUDGET = 0.5
 
 
 class NotCollocatedError(ValueError):
