@@ -563,14 +563,16 @@ def quadrature_coordinates(system: System, columns: Sequence[int], nodes: int = 
     return g
 
 
-def _lambdify_vector(exprs: Sequence[sp.Expr], q: Sequence[sp.Symbol], values: Mapping[sp.Symbol, sp.Expr]) -> Callable[[Array], Array]:
+def lambdify_vector(exprs: Sequence[sp.Expr], q: Sequence[sp.Symbol], values: Mapping[sp.Symbol, sp.Expr]) -> Callable[[Array], Array]:
+    """numpy f(q) -> (k,) of k expressions, ``values`` (parameters) substituted."""
     subs = [_as_expr(e).xreplace(dict(values)) for e in exprs]
     f = sp.lambdify([list(q)], subs, "numpy", cse=True)
     size = len(subs)
     return lambda x: np.asarray(f(np.asarray(x, float)), dtype=float).reshape(size)
 
 
-def _lambdify_matrix(M: sp.Matrix, q: Sequence[sp.Symbol], values: Mapping[sp.Symbol, sp.Expr]) -> Callable[[Array], Array]:
+def lambdify_matrix(M: sp.Matrix, q: Sequence[sp.Symbol], values: Mapping[sp.Symbol, sp.Expr]) -> Callable[[Array], Array]:
+    """numpy f(q) -> M.shape of a sympy matrix, ``values`` (parameters) substituted."""
     Mn = M.xreplace(dict(values))
     f = sp.lambdify([list(q)], Mn, "numpy", cse=True)
     shape = M.shape
@@ -735,8 +737,8 @@ def synthesize(
         # which costs ~0.6 s on Ex. 5 for a cosmetic gain.
         y_exprs = tuple(sp.factor_terms(e) for e in y_exprs)
         Jg_sym = sp.Matrix(y_exprs).jacobian(sym.q)
-        y_fn = _lambdify_vector(y_exprs, sym.q, pvals)
-        y_jac_fn = _lambdify_matrix(Jg_sym, sym.q, pvals)
+        y_fn = lambdify_vector(y_exprs, sym.q, pvals)
+        y_jac_fn = lambdify_matrix(Jg_sym, sym.q, pvals)
     else:
         if chosen == "model":
             model_y = system.actuation_coordinates
@@ -765,8 +767,8 @@ def synthesize(
             def theta_u_jac_fn(q: Array) -> Array:
                 return eye
         else:
-            theta_u_fn = _lambdify_vector(theta_u_exprs, q_syms, pvals)
-            theta_u_jac_fn = _lambdify_matrix(sp.Matrix(theta_u_exprs).jacobian(q_syms), q_syms, pvals)
+            theta_u_fn = lambdify_vector(theta_u_exprs, q_syms, pvals)
+            theta_u_jac_fn = lambdify_matrix(sp.Matrix(theta_u_exprs).jacobian(q_syms), q_syms, pvals)
     else:
         theta_u_fn = theta_u_jac_fn = None  # type: ignore[assignment]
     scale = domain_scale(system.domain)

@@ -20,7 +20,7 @@ import numpy as np
 import sympy as sp
 import yaml
 
-from collocate.coordinates import Coordinates, quadrature_coordinates
+from collocate.coordinates import Coordinates, lambdify_matrix, lambdify_vector, quadrature_coordinates
 from collocate.schema import Artifact
 from collocate.system import System
 
@@ -69,16 +69,8 @@ def _lambdify(texts: list[str], names: dict[str, sp.Symbol], q: list[sp.Symbol],
     """Numeric f(q) and J_f(q) of stored expression text (parsed with the whitelist)."""
     from collocate.expressions import parse_expression
 
-    exprs = sp.Matrix([parse_expression(t, names, f"{where}[{i}]") for i, t in enumerate(texts)]).subs(values)
-    jac = exprs.jacobian(q)
-    f = sp.lambdify([q], list(exprs), modules="numpy", cse=True)
-    J = sp.lambdify([q], jac.tolist(), modules="numpy", cse=True)
-    k, n = len(texts), len(q)
-    return (
-        lambda x: np.asarray(np.broadcast_arrays(*f(np.asarray(x, float))), dtype=float).reshape(k),
-        lambda x: np.asarray([np.broadcast_to(np.asarray(v, float), ()) for row in J(np.asarray(x, float)) for v in row],
-                             dtype=float).reshape(k, n),
-    )
+    exprs = [parse_expression(t, names, f"{where}[{i}]") for i, t in enumerate(texts)]
+    return lambdify_vector(exprs, q, values), lambdify_matrix(sp.Matrix(exprs).jacobian(q), q, values)
 
 
 @dataclass(frozen=True)

@@ -123,3 +123,15 @@ def test_gains_artifact_round_trips_schedule_and_gains(tmp_path, config):
             np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
     np.testing.assert_array_equal(gains.K_P, direct.gains.K_P)
     assert gains.gamma == direct.gains.gamma and res[-1].artifact.data["alpha"] == pytest.approx(4.0, rel=1e-6)
+
+
+def test_later_stages_rerun_byte_identical_too(tmp_path, config):
+    """gains/simulate/plot store no wall times: equal inputs give equal bytes, metrics.json and figures too."""
+    cfg = config("system=double_well", "controller=pd_plus", "controller.k_d=1.0", "gains.samples=16",
+                 "simulation.t_end=2", "simulation.compare=false")
+    runner.execute(cfg, "plot", tmp_path / "a", force=True)
+    runner.execute(cfg, "plot", tmp_path / "b", force=True)
+    files = sorted(p.relative_to(tmp_path / "a") for p in (tmp_path / "a").rglob("*") if p.is_file())
+    assert {"gains.h5", "simulate.h5", "plot.h5", "metrics.json"} <= {str(p) for p in files}
+    for rel in files:
+        assert (tmp_path / "a" / rel).read_bytes() == (tmp_path / "b" / rel).read_bytes(), rel

@@ -111,6 +111,16 @@ def _names(coordinates: Sequence[str], parameters: Sequence[str], where: str) ->
             raise ModelError(f"{where}: {seen[f'{c}_dot']} name '{c}_dot' collides with the velocity of {c!r}")
 
 
+def _same_coordinates(mapping: Mapping[str, Any], coordinates: Sequence[str], field: str, where: str) -> None:
+    """``mapping`` must name exactly the coordinates (ModelError naming the unknown or missing ones)."""
+    unknown = [k for k in mapping if k not in coordinates]
+    if unknown:
+        raise ModelError(f"{where}: {field} names unknown coordinate(s) {unknown} (coordinates: {list(coordinates)})")
+    missing = [c for c in coordinates if c not in mapping]
+    if missing:
+        raise ModelError(f"{where}: {field} misses coordinate(s) {missing}")
+
+
 def parse_bounds(
     domain: Any, reference: Any, coordinates: Sequence[str], where: str
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -127,12 +137,7 @@ def parse_bounds(
     n = len(coordinates)
     if not isinstance(domain, Mapping):
         raise ModelError(f"{where}: domain must map each coordinate to [lower, upper]")
-    unknown = [k for k in domain if k not in coordinates]
-    if unknown:
-        raise ModelError(f"{where}: domain names unknown coordinate(s) {unknown} (coordinates: {list(coordinates)})")
-    missing = [c for c in coordinates if c not in domain]
-    if missing:
-        raise ModelError(f"{where}: domain misses coordinate(s) {missing}")
+    _same_coordinates(domain, coordinates, "domain", where)
     bounds = np.empty((n, 2))
     for i, c in enumerate(coordinates):
         pair = domain[c]
@@ -146,12 +151,7 @@ def parse_bounds(
         return bounds, bounds.mean(axis=1)
     if not isinstance(reference, Mapping):
         raise ModelError(f"{where}: reference must map each coordinate to a value")
-    unknown = [k for k in reference if k not in coordinates]
-    if unknown:
-        raise ModelError(f"{where}: reference names unknown coordinate(s) {unknown} (coordinates: {list(coordinates)})")
-    missing = [c for c in coordinates if c not in reference]
-    if missing:
-        raise ModelError(f"{where}: reference misses coordinate(s) {missing}")
+    _same_coordinates(reference, coordinates, "reference", where)
     ref = np.array([_number(reference[c], f"{where}: reference.{c}") for c in coordinates])
     for i, c in enumerate(coordinates):
         if not bounds[i, 0] <= ref[i] <= bounds[i, 1]:
