@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import sys
 from pathlib import Path
 from typing import Any, Callable
@@ -67,6 +68,7 @@ def _system_source(hydra_cfg: Any) -> str | None:
 def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: bool) -> None:
     """Run the pipeline up to ``stage`` on a resolved config, print the summaries, end with the exit code."""
     from collocate import report, runner
+    from collocate.schema import StorageError
     from collocate.stages import ORDER
     from collocate.stages.synthesize import NotCollocated
 
@@ -77,6 +79,13 @@ def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: boo
             out = Path("outputs") / runner.default_folder(config)
         every = stage == "run"
         results = runner.execute(config, ORDER[-1] if every else stage, out, force=every, every=every)
+    except StorageError as exc:  # a failed write or a busy folder: one line, nothing left behind
+        if os.environ.get(_DEBUG_ENV):
+            raise
+        click.echo(f"error: {exc}", err=True)
+        if multirun:
+            raise
+        raise StageExit(EXIT_FAILURE) from None
     except NotCollocated as exc:
         click.echo(f"error: {exc}", err=True)
         if multirun:
@@ -239,11 +248,20 @@ def inspect_cmd(path: str, as_json: bool) -> None:
     from collocate.report import inspect_dict, inspect_text
     from collocate.schema import ArtifactError, read_artifact
 
+    from collocate.runner import export_status
+
     try:
         art = read_artifact(path)
     except ArtifactError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(EXIT_USAGE)
+    for name, status in export_status(art).items():
+        if status != "current":  # e.g. a kill between the artifact's and metrics.json's replacement
+            click.echo(
+                f"warning: {Path(path).parent / name} is {status}: it does not match {path}; "
+                f"`collocate {art.stage}` (or any later stage) rewrites it",
+                err=True,
+            )
     if as_json:
         click.echo(json.dumps(inspect_dict(art), indent=2, sort_keys=True))
     else:
@@ -278,6 +296,8 @@ def sweep_report_cmd(sweep_dir: str, x_key: str | None, y_key: str) -> None:
 
 def main() -> None:
     """Console-script entry point."""
+    if hasattr(signal, "SIGXFSZ"):  # past `ulimit -f` a write fails with EFBIG instead of killing us
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     cli(prog_name="collocate")
 
 

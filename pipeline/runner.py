@@ -3,20 +3,107 @@
 An upstream artifact is *current* when it is of this schema, describes the configured system, its own
 recorded inputs still hash the same (fresh), and the config sections it depends on equal the current
 ones. Missing or produced from other settings: recomputed and rewritten. Of another schema, version or
-system, or stale: refused with :class:`~collocate.schema.ArtifactError` (the user must decide).
+system, stale, tampered with (digest mismatch) or corrupt: refused with
+:class:`~collocate.schema.ArtifactError` (the user must decide).
+
+A stage holds an exclusive lock on its output folder (``fcntl.flock`` on ``<folder>/.collocate.lock``)
+from the first read to the last write, so concurrent runs in one folder take turns: a second run prints
+"waiting for ..." once and waits up to ``LOCK_TIMEOUT`` seconds, then fails with "busy" (exit 1).
+Under the lock, temporaries a killed run left behind are removed, and the files a stage exports beside
+its artifact (``metrics.json``, figures) are rewritten from the artifact whenever they differ from it
+(e.g. after a kill between the artifact's and the export's replacement).
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
+import os
+import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Iterator, Mapping
 
 import yaml
 
 from collocate import schema
 from collocate.settings import ConfigError
 from collocate.stages import ORDER, stage_module
+
+
+LOCK_NAME = ".collocate.lock"
+LOCK_TIMEOUT = 600.0  # seconds a run waits for another one in the same folder before failing "busy"
+_LOCK_POLL = 0.05  # seconds between attempts (flock has no timeout of its own)
+
+
+@contextlib.contextmanager
+def folder_lock(
+    folder: Path, timeout: float = LOCK_TIMEOUT, notify: Callable[[str], None] | None = None
+) -> Iterator[None]:
+    """Hold an exclusive ``fcntl.flock`` on ``<folder>/.collocate.lock`` for the ``with`` block.
+
+    The kernel releases the lock when the process dies (kill -9 included), so a stale lock file never
+    blocks anyone. When another process holds it, ``notify`` (default: one line on stderr) is called
+    once with "waiting for ...", and the lock is retried until ``timeout`` seconds have passed.
+
+    Raises
+    ------
+    schema.StorageError
+        Still busy after ``timeout`` seconds, or the lock file cannot be created.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    lock_path = folder / LOCK_NAME
+    try:
+        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
+    except OSError as exc:
+        raise schema.StorageError(f"{lock_path}: cannot create the folder lock ({os.strerror(exc.errno or 0)})") from None
+    try:
+        deadline = time.monotonic() + timeout
+        told = False
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if not told:
+                    message = f"waiting for {folder}: another collocate run holds {lock_path}"
+                    (notify or (lambda m: print(m, file=sys.stderr, flush=True)))(message)
+                    told = True
+                if time.monotonic() >= deadline:
+                    raise schema.StorageError(
+                        f"{folder}: busy, another collocate run has held {lock_path} for {timeout:g} s; "
+                        "try again when it has finished"
+                    ) from None
+                time.sleep(_LOCK_POLL)
+        yield
+    finally:
+        os.close(fd)  # closing the descriptor releases the lock
+
+
+def sync_exports(module: Any, art: schema.Artifact, output_dir: Path) -> list[str]:
+    """Rewrite the files ``module.exports(art)`` derives from an artifact wherever they are missing or
+    differ from it; return the names rewritten. Exports are a pure function of the artifact, so equal
+    bytes mean consistent."""
+    rewritten = []
+    for name, blob in (module.exports(art) if hasattr(module, "exports") else {}).items():
+        target = output_dir / name
+        if not target.is_file() or target.read_bytes() != blob:
+            schema.write_bytes_atomic(blob, target, tmp_dir=output_dir)
+            rewritten.append(name)
+    return rewritten
+
+
+def export_status(art: schema.Artifact) -> dict[str, str]:
+    """For an artifact read from a file: each exported file beside it, "current", "stale" or "missing"."""
+    if art.path is None or art.stage not in ORDER:
+        return {}
+    module = stage_module(art.stage)
+    status = {}
+    for name, blob in (module.exports(art) if hasattr(module, "exports") else {}).items():
+        target = art.path.parent / name
+        status[name] = "missing" if not target.is_file() else ("current" if target.read_bytes() == blob else "stale")
+    return status
 
 
 @dataclass(frozen=True)
@@ -70,7 +157,8 @@ def _current(path: Path, stage: str, system: str, config: Mapping[str, Any]) -> 
 
 
 def execute(
-    config: Mapping[str, Any], target: str, output_dir: Path, force: bool = False, every: bool = False
+    config: Mapping[str, Any], target: str, output_dir: Path, force: bool = False, every: bool = False,
+    lock_timeout: float = LOCK_TIMEOUT,
 ) -> list[StageResult]:
     """Bring every stage up to ``target`` up to date in ``output_dir`` and return their results.
 
@@ -87,12 +175,27 @@ def execute(
     every : bool
         ``collocate run``: stop quietly before the first stage that does not apply to this system
         (e.g. gains for a model with A(q) only) instead of refusing.
+    lock_timeout : float
+        Seconds to wait for another run holding ``output_dir``'s lock (see :func:`folder_lock`).
 
     Raises
     ------
     ConfigError
         ``target`` (or a stage before it) does not apply to the system, and ``every`` is False.
+    schema.ArtifactError
+        An upstream artifact is refused (stale, tampered with, corrupt, unsafe).
+    schema.StorageError
+        A write failed, or the folder stayed busy for ``lock_timeout`` seconds.
     """
+    with folder_lock(output_dir, lock_timeout):
+        schema.remove_stale_temps(output_dir)
+        return _execute_locked(config, target, output_dir, force, every)
+
+
+def _execute_locked(
+    config: Mapping[str, Any], target: str, output_dir: Path, force: bool, every: bool
+) -> list[StageResult]:
+    """:func:`execute`, with the folder lock held."""
     system = str(config["system"]["name"])
     results: list[StageResult] = []
     inputs: dict[str, schema.Artifact] = {}
@@ -116,14 +219,14 @@ def execute(
                 system=produced.system,
                 config=produced.config,
                 data=produced.data,
-                inputs={name: schema.file_sha256(a.path) for name, a in needed.items() if a.path is not None},
+                # the hash of the bytes each input was parsed from (not a re-read of its path)
+                inputs={name: a.sha256 for name, a in needed.items() if a.sha256},
                 package_version=schema.package_version(),
                 git_revision=schema.git_revision(),
             )
             schema.write_artifact(produced, path)
             art = schema.read_artifact(path, stage=stage, system=system)
-            for name, blob in (module.exports(art) if hasattr(module, "exports") else {}).items():
-                schema.write_bytes_atomic(blob, output_dir / name)
+        sync_exports(module, art, output_dir)
         inputs[stage] = art
         results.append(StageResult(stage, art, path, recomputed))
     return results

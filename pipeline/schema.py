@@ -3,7 +3,8 @@
 Every artifact is an HDF5 file with
 
 - root attributes ``schema`` (= ``SCHEMA_NAME``), ``schema_version``, ``stage``, ``system``,
-  ``package_version`` and ``git_revision`` (empty string when the package is not in a git checkout);
+  ``package_version``, ``git_revision`` (empty string when the package is not in a git checkout) and
+  ``digest`` (SHA-256 of the payload, config and provenance, see :func:`payload_digest`);
 - dataset ``config``: the resolved configuration as YAML text (a dataset, not an attribute: h5py caps
   attributes at ~64 KiB);
 - group ``inputs``: one attribute per input stage, the SHA-256 of that input file's bytes;
@@ -11,18 +12,34 @@ Every artifact is an HDF5 file with
   scalars) and UTF-8 string datasets (text and lists of text). Keys are written in sorted order.
 
 No timestamps are written (h5py's ``track_times`` is off), so equal inputs give byte-identical files.
-Files are written atomically: a temporary file in the target folder, then ``os.replace``.
+
+Writing: the file is built in memory (h5py on an ``io.BytesIO``), then its bytes go to a temporary file
+``.<name>.tmp-XXXXXXXX`` in the target folder (one ``os.write`` loop, ``fsync``), which is given the mode
+``0666 & ~umask`` and moved over the target with ``os.replace``. A failed write (full disk, ``ulimit -f``)
+is one :class:`StorageError` and leaves the previous file and no temporary behind.
+
+Reading (:func:`read_artifact`, used by every stage, ``inspect`` and ``sweep-report``): the file is read
+once into memory (bounded by ``MAX_ARTIFACT_BYTES``), its SHA-256 is taken of exactly those bytes and it
+is parsed from them. Only hard links, plain (non-external, non-virtual) datasets of numbers or UTF-8
+text with the built-in filters, and at most ``MAX_ARTIFACT_BYTES`` of decoded data are accepted, all
+checked before any dataset is read; then the stored ``digest`` must match the payload read.
+
+Schema version 2 (was 1): adds the root attribute ``digest``.
 """
 
 from __future__ import annotations
 
+import errno
 import hashlib
+import io
 import os
+import signal
 import subprocess
 import tempfile
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Iterator, Mapping
 
 import h5py
 import numpy as np
@@ -30,14 +47,27 @@ import numpy as np
 from collocate.stages import ORDER
 
 SCHEMA_NAME = "collocate-artifact"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 STAGES = ORDER  # the pipeline's stages, in order (collocate.stages owns the list)
+TMP_MARK = ".tmp-"  # temporary files are ".<name>.tmp-XXXXXXXX" (cleaned by remove_stale_temps)
+# Bound on an artifact's file size and on the decoded size of its datasets (shape × itemsize, summed):
+# far above any artifact the pipeline writes (the Sec. VII plot.h5 is a few MB), far below a
+# decompression bomb (600 M one-byte elements of zeros, gzip'ed to a few hundred KB).
+MAX_ARTIFACT_BYTES = 512 * 2**20
+# HDF5's built-in filters; anything else would make HDF5 look for a plugin library to load.
+_FILTERS_OK = frozenset({h5py.h5z.FILTER_DEFLATE, h5py.h5z.FILTER_SHUFFLE, h5py.h5z.FILTER_FLETCHER32})
 
 _STR = h5py.string_dtype(encoding="utf-8")
 
 
 class ArtifactError(RuntimeError):
-    """An artifact is missing, of another schema/version/system, or stale. The message says which."""
+    """An artifact is missing, of another schema/version/system, stale, tampered with, corrupt or
+    unsafe to read. The message says which and what to do (exit 2)."""
+
+
+class StorageError(RuntimeError):
+    """A file could not be written (full disk, file-size limit, permissions) or the output folder is
+    busy. The message names the file; the previous file is intact (exit 1)."""
 
 
 @dataclass(frozen=True)
@@ -62,6 +92,11 @@ class Artifact:
         Version of this schema the file follows.
     path : Path or None
         Where it was read from (None for an artifact not yet written).
+    digest : str
+        The stored payload digest (:func:`payload_digest`), "" for an artifact not yet written.
+    sha256 : str
+        SHA-256 of the file bytes it was parsed from ("" when not read from a file): what downstream
+        artifacts record in their ``inputs``.
     """
 
     stage: str
@@ -73,6 +108,8 @@ class Artifact:
     git_revision: str = ""
     schema_version: int = SCHEMA_VERSION
     path: Path | None = None
+    digest: str = ""
+    sha256: str = ""
 
 
 def file_sha256(path: str | os.PathLike[str]) -> str:
@@ -125,12 +162,47 @@ def _write_tree(group: h5py.Group, tree: Mapping[str, Any], where: str) -> None:
             group.create_dataset(name, data=arr)
 
 
-def _read_tree(group: h5py.Group) -> dict[str, Any]:
+def _checked_items(group: h5py.Group, where: str, budget: list[int]) -> Iterator[tuple[str, Any]]:
+    """The members of ``group``, each checked before it is touched: hard links only, no external or
+    virtual storage, no plugin filters, numbers or UTF-8 text only, decoded size within ``budget``.
+
+    ``budget`` is a one-element list holding the bytes still allowed (shared by the whole file).
+    Raises ValueError (the caller turns it into an :class:`ArtifactError` naming the file).
+    """
+    for name in group:
+        link = group.get(name, getlink=True)
+        if not isinstance(link, h5py.HardLink):
+            # Soft and external links can point anywhere (another file, /etc/passwd): never followed.
+            raise ValueError(f"{where}/{name} is a {type(link).__name__}, not stored in the file")
+        item = group[name]
+        if isinstance(item, h5py.Dataset):
+            plist = item.id.get_create_plist()
+            if plist.get_external_count() > 0 or item.is_virtual:
+                raise ValueError(f"{where}/{name} keeps its data outside the file (external/virtual dataset)")
+            for i in range(plist.get_nfilters()):
+                if plist.get_filter(i)[0] not in _FILTERS_OK:
+                    raise ValueError(f"{where}/{name} uses a filter that is not built into HDF5")
+            is_text = h5py.check_string_dtype(item.dtype) is not None
+            if not is_text and item.dtype.kind not in "biufc":
+                raise ValueError(f"{where}/{name} has dtype {item.dtype}, not numbers or text")
+            size = int(item.size) * int(item.dtype.itemsize)
+            budget[0] -= size
+            if budget[0] < 0:
+                raise ValueError(
+                    f"{where}/{name} would decode to {size} bytes: the artifact exceeds the bound of "
+                    f"{MAX_ARTIFACT_BYTES} bytes"
+                )
+        elif not isinstance(item, h5py.Group):
+            raise ValueError(f"{where}/{name} is a {type(item).__name__}, not a group or dataset")
+        yield name, item
+
+
+def _read_tree(group: h5py.Group, where: str, budget: list[int]) -> dict[str, Any]:
     out: dict[str, Any] = {}
-    for name, item in group.items():
+    for name, item in _checked_items(group, where, budget):
         if isinstance(item, h5py.Group):
-            out[name] = _read_tree(item)
-        elif item.dtype.kind == "O" or h5py.check_string_dtype(item.dtype) is not None:
+            out[name] = _read_tree(item, f"{where}/{name}", budget)
+        elif h5py.check_string_dtype(item.dtype) is not None:
             if item.attrs.get("kind") == "str-list":
                 out[name] = [str(s) for s in item.asstr()[()]]
             else:
@@ -141,91 +213,230 @@ def _read_tree(group: h5py.Group) -> dict[str, Any]:
     return out
 
 
-def write_artifact(artifact: Artifact, path: str | os.PathLike[str]) -> Path:
-    """Write ``artifact`` to ``path`` atomically and return the path.
+def _hash_tree(digest: Any, tree: Mapping[str, Any]) -> None:
+    """Feed a canonical, unambiguous encoding of a read-back payload tree to ``digest``: every entry is
+    its key, a type tag, and length-prefixed bytes (arrays: dtype, shape and C-order bytes)."""
 
-    A temporary file in the same folder is written and closed, then moved over ``path`` with
-    ``os.replace``; on any failure the temporary is removed and the previous file is left intact.
+    def put(tag: bytes, blob: bytes) -> None:
+        digest.update(tag + len(blob).to_bytes(8, "little") + blob)
+
+    for key in sorted(tree):
+        value = tree[key]
+        put(b"k", key.encode())
+        if isinstance(value, Mapping):
+            put(b"{", b"")
+            _hash_tree(digest, value)
+            put(b"}", b"")
+        elif isinstance(value, str):
+            put(b"s", value.encode())
+        elif isinstance(value, list):
+            put(b"l", len(value).to_bytes(8, "little"))
+            for s in value:
+                put(b"s", str(s).encode())
+        else:
+            arr = np.ascontiguousarray(value)
+            put(b"a", f"{arr.dtype.str}{arr.shape}".encode())
+            put(b"b", arr.tobytes())
+
+
+def payload_digest(
+    stage: str, system: str, config: str, inputs: Mapping[str, str], data: Mapping[str, Any],
+    package_version: str, git_revision: str, schema_version: int,
+) -> str:
+    """SHA-256 (hex) of everything an artifact states: header, config text, input hashes and the payload
+    *as read back from HDF5* (so writer and reader hash the same values). Deterministic: equal
+    artifacts give equal digests. It detects edits of the file (e.g. ``collocated`` flipped to True with
+    h5py), not a forger who also recomputes it."""
+    digest = hashlib.sha256()
+    header = {
+        "schema": SCHEMA_NAME, "schema_version": str(schema_version), "stage": stage, "system": system,
+        "package_version": package_version, "git_revision": git_revision, "config": config,
+        "inputs": dict(inputs),
+    }
+    _hash_tree(digest, header)
+    _hash_tree(digest, {"data": data})
+    return digest.hexdigest()
+
+
+def _ignore_sigxfsz() -> None:
+    """Make a write past ``ulimit -f`` fail with EFBIG instead of killing the process with SIGXFSZ.
+
+    Signal handlers can only be set from the main thread; in another thread the disposition the main
+    thread set (the CLI sets it at start-up) applies.
     """
+    if hasattr(signal, "SIGXFSZ") and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+
+
+def _file_mode() -> int:
+    """``0o666 & ~umask``: the mode ``open(..., "w")`` would give (mkstemp creates 0600)."""
+    mask = os.umask(0o022)  # reading the umask means setting it; restored at once
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def write_bytes_atomic(data: bytes, path: str | os.PathLike[str], tmp_dir: str | os.PathLike[str] | None = None) -> Path:
+    """Write ``data`` to ``path`` atomically and return the path.
+
+    The bytes go to ``.<name>.tmp-XXXXXXXX`` in ``tmp_dir`` (default: the target's folder; it must be on
+    the same file system) with one ``os.write`` loop and ``fsync``; the file gets ``0666 & ~umask`` and
+    replaces ``path`` with ``os.replace``. Used for artifacts and the files exported beside them.
+
+    Raises
+    ------
+    StorageError
+        The write failed (EFBIG under ``ulimit -f``, ENOSPC, EACCES, ...): the temporary is removed and
+        the previous file is intact.
+    """
+    target = Path(path)
+    _ignore_sigxfsz()
+    tmp: str | None = None
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}{TMP_MARK}", dir=tmp_dir or target.parent)
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view):]
+            os.fchmod(fd, _file_mode())
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, target)
+        tmp = None
+    except OSError as exc:
+        reason = os.strerror(exc.errno) if exc.errno else str(exc)
+        hint = " (file-size limit, see `ulimit -f`)" if exc.errno == errno.EFBIG else ""
+        raise StorageError(f"{target}: could not be written: {reason}{hint}; the previous file is intact") from None
+    finally:
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
+    return target
+
+
+def remove_stale_temps(folder: str | os.PathLike[str]) -> list[Path]:
+    """Remove the temporary files (``.<name>.tmp-*``) a killed stage left in ``folder``; return them.
+
+    Call it only while holding the folder's lock (:func:`collocate.runner.folder_lock`), so that no
+    live write's temporary is removed.
+    """
+    removed = []
+    root = Path(folder)
+    if root.is_dir():
+        for p in sorted(root.glob(f".*{TMP_MARK}*")):
+            if p.is_file() and not p.is_symlink():
+                p.unlink(missing_ok=True)
+                removed.append(p)
+    return removed
+
+
+def artifact_bytes(artifact: Artifact) -> bytes:
+    """The HDF5 file of ``artifact`` as bytes (built in memory; deterministic), with its digest."""
     if artifact.stage not in STAGES:
         raise ValueError(f"unknown stage {artifact.stage!r}")
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    os.close(fd)
-    try:
-        with h5py.File(tmp, "w", track_order=False) as fh:
-            fh.attrs["schema"] = SCHEMA_NAME
-            fh.attrs["schema_version"] = np.int64(artifact.schema_version)
-            fh.attrs["stage"] = artifact.stage
-            fh.attrs["system"] = artifact.system
-            fh.attrs["package_version"] = artifact.package_version
-            fh.attrs["git_revision"] = artifact.git_revision
-            fh.create_dataset("config", data=artifact.config, dtype=_STR)
-            inputs = fh.create_group("inputs")
-            for stage in sorted(artifact.inputs):
-                inputs.attrs[stage] = artifact.inputs[stage]
-            _write_tree(fh.create_group("data"), artifact.data, "data")
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return target
+    buf = io.BytesIO()
+    with h5py.File(buf, "w", track_order=False) as fh:
+        fh.attrs["schema"] = SCHEMA_NAME
+        fh.attrs["schema_version"] = np.int64(artifact.schema_version)
+        fh.attrs["stage"] = artifact.stage
+        fh.attrs["system"] = artifact.system
+        fh.attrs["package_version"] = artifact.package_version
+        fh.attrs["git_revision"] = artifact.git_revision
+        fh.create_dataset("config", data=artifact.config, dtype=_STR)
+        inputs = fh.create_group("inputs")
+        for stage in sorted(artifact.inputs):
+            inputs.attrs[stage] = artifact.inputs[stage]
+        _write_tree(fh.create_group("data"), artifact.data, "data")
+        # The digest is taken of the payload as HDF5 returns it, exactly what a reader will hash.
+        fh.attrs["digest"] = payload_digest(
+            artifact.stage, artifact.system, artifact.config, artifact.inputs,
+            _read_tree(fh["data"], "data", [MAX_ARTIFACT_BYTES * 4]),
+            artifact.package_version, artifact.git_revision, artifact.schema_version,
+        )
+    return buf.getvalue()
 
 
-def write_bytes_atomic(data: bytes, path: str | os.PathLike[str]) -> Path:
-    """Write ``data`` to ``path`` atomically (temporary file in the same folder, then ``os.replace``).
+def write_artifact(artifact: Artifact, path: str | os.PathLike[str]) -> Path:
+    """Write ``artifact`` to ``path`` atomically (see :func:`write_bytes_atomic`) and return the path.
 
-    Used for the files a stage exports beside its artifact (``metrics.json``, figures).
+    The file is built completely in memory first, so a failing write can only happen in one place and
+    nothing of HDF5 ever sees a failing disk.
     """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return target
+    return write_bytes_atomic(artifact_bytes(artifact), path)
+
+
+def _rerun(stage: str | None) -> str:
+    return f"rerun `collocate {stage}`" if stage in STAGES else "rerun the stage that wrote it"
 
 
 def read_artifact(path: str | os.PathLike[str], stage: str | None = None, system: str | None = None) -> Artifact:
-    """Read an artifact, checking schema, version and (optionally) its stage and system.
+    """Read an artifact, checking that it is safe to read, of this schema and version, untampered
+    (digest), and (optionally) of the expected stage and system.
+
+    The file is read once; ``Artifact.sha256`` is the SHA-256 of exactly those bytes (what downstream
+    artifacts record as their input), and the artifact is parsed from them.
 
     Raises
     ------
     ArtifactError
-        Missing file, not an HDF5 file of this schema, another schema version, stage or system.
+        Missing, larger than ``MAX_ARTIFACT_BYTES``, corrupt or not HDF5, with links or datasets that
+        point outside the file or decode beyond the bound, not of this schema or version, digest
+        mismatch, another stage or system. One line, naming the file and the stage to rerun.
     """
     p = Path(path)
+    expected = stage if stage is not None else (p.stem if p.stem in STAGES else None)
     if not p.is_file():
         raise ArtifactError(f"{p}: no such artifact (run the stage that writes it first)")
     try:
-        fh = h5py.File(p, "r", locking=False)
+        with open(p, "rb") as fh_raw:
+            size = os.fstat(fh_raw.fileno()).st_size
+            if size > MAX_ARTIFACT_BYTES:
+                raise ArtifactError(f"{p}: {size} bytes, above the bound of {MAX_ARTIFACT_BYTES}; delete it or {_rerun(expected)}")
+            blob = fh_raw.read(MAX_ARTIFACT_BYTES + 1)
     except OSError as exc:
-        raise ArtifactError(f"{p}: not a readable HDF5 file ({exc})") from None
-    with fh:
-        attrs = fh.attrs
-        if attrs.get("schema") != SCHEMA_NAME:
-            raise ArtifactError(f"{p}: not a collocate artifact (schema {attrs.get('schema')!r})")
-        version = int(attrs.get("schema_version", -1))
-        if version != SCHEMA_VERSION:
-            raise ArtifactError(
-                f"{p}: schema version {version}, this collocate reads version {SCHEMA_VERSION}; rerun its stage"
-            )
-        art = Artifact(
-            stage=str(attrs["stage"]),
-            system=str(attrs["system"]),
-            config=str(fh["config"].asstr()[()]),
-            data=_read_tree(fh["data"]),
-            inputs={k: str(v) for k, v in fh["inputs"].attrs.items()},
-            package_version=str(attrs["package_version"]),
-            git_revision=str(attrs["git_revision"]),
-            schema_version=version,
-            path=p,
+        raise ArtifactError(f"{p}: cannot be read ({os.strerror(exc.errno) if exc.errno else exc})") from None
+    sha = hashlib.sha256(blob).hexdigest()
+    try:
+        fh = h5py.File(io.BytesIO(blob), "r")
+    except OSError:
+        raise ArtifactError(
+            f"{p}: corrupt (truncated?), not a readable HDF5 file; delete it or {_rerun(expected)}"
+        ) from None
+    try:
+        with fh:
+            attrs = fh.attrs
+            if attrs.get("schema") != SCHEMA_NAME:
+                raise ArtifactError(f"{p}: not a collocate artifact (schema {attrs.get('schema')!r})")
+            version = int(attrs.get("schema_version", -1))
+            if version != SCHEMA_VERSION:
+                raise ArtifactError(
+                    f"{p}: schema version {version}, this collocate reads version {SCHEMA_VERSION}; {_rerun(expected)}"
+                )
+            budget = [MAX_ARTIFACT_BYTES]
+            top = dict(_checked_items(fh, "", budget))
+            if not {"config", "inputs", "data"} <= set(top) or not isinstance(top["data"], h5py.Group):
+                raise ArtifactError(f"{p}: incomplete artifact (no config, inputs or data); {_rerun(expected)}")
+            head = {k: str(attrs[k]) for k in ("stage", "system", "package_version", "git_revision", "digest")}
+            config = str(top["config"].asstr()[()])
+            inputs = {k: str(v) for k, v in top["inputs"].attrs.items()}
+            data = _read_tree(top["data"], "/data", budget)
+    except ArtifactError:
+        raise
+    except (ValueError, TypeError, KeyError, OSError, RuntimeError) as exc:
+        # Unsafe structure (ValueError from _checked_items) or a file HDF5 cannot decode.
+        raise ArtifactError(f"{p}: refused: {exc}; delete it or {_rerun(expected)}") from None
+    recomputed = payload_digest(
+        head["stage"], head["system"], config, inputs, data, head["package_version"], head["git_revision"], version
+    )
+    if recomputed != head["digest"]:
+        raise ArtifactError(
+            f"{p}: digest mismatch: the file was modified after collocate wrote it; {_rerun(expected)}"
         )
+    art = Artifact(
+        stage=head["stage"], system=head["system"], config=config, data=data, inputs=inputs,
+        package_version=head["package_version"], git_revision=head["git_revision"], schema_version=version,
+        path=p, digest=head["digest"], sha256=sha,
+    )
     if stage is not None and art.stage != stage:
         raise ArtifactError(f"{p}: is a {art.stage!r} artifact, expected {stage!r}")
     if system is not None and art.system != system:
@@ -247,9 +458,9 @@ def check_fresh(artifact: Artifact, upstream: Mapping[str, Artifact]) -> None:
         if stage not in upstream:
             continue
         up = upstream[stage]
-        if up.path is None:
+        if not up.sha256:
             continue
-        if file_sha256(up.path) != recorded:
+        if up.sha256 != recorded:
             raise ArtifactError(
                 f"{artifact.path}: stale — its {stage!r} input {up.path} changed since it was written; "
                 f"rerun the {artifact.stage!r} stage"

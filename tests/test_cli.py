@@ -144,7 +144,7 @@ def test_every_stage_end_to_end_on_a_small_system(tmp_path):
     for stage in ("model", "check", "synthesize", "gains", "simulate", "plot"):
         assert f"[{stage}] double_well" in res.stdout and (out / f"{stage}.h5").is_file()
     metrics = json.loads((out / "metrics.json").read_text())
-    assert set(metrics) == {"pd_plus", "pd_plus_q"} and metrics["pd_plus"]["status"] == "success"
+    assert set(metrics) == {"pd_plus", "pd_plus_q", "artifact"} and metrics["pd_plus"]["status"] == "success"
     assert (out / "figures/fig6_inputs.png").stat().st_size > 0 and (out / "figures/energy.pdf").is_file()
     doc = json.loads(collocate("inspect", "outputs/double_well/simulate.h5", "--json", cwd=tmp_path).stdout)
     assert set(doc["provenance"]["inputs"]) == {"model", "check", "synthesize", "gains"}

@@ -107,7 +107,11 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
 
 
 def exports(artifact: Artifact) -> dict[str, bytes]:
-    """``metrics.json`` for dvc: ``{label: metrics}`` of every run (stable keys, sorted)."""
+    """``metrics.json`` for dvc: ``{label: metrics}`` of every run (stable keys, sorted), and
+    ``artifact: {file: "simulate.h5", digest}``, the payload digest of the artifact it was derived from
+    (the metrics are stored inside ``simulate.h5``; this file is only ever a copy, and a copy that
+    disagrees with the artifact is rewritten by the runner and reported by ``inspect``)."""
     runs = artifact.data["runs"]
-    doc = {label: json.loads(runs[label]["metrics_json"]) for label in artifact.data["labels"]}
+    doc: dict[str, Any] = {label: json.loads(runs[label]["metrics_json"]) for label in artifact.data["labels"]}
+    doc["artifact"] = {"file": "simulate.h5", "digest": artifact.digest}
     return {"metrics.json": (json.dumps(doc, indent=2, sort_keys=True) + "\n").encode()}
