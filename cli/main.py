@@ -277,7 +277,7 @@ def sweep_report_cmd(sweep_dir: str, x_key: str | None, y_key: str) -> None:
     (DIR/sweep_report.png|pdf, the metric against a swept parameter, one line per controller)."""
     from collocate import sweep
     from collocate.plots import figure_sweep, save_figure
-    from collocate.schema import write_bytes_atomic
+    from collocate.schema import StorageError, write_bytes_atomic
 
     root = Path(sweep_dir)
     rows, keys = sweep.collect(root)
@@ -285,7 +285,11 @@ def sweep_report_cmd(sweep_dir: str, x_key: str | None, y_key: str) -> None:
         click.echo(f"error: {root}: no job folder with a simulate.h5 (run `collocate simulate -m ...` first)", err=True)
         sys.exit(EXIT_USAGE)
     click.echo(sweep.to_table(rows, keys))
-    write_bytes_atomic(sweep.to_csv(rows, keys).encode(), root / "sweep_report.csv")
+    try:
+        write_bytes_atomic(sweep.to_csv(rows, keys).encode(), root / "sweep_report.csv")
+    except StorageError as exc:
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(EXIT_FAILURE)
     x = x_key or sweep.numeric_key(rows, keys)
     if x is None:
         click.echo("note: no numeric swept key: no sweep plot (choose one with --x)")
