@@ -54,6 +54,7 @@ TMP_MARK = ".tmp-"  # temporary files are ".<name>.tmp-XXXXXXXX" (cleaned by rem
 # far above any artifact the pipeline writes (the Sec. VII plot.h5 is a few MB), far below a
 # decompression bomb (600 M one-byte elements of zeros, gzip'ed to a few hundred KB).
 MAX_ARTIFACT_BYTES = 512 * 2**20
+MAX_DEPTH = 32  # nesting of groups in ``data`` (the pipeline writes ≤ 5); a hard-link cycle ends here
 # HDF5's built-in filters; anything else would make HDF5 look for a plugin library to load.
 _FILTERS_OK = frozenset({h5py.h5z.FILTER_DEFLATE, h5py.h5z.FILTER_SHUFFLE, h5py.h5z.FILTER_FLETCHER32})
 
@@ -197,11 +198,13 @@ def _checked_items(group: h5py.Group, where: str, budget: list[int]) -> Iterator
         yield name, item
 
 
-def _read_tree(group: h5py.Group, where: str, budget: list[int]) -> dict[str, Any]:
+def _read_tree(group: h5py.Group, where: str, budget: list[int], depth: int = 0) -> dict[str, Any]:
+    if depth > MAX_DEPTH:
+        raise ValueError(f"{where} is nested deeper than {MAX_DEPTH} groups (a hard-link cycle?)")
     out: dict[str, Any] = {}
     for name, item in _checked_items(group, where, budget):
         if isinstance(item, h5py.Group):
-            out[name] = _read_tree(item, f"{where}/{name}", budget)
+            out[name] = _read_tree(item, f"{where}/{name}", budget, depth + 1)
         elif h5py.check_string_dtype(item.dtype) is not None:
             if item.attrs.get("kind") == "str-list":
                 out[name] = [str(s) for s in item.asstr()[()]]
@@ -268,11 +271,24 @@ def _ignore_sigxfsz() -> None:
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 
 
+def _umask() -> int:
+    """The process umask: from /proc/self/status (Linux ≥ 4.7) without changing it, else by setting
+    and restoring it (``os.umask`` is the only portable way to read it)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def _file_mode() -> int:
     """``0o666 & ~umask``: the mode ``open(..., "w")`` would give (mkstemp creates 0600)."""
-    mask = os.umask(0o022)  # reading the umask means setting it; restored at once
-    os.umask(mask)
-    return 0o666 & ~mask
+    return 0o666 & ~_umask()
 
 
 def write_bytes_atomic(data: bytes, path: str | os.PathLike[str], tmp_dir: str | os.PathLike[str] | None = None) -> Path:
@@ -393,6 +409,8 @@ def read_artifact(path: str | os.PathLike[str], stage: str | None = None, system
             if size > MAX_ARTIFACT_BYTES:
                 raise ArtifactError(f"{p}: {size} bytes, above the bound of {MAX_ARTIFACT_BYTES}; delete it or {_rerun(expected)}")
             blob = fh_raw.read(MAX_ARTIFACT_BYTES + 1)
+        if len(blob) > MAX_ARTIFACT_BYTES:  # it grew after fstat
+            raise ArtifactError(f"{p}: above the bound of {MAX_ARTIFACT_BYTES} bytes; delete it or {_rerun(expected)}")
     except OSError as exc:
         raise ArtifactError(f"{p}: cannot be read ({os.strerror(exc.errno) if exc.errno else exc})") from None
     sha = hashlib.sha256(blob).hexdigest()
@@ -412,6 +430,8 @@ def read_artifact(path: str | os.PathLike[str], stage: str | None = None, system
                 raise ArtifactError(
                     f"{p}: schema version {version}, this collocate reads version {SCHEMA_VERSION}; {_rerun(expected)}"
                 )
+            if not isinstance(attrs.get("digest"), str):
+                raise ArtifactError(f"{p}: no payload digest; {_rerun(expected)}")
             budget = [MAX_ARTIFACT_BYTES]
             top = dict(_checked_items(fh, "", budget))
             if not {"config", "inputs", "data"} <= set(top) or not isinstance(top["data"], h5py.Group):

@@ -375,3 +375,27 @@ def test_write_failure_in_process_raises_storage_error(tmp_path):
     assert res.returncode == 7, res.stderr
     assert "File too large" in res.stdout
     assert sorted(p.name for p in tmp_path.iterdir()) == ["check.h5"] and (tmp_path / "check.h5").read_bytes() == b"previous"
+
+
+def test_hard_link_cycle_and_missing_digest_are_refused(tmp_path):
+    path = schema.write_artifact(_toy(), tmp_path / "check.h5")
+    with h5py.File(path, "r+") as fh:
+        fh["data/loop"] = fh["data"]  # a hard link back to its parent: an endless tree
+    with pytest.raises(ArtifactError, match=r"nested deeper than 32 groups.*rerun `collocate check`"):
+        schema.read_artifact(path)
+    path = schema.write_artifact(_toy(), tmp_path / "check.h5")
+    with h5py.File(path, "r+") as fh:
+        del fh.attrs["digest"]
+    with pytest.raises(ArtifactError, match=r"no payload digest; rerun `collocate check`"):
+        schema.read_artifact(path)
+
+
+def test_planted_lock_symlink_is_not_followed(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    victim = tmp_path / "victim"
+    (out / ".collocate.lock").symlink_to(victim)
+    with pytest.raises(StorageError, match="cannot create the folder lock"):
+        with runner.folder_lock(out, timeout=0.1):
+            pass
+    assert not victim.exists()
