@@ -323,7 +323,7 @@ def write_bytes_atomic(data: bytes, path: str | os.PathLike[str], tmp_dir: str |
     except OSError as exc:
         reason = os.strerror(exc.errno) if exc.errno else str(exc)
         hint = " (file-size limit, see `ulimit -f`)" if exc.errno == errno.EFBIG else ""
-        raise StorageError(f"{target}: could not be written: {reason}{hint}; the previous file is intact") from None
+        raise StorageError(f"{target}: could not be written: {reason}{hint}; any previous file is unchanged") from None
     finally:
         if tmp is not None:
             Path(tmp).unlink(missing_ok=True)

@@ -353,7 +353,7 @@ def test_write_past_the_file_size_limit_is_one_error_and_leaves_nothing(tmp_path
         lines = res.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0] == (
             f"error: outputs/double_well/check.h5: could not be written: File too large "
-            "(file-size limit, see `ulimit -f`); the previous file is intact"
+            "(file-size limit, see `ulimit -f`); any previous file is unchanged"
         ), res.stderr
         assert {p.name: p.read_bytes() for p in out.iterdir()} == before
 
