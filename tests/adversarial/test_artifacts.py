@@ -6,14 +6,12 @@ Small systems only (double_well, spring_mechanism, satellite); the whole file ru
 
 from __future__ import annotations
 
-import fcntl
 import hashlib
 import json
 import os
 import resource
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -255,11 +253,13 @@ def test_second_run_waits_for_the_folder_lock(tmp_path, config):
     with runner.folder_lock(out):
         proc = subprocess.Popen([str(BIN / "collocate"), "model", "system=double_well", f"output_dir={out}"],
                                 cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        time.sleep(4.0)  # start-up (imports, hydra) is ≈ 1-2 s: the run is now waiting
-        assert proc.poll() is None and not (out / "model.h5").exists()
+        # Its first line on stderr (after start-up, however long that takes under load) says it waits.
+        first = proc.stderr.readline()
+        assert first.rstrip("\n") == f"waiting for {out}: another collocate run holds {out / '.collocate.lock'}"
+        time.sleep(0.5)
+        assert proc.poll() is None and not (out / "model.h5").exists()  # still waiting, nothing written
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 0, stderr
-    assert stderr.splitlines()[0] == f"waiting for {out}: another collocate run holds {out / '.collocate.lock'}"
     assert (out / "model.h5").is_file()
 
 
