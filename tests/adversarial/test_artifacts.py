@@ -230,12 +230,12 @@ def test_recorded_input_hash_is_of_the_bytes_that_were_read(tmp_path, config, mo
 
 
 def test_four_concurrent_synthesize_runs_record_consistent_provenance(tmp_path):
-    """Four `synthesize` runs with different link lengths in one folder: the lock makes them take turns,
-    so the surviving model/check/synthesize triple is from one run and its hashes chain."""
+    """Four `synthesize` runs with different spring constants in one folder: the lock makes them take
+    turns, so the surviving model/check/synthesize triple is from one run and its hashes chain."""
     procs = [
-        subprocess.Popen([str(BIN / "collocate"), "synthesize", "system=spring_mechanism", f"system.parameters.l1={l1}",
+        subprocess.Popen([str(BIN / "collocate"), "synthesize", "system=double_well", f"system.parameters.k4={k4}",
                           "output_dir=shared"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        for l1 in (0.4, 0.5, 0.6, 0.7)
+        for k4 in (8.0, 16.0, 24.0, 32.0)
     ]
     outs = [p.communicate(timeout=120) for p in procs]
     assert [p.returncode for p in procs] == [0, 0, 0, 0], outs
@@ -243,7 +243,7 @@ def test_four_concurrent_synthesize_runs_record_consistent_provenance(tmp_path):
     arts = {s: schema.read_artifact(shared / f"{s}.h5") for s in ("model", "check", "synthesize")}
     assert arts["check"].inputs == {"model": arts["model"].sha256}
     assert arts["synthesize"].inputs == {"model": arts["model"].sha256, "check": arts["check"].sha256}
-    systems = {s: yaml.safe_load(a.config)["system"]["parameters"]["l1"] for s, a in arts.items()}
+    systems = {s: yaml.safe_load(a.config)["system"]["parameters"]["k4"] for s, a in arts.items()}
     assert len(set(systems.values())) == 1, systems
     assert not list(shared.glob(".*.tmp-*"))
 
