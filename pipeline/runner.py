@@ -52,9 +52,9 @@ def folder_lock(
     schema.StorageError
         Still busy after ``timeout`` seconds, or the lock file cannot be created.
     """
-    folder.mkdir(parents=True, exist_ok=True)
     lock_path = folder / LOCK_NAME
     try:
+        folder.mkdir(parents=True, exist_ok=True)
         fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW, 0o666)
     except OSError as exc:
         raise schema.StorageError(f"{lock_path}: cannot create the folder lock ({os.strerror(exc.errno or 0)})") from None

@@ -399,3 +399,11 @@ def test_planted_lock_symlink_is_not_followed(tmp_path):
         with runner.folder_lock(out, timeout=0.1):
             pass
     assert not victim.exists()
+
+
+def test_unwritable_output_folder_is_one_storage_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    with pytest.raises(StorageError, match=r"cannot create the folder lock"):
+        with runner.folder_lock(blocker / "out", timeout=0.1):
+            pass
