@@ -229,6 +229,7 @@ def test_recorded_input_hash_is_of_the_bytes_that_were_read(tmp_path, config, mo
     assert results[-1].artifact.inputs == {"model": original}
 
 
+@pytest.mark.slow  # four full CLI runs taking turns: ≈ 15 s, > 20 s on a loaded machine
 def test_four_concurrent_synthesize_runs_record_consistent_provenance(tmp_path):
     """Four `synthesize` runs with different spring constants in one folder: the lock makes them take
     turns, so the surviving model/check/synthesize triple is from one run and its hashes chain."""
