@@ -64,7 +64,9 @@ def _current(path: Path, stage: str, system: str, config: Mapping[str, Any]) -> 
             upstream[name] = schema.read_artifact(up, stage=name, system=system)
     schema.check_fresh(art, upstream)
     stored = yaml.safe_load(art.config) or {}
-    if config_sections(stored, stage) != config_sections(config, stage):
+    # Compared as text, not as dicts: dict equality ignores key order, but the order of some mappings
+    # carries meaning (a Legendre block's ``orders`` fixes the column order of the strain basis).
+    if dump_config(config_sections(stored, stage)) != dump_config(config_sections(config, stage)):
         return None
     return art
 
@@ -130,5 +132,11 @@ def execute(
 
 
 def dump_config(config: Mapping[str, Any]) -> str:
-    """Deterministic YAML text of a resolved config (sorted keys), as stored in artifacts."""
-    return yaml.safe_dump(dict(config), sort_keys=True, default_flow_style=False, allow_unicode=True)
+    """Deterministic YAML text of a resolved config, as stored in artifacts (and compared by :func:`_current`).
+
+    Keys keep the config's own order (hydra's composition order, which is deterministic), never sorted:
+    the order of some mappings carries meaning — ``strain: [{kind: legendre, orders: {torsion: 2,
+    bend_y: 2, bend_z: 0}}]`` gives torsion-first columns — and every later stage rebuilds the system
+    from this text, so sorting would silently reorder its coordinates.
+    """
+    return yaml.safe_dump(dict(config), sort_keys=False, default_flow_style=False, allow_unicode=True)

@@ -13,6 +13,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from collocate import runner
+
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 
@@ -21,6 +23,8 @@ def test_params_yaml_is_the_composition_of_conf(config):
     """params.yaml (read by the dvc stages) must not drift from conf/ (dvc recomposes it on exp run)."""
     committed = yaml.safe_load((ROOT / "params.yaml").read_text())
     assert committed == config()
+    # Key order too: it carries meaning (a Legendre block's orders fix the column order of the basis).
+    assert runner.dump_config(committed) == runner.dump_config(config())
 
 
 def _run(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:

@@ -135,3 +135,36 @@ def test_later_stages_rerun_byte_identical_too(tmp_path, config):
     assert {"gains.h5", "simulate.h5", "plot.h5", "metrics.json"} <= {str(p) for p in files}
     for rel in files:
         assert (tmp_path / "a" / rel).read_bytes() == (tmp_path / "b" / rel).read_bytes(), rel
+
+
+def test_strain_basis_order_survives_every_stage(tmp_path, config):
+    """A Legendre block's ``orders`` mapping fixes the column order; every stage (which rebuilds the
+    system from the stored config) must see torsion-first columns, and the run must equal the same
+    basis written as three separate blocks (issue 8, item 1: the stored config used to sort keys)."""
+    import yaml
+
+    from collocate.stages.model import system_from_config
+
+    common = ("system=uniform_rod", "system.segments=[{length:0.4,radius:0.01,gauss_points:4}]",
+              "targets=[{t:0.0,u:[0.5,0.0,0.0]}]", "simulation.t_end=0.1", "gains.samples=8", "gains.refine=0",
+              "controller=pd_plus", "simulation.compare=false", "check.samples=8", "synthesize.samples=4")
+    one = config(*common, "system.strain=[{kind:legendre,orders:{torsion:1,bend_y:1,bend_z:0}}]")
+    three = config(*common, "system.strain=[{kind:legendre,orders:{torsion:1}},"
+                   "{kind:legendre,orders:{bend_y:1}},{kind:legendre,orders:{bend_z:0}}]")
+    expected = ["s0_torsion_P0", "s0_torsion_P1", "s0_bend_y_P0", "s0_bend_y_P1", "s0_bend_z_P0"]
+    runs = {name: runner.execute(cfg, "simulate", tmp_path / name) for name, cfg in (("one", one), ("three", three))}
+    for name, results in runs.items():
+        for r in results:
+            rebuilt = system_from_config(yaml.safe_load(r.artifact.config))
+            assert list(rebuilt.coordinates) == expected, (name, r.stage)
+            if "coordinates" in r.artifact.data:
+                assert list(r.artifact.data["coordinates"]) == expected, (name, r.stage)
+    a, b = (runs[k][-1].artifact.data["runs"] for k in ("one", "three"))
+    assert list(a) == list(b) and list(a)
+    for label in a:
+        assert a[label]["status"] == "success"
+        np.testing.assert_allclose(a[label]["q"], b[label]["q"], rtol=0, atol=1e-12)
+    # Reordering the mapping is a different config: the artifacts are not reused.
+    swapped = config(*common, "system.strain=[{kind:legendre,orders:{bend_y:1,torsion:1,bend_z:0}}]")
+    again = runner.execute(swapped, "check", tmp_path / "one")
+    assert all(r.recomputed for r in again) and again[1].artifact.data["coordinates"][0] == "s0_bend_y_P0"
