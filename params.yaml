@@ -31,9 +31,9 @@ system:
   - kind: actuation
   - kind: legendre
     orders:
+      torsion: 2
       bend_y: 2
-      bend_z: 2
-      torsion: 0
+      bend_z: 0
   actuators:
   - name: t1
     type: tendon
@@ -220,6 +220,7 @@ gains:
   refine: null
   domain: null
   strict: false
+  settle_tolerance: 0.0001
 simulation:
   t_end: null
   q0: null

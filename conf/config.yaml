@@ -36,6 +36,7 @@ gains:
   refine: null            # evaluations of the local refinement of α (null = min(40 n, 200), 0 = off)
   domain: null            # a smaller box [[lo, hi], ...] to sample (when the model's domain has singularities)
   strict: false           # true: violated conditions fail the stage (exit 4), as `collocate gains --strict`
+  settle_tolerance: 1.0e-4  # |θ̃_a| (units of θ_a) whose quasi-static settling time (24) is reported per target
 
 simulation:
   t_end: null             # s; null = the system's experiment.t_end

@@ -624,6 +624,85 @@ def spectral_abscissa(F: Array) -> float:
     return float(np.max(np.linalg.eigvals(F).real))
 
 
+def integral_rates(lin: Linearization, K_P: Array, K_I: Array, gamma: float) -> tuple[Array, Array]:
+    """Quasi-static decay rates of the integral modes of (24) at a target, and the tendon-space stiffnesses.
+
+    In the quasi-static small-error limit (q̈, q̇ negligible: the mechanical modes are fast next to the
+    integral), force balance at (q_d + δq, z* + δz) with θ_ad fixed reads K_U δq = A (K_P δθ̃_a + (K_I/γ) δz)
+    with δθ̃_a = −Aᵀδq (J_g = Aᵀ). With the compliance C = Aᵀ K_U⁻¹ A (m, m) this gives
+    δθ̃_a = −C (I + K_P C)⁻¹ (K_I/γ) δz and, tanh'(0) = 1, δż = δθ̃_a: the integral state (and with it θ̃_a)
+    decays with the eigenvalues of R = C (I + K_P C)⁻¹ K_I / γ. For scalar gains R = k_I/γ (K_t + k_P)⁻¹ with
+    K_t = C⁻¹ the tendon-space stiffness, so λ_i = k_I / (γ (k_P + κ_i)), κ_i = eig(K_t); κ_i ≥ 0 (K_U ≻ 0)
+    gives λ_i ≤ k_I/(γ k_P) whatever the model. The form with C also holds when C is singular (m > n:
+    directions of ker A(q_d) do not move q and have rate 0).
+
+    Parameters
+    ----------
+    lin : Linearization
+        At the target (K_U = ∇²U − ∂(A u_ff)/∂q, A = A(q_d)).
+    K_P, K_I : (m, m) arrays
+    gamma : float
+
+    Returns
+    -------
+    rates : (m,) array
+        Real parts of eig(R), ascending (1/s; NaN if K_U is singular).
+    kappa : (m,) array
+        Eigenvalues of K_t = C⁻¹, ascending (units of K_P; ±inf where C has a zero eigenvalue).
+    """
+    m = lin.A.shape[1]
+    try:
+        C = lin.A.T @ np.linalg.solve(lin.K_U, lin.A)
+    except np.linalg.LinAlgError:
+        return np.full(m, np.nan), np.full(m, np.nan)
+    C = 0.5 * (C + C.T)  # K_U is symmetric (∂a_j/∂q are Hessians of g_j when collocated)
+    R = C @ np.linalg.solve(np.eye(m) + K_P @ C, K_I) / gamma
+    rates = np.sort(np.linalg.eigvals(R).real)
+    c = np.linalg.eigvalsh(C)
+    with np.errstate(divide="ignore"):
+        kappa = np.sort(np.where(c != 0.0, 1.0 / np.where(c != 0.0, c, 1.0), np.inf))
+    return rates, kappa
+
+
+def rate_bound(K_P: Array, K_I: Array, gamma: float) -> float:
+    """λ_max(K_P⁻¹ K_I)/γ (= k_I/(γ k_P) for scalar gains): no integral mode of (24) decays faster
+    quasi-statically when the tendon-space stiffness is ⪰ 0, since (K_t + K_P)⁻¹ ⪯ K_P⁻¹ (see
+    :func:`integral_rates`)."""
+    return float(np.max(np.linalg.eigvals(np.linalg.solve(K_P, K_I)).real)) / gamma
+
+
+def settle_time(e0: float, tol: float, rate: float) -> float:
+    """Quasi-static time (s) for an error |e0| to decay to ``tol`` at ``rate``: ln(|e0|/tol)/rate.
+
+    0 when |e0| ≤ tol already, inf when the rate is not positive (or NaN).
+    """
+    if abs(e0) <= tol:
+        return 0.0
+    if not rate > 0:
+        return float("inf")
+    return float(np.log(abs(e0) / tol) / rate)
+
+
+def input_kinds(system: System) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """Names and kinds of the inputs: the actuators of a soft rod (``tendon`` / ``chamber``), else
+    ``u1..um`` of kind ``input`` (generalized forces, no sign constraint)."""
+    rod_fn = system.extras.get("rod") if system.extras else None
+    if rod_fn is None:
+        return tuple(f"u{j + 1}" for j in range(system.m)), ("input",) * system.m
+    acts = rod_fn().actuators
+    return tuple(str(a.name) for a in acts), tuple(str(a.kind) for a in acts)
+
+
+def tip_distance(system: System, q_a: Array | None, q_b: Array) -> float:
+    """‖p_tip(q_a) − p_tip(q_b)‖₂ (m) when the model has ``extras["tip_pose"]`` and q_a is given, else NaN."""
+    tip = system.extras.get("tip_pose") if system.extras else None
+    if tip is None or q_a is None:
+        return float("nan")
+    pa = np.asarray(tip(np.asarray(q_a, dtype=float)), dtype=float)[:3, 3]
+    pb = np.asarray(tip(np.asarray(q_b, dtype=float)), dtype=float)[:3, 3]
+    return float(np.linalg.norm(pa - pb))
+
+
 def gamma_bar(lin: Linearization, K_P: Array, K_D: Array, K_I: Array, gamma: float, *,
               decades: float = GAMMA_SCAN_DECADES, per_decade: int = GAMMA_SCAN_PER_DECADE,
               bisections: int = 40) -> tuple[float, Array]:
@@ -728,6 +807,27 @@ class GainReport:
         Smallest stabilizing γ per target (:func:`gamma_bar`; nan if K_I = 0).
     gamma_range : (2,) array
         Scanned range of γ.
+    tip_distance : (T,) array
+        ‖p_tip(q_requested) − p_tip(q_d)‖ (m): how far the requested configuration is, at the tip, from the
+        equilibrium with the same θ_ad (NaN without a requested q_d or a tip).
+    input_names, input_kinds : (m,) tuples of str
+        Inputs (:func:`input_kinds`); ``tendon`` inputs are tensions and only pull.
+    negative_holding : (T, m) bool array
+        Tendon inputs whose holding input u_ff is negative (the target cannot be held by pulling).
+    tendon_stiffness : (T, m) array
+        κ_i, eigenvalues of (Aᵀ K_U⁻¹ A)⁻¹ at each target (units of K_P; :func:`integral_rates`).
+    integral_rates : (T, m) array
+        Quasi-static decay rates λ_i of the integral modes of (24) (1/s, ascending; NaN if K_I = 0).
+    rate_bound : float
+        λ_max(K_P⁻¹K_I)/γ = k_I/(γ k_P) (1/s): no λ_i exceeds it when every κ_i ≥ 0 (nan if K_I = 0).
+    settle_tolerance : float
+        Requested |θ̃_a| (units of θ_a) for ``settle_time``.
+    initial_error : (T,) array
+        ‖θ_ad,i − θ_ad,i−1‖₂ (for the first target from θ_a(q0)): the error each step starts from.
+    settle_time : (T,) array
+        ln(initial_error / settle_tolerance) / λ_min (s), the quasi-static time to the tolerance.
+    window : (T,) array
+        How long each target is held in the schedule (s; the last until the horizon, inf without one).
     certificate : str
         Statement that these are numerical (sampled, local) certificates.
     violations : tuple of str
@@ -756,6 +856,17 @@ class GainReport:
     sati_abscissa: Array
     gamma_bar: Array
     gamma_range: Array
+    tip_distance: Array
+    input_names: tuple[str, ...]
+    input_kinds: tuple[str, ...]
+    negative_holding: Array
+    tendon_stiffness: Array
+    integral_rates: Array
+    rate_bound: float
+    settle_tolerance: float
+    initial_error: Array
+    settle_time: Array
+    window: Array
     certificate: str
     violations: tuple[str, ...]
     notes: tuple[str, ...]
@@ -790,7 +901,8 @@ class GainReport:
         }
         for f in fields(self):
             if f.name not in ("schedule", "gains", "violations", "notes"):
-                out[f.name] = getattr(self, f.name)
+                value = getattr(self, f.name)
+                out[f.name] = np.array(value, dtype=str) if isinstance(value, tuple) else value
         return out
 
 
@@ -823,6 +935,9 @@ def select_gains(
     seed: int = 0,
     refine: int | None = None,
     domain: Array | None = None,
+    settle_tolerance: float = 1e-4,
+    horizon: float | None = None,
+    q0: Array | None = None,
 ) -> GainReport:
     """Targets, gains and the certificates of Corollary 2.
 
@@ -844,6 +959,12 @@ def select_gains(
     domain : (n, 2) array, optional
         Box sampled for (21), (22) and α (default ``system.domain``). Use a smaller box when the model's
         domain contains singularities of J_h, near which ∇²_θU_θ (hence α) is unbounded.
+    settle_tolerance : float
+        |θ̃_a| (units of θ_a) whose quasi-static settling time is reported per target.
+    horizon : float or None
+        End time (s) of the schedule (the last target's window ends there); None: open-ended.
+    q0 : (n,) array or None
+        Initial configuration (default q*): the first step's error is θ_ad,1 − θ_a(q0).
 
     Returns
     -------
@@ -957,8 +1078,9 @@ def select_gains(
     resid = np.array([getattr(tg, "equilibrium_residual", range_residual(system, tg.q_d)) for tg in schedule.targets])
     pd_sa, pdq_sa = np.empty(T), np.empty(T)
     sat_sa, gbar = np.full(T, np.nan), np.full(T, np.nan)
+    lins = [linearize(system, tg.q_d, tg.u_ff) for tg in schedule.targets]
     for i, tg in enumerate(schedule.targets):
-        lin = linearize(system, tg.q_d, tg.u_ff)
+        lin = lins[i]
         pd_sa[i] = spectral_abscissa(closed_loop_matrix(lin, K_P, spec.K_D))
         pdq_sa[i] = spectral_abscissa(q_pd_matrix(lin, gains.k_P, gains.k_D))
         if pd_sa[i] >= 0:
@@ -973,6 +1095,42 @@ def select_gains(
         if q_req is not None and resid[i] > 1e-6:
             notes.append(f"target {i + 1}: requested q_d is not an equilibrium (relative residual of grad U outside "
                          f"range A: {resid[i]:.3g}); (23)-(24) regulate to the equilibrium with the same theta_ad")
+    # --- how far the requested q_d are from equilibria; holding inputs that would push a tendon
+    names, kinds = input_kinds(system)
+    tipd = np.array([tip_distance(system, getattr(tg, "q_requested", None), tg.q_d) for tg in schedule.targets])
+    tendon = np.array([k == "tendon" for k in kinds])
+    neg = np.stack([tendon & (tg.u_ff < 0) for tg in schedule.targets])
+    for i, tg in enumerate(schedule.targets):
+        if np.isfinite(tipd[i]):
+            notes.append(f"target {i + 1}: the tip of the requested q_d is {tipd[i]:.3g} m from the tip of the "
+                         "equilibrium with the same theta_ad")
+        if np.any(neg[i]):
+            bad = ", ".join(f"{names[j]} = {tg.u_ff[j]:.3g}" for j in np.nonzero(neg[i])[0])
+            notes.append(f"target {i + 1}: negative holding tension(s) {bad}: tendons only pull, so this equilibrium "
+                         "cannot be held by tendon tensions")
+    # --- quasi-static integral rates of (24) (see integral_rates) and the time to the tolerance
+    kap, rates = np.full((T, m), np.nan), np.full((T, m), np.nan)
+    bound = rate_bound(K_P, spec.K_I, spec.gamma) if has_i else float("nan")
+    starts = np.array([tg.t_start for tg in schedule.targets])
+    ends = np.append(starts[1:], np.inf if horizon is None else float(horizon))
+    window = ends - starts
+    q_start = np.asarray(system.reference if q0 is None else q0, dtype=float)
+    prev = np.asarray(coords.y(q_start), dtype=float)[:m]
+    e0, t_settle = np.empty(T), np.full(T, np.nan)
+    for i, tg in enumerate(schedule.targets):
+        e0[i] = float(np.linalg.norm(tg.theta_ad - prev))
+        prev = tg.theta_ad
+        if not has_i:
+            continue
+        rates[i], kap[i] = integral_rates(lins[i], K_P, spec.K_I, spec.gamma)
+        t_settle[i] = settle_time(e0[i], settle_tolerance, float(rates[i][0]))
+        if np.min(kap[i]) < 0:
+            notes.append(f"target {i + 1}: tendon-space stiffness kappa_min = {np.min(kap[i]):.4g} < 0 (open loop "
+                         "unstable there): the integral rates may exceed k_I/(gamma k_P)")
+        if t_settle[i] > window[i]:
+            notes.append(f"target {i + 1}: its window ({window[i]:.3g} s) is shorter than the quasi-static time "
+                         f"{t_settle[i]:.3g} s for |theta_a error| to fall from {e0[i]:.3g} to {settle_tolerance:.3g} "
+                         f"(slowest integral rate {rates[i][0]:.4g} 1/s, bound k_I/(gamma k_P) = {bound:.4g} 1/s)")
     if not has_i:
         notes.append("k_i not given: no P-satI-D (24) certificate")
     gr = np.array([spec.gamma * 10.0 ** (-GAMMA_SCAN_DECADES), spec.gamma * 10.0 ** GAMMA_SCAN_DECADES])
@@ -982,7 +1140,10 @@ def select_gains(
         cond22_min_eig=float(c22), cond22_argmin=c22_q, cond22_targets=c22_t,
         cond21_min_eig=float(c21), cond21_argmin=c21_q, samples=Q, target_theta_hessian=target_H,
         equilibrium_residual=resid, pd_plus_abscissa=pd_sa, pd_plus_q_abscissa=pdq_sa,
-        sati_abscissa=sat_sa, gamma_bar=gbar, gamma_range=gr, certificate=CERTIFICATE_TEXT,
+        sati_abscissa=sat_sa, gamma_bar=gbar, gamma_range=gr, tip_distance=tipd, input_names=names,
+        input_kinds=kinds, negative_holding=neg, tendon_stiffness=kap, integral_rates=rates, rate_bound=bound,
+        settle_tolerance=float(settle_tolerance), initial_error=e0, settle_time=t_settle, window=window,
+        certificate=CERTIFICATE_TEXT,
         violations=tuple(violations), notes=tuple(notes),
     )
 
@@ -990,7 +1151,8 @@ def select_gains(
 __all__ = [
     "CERTIFICATE_TEXT", "GAIN_KEYS", "EquilibriumError", "GainReport", "GainSpec", "Linearization",
     "ScheduledTarget", "actuation_matrix", "auto_kp", "build_schedule", "closed_loop_matrix", "config_vector",
-    "equilibrium_from_inputs", "equilibrium_from_theta", "feedforward", "gamma_bar", "input_stiffness",
+    "equilibrium_from_inputs", "equilibrium_from_theta", "feedforward", "gamma_bar", "input_kinds", "input_stiffness",
+    "integral_rates", "rate_bound", "settle_time", "tip_distance",
     "linearize", "make_target", "n_actuated", "parse_gains", "potential_gradient", "potential_hessian",
     "q_pd_matrix", "range_residual", "schur_matrix", "select_gains", "shaped_potential", "spectral_abscissa",
     "theta_gradient", "theta_hessian",

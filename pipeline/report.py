@@ -118,10 +118,38 @@ def _gains_lines(d: Mapping[str, Any]) -> list[str]:
             f"{_fmt(np.atleast_1d(d['sati_abscissa'])[i])}, PD+ {_fmt(np.atleast_1d(d['pd_plus_abscissa'])[i])}, "
             f"PD+ in q {_fmt(np.atleast_1d(d['pd_plus_q_abscissa'])[i])}; γ̄ = {_fmt(gb[i])} (γ = {_fmt(d['gamma'])})"
         )
+        lines.extend(_target_lines(d, i))
     lines.append(f"  {d['certificate']}")
     for v in d.get("violations", []):
         lines.append(f"  WARNING: {v}")
     return lines
+
+
+def _target_lines(d: Mapping[str, Any], i: int) -> list[str]:
+    """Per target: is the requested q_d an equilibrium, the holding inputs, the quasi-static integral rates."""
+    out = []
+    kinds = list(d.get("input_kinds") or [])
+    names = list(d.get("input_names") or [])
+    u = np.atleast_2d(d["u_ff"])[i]
+    if "tip_distance" in d:
+        tip = float(np.atleast_1d(d["tip_distance"])[i])
+        where = f"; its tip is {_fmt(tip)} m from the equilibrium's" if np.isfinite(tip) else ""
+        out.append(f"    q_d: equilibrium residual {_fmt(np.atleast_1d(d['equilibrium_residual'])[i])}{where}")
+    if names:
+        held = ", ".join(f"{n} {_fmt(v)}" for n, v in zip(names, u))
+        neg = [n for n, k, v in zip(names, kinds, u) if k == "tendon" and v < 0]
+        flag = f"  NEGATIVE tendon tension(s): {', '.join(neg)} (a tendon only pulls)" if neg else ""
+        out.append(f"    holding inputs: {held}{flag}")
+    rates = np.atleast_2d(d["integral_rates"])[i] if "integral_rates" in d else np.array([np.nan])
+    if np.all(np.isfinite(rates)):
+        t_s, win = float(np.atleast_1d(d["settle_time"])[i]), float(np.atleast_1d(d["window"])[i])
+        short = "  WINDOW TOO SHORT" if t_s > win else ""
+        out.append(
+            f"    integral rates (quasi-static) {_fmt(rates[0])}…{_fmt(rates[-1])} 1/s, bound k_I/(γ k_P) = "
+            f"{_fmt(d['rate_bound'])} 1/s; |θ̃_a| {_fmt(np.atleast_1d(d['initial_error'])[i])} → "
+            f"{_fmt(d['settle_tolerance'])} takes ≈ {_fmt(t_s)} s, window {_fmt(win)} s{short}"
+        )
+    return out
 
 
 def _simulate_lines(d: Mapping[str, Any], config: Mapping[str, Any]) -> list[str]:

@@ -311,3 +311,24 @@ def test_omegaconf_configs_are_accepted() -> None:
     np.testing.assert_array_equal(ctrl.z0, [0.5])
     u, _ = ctrl(measure(system, syn.coords, 0.0, np.array([5.0, 0.0]), np.zeros(2)), ctrl.z0)
     assert u[0] == -10.0  # clipped: K_P θ̃ + (K_I/γ) z = 5 (0.2 − 5) + 2 · 0.5 = −23 < −10
+
+
+def test_p_sati_d_integral_error_decays_at_the_quasi_static_rate() -> None:
+    """Issue 8, item 4: on a linear system without gravity (u_ff = κ θ_ad small, so the error stays small and
+    tanh linear), once the mechanical transient is over θ̃_a(t) ∝ exp(−λ t) with λ = k_I/(γ(k_P + κ))."""
+    system, syn = load("spring_mass_2dof", k1=2.0, c1=3.0, c2=2.0, gs=0.0)
+    g = gains(1, kp=5.0, kd=2.0, ki=0.03, gamma=1.0)
+    tg = G.make_target(system, syn.coords, {"t": 0.0, "theta_a": [0.01]})
+    assert 0 < tg.u_ff[0] < 0.01
+    lam = G.integral_rates(G.linearize(system, tg.q_d, tg.u_ff), g.K_P, g.K_I, g.gamma)[0][0]
+    ctrl = build("p_sati_d", {}, system, Schedule((tg,)), g)
+    t_eval = np.linspace(50.0, 400.0, 8)
+    sol = solve_ivp(closed_loop(system, syn.coords, ctrl), (0.0, 400.0), np.zeros(2 * system.n + 1), method="LSODA",
+                    rtol=1e-10, atol=1e-14, t_eval=t_eval)
+    assert sol.success
+    err = np.array([tg.theta_ad[0] - syn.coords.y(q)[0] for q in sol.y[:system.n].T])
+    assert np.all(err > 0)  # one slow mode left, no sign change
+    slope = -np.polyfit(t_eval, np.log(err), 1)[0]
+    assert slope == pytest.approx(lam, rel=0.01)
+    # the decay is not the bound's: κ > 0 makes it slower than k_I/(γ k_P)
+    assert lam < 0.9 * G.rate_bound(g.K_P, g.K_I, g.gamma)

@@ -402,3 +402,47 @@ def test_report_as_dict_is_flat_and_complete() -> None:
     assert d["alpha"] == rep.alpha and d["gamma_bar"].shape == (3,) and isinstance(d["certificate"], str)
     for v in d.values():
         assert isinstance(v, (np.ndarray, float, bool, str, np.floating)), type(v)
+
+
+# --------------------------------------------------------------------------------------------------
+# Quasi-static rates of the integral modes of (24) (issue 8, item 4)
+# --------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("k1", [2.0, -2.0], ids=["stiff_wall", "negative_wall"])
+def test_integral_rates_closed_form_bound_and_spectral_abscissa(k1: float) -> None:
+    """λ = k_I/(γ(k_P + κ)), κ = 1/(aᵀK⁻¹a) by hand; the bound k_I/(γ k_P) holds iff κ ≥ 0; and the slowest
+    eigenvalue of the linearized (24) tends to −λ as the integral becomes slow next to the mechanics."""
+    system, syn = load("spring_mass_2dof", k1=k1, c1=3.0, c2=2.0)
+    _, _, K, _, a, _ = spring_mass_closed_form(system)
+    kappa = 1.0 / (a @ np.linalg.solve(K, a))
+    tg = G.make_target(system, syn.coords, {"t": 0.0, "theta_a": [0.2]})
+    lin = G.linearize(system, tg.q_d, tg.u_ff)
+    k_P, k_D, gamma = 5.0, 2.0, 0.7
+    rel = []
+    for k_I in (0.1, 0.01):
+        KP, KD, KI = k_P * np.eye(1), k_D * np.eye(1), k_I * np.eye(1)
+        rates, kap = G.integral_rates(lin, KP, KI, gamma)
+        np.testing.assert_allclose(kap, [kappa], rtol=1e-6)
+        np.testing.assert_allclose(rates, [k_I / (gamma * (k_P + kappa))], rtol=1e-6)
+        bound = G.rate_bound(KP, KI, gamma)
+        assert bound == pytest.approx(k_I / (gamma * k_P), rel=1e-12)
+        assert (rates[0] <= bound) == (kappa >= 0)
+        sa = G.spectral_abscissa(G.closed_loop_matrix(lin, KP, KD, KI, gamma))
+        rel.append(abs(sa + rates[0]) / rates[0])
+    assert rel[1] < 0.03 and rel[1] < 0.2 * rel[0]  # O(λ τ_mech): ten times slower, ten times closer
+
+
+def test_gains_report_stores_rates_settling_times_and_windows() -> None:
+    system, syn = load("spring_mass_2dof", k1=2.0, c1=3.0, c2=2.0)
+    steps = [{"t": 0.0, "theta_a": [0.2]}, {"t": 3.0, "theta_a": [0.25]}]
+    cfg = {"k_p": 5.0, "k_d": 2.0, "k_i": 0.1, "gamma": 1.0}
+    rep = G.select_gains(system, syn.coords, steps, cfg, samples=8, refine=0, settle_tolerance=1e-3, horizon=1000.0)
+    lam = np.array([r[0] for r in rep.integral_rates])
+    np.testing.assert_allclose(rep.initial_error, [0.2, 0.05], rtol=1e-12)
+    np.testing.assert_allclose(rep.window, [3.0, 997.0])
+    np.testing.assert_allclose(rep.settle_time, np.log(np.array([0.2, 0.05]) / 1e-3) / lam, rtol=1e-12)
+    assert rep.rate_bound == pytest.approx(0.1 / 5.0)
+    short = [n for n in rep.notes if "shorter than the quasi-static time" in n]
+    assert len(short) == 1 and short[0].startswith("target 1:")  # 3 s < ln(200)/0.017 s; 997 s > ln(50)/0.017 s
+    assert G.settle_time(1e-4, 1e-3, 0.5) == 0.0 and G.settle_time(1.0, 1e-3, 0.0) == np.inf

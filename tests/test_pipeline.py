@@ -168,3 +168,34 @@ def test_strain_basis_order_survives_every_stage(tmp_path, config):
     swapped = config(*common, "system.strain=[{kind:legendre,orders:{bend_y:1,torsion:1,bend_z:0}}]")
     again = runner.execute(swapped, "check", tmp_path / "one")
     assert all(r.recomputed for r in again) and again[1].artifact.data["coordinates"][0] == "s0_bend_y_P0"
+
+
+@pytest.mark.parametrize("system", ["soft_arm", "soft_arm_bending_first"])
+def test_gains_report_how_far_the_printed_q_d_are_from_equilibria(tmp_path, config, system):
+    """Issue 8, item 2: per target, the equilibrium residual of the requested q_d, the tip distance to the
+    equilibrium with the same θ_ad and the holding tensions, negative ones flagged (bending-first reading:
+    t3 at target 1, h1 and h2 at target 3; the literal reading needs none)."""
+    from collocate.report import summary
+
+    res = runner.execute(config(f"system={system}", "gains.samples=8", "gains.refine=0"), "gains", tmp_path)
+    art = res[-1].artifact
+    d = art.data
+    tip = collocate.open_artifact(res[2].path).system.extras["tip_pose"]
+    expected = [np.linalg.norm(tip(d["q_requested"][i])[:3, 3] - tip(d["q_d"][i])[:3, 3]) for i in range(3)]
+    np.testing.assert_allclose(d["tip_distance"], expected, rtol=1e-12)
+    assert np.all(d["tip_distance"] > 1e-3) and np.all(d["equilibrium_residual"] > 1e-3)
+    assert list(d["input_names"]) == ["t1", "t2", "t3", "t4", "t5", "t6", "h1", "h2"]
+    assert set(d["input_kinds"]) == {"tendon"}
+    np.testing.assert_array_equal(d["negative_holding"], np.asarray(d["u_ff"]) < 0)
+    text = summary(art, res[-1].path)
+    if system == "soft_arm":
+        assert not np.any(d["negative_holding"]) and "NEGATIVE" not in text
+        assert np.all(d["equilibrium_residual"] < 0.004)
+    else:
+        neg = [[d["input_names"][j] for j in np.nonzero(row)[0]] for row in d["negative_holding"]]
+        assert neg == [["t3"], [], ["h1", "h2"]]
+        assert "NEGATIVE tendon tension(s): t3" in text and "NEGATIVE tendon tension(s): h1, h2" in text
+    # the rate bound: the printed gains cannot decay faster than k_I/(γ k_P) = 0.8 1/s (every κ ≥ 0 here)
+    assert d["rate_bound"] == pytest.approx(0.8) and np.all(d["tendon_stiffness"] > 0)
+    assert np.all(d["integral_rates"] <= d["rate_bound"]) and "WINDOW TOO SHORT" in text
+    np.testing.assert_allclose(np.asarray(d["integral_rates"])[:, 0], -np.asarray(d["sati_abscissa"]), rtol=0.02)

@@ -6,9 +6,18 @@
 #  - short tendons (to L/2) at 0°, 120°, 240°, long ones (to the tip) at 60°, 180°, 300°;
 #  - helical pitch: the printed 0.4/(2π) m is read as the reduced pitch b (angle = X/b), i.e. one turn
 #    over the 0.4 m length (pitch = rise per turn = 0.4 m);
-#  - orientation: base at the origin, rod axis horizontal (+x), gravity −z; Φ_u's fully populated rows
-#    (P0, P1, P2) are the two bendings and the single column is torsion (with the paper's rod along z
-#    and ξ* = (0,0,0,0,0,1) its rows 1–2 are the bendings).
+#  - orientation: base at the origin, rod axis horizontal (+x), gravity −z;
+#  - Φ_u read literally: its printed rows (P0 P1 P2 0 0 0 0), (0 0 0 P0 P1 P2 0), (0 0 0 0 0 0 1) are the
+#    first three strain components, which in this convention (angular part first, rod along local x,
+#    ξ* = (0,0,0,1,0,0), SoRoSim's) are torsion, bend_y, bend_z: torsion P0–P2, bend_y P0–P2, bend_z P0.
+#    The earlier reading (bend_y P0–P2, bend_z P0–P2, torsion P0, i.e. the matrix read with the rod along
+#    z) is `system=soft_arm_bending_first`. Measured with `collocate gains` (gains.samples=16), per target
+#    of eq. (26), literal vs bending-first:
+#      relative equilibrium residual of the printed q_d   0.38 %, 0.18 %, 0.31 %  vs  0.47 %, 0.52 %, 0.53 %
+#      holding tensions                                   all ≥ 0 (min 0.01 N)  vs  t3 −2.5 N (target 1),
+#                                                                                   h1/h2 −15.6/−16.9 N (target 3)
+#      tip of q_d to tip of the equilibrium with θ_ad     6.8, 7.4, 14.5 mm     vs  7.4, 10.6, 3.6 mm
+#    (the literal reading is not closer at the tip: the issue's 2.7 mm could not be reproduced).
 factory: gvs
 name: soft_arm
 description: "Sec. VII tendon-driven soft arm (8 tendons, strain basis [Σ⁻¹Φ_a(X,q*) | Φ_u], n = 15)"
@@ -19,7 +28,7 @@ base: {position: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 0.0]}
 gravity: [0.0, 0.0, -9.81]
 strain:
   - {kind: actuation}                                        # Σ⁻¹ Φ_a(X, q*) of the 8 tendons below
-  - {kind: legendre, orders: {bend_y: 2, bend_z: 2, torsion: 0}}   # Φ_u: 7 Legendre columns on [0, L]
+  - {kind: legendre, orders: {torsion: 2, bend_y: 2, bend_z: 0}}   # Φ_u: 7 Legendre columns on [0, L], in this order
 actuators:
   - {name: t1, type: tendon, span: [0.0, 0.2], routing: {kind: oblique, distance_start: 0.016, distance_end: 0.0112, angle_deg: 0}}
   - {name: t2, type: tendon, span: [0.0, 0.2], routing: {kind: oblique, distance_start: 0.016, distance_end: 0.0112, angle_deg: 120}}

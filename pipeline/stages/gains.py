@@ -60,6 +60,9 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     view = SynthesisView(inputs["synthesize"])
     system = view.system
     domain = setting(config, "gains.domain", lambda v: np.asarray(v, dtype=float).reshape(system.n, 2), None)
+    tol = setting(config, "gains.settle_tolerance", float, 1e-4)
+    if not tol > 0:
+        raise ConfigError(f"gains.settle_tolerance: must be > 0 (units of theta_a), got {tol!r}")
     report = select_gains(
         system,
         view.coordinates,
@@ -69,6 +72,10 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
         seed=setting(config, "gains.seed", int, 0),
         refine=setting(config, "gains.refine", int, None),
         domain=domain,
+        settle_tolerance=tol,
+        # The schedule's end: the experiment's t_end (part of the system section, which this stage depends
+        # on; simulation.* is not, so that solver settings do not invalidate the gains).
+        horizon=setting(config, "system.experiment.t_end", float, None),
     )
     data = {k: _storable(v) for k, v in report.as_dict().items()}
     data["violations"] = list(report.violations) or None

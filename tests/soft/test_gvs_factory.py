@@ -10,7 +10,7 @@ from collocate.soft.expressions import expression_function, parse_expression
 from collocate.soft.factory import build_segments
 from collocate.system import ModelError
 
-SHIPPED = {"soft_arm": (15, 8), "uniform_rod": (10, 3), "pcc_soft": (6, 3), "fluidic_rod": (7, 3)}
+SHIPPED = {"soft_arm": (15, 8), "soft_arm_bending_first": (15, 8), "uniform_rod": (10, 3), "pcc_soft": (6, 3), "fluidic_rod": (7, 3)}
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
@@ -27,6 +27,21 @@ def test_shipped_systems_build(name):
     bb = s.extras["backbone"](q)
     assert bb.shape[1] == 3
     np.testing.assert_allclose(bb[-1], s.extras["tip_pose"](q)[:3, 3], atol=1e-14)
+
+
+def test_soft_arm_reads_phi_u_literally_and_keeps_the_bending_first_variant():
+    """Issue 8, item 2: the printed Φ_u rows are the first three strain components (torsion, bend_y, bend_z
+    with the angular part first): torsion P0–P2, bend_y P0–P2, bend_z P0. The variant differs only there."""
+    literal, variant = load_conf("system", "soft_arm"), load_conf("system", "soft_arm_bending_first")
+    phi_u = ("s0_torsion_P0", "s0_torsion_P1", "s0_torsion_P2", "s0_bend_y_P0", "s0_bend_y_P1", "s0_bend_y_P2",
+             "s0_bend_z_P0")
+    assert build_system(literal).coordinates[8:] == phi_u
+    assert build_system(variant).coordinates[8:] == ("s0_bend_y_P0", "s0_bend_y_P1", "s0_bend_y_P2",
+                                                     "s0_bend_z_P0", "s0_bend_z_P1", "s0_bend_z_P2", "s0_torsion_P0")
+    for cfg in (literal, variant):
+        del cfg["name"], cfg["description"]
+    assert literal.pop("strain")[0] == variant.pop("strain")[0]  # the actuation block
+    assert literal == variant  # the copy is kept in step with the default
 
 
 @pytest.mark.parametrize("routing", sorted(p.stem for p in (CONF / "actuation").glob("*.yaml")))
