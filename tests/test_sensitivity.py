@@ -11,7 +11,6 @@ import pytest
 
 from collocate import runner
 from collocate.systems import build_system
-from conftest import compose
 
 VARIANTS = sorted(p.stem for p in (Path(str(files("collocate.conf"))) / "sensitivity").glob("*.yaml"))
 EXPECTED = {"baseline", "oblique_start_printed", "oblique_constant_offset", "helical_pitch_per_turn",
@@ -34,8 +33,8 @@ def test_every_named_variant_is_shipped() -> None:
 
 
 @pytest.mark.parametrize("name", VARIANTS)
-def test_variant_composes_builds_and_changes_only_its_factor(name: str) -> None:
-    default, cfg = compose(), compose(f"+sensitivity={name}")
+def test_variant_composes_builds_and_changes_only_its_factor(name: str, config) -> None:
+    default, cfg = config(), config(f"+sensitivity={name}")
     system = build_system(cfg["system"], cfg.get("actuation"))
     assert (system.n, system.m) == (15, 8)
     changed = _diff(default, cfg)
