@@ -10,29 +10,29 @@ stages:
   model:
     cmd: collocate model --params params.yaml
     params: [system]
-    deps: [pipeline/stages/model.py, pipeline/systems, pipeline/soft, pipeline/system.py, pipeline/expressions.py,
-           pipeline/lagrangian.py]
+    deps: [pipeline/collocate/stages/model.py, pipeline/collocate/models, pipeline/collocate/soft, pipeline/collocate/core/system.py, pipeline/collocate/core/expressions.py,
+           pipeline/collocate/models/lagrangian.py]
     outs: ["${out}/model.h5"]
   check:
     cmd: collocate check --params params.yaml
     params: [check]
-    deps: ["${out}/model.h5", pipeline/stages/check.py, pipeline/integrability.py, pipeline/numeric.py]
+    deps: ["${out}/model.h5", pipeline/collocate/stages/check.py, pipeline/collocate/theory/integrability.py, pipeline/collocate/core/numeric.py]
     outs: ["${out}/check.h5"]
   synthesize:
     cmd: collocate synthesize --params params.yaml
     params: [synthesize]
-    deps: ["${out}/model.h5", "${out}/check.h5", pipeline/stages/synthesize.py, pipeline/coordinates.py]
+    deps: ["${out}/model.h5", "${out}/check.h5", pipeline/collocate/stages/synthesize.py, pipeline/collocate/theory/coordinates.py]
     outs: ["${out}/synthesize.h5"]
   gains:
     cmd: collocate gains --params params.yaml
     params: [targets, controller, gains]
-    deps: ["${out}/synthesize.h5", pipeline/stages/gains.py, pipeline/gains.py, pipeline/control.py]
+    deps: ["${out}/synthesize.h5", pipeline/collocate/stages/gains.py, pipeline/collocate/control/certificate.py, pipeline/collocate/control/contract.py]
     outs: ["${out}/gains.h5"]
   simulate:
     cmd: collocate simulate --params params.yaml
     params: [simulation, baselines]
-    deps: ["${out}/gains.h5", pipeline/stages/simulate.py, pipeline/simulation.py, pipeline/controllers.py,
-           pipeline/metrics.py]
+    deps: ["${out}/gains.h5", pipeline/collocate/stages/simulate.py, pipeline/collocate/sim/simulation.py, pipeline/collocate/control/laws.py,
+           pipeline/collocate/sim/metrics.py]
     outs: ["${out}/simulate.h5"]
     metrics:
       - ${out}/metrics.json:
@@ -40,5 +40,5 @@ stages:
   plot:
     cmd: collocate plot --params params.yaml
     params: [plot]
-    deps: ["${out}/simulate.h5", pipeline/stages/plot.py, pipeline/plots.py]
+    deps: ["${out}/simulate.h5", pipeline/collocate/stages/plot.py, pipeline/collocate/report/plots.py]
     outs: ["${out}/plot.h5", "${out}/figures"]

@@ -24,13 +24,13 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
-from collocate.control import controllers
-from collocate.coordinates import synthesize
-from collocate.gains import select_gains
-from collocate.integrability import check_system
-from collocate.metrics import compute_metrics  # noqa: E402
-from collocate.simulation import simulate
-from collocate.systems import build_system
+from collocate.control.laws import controllers
+from collocate.theory.coordinates import synthesize
+from collocate.control.certificate import select_gains
+from collocate.theory.integrability import check_system
+from collocate.sim.metrics import compute_metrics  # noqa: E402
+from collocate.sim.simulation import simulate
+from collocate.models.registry import build_system
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -114,7 +114,7 @@ def main() -> None:
 
     # Why the P-satI-D has not settled within 2 s: hold the first target for 30 s (z0 = 0 as in the paper,
     # and z0 = the holding input), and the slowest eigenvalue of (24) linearized there.
-    from collocate.control import Schedule
+    from collocate.control.contract import Schedule
 
     tg0 = report.schedule.targets[0]
     sched = Schedule((tg0,))
@@ -133,7 +133,7 @@ def main() -> None:
 
     # The slow mode is the integral's, quasi-statically ż ≈ tanh(θ̃), θ̃ ≈ −Aᵀ K⁻¹ A (K_I/γ) z with
     # K = K_U + A K_P Aᵀ: rate k_I λ_min(Aᵀ K⁻¹ A) ≈ k_I / (k_P + k_t), k_t the stiffest tendon-space direction.
-    from collocate.gains import linearize
+    from collocate.control.certificate import linearize
 
     print("\nquasi-static integral rates k_I·eig(Aᵀ K⁻¹ A) (1/s), stiffest open-loop tendon-space stiffness (N/m), "
           "slowest tendon direction:")

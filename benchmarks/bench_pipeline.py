@@ -45,7 +45,7 @@ def compose(system: str, overrides: list[str]) -> dict:
 
 
 def in_process(system: str, overrides: list[str]) -> float:
-    from collocate import runner
+    from collocate.stages import runner
     from collocate.stages.synthesize import NotCollocated
 
     config = compose(system, overrides)

@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from collocate.integrate import integrate
+from collocate.sim.open_loop import integrate
 from collocate.soft import kernel
-from collocate.systems import build_system
+from collocate.models.registry import build_system
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 

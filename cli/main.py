@@ -16,6 +16,15 @@ from typing import Any, Callable
 
 import click
 
+import collocate.report.text as report
+from collocate.artifacts.schema import ArtifactError, read_artifact, write_bytes_atomic
+from collocate.core.expressions import ExpressionError
+from collocate.core.settings import ConfigError
+from collocate.core.system import ModelError
+from collocate.report.text import inspect_dict, inspect_text, system_table
+from collocate.stages import ORDER, runner
+from collocate.stages.synthesize import NotCollocated
+
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE, EXIT_NOT_COLLOCATED, EXIT_NOT_CERTIFIED = 0, 1, 2, 3, 4
 _DEBUG_ENV = "COLLOCATE_DEBUG"  # set by --debug; read by the task in this and in launcher processes
 _STRICT_ENV = "COLLOCATE_STRICT"  # set by --strict (stage commands)
@@ -28,18 +37,7 @@ class StageExit(SystemExit):
 def _user_errors() -> tuple[type[BaseException], ...]:
     from omegaconf.errors import OmegaConfBaseException
 
-    from collocate.schema import ArtifactError
-    from collocate.settings import ConfigError
-    from collocate.system import ModelError
-
-    errors: list[type[BaseException]] = [ModelError, ArtifactError, ConfigError, OmegaConfBaseException]
-    try:
-        from collocate.expressions import ExpressionError
-
-        errors.append(ExpressionError)
-    except ImportError:
-        pass
-    return tuple(errors)
+    return (ModelError, ArtifactError, ConfigError, OmegaConfBaseException, ExpressionError)
 
 
 def _system_source(hydra_cfg: Any) -> str | None:
@@ -66,10 +64,6 @@ def _system_source(hydra_cfg: Any) -> str | None:
 
 def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: bool) -> None:
     """Run the pipeline up to ``stage`` on a resolved config, print the summaries, end with the exit code."""
-    from collocate import report, runner
-    from collocate.stages import ORDER
-    from collocate.stages.synthesize import NotCollocated
-
     try:
         if config.get("output_dir"):
             out = Path(str(config["output_dir"]))
@@ -226,8 +220,6 @@ for _stage, _help in (
 @click.option("--config-dir", type=click.Path(exists=True, file_okay=False), default=None, help="Extra system configs.")
 def systems_cmd(config_dir: str | None) -> None:
     """List the available systems: name, n, m and one line of description."""
-    from collocate.report import system_table
-
     click.echo(system_table(Path(config_dir) if config_dir else None))
 
 
@@ -236,9 +228,6 @@ def systems_cmd(config_dir: str | None) -> None:
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output (stable, documented in the README).")
 def inspect_cmd(path: str, as_json: bool) -> None:
     """Summarize an artifact: stage, system, verdicts, expressions, residuals, provenance."""
-    from collocate.report import inspect_dict, inspect_text
-    from collocate.schema import ArtifactError, read_artifact
-
     try:
         art = read_artifact(path)
     except ArtifactError as exc:
@@ -257,9 +246,10 @@ def inspect_cmd(path: str, as_json: bool) -> None:
 def sweep_report_cmd(sweep_dir: str, x_key: str | None, y_key: str) -> None:
     """Metrics of every job of a sweep: a table (stdout and DIR/sweep_report.csv) and a plot
     (DIR/sweep_report.png|pdf, the metric against a swept parameter, one line per controller)."""
-    from collocate import sweep
-    from collocate.plots import figure_sweep, save_figure
-    from collocate.schema import write_bytes_atomic
+    # Local on purpose (start-up speed, not a cycle): the figures import matplotlib (≈ 0.3 s), which only
+    # this command and the plot stage need.
+    import collocate.report.sweep as sweep
+    from collocate.report.plots import figure_sweep, save_figure
 
     root = Path(sweep_dir)
     rows, keys = sweep.collect(root)

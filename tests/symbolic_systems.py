@@ -7,7 +7,7 @@ from typing import Mapping, Sequence
 import numpy as np
 import sympy as sp
 
-from collocate.system import SymbolicModel, System
+from collocate.core.system import SymbolicModel, System
 
 
 def make_system(

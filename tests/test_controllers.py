@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from collocate import gains as G
-from collocate.control import Gains, Measurement, Schedule, controllers
-from collocate.numeric import fd_jacobian
-from collocate.system import System
+import collocate.control.certificate as G
+from collocate.control.contract import Gains, Measurement, Schedule
+from collocate.control.laws import controllers
+from collocate.core.numeric import fd_jacobian
+from collocate.core.system import System
 from test_gains import load, par
 
 Array = np.ndarray

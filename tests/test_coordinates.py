@@ -15,16 +15,16 @@ import pytest
 import scipy.integrate
 import sympy as sp
 
-from collocate.coordinates import (
+from collocate.theory.coordinates import (
     CoordinateInverseError,
     NotCollocatedError,
     compare_printed,
     staircase_integral,
     synthesize,
 )
-from collocate.integrability import check_system, decide_zero_batch
-from collocate.numeric import gauss_legendre_01
-from collocate.system import System
+from collocate.theory.integrability import check_system, decide_zero_batch
+from collocate.core.numeric import gauss_legendre_01
+from collocate.core.system import System
 from symbolic_systems import make_system
 
 

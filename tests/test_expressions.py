@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from collocate.expressions import (
+from collocate.core.expressions import (
     FUNCTION_NAMES,
     MAX_DEPTH,
     MAX_LENGTH,
@@ -221,7 +221,7 @@ def test_unwritable_expressions_are_refused(expr: sp.Basic) -> None:
 
 def test_text_does_not_depend_on_the_hash_seed() -> None:
     code = (
-        "from collocate.expressions import parse_expression, expression_text, symbol;"
+        "from collocate.core.expressions import parse_expression, expression_text, symbol;"
         "n = {k: symbol(k) for k in ('q1', 'q2', 'a', 'b', 'c')};"
         "e = parse_expression('c*q2 + b*q1**2 + a*sin(q1 + q2)*cos(q2) + max(a, b, q1) + exp(-q2)/b', n, 't');"
         "print(expression_text(e.diff(n['q1']) + e))"

@@ -12,11 +12,11 @@ import pytest
 import sympy as sp
 from omegaconf import OmegaConf
 
-from collocate import gains as G
-from collocate.coordinates import synthesize
-from collocate.integrability import check_system
-from collocate.system import System
-from collocate.systems import build_system
+import collocate.control.certificate as G
+from collocate.theory.coordinates import synthesize
+from collocate.theory.integrability import check_system
+from collocate.core.system import System
+from collocate.models.registry import build_system
 
 SYSTEM_DIR = Path(str(files("collocate.conf"))) / "system"
 

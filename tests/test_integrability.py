@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from collocate.integrability import (
+from collocate.theory.integrability import (
     check_system,
     decide_zero_batch,
     probe_nonzero,
@@ -17,7 +17,7 @@ from collocate.integrability import (
     symmetry_test,
     trig_polynomial_zero,
 )
-from collocate.system import System
+from collocate.core.system import System
 from symbolic_systems import make_system
 
 

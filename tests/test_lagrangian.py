@@ -7,8 +7,8 @@ import pytest
 import sympy as sp
 from scipy.integrate import solve_ivp
 
-from collocate.expressions import symbol
-from collocate.lagrangian import (
+from collocate.core.expressions import symbol
+from collocate.models.lagrangian import (
     coriolis_matrix,
     coriolis_vector,
     damping_matrix_from_rayleigh,
@@ -16,7 +16,7 @@ from collocate.lagrangian import (
     mass_matrix_from_kinetic_energy,
     system_from_model,
 )
-from collocate.system import ModelError, SymbolicModel
+from collocate.core.system import ModelError, SymbolicModel
 
 q1, q2 = symbol("q1"), symbol("q2")
 q1d, q2d = symbol("q1_dot"), symbol("q2_dot")

@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from collocate.numeric import (
+from collocate.core.numeric import (
     EPS,
     call_with_timeout,
     default_fd_step,

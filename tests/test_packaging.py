@@ -1,4 +1,5 @@
-"""Packaging: one import namespace, every sub-package of pipeline/ listed, configs shipped."""
+"""Packaging: one import namespace (pipeline/ is the source root of collocate), every sub-package listed,
+configs shipped."""
 
 from __future__ import annotations
 
@@ -16,9 +17,10 @@ def test_every_subpackage_is_listed_in_pyproject():
     for pkg, folder in mapping.items():
         for init in (ROOT / folder).rglob("__init__.py"):
             rel = init.parent.relative_to(ROOT / folder)
-            found.add(".".join([pkg, *rel.parts]))
+            found.add(".".join(p for p in (pkg, *rel.parts) if p))  # pkg "" is the source root pipeline/
     # sub-packages mapped explicitly (collocate.cli, collocate.conf) are found under both roots
     assert found <= listed, f"add to pyproject [tool.setuptools] packages: {sorted(found - listed)}"
+    assert listed <= found, f"listed in pyproject but not in the tree: {sorted(listed - found)}"
     assert all(p == "collocate" or p.startswith("collocate.") for p in listed)
 
 
@@ -28,6 +30,13 @@ def test_console_script_and_module_entry_point():
 
     out = subprocess.run([sys.executable, "-m", "collocate", "--help"], capture_output=True, text=True, check=True)
     assert "collocate" in out.stdout and "check" in out.stdout
+
+
+def test_open_artifact_is_the_package_level_api():
+    import collocate
+    from collocate.stages.views import open_artifact
+
+    assert collocate.open_artifact is open_artifact
 
 
 def test_configs_are_importable_package_data():

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 import collocate
-from collocate import runner, schema
-from collocate.schema import ArtifactError
+from collocate.stages import runner
+from collocate.artifacts import schema
+from collocate.artifacts.schema import ArtifactError
 
 EXAMPLES = ["spring_mechanism", "tendon_finger", "cartesian_forces", "pcc", "double_well"]
 
@@ -108,7 +109,7 @@ def test_pcc_rank_loss_at_the_straight_configuration_is_reported(tmp_path, confi
 
 
 def test_gains_artifact_round_trips_schedule_and_gains(tmp_path, config):
-    from collocate.gains import select_gains
+    from collocate.control.certificate import select_gains
     from collocate.stages.gains import schedule_and_gains, targets_config
 
     cfg = config("system=double_well", "controller=pd_plus", "controller.k_d=1.0", "gains.samples=32")

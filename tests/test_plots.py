@@ -16,9 +16,9 @@ import matplotlib.text
 import numpy as np
 import pytest
 
-from collocate import plots as P
-from collocate.control import controllers
-from collocate.simulation import simulate
+import collocate.report.plots as P
+from collocate.control.laws import controllers
+from collocate.sim.simulation import simulate
 from test_simulation import setup
 
 
@@ -86,7 +86,7 @@ def test_byte_identical_in_a_fresh_interpreter(tmp_path: Path) -> None:
     np.savez(tmp_path / "run.npz", t=r.t, u=r.u, target_times=r.target_times)
     script = (
         "import sys, numpy as np, types\n"
-        "from collocate import plots as P\n"
+        "import collocate.report.plots as P\n"
         "d = np.load(sys.argv[1])\n"
         "r = types.SimpleNamespace(t=d['t'], u=d['u'], target_times=d['target_times'])\n"
         "P.save_figure(P.figure_inputs([('PD+', r)]), sys.argv[2])\n"

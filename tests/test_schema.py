@@ -6,8 +6,8 @@ import h5py
 import numpy as np
 import pytest
 
-from collocate import schema
-from collocate.schema import Artifact, ArtifactError
+from collocate.artifacts import schema
+from collocate.artifacts.schema import Artifact, ArtifactError
 
 
 def _artifact(**over):

@@ -18,14 +18,15 @@ from scipy.integrate import simpson
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
-from collocate.control import Measurement, controllers
-from collocate.coordinates import synthesize
-from collocate.gains import select_gains
-from collocate.integrability import check_system
-from collocate.metrics import compute_metrics, json_safe, settling_time, window_metrics
-from collocate.simulation import SimResult, simulate, solver_settings
-from collocate.system import System
-from collocate.systems import build_system
+from collocate.control.contract import Measurement
+from collocate.control.laws import controllers
+from collocate.theory.coordinates import synthesize
+from collocate.control.certificate import select_gains
+from collocate.theory.integrability import check_system
+from collocate.sim.metrics import compute_metrics, json_safe, settling_time, window_metrics
+from collocate.sim.simulation import SimResult, simulate, solver_settings
+from collocate.core.system import System
+from collocate.models.registry import build_system
 
 Array = np.ndarray
 SYSTEM_DIR = Path(str(files("collocate.conf"))) / "system"
@@ -104,7 +105,7 @@ def test_pd_plus_lyapunov_function_never_increases_and_matches_its_dissipation()
         integral, _, _ = window_integral(r, diss, i)
         assert abs((V[sel[-1]] - V[sel[0]]) + integral) <= 1e-7 * integral
     # V is the shaped potential of gains.shaped_potential plus the kinetic energy
-    from collocate.gains import shaped_potential
+    from collocate.control.certificate import shaped_potential
 
     k = len(r.t) // 3
     tg = report.schedule.targets[r.target_index[k]]

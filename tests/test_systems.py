@@ -12,10 +12,10 @@ import pytest
 import sympy as sp
 from omegaconf import OmegaConf
 
-from collocate.expressions import expression_text, parse_expression, symbol
-from collocate.system import ModelError, System
-from collocate.systems import build_system, factories
-from collocate.systems.builtin import pcc_actuation_matrix, pcc_tendon_lengths
+from collocate.core.expressions import expression_text, parse_expression, symbol
+from collocate.core.system import ModelError, System
+from collocate.models.registry import build_system, factories
+from collocate.models.builtin import pcc_actuation_matrix, pcc_tendon_lengths
 
 SYSTEM_DIR = Path(str(files("collocate.conf"))) / "system"
 SHIPPED = {

@@ -1,7 +1,7 @@
 # Example 1 (Cartesian forces on a robot): planar three-link arm (n = 3, relative joint angles q1..q3)
 # moving in a vertical plane, with m = 2 forces of constant world-frame direction d_i and magnitude u_i
 # applied at points p_i(q) of the links: A_i(q) = J_{p_i}(q)^T d_i and g_i(q) = d_i^T p_i(q).
-# Dynamics (factory `cartesian_forces`, pipeline/systems/builtin.py): uniform rods, gravity along -y.
+# Dynamics (factory `cartesian_forces`, pipeline/collocate/models/builtin.py): uniform rods, gravity along -y.
 name: cartesian_forces
 factory: cartesian_forces
 description: planar 3-link arm, horizontal force at the elbow-2 tip and vertical force at the end effector (Example 1); underactuated

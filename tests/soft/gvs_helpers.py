@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from collocate.soft.factory import build_rod
-from collocate.systems import build_system
+from collocate.models.registry import build_system
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
 

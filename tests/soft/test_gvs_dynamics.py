@@ -8,8 +8,8 @@ import pytest
 from gvs_helpers import build_system, rod_cfg, tendon
 from scipy.integrate import simpson, solve_ivp
 
-from collocate.integrate import integrate
-from collocate.system import Dynamics, System
+from collocate.sim.open_loop import integrate
+from collocate.core.system import Dynamics, System
 
 
 def _energy(s, q, qd):

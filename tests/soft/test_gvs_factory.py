@@ -8,7 +8,7 @@ from gvs_helpers import CONF, build_system, load_conf, rod_cfg
 from collocate.soft.bases import BasisContext, build_blocks
 from collocate.soft.expressions import expression_function, parse_expression
 from collocate.soft.factory import build_segments
-from collocate.system import ModelError
+from collocate.core.system import ModelError
 
 SHIPPED = {"soft_arm": (15, 8), "uniform_rod": (10, 3), "pcc_soft": (6, 3), "fluidic_rod": (7, 3)}
 

@@ -5,7 +5,7 @@ import pytest
 from gvs_helpers import build_rod, build_system, load_conf, random_q, rod_cfg, tendon
 
 from collocate.soft import kernel
-from collocate.system import ModelError
+from collocate.core.system import ModelError
 
 
 @pytest.mark.parametrize("name", ["soft_arm", "uniform_rod", "fluidic_rod", "no_actuator"])

@@ -9,7 +9,7 @@ from gvs_helpers import build_system, rod_cfg, tendon
 from scipy.integrate import quad
 
 from collocate.soft.statics import StaticsError, equilibrium, inverse_equilibrium
-from collocate.system import System
+from collocate.core.system import System
 
 E, RHO, R, L = 1.0e6, 1000.0, 0.01, 0.4
 EI, EA = E * np.pi * R**4 / 4, E * np.pi * R**2

@@ -1,0 +1,1 @@
+"""The artifacts layer of collocate (see "Architecture" in README.md)."""

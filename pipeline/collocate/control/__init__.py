@@ -1,0 +1,1 @@
+"""The control layer of collocate (see "Architecture" in README.md)."""

@@ -1,0 +1,1 @@
+"""The core layer of collocate (see "Architecture" in README.md)."""

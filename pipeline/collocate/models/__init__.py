@@ -1,0 +1,1 @@
+"""The models layer of collocate (see "Architecture" in README.md)."""

@@ -1,0 +1,273 @@
+"""Analytic systems written in YAML (factory ``yaml``): no Python needed to add a model.
+
+A system file of the hydra group ``system/`` reads, for example::
+
+    name: satellite
+    description: planar satellite with normal and tangential thrust (Example 2)
+    coordinates: [r, phi]
+    parameters: {m: 100.0, mu: 3.986e14}
+    kinetic_energy: "m/2*(r_dot**2 + r**2*phi_dot**2)"    # or mass_matrix: [[...], [...]]
+    potential_energy: "-mu*m/r"
+    dissipation: "0"                                       # Rayleigh function, or damping_matrix
+    actuation_matrix: [["1", "0"], ["0", "r"]]            # n rows (coordinates) by m columns (inputs)
+    domain: {r: [6.6e6, 5.0e7], phi: [-3.1416, 3.1416]}
+    reference: {r: 4.2164e7, phi: 0.0}
+
+Every expression goes through the whitelist parser (:mod:`collocate.core.expressions`); velocities are
+``<coordinate>_dot`` and may appear only in ``kinetic_energy`` and ``dissipation``. Optional keys:
+``theta_u`` (n − m expressions, the unactuated coordinates of Thm. 2), ``actuation_coordinates``
+(m expressions of g(q) when known; the check stage still verifies J_g = Aᵀ), ``description``,
+``source`` (the file, for error messages). Without ``kinetic_energy``/``mass_matrix`` the model has
+only A(q) (``dynamics`` is None), which is all check and synthesis need.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import sympy as sp
+
+from collocate.core.expressions import RESERVED_NAMES, ExpressionError, parse_expression, parse_number, symbol
+from collocate.models.lagrangian import check_mass_matrix, mass_matrix_from_kinetic_energy, system_from_model
+from collocate.core.settings import to_plain
+from collocate.core.system import ModelError, SymbolicModel, System
+from collocate.models.registry import register
+
+#: Keys a YAML system may have (others are rejected, to catch typos such as ``potential``).
+YAML_KEYS: frozenset[str] = frozenset(
+    {
+        "name", "description", "source", "factory", "coordinates", "parameters", "kinetic_energy",
+        "mass_matrix", "potential_energy", "dissipation", "damping_matrix", "actuation_matrix", "domain",
+        "reference", "theta_u", "actuation_coordinates",
+    }
+)
+
+
+def config_origin(cfg: Mapping[str, Any]) -> str:
+    """Label for error messages: the ``source`` file when given, else ``system <name>``."""
+    source = cfg.get("source")
+    return str(source) if source else f"system {cfg.get('name', '?')!r}"
+
+
+def _expr(text: Any, names: Mapping[str, sp.Symbol], where: str) -> sp.Expr:
+    try:
+        return parse_expression(text, names, where)
+    except ExpressionError as exc:
+        raise ModelError(str(exc)) from None
+
+
+def _number(text: Any, where: str) -> float:
+    try:
+        return parse_number(text, where)
+    except ExpressionError as exc:
+        raise ModelError(str(exc)) from None
+
+
+def _matrix(rows: Any, shape: tuple[int | None, int | None], names: Mapping[str, sp.Symbol], where: str) -> sp.Matrix:
+    """Matrix of expressions from a list of rows; ``None`` in ``shape`` means "any, at least 1"."""
+    n_rows, n_cols = shape
+    if not isinstance(rows, (list, tuple)) or any(not isinstance(r, (list, tuple)) for r in rows):
+        raise ModelError(f"{where}: expected a list of rows (a list of lists of expressions)")
+    if n_rows is not None and len(rows) != n_rows:
+        raise ModelError(f"{where}: has {len(rows)} rows, expected {n_rows} (one per coordinate)")
+    widths = {len(r) for r in rows}
+    if len(widths) > 1:
+        raise ModelError(f"{where}: ragged rows (lengths {[len(r) for r in rows]}); every row needs the same length")
+    width = widths.pop() if widths else 0
+    if n_cols is not None and width != n_cols:
+        raise ModelError(f"{where}: rows have {width} entries, expected {n_cols}")
+    if width == 0:
+        raise ModelError(f"{where}: has no columns (m = 0); a system needs at least one input")
+    return sp.Matrix(
+        [[_expr(entry, names, f"{where}[{i}][{j}]") for j, entry in enumerate(row)] for i, row in enumerate(rows)]
+    )
+
+
+def _names(coordinates: Sequence[str], parameters: Sequence[str], where: str) -> None:
+    """Reject invalid, reserved or colliding names."""
+    seen: dict[str, str] = {}
+    for kind, items in (("coordinate", coordinates), ("parameter", parameters)):
+        for ident in items:
+            if not isinstance(ident, str) or not ident.isidentifier() or ident.startswith("_"):
+                raise ModelError(f"{where}: {kind} name {ident!r} is not a valid identifier (letters, digits, _)")
+            if ident in RESERVED_NAMES:
+                raise ModelError(f"{where}: {kind} name {ident!r} is reserved (a function or constant); rename it")
+            if ident in seen:
+                raise ModelError(f"{where}: {kind} name {ident!r} collides with the {seen[ident]} of the same name")
+            seen[ident] = kind
+    for c in coordinates:
+        if f"{c}_dot" in seen:
+            raise ModelError(f"{where}: {seen[f'{c}_dot']} name '{c}_dot' collides with the velocity of {c!r}")
+
+
+def _same_coordinates(mapping: Mapping[str, Any], coordinates: Sequence[str], field: str, where: str) -> None:
+    """``mapping`` must name exactly the coordinates (ModelError naming the unknown or missing ones)."""
+    unknown = [k for k in mapping if k not in coordinates]
+    if unknown:
+        raise ModelError(f"{where}: {field} names unknown coordinate(s) {unknown} (coordinates: {list(coordinates)})")
+    missing = [c for c in coordinates if c not in mapping]
+    if missing:
+        raise ModelError(f"{where}: {field} misses coordinate(s) {missing}")
+
+
+def parse_bounds(
+    domain: Any, reference: Any, coordinates: Sequence[str], where: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """Domain (n, 2) and reference (n,) from ``{coordinate: [lo, hi]}`` and ``{coordinate: value}``.
+
+    Values may be numbers or numeric expressions (``"pi/2"``). A missing ``reference`` defaults to the
+    centre of the domain.
+
+    Raises
+    ------
+    ModelError
+        Unknown or missing coordinates, lower ≥ upper, non-finite bounds, reference outside the domain.
+    """
+    n = len(coordinates)
+    if not isinstance(domain, Mapping):
+        raise ModelError(f"{where}: domain must map each coordinate to [lower, upper]")
+    _same_coordinates(domain, coordinates, "domain", where)
+    bounds = np.empty((n, 2))
+    for i, c in enumerate(coordinates):
+        pair = domain[c]
+        if not isinstance(pair, (list, tuple)) or len(pair) != 2:
+            raise ModelError(f"{where}: domain.{c} must be [lower, upper], got {pair!r}")
+        lo, hi = (_number(v, f"{where}: domain.{c}[{k}]") for k, v in enumerate(pair))
+        if not lo < hi:
+            raise ModelError(f"{where}: domain.{c} has lower bound {lo} ≥ upper bound {hi}")
+        bounds[i] = lo, hi
+    if reference is None:
+        return bounds, bounds.mean(axis=1)
+    if not isinstance(reference, Mapping):
+        raise ModelError(f"{where}: reference must map each coordinate to a value")
+    _same_coordinates(reference, coordinates, "reference", where)
+    ref = np.array([_number(reference[c], f"{where}: reference.{c}") for c in coordinates])
+    for i, c in enumerate(coordinates):
+        if not bounds[i, 0] <= ref[i] <= bounds[i, 1]:
+            raise ModelError(
+                f"{where}: reference {c} = {ref[i]} is outside the domain [{bounds[i, 0]}, {bounds[i, 1]}]"
+            )
+    return bounds, ref
+
+
+def check_actuation_at_reference(system: System, where: str) -> None:
+    """Raise ModelError if A(q*) is not finite (e.g. a division by zero at the reference)."""
+    with np.errstate(all="ignore"):  # a division by zero is reported below, not as a warning
+        A = system.actuation_matrix(system.reference)
+    if not np.all(np.isfinite(A)):
+        raise ModelError(f"{where}: actuation_matrix is not finite at the reference q* = {system.reference}")
+
+
+@register("yaml")
+def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] | None = None) -> System:
+    """Build the :class:`System` of a YAML-described analytic model (see the module docstring).
+
+    Parameters
+    ----------
+    system_cfg : mapping (dict or omegaconf DictConfig)
+        Keys read: ``name`` (required), ``description``, ``source``, ``coordinates`` (required),
+        ``parameters``, ``kinetic_energy`` | ``mass_matrix``, ``potential_energy``, ``dissipation`` |
+        ``damping_matrix``, ``actuation_matrix`` (required), ``domain`` (required), ``reference``,
+        ``theta_u``, ``actuation_coordinates``; ``factory`` is ignored.
+    actuation_cfg : mapping or None
+        Unused (analytic models carry their actuation in ``actuation_matrix``).
+
+    Raises
+    ------
+    ModelError
+        Unknown keys, malformed expressions, shapes, names, domain or reference, or a mass matrix that
+        is not symmetric positive definite at the reference; messages name file and field.
+    """
+    cfg = to_plain(system_cfg)
+    if not isinstance(cfg, Mapping):
+        raise ModelError(f"system config must be a mapping, got {type(cfg).__name__}")
+    where = config_origin(cfg)
+    unknown = sorted(k for k in cfg if k not in YAML_KEYS and not str(k).startswith("_"))
+    if unknown:
+        raise ModelError(f"{where}: unknown key(s) {unknown}; allowed: {', '.join(sorted(YAML_KEYS))}")
+    name = cfg.get("name")
+    if not name or not isinstance(name, str):
+        raise ModelError(f"{where}: 'name' is required")
+    for key in ("coordinates", "actuation_matrix", "domain"):
+        if cfg.get(key) is None:
+            raise ModelError(f"{where}: {key!r} is required")
+
+    coordinates = cfg["coordinates"]
+    if isinstance(coordinates, str) or not isinstance(coordinates, (list, tuple)) or not coordinates:
+        raise ModelError(f"{where}: coordinates must be a non-empty list of names")
+    coordinates = list(coordinates)
+    raw_params = cfg.get("parameters") or {}
+    if not isinstance(raw_params, Mapping):
+        raise ModelError(f"{where}: parameters must map names to numbers")
+    _names(coordinates, list(raw_params), where)
+    n = len(coordinates)
+
+    q = tuple(symbol(c) for c in coordinates)
+    qdot = tuple(symbol(f"{c}_dot") for c in coordinates)
+    params = {p: symbol(p) for p in raw_params}
+    values = {params[p]: _number(v, f"{where}: parameters.{p}") for p, v in raw_params.items()}
+    names_q = {**dict(zip(coordinates, q)), **params}
+    names_qdot = {**names_q, **{s.name: s for s in qdot}}
+
+    A = _matrix(cfg["actuation_matrix"], (n, None), names_q, f"{where}: actuation_matrix")
+    m = A.shape[1]
+
+    if cfg.get("kinetic_energy") is not None and cfg.get("mass_matrix") is not None:
+        raise ModelError(f"{where}: give either kinetic_energy or mass_matrix, not both")
+    M = None
+    if cfg.get("kinetic_energy") is not None:
+        T = _expr(cfg["kinetic_energy"], names_qdot, f"{where}: kinetic_energy")
+        M = mass_matrix_from_kinetic_energy(T, qdot, f"{where}: kinetic_energy")
+    elif cfg.get("mass_matrix") is not None:
+        M = _matrix(cfg["mass_matrix"], (n, n), names_q, f"{where}: mass_matrix")
+
+    U = None
+    if cfg.get("potential_energy") is not None:
+        U = _expr(cfg["potential_energy"], names_q, f"{where}: potential_energy")
+
+    if cfg.get("dissipation") is not None and cfg.get("damping_matrix") is not None:
+        raise ModelError(f"{where}: give either dissipation or damping_matrix, not both")
+    F = None
+    if cfg.get("dissipation") is not None:
+        F = _expr(cfg["dissipation"], names_qdot, f"{where}: dissipation")
+    elif cfg.get("damping_matrix") is not None:
+        D = _matrix(cfg["damping_matrix"], (n, n), names_q, f"{where}: damping_matrix")
+        if not (D - D.T).is_zero_matrix:
+            raise ModelError(f"{where}: damping_matrix must be symmetric")
+        qd = sp.Matrix(qdot)
+        F = sp.expand((qd.T * D * qd)[0, 0] / 2)
+
+    y = None
+    if cfg.get("actuation_coordinates") is not None:
+        y = _column(cfg["actuation_coordinates"], m, names_q, f"{where}: actuation_coordinates", "m (inputs)")
+    theta_u = None
+    if cfg.get("theta_u") is not None:
+        if m >= n:
+            raise ModelError(f"{where}: theta_u is only meaningful for underactuated systems (m < n); here m = {m}, n = {n}")
+        theta_u = _column(cfg["theta_u"], n - m, names_q, f"{where}: theta_u", "n − m")
+
+    domain, reference = parse_bounds(cfg["domain"], cfg.get("reference"), coordinates, where)
+    model = SymbolicModel(q=q, qdot=qdot, parameters=values, A=A, M=M, U=U, F=F)
+    system = system_from_model(
+        model,
+        name=name,
+        description=str(cfg.get("description") or ""),
+        coordinates=coordinates,
+        domain=domain,
+        reference=reference,
+        actuation_coordinates=y,
+        theta_u=theta_u,
+        where=where,
+    )
+    check_actuation_at_reference(system, where)
+    check_mass_matrix(system, where)
+    return system
+
+
+def _column(items: Any, length: int, names: Mapping[str, sp.Symbol], where: str, what: str) -> sp.Matrix:
+    if isinstance(items, str) or not isinstance(items, (list, tuple)):
+        raise ModelError(f"{where}: expected a list of {length} expressions")
+    if len(items) != length:
+        raise ModelError(f"{where}: has {len(items)} entries, expected {length} = {what}")
+    return sp.Matrix([_expr(e, names, f"{where}[{i}]") for i, e in enumerate(items)])

@@ -1,0 +1,1 @@
+"""The report layer of collocate (see "Architecture" in README.md)."""

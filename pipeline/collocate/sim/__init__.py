@@ -1,0 +1,1 @@
+"""The sim layer of collocate (see "Architecture" in README.md)."""

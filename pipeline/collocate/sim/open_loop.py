@@ -1,0 +1,125 @@
+"""Open-loop integration of M(q) q̈ + bias(q, q̇) = A(q) u(t, q, q̇) (eq. (1)) for any `System`.
+
+A thin front end of the one simulator, :func:`collocate.sim.simulation.simulate` (implicit BDF/Radau driven
+step by step, finite-difference Jacobian, stop on NaN or an invalid state): the input function becomes a
+controller without integral state, the schedule a single dummy target. Use it for validation runs and
+benchmarks where the inputs are given as a function rather than by a regulator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from collocate.control.contract import Measurement, Schedule, Target
+from collocate.sim.simulation import simulate
+from collocate.core.system import ModelError, System
+
+Array = np.ndarray
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Result of :func:`integrate`.
+
+    Attributes
+    ----------
+    t : (k,) array
+        Output times (s): the uniform grid of ``t_eval`` (or of ``output_dt``), up to where the run stopped.
+    q, qdot : (k, n) arrays
+        Configuration and velocity at ``t``.
+    status : str
+        ``"success"`` (reached t_end), ``"nan"`` (non-finite state, dynamics or input: stopped at the last
+        finite step), ``"invalid"`` (``System.extras["valid"]`` rejected the state) or ``"failed"``.
+    message : str
+    steps, nfev, njev, nlu : int
+        Accepted steps, right-hand-side evaluations by the solver, Jacobian evaluations, LU decompositions.
+    jac_fev : int
+        Right-hand-side evaluations spent on finite-difference Jacobians.
+    wall_time : float
+        Seconds.
+    """
+
+    t: Array
+    q: Array
+    qdot: Array
+    status: str
+    message: str
+    steps: int
+    nfev: int
+    njev: int
+    nlu: int
+    jac_fev: int
+    wall_time: float
+
+
+@dataclass(frozen=True)
+class _InputFunction:
+    """A controller whose input is a given function u(t, q, q̇) and that has no integral state."""
+
+    u_fn: Callable[[float, Array, Array], Array]
+    name: str = "input_function"
+    n_z: int = 0
+
+    def __call__(self, meas: Measurement, z: Array) -> tuple[Array, Array]:
+        return np.asarray(self.u_fn(meas.t, meas.q, meas.qdot), dtype=float), np.zeros(0)
+
+
+def integrate(
+    system: System,
+    u_fn: Callable[[float, Array, Array], Array],
+    q0: Array,
+    qdot0: Array,
+    t_span: tuple[float, float],
+    method: str = "BDF",
+    rtol: float = 1e-6,
+    atol: float = 1e-8,
+    max_step: float = np.inf,
+    t_eval: Array | None = None,
+    output_dt: float | None = None,
+) -> Trajectory:
+    """Integrate the equations of motion of ``system`` under inputs ``u_fn(t, q, q̇) -> (m,)``.
+
+    Parameters
+    ----------
+    system : System
+        Needs ``dynamics``.
+    u_fn : callable
+        Inputs at (t, q, q̇) (feedback allowed); called inside the right-hand side.
+    q0, qdot0 : (n,) arrays
+        Initial state.
+    t_span : (0, t_end)
+        The simulator starts at t = 0.
+    method : {"BDF", "Radau"}
+    rtol, atol, max_step : solver tolerances and largest step (s).
+    t_eval : (k,) array or None
+        Uniform output times from 0 to t_end (as ``numpy.linspace(0, t_end, k)``).
+    output_dt : float or None
+        Output spacing when ``t_eval`` is None (default t_end / 100).
+
+    Returns
+    -------
+    Trajectory
+    """
+    t0, t_end = float(t_span[0]), float(t_span[1])
+    if t0 != 0.0:
+        raise ModelError(f"integrate starts at t = 0, got t_span = {t_span}")
+    if t_eval is not None:
+        te = np.asarray(t_eval, dtype=float)
+        dt = float(te[1] - te[0]) if te.size > 1 else t_end
+        if te[0] != 0.0 or not np.allclose(np.diff(te), dt, rtol=1e-9, atol=0.0) or not np.isclose(te[-1], t_end):
+            raise ModelError("t_eval must be a uniform grid from 0 to t_end")
+        output_dt = dt
+    m = system.m
+    n = system.n
+    target = Target(0.0, np.zeros(m), np.zeros(max(n - m, 0)), np.asarray(q0, dtype=float), np.zeros(m))
+    res = simulate(
+        system, _InputFunction(u_fn), Schedule((target,)), "closed_form", lambda q: np.zeros(m), q0, qdot0, t_end,
+        {"method": method, "rtol": rtol, "atol": atol, "max_step": None if np.isinf(max_step) else max_step,
+         "output_dt": output_dt or t_end / 100.0},
+        progress=False,
+    )
+    return Trajectory(res.t, res.q, res.qdot, res.status, res.message, res.steps, res.nfev, res.njev, res.nlu,
+                      res.jac_fev, res.wall_time)

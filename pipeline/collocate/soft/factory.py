@@ -1,0 +1,181 @@
+"""Factory ``gvs``: a `System` from a hydra ``system`` config (+ optional ``actuation`` config).
+
+Config keys (``system`` group)
+------------------------------
+factory: gvs
+name, description : str
+material : {density, young, poisson, viscosity}     defaults for all segments (kg/m³, Pa, -, Pa·s)
+segments : list of {length, radius: r | [r_base, r_tip], gauss_points, + any material key to override}
+base : {position: [x, y, z], rpy_deg: [roll, pitch, yaw]}   pose of the base frame (extrinsic xyz Euler)
+gravity : [gx, gy, gz]                                      m/s², world frame
+strain : list of basis blocks (`collocate.soft.bases`), or {map: pcc} for the nonlinear PCC map
+actuators : list of actuators (`collocate.soft.routing.build_actuator`): the inputs by default
+basis_actuators : list of actuators used by ``kind: actuation`` blocks (default: ``actuators``)
+actuator_points : Gauss points per actuator-span piece (default: the segment's gauss_points)
+backend : auto | numpy | numba       evaluation of dynamics (auto: compiled kernel when numba is importable)
+domain : {angle: rad, strain: -} or {bounds: [[lo, hi], ...]}   sampling box (see `_domain`)
+reference : list of n values or null    q* (default 0, the stress-free configuration); y(q*) = 0
+
+``actuation`` group: ``{name, actuators: [...]}`` replaces the system's input actuators, leaving the rod
+(and its strain basis) unchanged: ``system=soft_arm actuation=helical_pair``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from collocate.soft.bases import BasisContext, LinearBasis, build_blocks
+from collocate.soft.geometry import Segment
+from collocate.soft.pcc import PCCMap
+from collocate.soft.rod import Rod
+from collocate.soft.routing import build_actuator
+from collocate.core.system import ModelError, System
+from collocate.models.registry import register
+
+_MATERIAL = ("density", "young", "poisson", "viscosity")
+
+
+def _plain(cfg: Any) -> Any:
+    """Resolved plain containers from OmegaConf nodes (or the input unchanged)."""
+    try:
+        from omegaconf import DictConfig, ListConfig, OmegaConf
+    except ImportError:  # pragma: no cover - omegaconf is a dependency
+        return cfg
+    if isinstance(cfg, (DictConfig, ListConfig)):
+        return OmegaConf.to_container(cfg, resolve=True)
+    return cfg
+
+
+def build_segments(cfg: Mapping[str, Any]) -> tuple[Segment, ...]:
+    """Segments in series from ``material`` defaults and the ``segments`` list."""
+    mat = dict(cfg.get("material", {}))
+    segs, x0 = [], 0.0
+    for i, s in enumerate(cfg.get("segments", [])):
+        spec = {**mat, **s}
+        missing = [k for k in ("length", "radius", *_MATERIAL) if k not in spec]
+        if missing:
+            raise ModelError(f"segment {i}: missing {', '.join(missing)}")
+        r = spec["radius"]
+        r0, r1 = (float(r[0]), float(r[1])) if isinstance(r, (list, tuple)) else (float(r), float(r))
+        segs.append(
+            Segment(
+                x0,
+                float(spec["length"]),
+                r0,
+                r1,
+                float(spec["density"]),
+                float(spec["young"]),
+                float(spec["poisson"]),
+                float(spec["viscosity"]),
+                int(spec.get("gauss_points", 8)),
+            )
+        )
+        x0 += float(spec["length"])
+    if not segs:
+        raise ModelError("a gvs system needs at least one segment")
+    return tuple(segs)
+
+
+def build_rod(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] | None = None) -> Rod:
+    """The `Rod` described by the configs (see module docstring)."""
+    cfg = _plain(system_cfg)
+    act_cfg = _plain(actuation_cfg) or {}
+    segments = build_segments(cfg)
+    L = segments[-1].end
+    own = [build_actuator(a, L, i) for i, a in enumerate(cfg.get("actuators", []) or [])]
+    basis_specs = cfg.get("basis_actuators")
+    basis_acts = own if basis_specs is None else [build_actuator(a, L, i) for i, a in enumerate(basis_specs)]
+    inputs = own
+    if act_cfg.get("actuators") is not None:
+        inputs = [build_actuator(a, L, i) for i, a in enumerate(act_cfg["actuators"])]
+    strain = cfg.get("strain")
+    if isinstance(strain, Mapping) and strain.get("map") == "pcc":
+        smap = PCCMap(segments)
+    elif isinstance(strain, list) and strain:
+        smap = LinearBasis(build_blocks(strain, BasisContext(segments, L, tuple(basis_acts))))
+    else:
+        raise ModelError("strain must be a list of basis blocks or {map: pcc}")
+    base = cfg.get("base", {}) or {}
+    R = Rotation.from_euler("xyz", base.get("rpy_deg", [0.0, 0.0, 0.0]), degrees=True).as_matrix()
+    return Rod(
+        segments,
+        smap,
+        inputs,
+        gravity=cfg.get("gravity", [0.0, 0.0, -9.81]),
+        base_rotation=R,
+        base_position=np.asarray(base.get("position", [0.0, 0.0, 0.0]), dtype=float),
+        actuator_points=cfg.get("actuator_points"),
+        backend=str(cfg.get("backend", "auto")),
+        reference=cfg.get("reference"),
+    )
+
+
+def _domain(rod: Rod, spec: Mapping[str, Any]) -> np.ndarray:
+    """Sampling box of q.
+
+    ``bounds`` given: used as is. Otherwise a symmetric box whose half-width for coordinate j is the
+    largest value at which q_j alone (a) bends the rod by at most ``angle`` rad in total,
+    ∫ |k(X)| dX ≤ angle with k the angular part of column j of J_φ(q*), and (b) strains it linearly by at
+    most ``strain`` anywhere. PCC: κ_i ∈ ±angle, φ_i ∈ [−π, π], δL_i ∈ ±strain ℓ_i.
+    """
+    if spec.get("bounds") is not None:
+        b = np.asarray(spec["bounds"], dtype=float)
+        if b.shape != (rod.n, 2) or np.any(b[:, 0] >= b[:, 1]):
+            raise ModelError(f"domain.bounds must be {rod.n} pairs [lo, hi] with lo < hi")
+        return b
+    angle = float(spec.get("angle", np.pi / 4))
+    strain = float(spec.get("strain", 0.05))
+    if isinstance(rod.strain, PCCMap):
+        half = []
+        for s in rod.segments:
+            half += [angle, np.pi, strain * s.length]
+        half = np.array(half)
+    else:
+        # a fine midpoint grid, not the Gauss points (a column may vanish at all of them, e.g. P1 at one)
+        k = 400
+        X = (np.arange(k) + 0.5) * rod.L / k
+        Phi = rod.strain.basis(X)  # type: ignore[attr-defined]
+        ang = (rod.L / k) * np.sum(np.linalg.norm(Phi[:, :3, :], axis=1), axis=0)
+        lin = np.max(np.linalg.norm(Phi[:, 3:, :], axis=1), axis=0)
+        with np.errstate(divide="ignore"):
+            half = np.minimum(np.where(ang > 0, angle / ang, np.inf), np.where(lin > 0, strain / lin, np.inf))
+        if not np.all(np.isfinite(half)):
+            raise ModelError("a strain column is identically zero: cannot size the domain")
+    return np.stack([-half, half], 1)
+
+
+@register("gvs")
+def gvs_factory(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] | None = None) -> System:
+    """Build the GVS `System` (soft rods; see module docstring for the config keys)."""
+    cfg = _plain(system_cfg)
+    rod = build_rod(cfg, actuation_cfg)
+    name = str(cfg.get("name", "gvs"))
+    act_name = (_plain(actuation_cfg) or {}).get("name")
+    desc = str(cfg.get("description", "GVS Cosserat rod with thread-like actuators"))
+    if act_name:
+        desc += f" (actuation: {act_name})"
+    return System(
+        name=name,
+        description=desc,
+        coordinates=rod.strain.labels,
+        n_inputs=rod.m,
+        domain=_domain(rod, cfg.get("domain", {}) or {}),
+        reference=np.array(rod.reference),
+        actuation_matrix=rod.actuation_matrix,
+        dynamics=rod.dynamics,
+        potential=rod.potential,
+        potential_gradient=rod.potential_gradient,
+        damping_matrix=rod.damping_matrix,
+        actuation_coordinates=rod.actuation_coordinates,
+        symbolic=None,
+        extras={
+            "tip_pose": rod.tip_pose,
+            "backbone": rod.backbone,
+            "poses": rod.poses,
+            "actuator_lengths": rod.actuator_lengths,
+            "rod": lambda: rod,
+        },
+    )

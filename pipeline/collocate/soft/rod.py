@@ -1,0 +1,520 @@
+"""Geometric variable strain (GVS) Cosserat rod: kinematics, dynamics and thread-like actuation.
+
+Conventions
+-----------
+- Abscissa X ∈ [0, L] over one or more segments in series; pose g(X) = [R p; 0 1] of the cross-section.
+- Strain ξ = (k; ν) ∈ R⁶, angular part first, g' = g ξ̂; straight unstretched rod along the local x axis:
+  ξ* = (0, 0, 0, 1, 0, 0) (the paper prints (0 0 1 0 0 0); with angular-first ordering that would be a
+  curvature, so we read it as "unit stretch along the rod axis" and put the axis on x).
+- Twist η = (ω; v) with ġ = g η̂; body Jacobian η(X) = J(X, q) q̇; fixed base, J(0) = 0, base pose g_0.
+
+Discretization
+--------------
+The rod is split into elements at segment ends and at the jumps declared by the strain basis (actuator span
+ends of the Σ⁻¹Φ_a basis); each element carries Gauss–Legendre points. Nodes are the element ends and the
+Gauss points; between consecutive nodes X_k, X_{k+1} = X_k + h the 4th-order Magnus (Zanna) step is
+
+    Z_{1,2} = X_k + h(1/2 ∓ √3/6),  Ω = h/2 (ξ_1 + ξ_2) + √3 h²/12 ad_{ξ_1} ξ_2,  g_{k+1} = g_k exp(Ω̂),
+    Ψ = ∂Ω/∂q = h/2 (J_1 + J_2) + √3 h²/12 (ad_{ξ_1} J_2 − ad_{ξ_2} J_1),
+    J_{k+1} = Ad_{exp Ω̂}⁻¹ (J_k + T_Ω Ψ).
+
+The recursion is evaluated in the spatial (base) frame, where it is a sum: S_k = Ad_{g_k} J_k satisfies
+S_{k+1} = S_k + Ad_{g_k} T_{Ω_k} Ψ_k, so S is a cumulative sum over intervals and only the poses g_k need a
+sequential product. The same holds for the time derivative (Coriolis term):
+
+    (J̇ q̇)_k = Ad_{g_k}⁻¹ Σ_{j<k} Ad_{g_j} [ad_{η_j} T_j Ω̇_j + (dT_j[Ω̇_j]) Ω̇_j + T_j Ψ̇_j q̇],
+
+with Ω̇ = Ψ q̇, Ψ̇ q̇ = h/2 (J̇_1 + J̇_2) q̇ + √3 h²/12 (ad_{ξ̇_1} ξ̇_2 − ad_{ξ̇_2} ξ̇_1 + ad_{ξ_1} J̇_2 q̇
+− ad_{ξ_2} J̇_1 q̇) and the directional derivative of the tangent operator by the complex step (exact to
+round-off since T's closed form is analytic in Ω).
+
+Dynamics (integrals by the Gauss points, weights w)
+--------------------------------------------------
+M = ∫ Jᵀ M_s J dX;  c = ∫ Jᵀ (M_s J̇ q̇ − ad_ηᵀ M_s η) dX;  τ_g = ∫ Jᵀ M_s Ad_g⁻¹ (0; g_vec) dX;
+U_g = −∫ ρ A g_vecᵀ p dX;  U_K = ½ ∫ (ξ − ξ*)ᵀ Σ (ξ − ξ*) dX (= ½ qᵀ K q, K = ∫ Φᵀ Σ Φ for linear bases);
+F = ½ q̇ᵀ D q̇ with D = ∫ J_φᵀ Υ J_φ dX;  M q̈ + c + ∂U/∂q + D q̇ = A(q) u.
+Thread-like actuation (A, y) uses its own Gauss points on each actuator's span (see `collocate.soft.routing`).
+
+Backends: for linear bases `Rod.dynamics` runs the compiled kernel of `collocate.soft.kernel` when numba is
+importable (same formulas, explicit loops; ~5x faster); `Rod.dynamics_numpy` is the vectorized reference
+and the only path for nonlinear maps. Every other method is numpy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from collocate.soft.bases import StrainMap
+from collocate.soft.geometry import XI_STAR, Segment, section_field, segment_of
+from collocate.soft.lie import Ad, Ad_inv, ad, ad_vec, coad_vec, exp_se3, skew, tangent_apply, tangent_se3
+from collocate.soft.routing import wrench_and_length
+from collocate.core.system import Dynamics, ModelError
+
+Array = np.ndarray
+_C4 = np.sqrt(3.0) / 12.0
+_ZANNA = np.array([0.5 - np.sqrt(3.0) / 6.0, 0.5 + np.sqrt(3.0) / 6.0])
+_CSTEP = 1e-30  # complex-step size for dT[Ω̇]Ω̇
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """Kinematic quantities at the rod's nodes for one (q, q̇).
+
+    Attributes
+    ----------
+    g : (N+1, 4, 4)
+        Node poses (base frame), node 0 at X = 0.
+    J : (G, 6, n)
+        Body Jacobians at the Gauss points.
+    eta : (G, 6) or None
+        Body twists J q̇ at the Gauss points.
+    Jdot_qdot : (G, 6) or None
+        J̇ q̇ at the Gauss points.
+    J_tip : (6, n)
+        Body Jacobian at X = L.
+    """
+
+    g: Array
+    J: Array
+    eta: Array | None
+    Jdot_qdot: Array | None
+    J_tip: Array
+
+
+def _frozen(a: Array) -> Array:
+    a = np.ascontiguousarray(a)
+    a.setflags(write=False)
+    return a
+
+
+class Rod:
+    """A GVS rod with thread-like actuators (state never changes after construction).
+
+    Parameters
+    ----------
+    segments : sequence of Segment
+        In series, contiguous from X = 0.
+    strain : StrainMap
+        Linear basis (`LinearBasis`) or nonlinear map (e.g. `collocate.soft.pcc.PCCMap`).
+    actuators : sequence of Actuator
+        Inputs, in the order of the columns of A.
+    gravity : (3,) array
+        g_vec in the base frame (m/s²).
+    base_rotation, base_position : (3, 3), (3,) arrays
+        Pose g_0 of the base frame w.r.t. the world frame.
+    actuator_points : int or None
+        Gauss points per element piece of each actuator span (default: the segment's gauss_points).
+    reference : (n,) array or None
+        q* where the actuation coordinates vanish, y(q*) = 0 (default: the stress-free q = 0).
+    backend : {"auto", "numpy", "numba"}
+        Evaluation of `dynamics` for linear bases: the compiled kernel of `collocate.soft.kernel`
+        ("auto" uses it when numba is importable) or the vectorized numpy path (always used for
+        nonlinear maps and for every other method).
+    """
+
+    def __init__(
+        self,
+        segments: Sequence[Segment],
+        strain: StrainMap,
+        actuators: Sequence = (),
+        gravity: Sequence[float] = (0.0, 0.0, -9.81),
+        base_rotation: Array | None = None,
+        base_position: Array | None = None,
+        actuator_points: int | None = None,
+        backend: str = "auto",
+        reference: Array | None = None,
+    ) -> None:
+        self.segments = tuple(segments)
+        self.strain = strain
+        self.actuators = tuple(actuators)
+        self.gravity = _frozen(np.asarray(gravity, dtype=float))
+        self.L = self.segments[-1].end
+        x0 = 0.0
+        for s in self.segments:
+            if abs(s.start - x0) > 1e-12 or s.length <= 0:
+                raise ModelError("segments must be contiguous from X = 0 with positive lengths")
+            x0 = s.end
+        g0 = np.eye(4)
+        if base_rotation is not None:
+            g0[:3, :3] = base_rotation
+        if base_position is not None:
+            g0[:3, 3] = base_position
+        self.g0 = _frozen(g0)
+        self.n = strain.n
+        self.m = len(self.actuators)
+        self._build_grid()
+        self._build_actuation(actuator_points)
+        self.reference = _frozen(np.zeros(self.n) if reference is None else np.asarray(reference, dtype=float))
+        if self.reference.shape != (self.n,):
+            raise ModelError(f"reference must have {self.n} components, got {self.reference.shape}")
+        if self.m:  # actuation at q*, the zero of y
+            xi_ref = self._strain("act", self.reference)[0]
+            self.xi_act_ref = _frozen(xi_ref)
+            self.tau_act_ref = _frozen(self._tau(xi_ref))
+            self.nrm_act_ref = _frozen(np.linalg.norm(self.tau_act_ref, axis=1))
+        self._kernel_args = self._resolve_backend(backend)
+        self.backend = "numba" if self._kernel_args is not None else "numpy"
+
+    def _resolve_backend(self, backend: str) -> tuple | None:
+        # Local on purpose (start-up speed, not a cycle): the kernel module imports numba (≈ 0.5 s).
+        from collocate.soft import kernel
+
+        if backend not in ("auto", "numpy", "numba"):
+            raise ModelError(f"backend must be auto, numpy or numba, got {backend!r}")
+        if backend == "numpy" or not self.strain.linear:
+            return None
+        if not kernel.available():
+            if backend == "numba":
+                raise ModelError("backend numba requested but numba is not installed")
+            return None
+        nodes = self.X_nodes.size
+        is_gauss = np.zeros(nodes, dtype=np.bool_)
+        is_gauss[self.gauss_idx] = True
+        w_node = np.zeros(nodes)
+        w_node[self.gauss_idx] = self.w
+        Ms_node = np.zeros((nodes, 6))
+        Ms_node[self.gauss_idx] = self.Ms
+        if self.m:
+            act = (self.Phi_act, self.d_act, self.dp_act, self.W_act, self.sign_act, self.reference, self.tau_act_ref, self.nrm_act_ref)
+        else:
+            z3 = np.zeros((0, 3))
+            act = (np.zeros((0, 6, self.n)), z3, z3, np.zeros((0, 0)), np.zeros(0), self.reference, z3, np.zeros(0))
+        args = (self.Phi1, self.Phi2, self.h, is_gauss, w_node, Ms_node, self.g0, self.gravity, self.K, self.D, self.xi_star, *act)
+        return tuple(np.ascontiguousarray(a) for a in args)
+
+    # ------------------------------------------------------------------ discretization
+    def _build_grid(self) -> None:
+        brk = {0.0, self.L} | {s.end for s in self.segments}
+        brk |= {float(b) for b in self.strain.breakpoints if 0.0 < b < self.L}
+        edges = np.array(sorted(brk))
+        edges = edges[np.concatenate([[True], np.diff(edges) > 1e-12 * self.L])]
+        nodes, gauss_idx, weights = [0.0], [], []
+        for a, b in zip(edges[:-1], edges[1:]):
+            seg = self.segments[int(segment_of(self.segments, np.array([(a + b) / 2]))[0])]
+            x, w = np.polynomial.legendre.leggauss(seg.gauss_points)
+            for xi_, wi in zip(x, w):
+                nodes.append(a + (b - a) * (xi_ + 1) / 2)
+                gauss_idx.append(len(nodes) - 1)
+                weights.append(wi * (b - a) / 2)
+            nodes.append(b)
+        X = np.array(nodes)
+        self.X_nodes = _frozen(X)
+        self.h = _frozen(np.diff(X))
+        self.Z = _frozen(X[:-1, None] + self.h[:, None] * _ZANNA[None, :])  # (I, 2)
+        self.gauss_idx = _frozen(np.array(gauss_idx))
+        self.X_gauss = _frozen(X[self.gauss_idx])
+        self.w = _frozen(np.array(weights))
+        Xg = self.X_gauss
+        self.sigma = _frozen(section_field(self.segments, Xg, "stiffness"))
+        self.Ms = _frozen(section_field(self.segments, Xg, "inertia"))
+        self.ups = _frozen(section_field(self.segments, Xg, "damping"))
+        self.rhoA = _frozen(self.Ms[:, 3])
+        if self.strain.linear:
+            basis = self.strain.basis  # type: ignore[attr-defined]
+            self.Phi1 = _frozen(basis(self.Z[:, 0]))
+            self.Phi2 = _frozen(basis(self.Z[:, 1]))
+            self.PhiG = _frozen(basis(Xg))
+            wS = (self.w[:, None] * self.sigma)[:, :, None] * self.PhiG
+            wU = (self.w[:, None] * self.ups)[:, :, None] * self.PhiG
+            self.K = _frozen(np.einsum("gai,gaj->ij", self.PhiG, wS))
+            self.D = _frozen(np.einsum("gai,gaj->ij", self.PhiG, wU))
+            self.xi_star = _frozen(np.asarray(self.strain.xi_star, dtype=float))  # type: ignore[attr-defined]
+
+    def _build_actuation(self, points: int | None) -> None:
+        Xs, ws, idx = [], [], []
+        seg_edges = sorted({0.0, self.L} | {s.end for s in self.segments})
+        for i, act in enumerate(self.actuators):
+            a0, a1 = act.span
+            cuts = sorted({a0, a1} | {e for e in seg_edges if a0 < e < a1})
+            for a, b in zip(cuts[:-1], cuts[1:]):
+                seg = self.segments[int(segment_of(self.segments, np.array([(a + b) / 2]))[0])]
+                x, w = np.polynomial.legendre.leggauss(points or seg.gauss_points)
+                Xp = a + (b - a) * (x + 1) / 2
+                Xs.append(Xp)
+                ws.append(w * (b - a) / 2 * act.weight(Xp))
+                idx.append(np.full(x.size, i))
+        if not self.actuators:
+            return
+        Xa = np.concatenate(Xs)
+        self.X_act = _frozen(Xa)
+        idx_a = np.concatenate(idx)
+        W = np.zeros((self.m, Xa.size))
+        W[idx_a, np.arange(Xa.size)] = np.concatenate(ws)
+        self.W_act = _frozen(W)  # (m, P): quadrature weights (× area for chambers)
+        self.sign_act = _frozen(np.array([a.sign for a in self.actuators]))
+        d = np.empty((Xa.size, 3))
+        dp = np.empty((Xa.size, 3))
+        for i, act in enumerate(self.actuators):
+            sel = idx_a == i
+            d[sel] = act.d(Xa[sel])
+            dp[sel] = act.d_prime(Xa[sel])
+        self.d_act = _frozen(d)
+        self.dp_act = _frozen(dp)
+        self.dskew_act = _frozen(skew(d))
+        if self.strain.linear:
+            self.Phi_act = _frozen(self.strain.basis(Xa))  # type: ignore[attr-defined]
+
+    # ------------------------------------------------------------------ strain evaluation
+    def _strain(self, which: str, q: Array) -> tuple[Array, Array]:
+        """(ξ, J_φ) at the points ``which`` ∈ {z1, z2, gauss, act}."""
+        if self.strain.linear:
+            Phi = {"z1": self.Phi1, "z2": self.Phi2, "gauss": self.PhiG, "act": getattr(self, "Phi_act", None)}[
+                which
+            ]
+            return Phi @ q + self.xi_star, Phi
+        X = {"z1": self.Z[:, 0], "z2": self.Z[:, 1], "gauss": self.X_gauss, "act": self.X_act}[which]
+        return self.strain.xi(X, q), self.strain.jac(X, q)
+
+    # ------------------------------------------------------------------ kinematics
+    def kinematics(self, q: Array, qdot: Array | None = None) -> Kinematics:
+        """Node poses, Gauss-point Jacobians and (with q̇) twists and J̇ q̇ (see module docstring)."""
+        q = np.asarray(q, dtype=float)
+        xi1, J1 = self._strain("z1", q)
+        xi2, J2 = self._strain("z2", q)
+        h = self.h
+        h2 = (h / 2)[:, None]
+        ch2 = (_C4 * h**2)[:, None]
+        Om = h2 * (xi1 + xi2) + ch2 * ad_vec(xi1, xi2)
+        Psi = h2[:, :, None] * (J1 + J2) + ch2[:, :, None] * (ad(xi1) @ J2 - ad(xi2) @ J1)
+        R, p = exp_se3(Om)
+        I = h.size
+        E = np.zeros((I, 4, 4))
+        E[:, :3, :3] = R
+        E[:, :3, 3] = p
+        E[:, 3, 3] = 1.0
+        g = np.empty((I + 1, 4, 4))
+        g[0] = self.g0
+        for k in range(I):  # the only sequential part: 4x4 products
+            g[k + 1] = g[k] @ E[k]
+        AdG = Ad(g[:-1, :3, :3], g[:-1, :3, 3])  # (I, 6, 6) at interval starts
+        T = tangent_se3(Om)
+        S = np.cumsum(AdG @ (T @ Psi), axis=0)  # S_{k+1}
+        gi = self.gauss_idx
+        gG = g[gi]
+        AdinvG = Ad_inv(gG[:, :3, :3], gG[:, :3, 3])
+        J = AdinvG @ S[gi - 1]
+        J_tip = Ad_inv(g[-1, :3, :3], g[-1, :3, 3]) @ S[-1]
+        if qdot is None:
+            return Kinematics(g, J, None, None, J_tip)
+        qdot = np.asarray(qdot, dtype=float)
+        Omd = Psi @ qdot  # (I, 6)
+        TOmd = np.einsum("kab,kb->ka", T, Omd)
+        Sq = np.cumsum(np.einsum("kab,kb->ka", AdG, TOmd), axis=0)  # spatial twist at nodes 1..I
+        # body twist at interval starts (node 0 is the fixed base: zero)
+        eta_start = np.zeros((I, 6))
+        if I > 1:
+            Ainv = Ad_inv(g[1:-1, :3, :3], g[1:-1, :3, 3])
+            eta_start[1:] = np.einsum("kab,kb->ka", Ainv, Sq[:-1])
+        xid1 = J1 @ qdot
+        xid2 = J2 @ qdot
+        Psid = 2.0 * ch2 * ad_vec(xid1, xid2)
+        if not self.strain.linear:
+            dd1 = self.strain.second(self.Z[:, 0], q, qdot)
+            dd2 = self.strain.second(self.Z[:, 1], q, qdot)
+            Psid = Psid + h2 * (dd1 + dd2) + ch2 * (ad_vec(xi1, dd2) - ad_vec(xi2, dd1))
+        dT = tangent_apply(Om + 1j * _CSTEP * Omd, Omd).imag / _CSTEP
+        inner = ad_vec(eta_start, TOmd) + dT + np.einsum("kab,kb->ka", T, Psid)
+        Sd = np.cumsum(np.einsum("kab,kb->ka", AdG, inner), axis=0)
+        eta = np.einsum("gab,gb->ga", AdinvG, Sq[gi - 1])
+        Jdq = np.einsum("gab,gb->ga", AdinvG, Sd[gi - 1])
+        return Kinematics(g, J, eta, Jdq, J_tip)
+
+    def jacobian_dot(self, q: Array, qdot: Array) -> Array:
+        """J̇(X, q, q̇) at the Gauss points, (G, 6, n) (the matrix; `kinematics` gives J̇ q̇ cheaper).
+
+        J̇_k = Ad_{g_k}⁻¹ Ṡ_k − ad_{η_k} J_k with Ṡ_{k+1} = Ṡ_k + Ad_{g_k}(ad_{η_k} T_k Ψ_k + Ṫ_k Ψ_k + T_k Ψ̇_k);
+        Ṫ and J̇_φ by the complex step (exact to round-off for analytic maps).
+        """
+        q = np.asarray(q, dtype=float)
+        qdot = np.asarray(qdot, dtype=float)
+        eps = _CSTEP
+        xi1, J1 = self._strain("z1", q)
+        xi2, J2 = self._strain("z2", q)
+        if self.strain.linear:
+            Jd1 = np.zeros_like(J1)
+            Jd2 = np.zeros_like(J2)
+        else:
+            Jd1 = self.strain.jac(self.Z[:, 0], q + 1j * eps * qdot).imag / eps
+            Jd2 = self.strain.jac(self.Z[:, 1], q + 1j * eps * qdot).imag / eps
+        xid1, xid2 = J1 @ qdot, J2 @ qdot
+        h2 = (self.h / 2)[:, None, None]
+        ch2 = (_C4 * self.h**2)[:, None, None]
+        Om = h2[:, :, 0] * (xi1 + xi2) + ch2[:, :, 0] * ad_vec(xi1, xi2)
+        Psi = h2 * (J1 + J2) + ch2 * (ad(xi1) @ J2 - ad(xi2) @ J1)
+        Psid = h2 * (Jd1 + Jd2) + ch2 * (ad(xid1) @ J2 + ad(xi1) @ Jd2 - ad(xid2) @ J1 - ad(xi2) @ Jd1)
+        Omd = Psi @ qdot
+        T = tangent_se3(Om)
+        Tdot = tangent_se3(Om + 1j * eps * Omd).imag / eps
+        kin = self.kinematics(q, qdot)
+        g = kin.g
+        I = self.h.size
+        AdG = Ad(g[:-1, :3, :3], g[:-1, :3, 3])
+        Sq = np.cumsum(np.einsum("kab,kb->ka", AdG, np.einsum("kab,kb->ka", T, Omd)), axis=0)
+        eta_start = np.zeros((I, 6))
+        if I > 1:
+            eta_start[1:] = np.einsum("kab,kb->ka", Ad_inv(g[1:-1, :3, :3], g[1:-1, :3, 3]), Sq[:-1])
+        TPsi = T @ Psi
+        Sdot = np.cumsum(AdG @ (ad(eta_start) @ TPsi + Tdot @ Psi + T @ Psid), axis=0)
+        gi = self.gauss_idx
+        AdinvG = Ad_inv(g[gi, :3, :3], g[gi, :3, 3])
+        return AdinvG @ Sdot[gi - 1] - ad(kin.eta) @ kin.J
+
+    def poses(self, q: Array, X: Array) -> Array:
+        """Poses g(X) (k, 4, 4) at arbitrary abscissae X ∈ [0, L] (one partial Magnus step from a node)."""
+        q = np.asarray(q, dtype=float)
+        X = np.atleast_1d(np.asarray(X, dtype=float))
+        if np.any(X < -1e-12) or np.any(X > self.L * (1 + 1e-12)):
+            raise ModelError(f"abscissae must lie in [0, {self.L}]")
+        g = self.kinematics(q).g
+        k = np.clip(np.searchsorted(self.X_nodes, X, side="right") - 1, 0, self.h.size - 1)
+        hp = X - self.X_nodes[k]
+        Z1 = self.X_nodes[k] + hp * _ZANNA[0]
+        Z2 = self.X_nodes[k] + hp * _ZANNA[1]
+        xi1 = self.strain.xi(Z1, q)
+        xi2 = self.strain.xi(Z2, q)
+        Om = (hp / 2)[:, None] * (xi1 + xi2) + (_C4 * hp**2)[:, None] * ad_vec(xi1, xi2)
+        R, p = exp_se3(Om)
+        E = np.zeros((X.size, 4, 4))
+        E[:, :3, :3] = R
+        E[:, :3, 3] = p
+        E[:, 3, 3] = 1.0
+        return g[k] @ E
+
+    def tip_pose(self, q: Array) -> Array:
+        """g(L), (4, 4)."""
+        return self.kinematics(q).g[-1]
+
+    def tip_jacobian(self, q: Array) -> Array:
+        """Body Jacobian J(L, q), (6, n): tip twist η(L) = J(L) q̇; an end wrench W gives τ = J(L)ᵀ W."""
+        return self.kinematics(q).J_tip
+
+    def backbone(self, q: Array, k: int = 60) -> Array:
+        """Backbone curve p(X) at k equally spaced abscissae, (k, 3)."""
+        return self.poses(q, np.linspace(0.0, self.L, k))[:, :3, 3]
+
+    # ------------------------------------------------------------------ energies and forces
+    def _elastic(self, q: Array) -> tuple[float, Array]:
+        """U_K and ∂U_K/∂q."""
+        if self.strain.linear:
+            Kq = self.K @ q
+            return 0.5 * float(q @ Kq), Kq
+        xi, Jp = self._strain("gauss", q)
+        e = xi - XI_STAR
+        se = self.w[:, None] * self.sigma * e
+        return 0.5 * float(np.sum(se * e)), np.einsum("gai,ga->i", Jp, se)
+
+    def damping_matrix(self, q: Array) -> Array:
+        """D(q) = ∫ J_φᵀ Υ J_φ dX, (n, n) (constant for linear bases)."""
+        if self.strain.linear:
+            return np.array(self.D)
+        _, Jp = self._strain("gauss", np.asarray(q, dtype=float))
+        return np.einsum("gai,gaj->ij", Jp, (self.w[:, None] * self.ups)[:, :, None] * Jp)
+
+    def gravity_potential(self, q: Array, kin: Kinematics | None = None) -> float:
+        """U_g = −∫ ρ A g_vecᵀ p dX (p in the world frame), J."""
+        kin = kin or self.kinematics(q)
+        p = kin.g[self.gauss_idx, :3, 3]
+        return -float(np.sum(self.w * self.rhoA * (p @ self.gravity)))
+
+    def gravity_force(self, q: Array, kin: Kinematics | None = None) -> Array:
+        """τ_g = ∫ Jᵀ M_s Ad_g⁻¹ (0; g_vec) dX = −∂U_g/∂q, (n,)."""
+        kin = kin or self.kinematics(q)
+        f = self._gravity_wrench(kin)
+        return np.einsum("gai,ga->i", kin.J, f)
+
+    def _gravity_wrench(self, kin: Kinematics) -> Array:
+        R = kin.g[self.gauss_idx, :3, :3]
+        f = np.zeros((self.gauss_idx.size, 6))
+        f[:, 3:] = (self.w * self.rhoA)[:, None] * np.einsum("gba,b->ga", R, self.gravity)
+        return f
+
+    def potential(self, q: Array) -> float:
+        """U = U_g + U_K, J."""
+        q = np.asarray(q, dtype=float)
+        return self.gravity_potential(q) + self._elastic(q)[0]
+
+    def potential_gradient(self, q: Array) -> Array:
+        """∂U/∂q = −τ_g + ∂U_K/∂q, (n,)."""
+        q = np.asarray(q, dtype=float)
+        return self._elastic(q)[1] - self.gravity_force(q)
+
+    def mass_matrix(self, q: Array, kin: Kinematics | None = None) -> Array:
+        """M(q) = ∫ Jᵀ M_s J dX, (n, n)."""
+        kin = kin or self.kinematics(q)
+        B = np.sqrt(self.w[:, None] * self.Ms)[:, :, None] * kin.J
+        B = B.reshape(-1, self.n)
+        return B.T @ B
+
+    # ------------------------------------------------------------------ actuation
+    def _tau(self, xi: Array) -> Array:
+        """τ = ν + d' − d̃ k at the actuation points, (P, 3)."""
+        return xi[:, 3:] + self.dp_act - (self.dskew_act @ xi[:, :3, None])[:, :, 0]
+
+    def _actuation_raw(self, q: Array) -> tuple[Array, Array]:
+        """(∫ w Φ_ξᵀ Φ_a dX (n, m), ∫ w ‖τ‖ dX (m,)) before the sign convention."""
+        xi, Jp = self._strain("act", q)
+        phi_a, nrm = wrench_and_length(xi, self.d_act, self.dp_act, self.dskew_act)
+        G = np.einsum("pai,pa->ip", Jp, phi_a)
+        return G @ self.W_act.T, self.W_act @ nrm
+
+    def actuation(self, q: Array) -> tuple[Array, Array]:
+        """A(q) (n, m) and y(q) (m,) with the sign convention of `collocate.soft.routing` (J_y = Aᵀ).
+
+        y is accumulated as ∫ w (‖τ‖ − ‖τ*‖) dX with ‖τ‖ − ‖τ*‖ = (τ − τ*)·(τ + τ*)/(‖τ‖ + ‖τ*‖) and
+        τ − τ* computed from ξ(q) − ξ(q*) directly: its round-off is relative to y itself, not to the
+        actuator length (L − L* would lose ~log10(L/|y|) digits, which finite-difference checks of
+        J_y = Aᵀ would see as noise).
+        """
+        if not self.m:
+            return np.zeros((self.n, 0)), np.zeros(0)
+        q = np.asarray(q, dtype=float)
+        xi, Jp = self._strain("act", q)
+        phi_a, nrm = wrench_and_length(xi, self.d_act, self.dp_act, self.dskew_act)
+        A = np.einsum("pai,pa->ip", Jp, phi_a) @ self.W_act.T * self.sign_act
+        if self.strain.linear:
+            dxi = self.Phi_act @ (q - self.reference)
+        else:
+            dxi = xi - self.xi_act_ref
+        dtau = dxi[:, 3:] - (self.dskew_act @ dxi[:, :3, None])[:, :, 0]
+        tau = self._tau(xi)
+        dnrm = np.einsum("pi,pi->p", dtau, tau + self.tau_act_ref) / (nrm + self.nrm_act_ref)
+        return A, self.sign_act * (self.W_act @ dnrm)
+
+    def actuator_lengths(self, q: Array) -> Array:
+        """Lengths L_i (tendons, m) or volumes V_i (chambers, m³), (m,)."""
+        return self._actuation_raw(np.asarray(q, dtype=float))[1]
+
+    def actuation_matrix(self, q: Array) -> Array:
+        return self.actuation(q)[0]
+
+    def actuation_coordinates(self, q: Array) -> Array:
+        return self.actuation(q)[1]
+
+    # ------------------------------------------------------------------ all at once
+    def dynamics(self, q: Array, qdot: Array) -> Dynamics:
+        """M(q), bias = c + ∂U/∂q + D q̇, A(q), y(q) at one state (see module docstring)."""
+        q = np.asarray(q, dtype=float)
+        qdot = np.asarray(qdot, dtype=float)
+        if self._kernel_args is not None:
+            from collocate.soft.kernel import dynamics_kernel  # local: numba start-up, see _resolve_backend
+
+            return Dynamics(*dynamics_kernel(q, qdot, *self._kernel_args))
+        return self.dynamics_numpy(q, qdot)
+
+    def dynamics_numpy(self, q: Array, qdot: Array) -> Dynamics:
+        """The vectorized numpy evaluation of :meth:`dynamics` (reference for the compiled kernel)."""
+        q = np.asarray(q, dtype=float)
+        qdot = np.asarray(qdot, dtype=float)
+        kin = self.kinematics(q, qdot)
+        Msw = self.w[:, None] * self.Ms
+        B = np.sqrt(Msw)[:, :, None] * kin.J
+        M = np.einsum("gai,gaj->ij", B, B)
+        Meta = Msw * kin.eta
+        wrench = Msw * kin.Jdot_qdot - coad_vec(kin.eta, Meta) - self._gravity_wrench(kin)
+        bias = np.einsum("gai,ga->i", kin.J, wrench) + self._elastic(q)[1]
+        bias = bias + (self.D @ qdot if self.strain.linear else self.damping_matrix(q) @ qdot)
+        A, y = self.actuation(q)
+        return Dynamics(M, bias, A, y)

@@ -1,0 +1,118 @@
+"""Static equilibria of any `System` with a potential: forward (given u) and inverse (given θ_a).
+
+Forward:  r(q) = ∂U/∂q(q) − A(q) u = 0   (K q + ∂U_g/∂q = A(q) u for a GVS rod; eq. (1) at rest).
+Inverse:  [∂U/∂q(q) − A(q) u; y(q) − θ_a] = 0 for (q, u) jointly (n + m equations), the equilibrium that
+Corollary 2 associates with the actuation coordinates θ_a (unique under condition (22)).
+
+Both use scipy's MINPACK hybrid method (``scipy.optimize.root(method="hybr")``) with a central
+finite-difference Jacobian, then check the residual themselves; failure raises `StaticsError` with the
+residual reached.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import root
+
+from collocate.core.numeric import fd_jacobian
+from collocate.core.system import ModelError, System
+
+Array = np.ndarray
+
+
+class StaticsError(ModelError):
+    """The equilibrium solver did not converge (the message gives the residual and the solver status)."""
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """An equilibrium: configuration q (n,), inputs u (m,), residual ∞-norm and function evaluations."""
+
+    q: Array
+    u: Array
+    residual: float
+    nfev: int
+
+
+def _solve(fun, x0: Array, tol: float, what: str, step: float) -> tuple[Array, float, int]:  # noqa: ANN001
+    jac = lambda x: fd_jacobian(fun, x, step * np.maximum(1.0, np.abs(x)))  # noqa: E731 - central differences
+    sol = root(fun, x0, jac=jac, method="hybr", options={"xtol": 1e-13})
+    res = float(np.max(np.abs(fun(sol.x)))) if sol.x.size else 0.0
+    if not np.all(np.isfinite(sol.x)) or res > tol:
+        raise StaticsError(f"{what}: no convergence (residual {res:.3e} > {tol:.1e}; solver: {sol.message})")
+    return sol.x, res, int(sol.nfev)
+
+
+def _require(system: System) -> None:
+    if system.potential_gradient is None:
+        raise ModelError(f"system {system.name!r} has no potential_gradient: statics undefined")
+
+
+def equilibrium(
+    system: System, u: Array, q0: Array | None = None, tol: float = 1e-9, fd_step: float = 1e-6
+) -> Equilibrium:
+    """Solve ∂U/∂q(q) = A(q) u for q.
+
+    Parameters
+    ----------
+    system : System
+    u : (m,) array
+        Inputs (tensions in N / pressures in Pa for GVS rods).
+    q0 : (n,) array or None
+        Initial guess (default: the reference q*).
+    tol : float
+        Accepted ∞-norm of the residual (generalized force units).
+
+    Raises
+    ------
+    StaticsError
+        No convergence.
+    """
+    _require(system)
+    u = np.asarray(u, dtype=float)
+    x0 = np.array(system.reference if q0 is None else q0, dtype=float)
+
+    def fun(q: Array) -> Array:
+        return system.potential_gradient(q) - system.actuation_matrix(q) @ u
+
+    q, res, nfev = _solve(fun, x0, tol, f"equilibrium of {system.name!r}", fd_step)
+    return Equilibrium(q, u, res, nfev)
+
+
+def inverse_equilibrium(
+    system: System,
+    theta_a: Array,
+    q0: Array | None = None,
+    u0: Array | None = None,
+    tol: float = 1e-9,
+    fd_step: float = 1e-6,
+) -> Equilibrium:
+    """Find (q, u) with ∂U/∂q(q) = A(q) u and y(q) = θ_a (actuation coordinates, eq. (20)).
+
+    ``tol`` applies to both blocks (force units and actuation-coordinate units); the returned residual
+    is the larger of the two ∞-norms.
+    """
+    _require(system)
+    if system.actuation_coordinates is None:
+        raise ModelError(f"system {system.name!r} has no actuation coordinates")
+    n, m = system.n, system.m
+    theta_a = np.asarray(theta_a, dtype=float)
+    q_init = np.array(system.reference if q0 is None else q0, dtype=float)
+    u_init = np.zeros(m) if u0 is None else np.asarray(u0, dtype=float)
+
+    def fun(x: Array) -> Array:
+        q, u = x[:n], x[n:]
+        return np.concatenate(
+            [system.potential_gradient(q) - system.actuation_matrix(q) @ u, system.actuation_coordinates(q) - theta_a]
+        )
+
+    what = f"inverse equilibrium of {system.name!r}"
+    x, _, nfev = _solve(fun, np.concatenate([q_init, u_init]), tol, what, fd_step)
+    q, u = x[:n], x[n:]
+    res = float(np.max(np.abs(fun(x)[:n])))
+    err_y = float(np.max(np.abs(system.actuation_coordinates(q) - theta_a)))
+    if res > tol or err_y > tol:
+        raise StaticsError(f"inverse equilibrium of {system.name!r}: residual {res:.3e}, |y − θ_a| {err_y:.3e}")
+    return Equilibrium(q, u, max(res, err_y), nfev)

@@ -1,0 +1,109 @@
+"""Stage ``gains``: targets, gains and the certificate of Corollary 2 (K_P > αI, γ > γ̄, (21)-(22)).
+
+Rebuilds the model and its coordinates from the upstream artifacts, builds the target schedule
+(``targets``: steps given as θ_a, inputs u or a configuration q_d; default the system's own
+``experiment.targets``), and runs :func:`collocate.control.certificate.select_gains` with the gains of the selected
+``controller`` group. The artifact stores the schedule and gains (the simulator reads them back with
+:func:`schedule_and_gains`), α and where it is attained, the margins, conditions (21)/(22), the
+linearized spectral abscissae and γ̄, and the violated conditions.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+
+from collocate.control.contract import Gains, Schedule
+from collocate.control.certificate import ScheduledTarget, select_gains
+from collocate.artifacts.schema import Artifact
+from collocate.artifacts.schema import dump_config
+from collocate.core.settings import ConfigError, setting
+from collocate.stages.views import SynthesisView
+
+NEEDS: tuple[str, ...] = ("model", "check", "synthesize")
+SECTIONS: tuple[str, ...] = ("targets", "controller", "gains")
+
+
+def targets_config(config: Mapping[str, Any]) -> list[Any]:
+    """The schedule steps: ``targets`` if set, else the system's ``experiment.targets``."""
+    steps = config.get("targets")
+    if steps is None:
+        steps = ((config.get("system") or {}).get("experiment") or {}).get("targets")
+    if not steps:
+        name = (config.get("system") or {}).get("name", "?")
+        raise ConfigError(
+            f"targets: none given and system {name!r} has no experiment.targets; set e.g. "
+            "targets='[{t: 0.0, theta_a: [...]}]'"
+        )
+    return list(steps)
+
+
+def inapplicable(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> str | None:
+    """Gains need dynamics (M, ∇U, D) and a target schedule."""
+    if not inputs["model"].data["has_dynamics"]:
+        return "the model defines only A(q) (no mass matrix or potential)"
+    if config.get("targets") is None and not ((config.get("system") or {}).get("experiment") or {}).get("targets"):
+        return "no targets (set `targets` or the system's experiment.targets)"
+    return None
+
+
+def _storable(value: Any) -> Any:
+    if isinstance(value, np.ndarray) and value.dtype.kind in "US":
+        return [str(v) for v in value.tolist()]
+    return value
+
+
+def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
+    """Select and certify the gains; return the ``gains`` artifact (writes nothing)."""
+    view = SynthesisView(inputs["synthesize"])
+    system = view.system
+    domain = setting(config, "gains.domain", lambda v: np.asarray(v, dtype=float).reshape(system.n, 2), None)
+    report = select_gains(
+        system,
+        view.coordinates,
+        targets_config(config),
+        config.get("controller") or {},
+        samples=setting(config, "gains.samples", int, 256),
+        seed=setting(config, "gains.seed", int, 0),
+        refine=setting(config, "gains.refine", int, None),
+        domain=domain,
+    )
+    data = {k: _storable(v) for k, v in report.as_dict().items()}
+    data["violations"] = list(report.violations) or None
+    data["notes"] = list(report.notes) or None
+    data["certified"] = not report.violations
+    return Artifact(stage="gains", system=system.name, config=dump_config(config), data=data)
+
+
+def schedule_and_gains(artifact: Artifact) -> tuple[Schedule, Gains]:
+    """The :class:`Schedule` and :class:`Gains` stored in a ``gains`` artifact."""
+    d = artifact.data
+
+    def row(key: str, i: int) -> np.ndarray | None:
+        r = np.asarray(d[key][i], dtype=float)
+        return None if np.all(np.isnan(r)) else r
+
+    targets = tuple(
+        ScheduledTarget(
+            t_start=float(d["t_start"][i]),
+            theta_ad=np.asarray(d["theta_ad"][i], dtype=float),
+            theta_ud=np.asarray(d["theta_ud"][i], dtype=float),
+            q_d=np.asarray(d["q_d"][i], dtype=float),
+            u_ff=np.asarray(d["u_ff"][i], dtype=float),
+            kind=str(d["kind"][i]),
+            q_requested=row("q_requested", i),
+            u_requested=row("u_requested", i),
+            equilibrium_residual=float(d["equilibrium_residual"][i]),
+        )
+        for i in range(len(d["t_start"]))
+    )
+    gains = Gains(
+        K_P=np.asarray(d["K_P"], dtype=float),
+        K_D=np.asarray(d["K_D"], dtype=float),
+        K_I=np.asarray(d["K_I"], dtype=float),
+        gamma=float(d["gamma"]),
+        k_P=float(d["k_P"]),
+        k_D=float(d["k_D"]),
+    )
+    return Schedule(targets), gains

@@ -1,0 +1,113 @@
+"""Stage ``simulate``: the closed loops of Sec. VII on the model, from the certified gains.
+
+Simulates the selected ``controller`` and, when ``simulation.compare`` is true, every controller of the
+``baselines`` group (by default the q-space PD+ (25)), all on the same target schedule, with
+:func:`collocate.sim.simulation.simulate`. The artifact holds one group per run under ``runs/<label>``
+(t, q, q̇, θ_a, θ_a targets, u, integral state, tip, energy, Lyapunov function, solver statistics, status)
+and their metrics; ``metrics.json`` (dvc metrics) is exported beside it. Wall-clock times are printed,
+never stored (reruns give byte-identical files).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import fields
+from typing import Any, Mapping
+
+import numpy as np
+
+from collocate.control.contract import Gains
+from collocate.control.laws import controllers
+from collocate.control.certificate import parse_gains
+from collocate.sim.metrics import compute_metrics, json_safe
+from collocate.artifacts.schema import Artifact
+from collocate.artifacts.schema import dump_config
+from collocate.core.settings import ConfigError, choice, setting
+from collocate.sim.simulation import SimResult, simulate
+from collocate.stages.gains import inapplicable as _gains_inapplicable
+from collocate.stages.gains import schedule_and_gains
+from collocate.stages.views import SynthesisView
+
+NEEDS: tuple[str, ...] = ("model", "check", "synthesize", "gains")
+SECTIONS: tuple[str, ...] = ("simulation", "baselines")
+THETA_A = ("auto", "closed_form", "quadrature", "model", "online")
+_NOT_STORED = {"wall_time", "postprocess_time"}  # machine-dependent: printed, not written
+PROGRESS_ENV = "COLLOCATE_PROGRESS"  # "0": no progress bar (set by the CLI under multirun)
+
+inapplicable = _gains_inapplicable
+
+
+def _baseline_gains(cfg: Mapping[str, Any], m: int, primary: Gains) -> Gains:
+    """Gains of a baseline controller from its own config (``k_p: auto`` takes the primary's K_P)."""
+    spec = parse_gains(cfg, m)
+    K_P = primary.K_P if spec.K_P is None else spec.K_P
+    lam = lambda K: float(np.linalg.eigvalsh(0.5 * (K + K.T))[0])  # noqa: E731
+    return Gains(
+        K_P=K_P, K_D=spec.K_D, K_I=spec.K_I, gamma=spec.gamma,
+        k_P=lam(K_P) if spec.k_P_q is None else spec.k_P_q, k_D=lam(spec.K_D) if spec.k_D_q is None else spec.k_D_q,
+    )
+
+
+def _runs(config: Mapping[str, Any], m: int, primary: Gains) -> list[tuple[str, Mapping[str, Any], Gains]]:
+    ctrl = config.get("controller") or {}
+    runs = [(str(ctrl.get("name", "controller")), ctrl, primary)]
+    if setting(config, "simulation.compare", bool, True):
+        for label, cfg in sorted((config.get("baselines") or {}).items()):
+            if cfg and str(label) != runs[0][0]:
+                runs.append((str(label), cfg, _baseline_gains(cfg, m, primary)))
+    return runs
+
+
+def _encode(res: SimResult) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for f in fields(res):
+        if f.name in _NOT_STORED:
+            continue
+        value = getattr(res, f.name)
+        out[f.name] = value
+    return out
+
+
+def _theta_a_mode(config: Mapping[str, Any], method: str) -> str:
+    mode = choice(config, "simulation.theta_a", THETA_A, "auto")
+    if mode == "auto":
+        return {"symbolic": "closed_form", "quadrature": "quadrature", "model": "model"}[method]
+    return mode
+
+
+def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
+    """Simulate the controller(s) on the model; return the ``simulate`` artifact (writes nothing)."""
+    view = SynthesisView(inputs["synthesize"])
+    system = view.system
+    schedule, gains = schedule_and_gains(inputs["gains"])
+    experiment = (config.get("system") or {}).get("experiment") or {}
+    t_end = setting(config, "simulation.t_end", float, None) or experiment.get("t_end")
+    if t_end is None:
+        raise ConfigError("simulation.t_end: not set and the system's experiment has no t_end")
+    vec = lambda key, default: setting(config, key, lambda v: np.asarray(v, dtype=float).reshape(system.n), default)  # noqa: E731
+    q0 = vec("simulation.q0", np.asarray(system.reference, dtype=float))
+    qdot0 = vec("simulation.qdot0", np.zeros(system.n))
+    mode = _theta_a_mode(config, inputs["synthesize"].data["method"])
+    progress = False if os.environ.get(PROGRESS_ENV) == "0" else None
+    registry = controllers()
+    data: dict[str, Any] = {"labels": [], "runs": {}, "t_end": float(t_end), "theta_a_mode": mode}
+    for label, cfg, g in _runs(config, system.m, gains):
+        name = str(cfg.get("name", label))
+        if name not in registry:
+            raise ConfigError(f"controller {name!r} is not registered (known: {', '.join(sorted(registry))})")
+        controller = registry[name](cfg, system, schedule, g)
+        res = simulate(system, controller, schedule, mode, view.y, q0, qdot0, float(t_end),
+                       setting(config, "simulation.solver", dict, {}), progress=progress)
+        metrics = compute_metrics(res, schedule, system)
+        metrics.get("solver", {}).pop("wall_time", None)
+        data["labels"].append(label)
+        data["runs"][label] = {**_encode(res), "metrics_json": json.dumps(json_safe(metrics), sort_keys=True)}
+    return Artifact(stage="simulate", system=system.name, config=dump_config(config), data=data)
+
+
+def exports(artifact: Artifact) -> dict[str, bytes]:
+    """``metrics.json`` for dvc: ``{label: metrics}`` of every run (stable keys, sorted)."""
+    runs = artifact.data["runs"]
+    doc = {label: json.loads(runs[label]["metrics_json"]) for label in artifact.data["labels"]}
+    return {"metrics.json": (json.dumps(doc, indent=2, sort_keys=True) + "\n").encode()}

@@ -1,0 +1,1 @@
+"""The theory layer of collocate (see "Architecture" in README.md)."""
