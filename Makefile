@@ -19,6 +19,7 @@ run: $(STAMP)
 	@echo "Results: outputs/ (inspect one with: $(BIN)/collocate inspect outputs/<system>/<stage>.h5)"
 
 test: $(STAMP)
+	$(BIN)/lint-imports --no-cache    # layer contracts of pyproject.toml [tool.importlinter]
 	$(BIN)/python -m pytest -n 2 --durations=15
 
 test-fast: $(STAMP)
