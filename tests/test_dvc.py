@@ -23,6 +23,17 @@ def test_params_yaml_is_the_composition_of_conf(config):
     assert committed == config()
 
 
+def test_every_stage_depends_on_the_whole_package():
+    """No hand-kept module lists (they went out of date): each stage depends on the package, cli and conf,
+    and dvc ignores bytecode caches inside them."""
+    stages = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
+    for name, stage in stages.items():
+        code = [d for d in stage["deps"] if not d.startswith("${out}")]
+        assert sorted(code) == ["cli", "conf", "pipeline/collocate"], name
+    ignored = (ROOT / ".dvcignore").read_text().split()
+    assert "__pycache__/" in ignored and "*.pyc" in ignored
+
+
 def _run(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
     env = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ['PATH']}", "DVC_NO_ANALYTICS": "1"}
     return subprocess.run(args, cwd=cwd, env=env, capture_output=True, text=True, timeout=1200)

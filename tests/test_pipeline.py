@@ -35,6 +35,18 @@ def test_inputs_are_hashed_and_reused_when_current(tmp_path, config):
     assert [r.recomputed for r in changed] == [False, True, True]
 
 
+def test_artifacts_written_by_other_code_are_recomputed(tmp_path, config, monkeypatch):
+    """The freshness test includes the code version: same config and inputs, other code → recompute."""
+    cfg = config("system=spring_mechanism")
+    first = runner.execute(cfg, "check", tmp_path)
+    assert first[0].artifact.code_version == schema.code_version() != ""
+    assert [r.recomputed for r in runner.execute(cfg, "check", tmp_path)] == [False, True]
+    monkeypatch.setattr(schema, "code_version", lambda: "0.0.0+other")
+    again = runner.execute(cfg, "check", tmp_path)
+    assert [r.recomputed for r in again] == [True, True]
+    assert again[0].artifact.code_version == "0.0.0+other"
+
+
 def test_stale_and_foreign_inputs_are_refused(tmp_path, config):
     cfg = config("system=spring_mechanism")
     runner.execute(cfg, "check", tmp_path)

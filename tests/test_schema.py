@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import shutil
+from pathlib import Path
+
 import h5py
 import numpy as np
 import pytest
@@ -110,3 +113,34 @@ def test_stale_input_refused(tmp_path):
     upstream = {"model": schema.read_artifact(model)}
     with pytest.raises(ArtifactError, match="stale"):
         schema.check_fresh(schema.read_artifact(check), upstream)
+
+
+def test_source_digest_sees_code_changes_only(tmp_path):
+    """code_version's digest: deterministic, independent of the tree's location and of caches and of
+    cli/ and conf/; changed by editing, adding or renaming a module."""
+    pkg = tmp_path / "a" / "collocate"
+    (pkg / "core").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "core" / "x.py").write_text("X = 1\n")
+    base = schema.source_digest(pkg)
+    assert len(base) == 64 and base == schema.source_digest(pkg)
+    other = tmp_path / "b" / "collocate"
+    shutil.copytree(pkg, other)
+    assert schema.source_digest(other) == base
+    for ignored in ("__pycache__/x.py", "cli/main.py", "conf/__init__.py", "core/notes.txt"):
+        (pkg / ignored).parent.mkdir(parents=True, exist_ok=True)
+        (pkg / ignored).write_text("anything")
+    assert schema.source_digest(pkg) == base
+    (pkg / "core" / "x.py").write_text("X = 2\n")
+    edited = schema.source_digest(pkg)
+    (pkg / "core" / "x.py").rename(pkg / "core" / "y.py")
+    renamed = schema.source_digest(pkg)
+    (pkg / "core" / "z.py").write_text("")
+    assert len({base, edited, renamed, schema.source_digest(pkg)}) == 4
+
+
+def test_code_version_is_the_package_version_and_the_installed_sources_digest():
+    import collocate
+
+    version, digest = schema.code_version().rsplit("+", 1)
+    assert version == collocate.__version__ and digest == schema.source_digest(Path(collocate.__file__).parent)

@@ -3,7 +3,9 @@
 Every artifact is an HDF5 file with
 
 - root attributes ``schema`` (= ``SCHEMA_NAME``), ``schema_version``, ``stage``, ``system``,
-  ``package_version`` and ``git_revision`` (empty string when the package is not in a git checkout);
+  ``package_version``, ``git_revision`` (empty string when the package is not in a git checkout) and
+  ``code_version`` (:func:`code_version`: the package version and a SHA-256 of the package's source files;
+  the runner recomputes an artifact written by other code);
 - dataset ``config``: the resolved configuration as YAML text (a dataset, not an attribute: h5py caps
   attributes at ~64 KiB);
 - group ``inputs``: one attribute per input stage, the SHA-256 of that input file's bytes;
@@ -60,6 +62,8 @@ class Artifact:
         SHA-256 hex digest of each input artifact, by stage name.
     package_version, git_revision : str
         Provenance of the code that wrote it ("" when unknown).
+    code_version : str
+        :func:`code_version` of the code that wrote it ("" for artifacts written before it was recorded).
     schema_version : int
         Version of this schema the file follows.
     path : Path or None
@@ -73,6 +77,7 @@ class Artifact:
     inputs: Mapping[str, str] = field(default_factory=dict)
     package_version: str = ""
     git_revision: str = ""
+    code_version: str = ""
     schema_version: int = SCHEMA_VERSION
     path: Path | None = None
 
@@ -101,6 +106,38 @@ def git_revision() -> str:
 def package_version() -> str:
     """Installed version of collocate."""
     return __version__
+
+
+#: Sub-folders of the package that hold no code an artifact depends on (in a wheel, cli/ and conf/ are
+#: installed inside the package; in the source tree they live beside it): excluded so that both layouts
+#: give the same code version. Configs reach artifacts through the config sections the runner compares.
+_NOT_CODE: frozenset[str] = frozenset({"cli", "conf"})
+
+
+def source_digest(root: str | os.PathLike[str]) -> str:
+    """SHA-256 of the ``*.py`` files under ``root`` (a package folder), in sorted path order.
+
+    Each file contributes its path relative to ``root`` (POSIX form), a NUL byte and the SHA-256 of its
+    bytes, so renaming, adding or editing a module changes the digest; nothing else does (no timestamps,
+    no ``__pycache__``, no dependence on where the tree is). Sub-folders in ``_NOT_CODE`` are skipped.
+    """
+    base = Path(root)
+    digest = hashlib.sha256()
+    files = sorted(p.relative_to(base).as_posix() for p in base.rglob("*.py")
+                   if p.relative_to(base).parts[0] not in _NOT_CODE and "__pycache__" not in p.parts)
+    for rel in files:
+        digest.update(rel.encode() + b"\0" + hashlib.sha256((base / rel).read_bytes()).digest())
+    return digest.hexdigest()
+
+
+def code_version() -> str:
+    """``<package version>+<source_digest of the installed collocate package>``.
+
+    A hash of the sources rather than the git revision: deterministic, available outside a git checkout,
+    and it sees uncommitted edits (the git revision does not) while ignoring commits that leave the code
+    as it was.
+    """
+    return f"{package_version()}+{source_digest(Path(__file__).resolve().parents[1])}"
 
 
 def _write_tree(group: h5py.Group, tree: Mapping[str, Any], where: str) -> None:
@@ -161,6 +198,7 @@ def write_artifact(artifact: Artifact, path: str | os.PathLike[str]) -> Path:
             fh.attrs["system"] = artifact.system
             fh.attrs["package_version"] = artifact.package_version
             fh.attrs["git_revision"] = artifact.git_revision
+            fh.attrs["code_version"] = artifact.code_version
             fh.create_dataset("config", data=artifact.config, dtype=_STR)
             inputs = fh.create_group("inputs")
             for stage in sorted(artifact.inputs):
@@ -223,6 +261,7 @@ def read_artifact(path: str | os.PathLike[str], stage: str | None = None, system
             inputs={k: str(v) for k, v in fh["inputs"].attrs.items()},
             package_version=str(attrs["package_version"]),
             git_revision=str(attrs["git_revision"]),
+            code_version=str(attrs.get("code_version", "")),
             schema_version=version,
             path=p,
         )

@@ -1,8 +1,9 @@
 """Runs stages like make: reuse an upstream artifact when it is current, recompute it when missing.
 
 An upstream artifact is *current* when it is of this schema, describes the configured system, its own
-recorded inputs still hash the same (fresh), and the config sections it depends on equal the current
-ones. Missing or produced from other settings: recomputed and rewritten. Of another schema, version or
+recorded inputs still hash the same (fresh), the config sections it depends on equal the current
+ones, and it was written by the same code (its ``code_version``: package version and a hash of the
+package's source files, :func:`~collocate.artifacts.schema.code_version`). Missing or produced from other settings: recomputed and rewritten. Of another schema, version or
 system, or stale: refused with :class:`~collocate.artifacts.schema.ArtifactError` (the user must decide).
 """
 
@@ -52,8 +53,12 @@ def artifact_path(output_dir: Path, stage: str) -> Path:
     return output_dir / f"{stage}.h5"
 
 
-def _current(path: Path, stage: str, system: str, config: Mapping[str, Any]) -> schema.Artifact | None:
-    """The artifact at ``path`` if it is current, None if it must be recomputed; raise if refused."""
+def _current(path: Path, stage: str, system: str, config: Mapping[str, Any], code: str) -> schema.Artifact | None:
+    """The artifact at ``path`` if it is current, None if it must be recomputed; raise if refused.
+
+    ``code`` is the running :func:`~collocate.artifacts.schema.code_version`: an artifact written by other
+    code is recomputed (a changed algorithm may change the payload).
+    """
     if not path.is_file():
         return None
     art = schema.read_artifact(path, stage=stage, system=system)
@@ -65,6 +70,8 @@ def _current(path: Path, stage: str, system: str, config: Mapping[str, Any]) -> 
     schema.check_fresh(art, upstream)
     stored = yaml.safe_load(art.config) or {}
     if config_sections(stored, stage) != config_sections(config, stage):
+        return None
+    if art.code_version != code:
         return None
     return art
 
@@ -94,6 +101,7 @@ def execute(
         ``target`` (or a stage before it) does not apply to the system, and ``every`` is False.
     """
     system = str(config["system"]["name"])
+    code = schema.code_version()
     results: list[StageResult] = []
     inputs: dict[str, schema.Artifact] = {}
     for stage in ORDER[: ORDER.index(target) + 1]:
@@ -106,7 +114,7 @@ def execute(
         path = artifact_path(output_dir, stage)
         # An input recomputed in this run makes this stage out of date (not stale: we changed it).
         rerun = force or stage == target or any(r.recomputed for r in results if r.stage in module.NEEDS)
-        art = None if rerun else _current(path, stage, system, config)
+        art = None if rerun else _current(path, stage, system, config, code)
         recomputed = art is None
         if art is None:
             needed = {name: inputs[name] for name in module.NEEDS}
@@ -119,6 +127,7 @@ def execute(
                 inputs={name: schema.file_sha256(a.path) for name, a in needed.items() if a.path is not None},
                 package_version=schema.package_version(),
                 git_revision=schema.git_revision(),
+                code_version=code,
             )
             schema.write_artifact(produced, path)
             art = schema.read_artifact(path, stage=stage, system=system)
