@@ -18,6 +18,8 @@ def test_sweep_through_launcher(tmp_path, launcher):
 
 
 def test_slurm_preset_composes(tmp_path):
+    # The preset's launcher class comes from the optional extra `launchers` (hydra-submitit-launcher).
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher", reason="needs the extra: pip install -e '.[launchers]'")
     res = collocate("check", "hydra/launcher=slurm", "--cfg", "hydra", cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     assert "SlurmLauncher" in res.stdout and "timeout_min: 120" in res.stdout

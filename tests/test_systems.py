@@ -26,6 +26,7 @@ SHIPPED = {
     "pcc": (6, 3),
     "double_well": (2, 1),
     "no_closed_form": (2, 1),
+    "spring_mass_2dof": (2, 1),
 }
 
 
@@ -64,7 +65,14 @@ def is_zero(matrix: sp.Matrix) -> bool:
 
 
 def test_every_shipped_file_is_tested() -> None:
-    assert {p.stem for p in SYSTEM_DIR.glob("*.yaml")} >= set(SHIPPED)
+    """Each file of conf/system/ is tested: the analytic ones here (SHIPPED, by shapes and closed forms),
+    the GVS ones (``factory: gvs``) by tests/soft/, which must build them by name; and nothing is listed
+    here without a file."""
+    files = {p.stem: OmegaConf.load(p).get("factory", "yaml") for p in SYSTEM_DIR.glob("*.yaml")}
+    assert set(files) >= set(SHIPPED)
+    soft_tests = "".join(p.read_text() for p in (Path(__file__).resolve().parent / "soft").glob("test_*.py"))
+    untested = {n for n, f in files.items() if (f != "gvs" and n not in SHIPPED) or (f == "gvs" and f'"{n}"' not in soft_tests)}
+    assert not untested, f"shipped system files without a test: {sorted(untested)}"
     assert {"yaml", "cartesian_forces", "pcc"} <= set(factories())
 
 

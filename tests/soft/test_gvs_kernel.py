@@ -15,12 +15,7 @@ def test_backends_agree(name):
     else:
         cfg = load_conf("system", name)
     if not kernel.available():
-        # without numba "auto" falls back to numpy and asking for numba is an error
-        assert build_rod(cfg).backend == "numpy"
-        cfg = {**cfg, "backend": "numba"}
-        with pytest.raises(ModelError, match="numba"):
-            build_rod(cfg)
-        return
+        pytest.skip("numba is not installed: no compiled kernel to compare (the fallback is tested below)")
     s = build_system(cfg)
     rod = s.extras["rod"]()
     assert rod.backend == "numba"
@@ -33,6 +28,15 @@ def test_backends_agree(name):
             assert a.shape == b.shape
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * np.abs(b).max(initial=0.0))
         np.testing.assert_array_equal(fast.M, fast.M.T)
+
+
+def test_without_numba_auto_falls_back_to_numpy_and_numba_is_an_error(monkeypatch):
+    """What a machine without numba sees (simulated, so it runs everywhere)."""
+    monkeypatch.setattr(kernel, "available", lambda: False)
+    cfg = load_conf("system", "uniform_rod")
+    assert build_rod(cfg).backend == "numpy"
+    with pytest.raises(ModelError, match="numba"):
+        build_rod({**cfg, "backend": "numba"})
 
 
 def test_backend_option_numpy_is_honoured():
