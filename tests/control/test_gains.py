@@ -17,26 +17,7 @@ from collocate.theory.coordinates import synthesize
 from collocate.theory.integrability import check_system
 from collocate.core.system import System
 from collocate.models.registry import build_system
-
-SYSTEM_DIR = Path(str(files("collocate.conf"))) / "system"
-
-
-@lru_cache(maxsize=None)
-def _load(name: str, overrides: tuple[tuple[str, float], ...] = ()) -> tuple[System, Any]:
-    cfg = OmegaConf.load(SYSTEM_DIR / f"{name}.yaml")
-    for key, value in overrides:
-        cfg.parameters[key] = value
-    system = build_system(cfg)
-    return system, synthesize(system, check_system(system))
-
-
-def load(name: str, **overrides: float) -> tuple[System, Any]:
-    """(System, Synthesis) of a shipped analytic system, parameters overridden."""
-    return _load(name, tuple(sorted(overrides.items())))
-
-
-def par(system: System) -> dict[str, float]:
-    return {str(k): float(v) for k, v in system.symbolic.parameters.items()}
+from certified_systems import load, par
 
 
 def spring_mass_closed_form(system: System) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

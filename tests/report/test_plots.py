@@ -19,7 +19,7 @@ import pytest
 import collocate.report.plots as P
 from collocate.control.laws import controllers
 from collocate.sim.simulation import simulate
-from test_simulation import setup
+from closed_loops import setup
 
 
 @lru_cache(maxsize=None)

@@ -9,13 +9,8 @@ import sys
 from pathlib import Path
 
 import pytest
+from cli_runner import collocate
 
-EXE = [sys.executable, "-m", "collocate"]
-
-
-def collocate(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "MPLBACKEND": "Agg"}
-    return subprocess.run([*EXE, *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=600)
 
 
 def test_check_exit_codes(tmp_path):

@@ -70,7 +70,7 @@ def test_every_shipped_file_is_tested() -> None:
     here without a file."""
     files = {p.stem: OmegaConf.load(p).get("factory", "yaml") for p in SYSTEM_DIR.glob("*.yaml")}
     assert set(files) >= set(SHIPPED)
-    soft_tests = "".join(p.read_text() for p in (Path(__file__).resolve().parent / "soft").glob("test_*.py"))
+    soft_tests = "".join(p.read_text() for p in (Path(__file__).resolve().parents[1] / "soft").glob("test_*.py"))
     untested = {n for n, f in files.items() if (f != "gvs" and n not in SHIPPED) or (f == "gvs" and f'"{n}"' not in soft_tests)}
     assert not untested, f"shipped system files without a test: {sorted(untested)}"
     assert {"yaml", "cartesian_forces", "pcc"} <= set(factories())

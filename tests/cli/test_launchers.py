@@ -4,8 +4,7 @@ same code path as the SLURM preset `hydra/launcher=slurm`, without a cluster).""
 from __future__ import annotations
 
 import pytest
-
-from test_cli import collocate
+from cli_runner import collocate
 
 
 @pytest.mark.slow

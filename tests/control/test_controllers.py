@@ -15,7 +15,7 @@ from collocate.control.contract import Gains, Measurement, Schedule
 from collocate.control.laws import controllers
 from collocate.core.numeric import fd_jacobian
 from collocate.core.system import System
-from test_gains import load, par
+from certified_systems import load, par
 
 Array = np.ndarray
 

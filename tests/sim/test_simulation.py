@@ -27,24 +27,11 @@ from collocate.sim.metrics import compute_metrics, json_safe, settling_time, win
 from collocate.sim.simulation import SimResult, simulate, solver_settings
 from collocate.core.system import System
 from collocate.models.registry import build_system
+from closed_loops import load, setup
 
 Array = np.ndarray
 SYSTEM_DIR = Path(str(files("collocate.conf"))) / "system"
 TIGHT = {"method": "BDF", "rtol": 1e-10, "atol": 1e-12, "output_dt": 1e-3}
-
-
-@lru_cache(maxsize=None)
-def load(name: str) -> tuple[System, Any]:
-    system = build_system(OmegaConf.to_container(OmegaConf.load(SYSTEM_DIR / f"{name}.yaml"), resolve=True))
-    return system, synthesize(system, check_system(system))
-
-
-def setup(name: str, steps: list[dict], gains_cfg: dict, controller: str, domain: Array | None = None,
-          cfg: dict | None = None) -> tuple[System, Any, Any, Any]:
-    system, syn = load(name)
-    report = select_gains(system, syn, steps, gains_cfg, samples=32, domain=domain)
-    ctrl = controllers()[controller](cfg or {}, system, report.schedule, report.gains)
-    return system, syn, report, ctrl
 
 
 SPRING = dict(name="spring_mechanism", gains_cfg={"k_p": 200.0, "k_d": 10.0, "k_i": 200.0, "gamma": 1.0},
