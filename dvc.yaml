@@ -3,6 +3,9 @@
 # every stage command reads it (`--params`), so `dvc exp run -S controller.k_i=1000` reaches the program.
 # `dvc repro` runs what is out of date; a second `dvc repro` does nothing; `dvc metrics show` prints
 # metrics.json. Each command recomputes its own artifact and reuses the (current) upstream ones.
+# Every stage depends on the whole package (pipeline/collocate, cli, conf) rather than on a hand-kept list
+# of modules, which went out of date; the runner itself also recomputes an artifact whose recorded
+# code_version (package version + hash of the sources) differs from the running code's.
 vars:
   - out: outputs/soft_arm
 
@@ -10,29 +13,27 @@ stages:
   model:
     cmd: collocate model --params params.yaml
     params: [system]
-    deps: [pipeline/stages/model.py, pipeline/systems, pipeline/soft, pipeline/system.py, pipeline/expressions.py,
-           pipeline/lagrangian.py]
+    deps: [pipeline/collocate, cli, conf]
     outs: ["${out}/model.h5"]
   check:
     cmd: collocate check --params params.yaml
     params: [check]
-    deps: ["${out}/model.h5", pipeline/stages/check.py, pipeline/integrability.py, pipeline/numeric.py]
+    deps: ["${out}/model.h5", pipeline/collocate, cli, conf]
     outs: ["${out}/check.h5"]
   synthesize:
     cmd: collocate synthesize --params params.yaml
     params: [synthesize]
-    deps: ["${out}/model.h5", "${out}/check.h5", pipeline/stages/synthesize.py, pipeline/coordinates.py]
+    deps: ["${out}/model.h5", "${out}/check.h5", pipeline/collocate, cli, conf]
     outs: ["${out}/synthesize.h5"]
   gains:
     cmd: collocate gains --params params.yaml
     params: [targets, controller, gains]
-    deps: ["${out}/synthesize.h5", pipeline/stages/gains.py, pipeline/gains.py, pipeline/control.py]
+    deps: ["${out}/synthesize.h5", pipeline/collocate, cli, conf]
     outs: ["${out}/gains.h5"]
   simulate:
     cmd: collocate simulate --params params.yaml
     params: [simulation, baselines]
-    deps: ["${out}/gains.h5", pipeline/stages/simulate.py, pipeline/simulation.py, pipeline/controllers.py,
-           pipeline/metrics.py]
+    deps: ["${out}/gains.h5", pipeline/collocate, cli, conf]
     outs: ["${out}/simulate.h5"]
     metrics:
       - ${out}/metrics.json:
@@ -40,5 +41,5 @@ stages:
   plot:
     cmd: collocate plot --params params.yaml
     params: [plot]
-    deps: ["${out}/simulate.h5", pipeline/stages/plot.py, pipeline/plots.py]
+    deps: ["${out}/simulate.h5", pipeline/collocate, cli, conf]
     outs: ["${out}/plot.h5", "${out}/figures"]

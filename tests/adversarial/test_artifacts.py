@@ -20,8 +20,9 @@ import numpy as np
 import pytest
 import yaml
 
-from collocate import runner, schema
-from collocate.schema import Artifact, ArtifactError, StorageError
+from collocate.stages import runner
+from collocate.artifacts import schema
+from collocate.artifacts.schema import Artifact, ArtifactError, StorageError
 
 BIN = Path(sys.executable).parent
 FAST = ("system=double_well", "controller=pd_plus", "controller.k_d=1.0", "gains.samples=16",
@@ -363,7 +364,7 @@ def test_write_failure_in_process_raises_storage_error(tmp_path):
     """In a child process (so the limit does not stay on the test runner): EFBIG, not SIGXFSZ."""
     code = (
         "import resource, numpy as np, sys\n"
-        "from collocate import schema\n"
+        "from collocate.artifacts import schema\n"
         "resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))\n"
         f"target = {str(tmp_path / 'check.h5')!r}\n"
         "try:\n"
