@@ -189,6 +189,9 @@ controller:
   z0: null
   u_min: null
   u_max: null
+  respect_actuator_limits: true
+  anti_windup: none
+  anti_windup_band: null
 baselines:
   pd_plus_q:
     name: pd_plus_q
@@ -199,6 +202,7 @@ baselines:
     reference: requested
     u_min: null
     u_max: null
+    respect_actuator_limits: true
 output_dir: null
 check:
   method: auto

@@ -10,8 +10,15 @@ Controller config keys (common to all; other keys, e.g. the gains, are ignored h
 
 ``u_min``, ``u_max``
     Optional input limits (N), a scalar or a list of m numbers (null: no limit). Every controller clips
-    its output componentwise, u ← min(max(u, u_min), u_max); e.g. ``u_min: 0`` for tendons that only pull.
-    The P-satI-D integral keeps integrating tanh(θ̃_a) while saturated (no anti-windup: the paper's law).
+    its output componentwise, u ← min(max(u, u_min), u_max), with these limits intersected with the
+    model's physical ones (:attr:`collocate.system.System.input_bounds`: a tendon only pulls, u ≥ 0).
+``respect_actuator_limits``
+    true (default): apply the model's input bounds as above; false: only ``u_min``/``u_max`` (the
+    unconstrained run, tendons may push).
+``anti_windup``, ``anti_windup_band`` (``p_sati_d``)
+    ``none`` (default, the paper's law: the integral keeps integrating tanh(θ̃_a) while saturated) or
+    ``clamp`` (conditional integration, see :class:`PSatID`); the band (units of u, null: 1e-3 max(1, |limit|))
+    over which the integration is switched off.
 ``z0`` (``p_sati_d``)
     Initial integral state: omitted/null → 0; a scalar or list of m numbers; ``"feedforward"`` →
     z0 = γ K_I⁻¹ u_ff of the first target (the integral starts at the holding input).
@@ -56,9 +63,32 @@ class InputLimits:
             return u
         return np.clip(u, self.lower, self.upper)
 
+    def bounds(self, m: int) -> tuple[Array, Array]:
+        """(lower, upper) as (m,) arrays, ±inf where there is no limit."""
+        lo = np.full(m, -np.inf) if self.lower is None else np.asarray(self.lower, dtype=float)
+        hi = np.full(m, np.inf) if self.upper is None else np.asarray(self.upper, dtype=float)
+        return lo, hi
 
-def input_limits(cfg: Mapping[str, Any], m: int) -> InputLimits:
-    """Parse ``u_min`` / ``u_max`` (scalar or list of m; null or absent: no limit)."""
+
+def input_limits(cfg: Mapping[str, Any], m: int, physical: Array | None = None) -> InputLimits:
+    """The controller's limits: ``u_min`` / ``u_max`` (scalar or list of m; null or absent: no limit)
+    intersected with the model's physical bounds.
+
+    Parameters
+    ----------
+    cfg : mapping
+        Controller config.
+    m : int
+        Number of inputs.
+    physical : (m, 2) array or None
+        The model's input bounds (:attr:`collocate.system.System.input_bounds`, e.g. [0, ∞) per tendon),
+        already dropped by the caller when ``respect_actuator_limits`` is false (see :func:`physical_bounds`).
+
+    Raises
+    ------
+    ValueError
+        u_min > u_max, or an empty intersection with the physical bounds.
+    """
 
     def side(key: str) -> Array | None:
         v = cfg.get(key)
@@ -70,7 +100,36 @@ def input_limits(cfg: Mapping[str, Any], m: int) -> InputLimits:
     lo, hi = side("u_min"), side("u_max")
     if lo is not None and hi is not None and np.any(lo > hi):
         raise ValueError(f"controller: u_min {lo.tolist()} exceeds u_max {hi.tolist()}")
+    if physical is not None:
+        b = np.asarray(physical, dtype=float).reshape(m, 2)
+        lo = b[:, 0].copy() if lo is None else np.maximum(lo, b[:, 0])
+        hi = b[:, 1].copy() if hi is None else np.minimum(hi, b[:, 1])
+        if np.any(lo > hi):
+            bad = [j + 1 for j in np.nonzero(lo > hi)[0]]
+            raise ValueError(f"controller: u_min/u_max exclude every input the actuators allow (inputs {bad}); "
+                             "fix u_min/u_max or set controller.respect_actuator_limits=false")
+        lo = None if np.all(np.isneginf(lo)) else lo
+        hi = None if np.all(np.isposinf(hi)) else hi
+    for a in (lo, hi):
+        if a is not None:
+            a.setflags(write=False)
     return InputLimits(lo, hi)
+
+
+def physical_bounds(cfg: Mapping[str, Any], system: System) -> Array | None:
+    """The model's input bounds unless ``respect_actuator_limits`` is false (then None: unconstrained)."""
+    respect = cfg.get("respect_actuator_limits", True)
+    if not isinstance(respect, bool):
+        raise ValueError(f"controller.respect_actuator_limits must be true or false, got {respect!r}")
+    return system.input_bounds if respect else None
+
+
+def _limits(cfg: Mapping[str, Any], system: System) -> InputLimits:
+    return input_limits(cfg, system.m, physical_bounds(cfg, system))
+
+
+#: Anti-windup modes of the P-satI-D (24) (``controller.anti_windup``).
+ANTI_WINDUP: tuple[str, ...] = ("none", "clamp")
 
 
 def _stack(schedule: Schedule, attr: str) -> Array:
@@ -130,6 +189,18 @@ class PSatID(_Scheduled):
         K_I / γ.
     z0 : (m,) array
         Initial integral state.
+    anti_windup : {"none", "clamp"}
+        "none": the paper's law, z integrates tanh(θ̃_a) whatever the limits do. "clamp": conditional
+        integration, ż_j = 0 while input j is saturated (its unclipped value beyond a limit by more than
+        the band) and the integral term's rate ((K_I/γ) tanh(θ̃_a))_j pushes it further out; across the
+        band ż_j is scaled linearly from 1 to 0. A hard switch would make the right-hand side
+        discontinuous and chatter where the unclipped input sits on the limit (BDF then fails with
+        "Required step size is less than spacing between numbers", measured on the 1-DOF test system);
+        the band makes it Lipschitz. Component j of z is paired with input j, exact for a diagonal K_I
+        (the shipped gains).
+    band_lower, band_upper : (m,) arrays
+        Width of the band beyond each limit (units of u): ``anti_windup_band`` or 1e-3 max(1, |limit|). Learned from Åström & Hägglund, "Advanced
+        PID Control" (2006), Sec. 3.5 (conditional integration); no code copied.
     """
 
     theta_ad: Array = field(repr=False)
@@ -140,11 +211,24 @@ class PSatID(_Scheduled):
     name: str = "p_sati_d"
     n_z: int = 0
     z0: Array = field(repr=False, default_factory=lambda: _EMPTY)
+    anti_windup: str = "none"
+    band_lower: Array = field(repr=False, default_factory=lambda: _EMPTY)
+    band_upper: Array = field(repr=False, default_factory=lambda: _EMPTY)
 
     def __call__(self, meas: Measurement, z: Array) -> tuple[Array, Array]:
         e = self.theta_ad[self._i(meas.t)] - meas.theta_a
-        u = self.K_P @ e - self.K_D @ meas.theta_a_dot + self.K_I_over_gamma @ z
-        return self.limits.apply(u), np.tanh(e)
+        u_raw = self.K_P @ e - self.K_D @ meas.theta_a_dot + self.K_I_over_gamma @ z
+        u = self.limits.apply(u_raw)
+        zd = np.tanh(e)
+        if self.anti_windup == "clamp" and not (self.limits.lower is None and self.limits.upper is None):
+            lo, hi = self.limits.bounds(u.size)
+            push = self.K_I_over_gamma @ zd  # rate of the integral term of each input
+            # gate ρ ∈ [0, 1]: 1 inside the limits, falling linearly to 0 over the band beyond a limit the
+            # integral pushes against (continuous, so the stiff solver needs no switching logic)
+            up = np.clip((hi + self.band_upper - u_raw) / self.band_upper, 0.0, 1.0)
+            down = np.clip((u_raw - (lo - self.band_lower)) / self.band_lower, 0.0, 1.0)
+            zd = zd * np.where(push > 0, up, np.where(push < 0, down, 1.0))
+        return u, zd
 
 
 @dataclass(frozen=True)
@@ -214,7 +298,7 @@ def pd_plus(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: G
     cfg = to_plain(cfg)
     return PDPlus(
         starts=_starts(schedule), theta_ad=_frozen(_stack(schedule, "theta_ad")), u_ff=_frozen(_stack(schedule, "u_ff")),
-        K_P=_frozen(gains.K_P), K_D=_frozen(gains.K_D), limits=input_limits(cfg, system.m),
+        K_P=_frozen(gains.K_P), K_D=_frozen(gains.K_D), limits=_limits(cfg, system),
     )
 
 
@@ -230,10 +314,20 @@ def p_sati_d(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: 
         z0 = gains.gamma * np.linalg.solve(gains.K_I, np.asarray(schedule.targets[0].u_ff, dtype=float))
     else:
         z0 = np.full(m, float(z0_cfg)) if np.ndim(z0_cfg) == 0 else config_vector(z0_cfg, m, "z0")
+    anti_windup = str(cfg.get("anti_windup") or "none")
+    if anti_windup not in ANTI_WINDUP:
+        raise ValueError(f"controller.anti_windup must be one of {', '.join(ANTI_WINDUP)}, got {anti_windup!r}")
+    limits = _limits(cfg, system)
+    lo, hi = limits.bounds(m)
+    band_cfg = cfg.get("anti_windup_band")
+    if band_cfg is not None and not float(band_cfg) > 0:
+        raise ValueError(f"controller.anti_windup_band must be > 0 (units of u), got {band_cfg!r}")
+    band = lambda b: np.full(m, float(band_cfg)) if band_cfg is not None else 1e-3 * np.maximum(1.0, np.where(np.isfinite(b), np.abs(b), 1.0))  # noqa: E731
     return PSatID(
         starts=_starts(schedule), theta_ad=_frozen(_stack(schedule, "theta_ad")), K_P=_frozen(gains.K_P),
         K_D=_frozen(gains.K_D), K_I_over_gamma=_frozen(np.asarray(gains.K_I, dtype=float) / gains.gamma),
-        limits=input_limits(cfg, m), n_z=m, z0=_frozen(z0),
+        limits=limits, n_z=m, z0=_frozen(z0), anti_windup=anti_windup, band_lower=_frozen(band(lo)),
+        band_upper=_frozen(band(hi)),
     )
 
 
@@ -251,7 +345,7 @@ def pd_plus_q(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains:
     u_ff = [np.linalg.pinv(actuation_matrix(system, q)) @ potential_gradient(system, q) for q in qs]
     return PDPlusQ(
         starts=_starts(schedule), q_d=_frozen(np.stack(qs)), u_ff=_frozen(np.stack(u_ff)),
-        k_P=float(gains.k_P), k_D=float(gains.k_D), limits=input_limits(cfg, system.m),
+        k_P=float(gains.k_P), k_D=float(gains.k_D), limits=_limits(cfg, system),
     )
 
 
@@ -272,8 +366,8 @@ def open_loop(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains:
         U = np.stack([config_vector(s["u"], m, f"open_loop.steps t = {s['t']}: u") for s in steps])
     else:
         starts, U = _starts(schedule), _stack(schedule, "u_ff")
-    return OpenLoop(starts=starts, u=_frozen(U), limits=input_limits(cfg, m))
+    return OpenLoop(starts=starts, u=_frozen(U), limits=_limits(cfg, system))
 
 
-__all__ = ["InputLimits", "OpenLoop", "PDPlus", "PDPlusQ", "PSatID", "input_limits", "open_loop", "p_sati_d",
+__all__ = ["ANTI_WINDUP", "InputLimits", "physical_bounds", "OpenLoop", "PDPlus", "PDPlusQ", "PSatID", "input_limits", "open_loop", "p_sati_d",
            "pd_plus", "pd_plus_q"]

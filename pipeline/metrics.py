@@ -23,6 +23,13 @@ each window, with e(t) = θ_ad − θ_a(t) and the step d = θ_ad − θ_a(t_i) 
     max over the window's samples of maxⱼ |uⱼ(t)|, and √(mean over samples and components of uⱼ²) (N for
     tendons).
 
+``saturation`` (per run, one entry ``u<j>`` per input, 1-based)
+    ``time``: how long input j was saturated (its unclipped value outside the controller's limits), from the
+    output samples as a zero-order hold: Σ_k s_k (t_{k+1} − t_k) over all samples but the last (s_k = 1 when
+    saturated at t_k), exact for saturation that starts and ends on grid points, within one output step per
+    switch otherwise; ``first`` / ``last``: the first and last saturated sample times (None if never);
+    ``intervals``: the number of separate saturated stretches.
+
 Everything is computed from the samples alone (no interpolation except the band crossing), so metrics of
 synthetic signals are hand-checkable. NaN becomes ``None`` in :func:`json_safe` (JSON has no NaN).
 """
@@ -129,6 +136,38 @@ def window_metrics(
     return {k: out[k] for k in WINDOW_KEYS}
 
 
+def saturation_metrics(t: Array, saturated: Array) -> dict[str, dict[str, float | int]]:
+    """Per input: saturated ``time`` (s), ``first`` / ``last`` saturated sample (s, NaN if never) and the
+    number of saturated ``intervals`` (module docstring).
+
+    Parameters
+    ----------
+    t : (k,) array
+        Sample times, increasing.
+    saturated : (k, m) array of 0/1
+
+    Returns
+    -------
+    dict
+        ``{"u1": {"time", "first", "last", "intervals"}, ...}``.
+    """
+    t = np.asarray(t, dtype=float)
+    S = np.asarray(saturated, dtype=bool).reshape(t.size, -1)
+    dt = np.diff(t)
+    out: dict[str, dict[str, float | int]] = {}
+    for j in range(S.shape[1]):
+        s = S[:, j]
+        on = np.nonzero(s)[0]
+        starts = int(np.count_nonzero(s[1:] & ~s[:-1]) + (1 if s.size and s[0] else 0))
+        out[f"u{j + 1}"] = {
+            "time": float(np.sum(dt[s[:-1]])),
+            "first": float(t[on[0]]) if on.size else math.nan,
+            "last": float(t[on[-1]]) if on.size else math.nan,
+            "intervals": starts,
+        }
+    return out
+
+
 def compute_metrics(result: Any, schedule: Schedule, system: System | None = None) -> dict[str, Any]:
     """Metrics of a :class:`~collocate.simulation.SimResult`, one entry per target window.
 
@@ -148,7 +187,8 @@ def compute_metrics(result: Any, schedule: Schedule, system: System | None = Non
         window entries have the keys of :data:`WINDOW_KEYS`; ``summary`` has ``theta_error_ss_mean``,
         ``tip_error_ss_mean``, ``tip_error_ss_requested_mean`` (means over the windows), ``u_peak`` and
         ``t_reached``; ``solver`` has ``wall_time``, ``steps``, ``nfev``, ``njev``, ``nlu``, ``jac_fev``,
-        ``restarts``. Windows the run never reached are left out (a partial run has fewer).
+        ``restarts``; ``saturation`` (:func:`saturation_metrics`, when the run records it). Windows the run
+        never reached are left out (a partial run has fewer).
     """
     tip_pose = None if system is None or not system.extras else system.extras.get("tip_pose")
     out: dict[str, Any] = {"controller": result.controller, "status": result.status, "theta_a_mode": result.theta_a_mode}
@@ -179,6 +219,9 @@ def compute_metrics(result: Any, schedule: Schedule, system: System | None = Non
         "u_peak": float(max((w["u_peak"] for w in wins), default=math.nan)),
         "t_reached": float(result.t_reached),
     }
+    sat = getattr(result, "saturated", None)
+    if sat is not None:
+        out["saturation"] = saturation_metrics(result.t, sat)
     out["solver"] = {k: (float(getattr(result, k)) if k == "wall_time" else int(getattr(result, k)))
                      for k in ("wall_time", "steps", "nfev", "njev", "nlu", "jac_fev", "restarts")}
     return json_safe(out)
@@ -212,6 +255,6 @@ def flatten(metrics: Mapping[str, Any], sep: str = ".") -> dict[str, Any]:
     return flat
 
 
-__all__ = ["SETTLING_BAND", "STEADY_FRACTION", "WINDOW_KEYS", "compute_metrics", "flatten", "json_safe",
+__all__ = ["SETTLING_BAND", "STEADY_FRACTION", "WINDOW_KEYS", "compute_metrics", "flatten", "saturation_metrics", "json_safe",
            "settling_time", "window_metrics"]
 

@@ -145,7 +145,19 @@ def _simulate_lines(d: Mapping[str, Any], config: Mapping[str, Any]) -> list[str
         )
         if r["status"] != "success":
             lines.append(f"  {label}: stopped at t = {_fmt(r['t_reached'])} s: {r['message']}")
+        lines += _saturation_lines(label, met.get("saturation"))
     return lines
+
+
+def _saturation_lines(label: str, sat: Mapping[str, Any] | None) -> list[str]:
+    """One line per run: which inputs saturated, for how long and when (first–last saturated sample)."""
+    if sat is None:
+        return []
+    hit = [(k, v) for k, v in sat.items() if v["intervals"]]
+    if not hit:
+        return [f"  {label}: no input saturated"]
+    parts = [f"{k} {_fmt(v['time'])} s ({_fmt(v['first'])}–{_fmt(v['last'])} s)" for k, v in hit]
+    return [f"  {label}: saturated inputs (time at the limit, first–last): {', '.join(parts)}"]
 
 
 def _plot_lines(d: Mapping[str, Any]) -> list[str]:

@@ -41,6 +41,7 @@ the stored states, never accumulated inside the right-hand side.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, fields
 from typing import Any, Callable, Mapping
@@ -150,6 +151,12 @@ class SimResult:
         Index of the active target (right-continuous: at a step time the new target).
     u : (k, m) array
         Inputs (N for tendons), recomputed from the stored states by the controller.
+    u_lower, u_upper : (m,) arrays or None
+        The limits the controller applied (its ``limits``: its own ``u_min``/``u_max`` ∩ the model's input
+        bounds), ±inf where none; None when the controller has no ``limits`` attribute.
+    saturated : (k, m) int8 array or None
+        1 where input j was saturated at sample k: the controller's unclipped output (the same controller
+        with its limits removed, at the same state) lies strictly outside [u_lower, u_upper]; None as above.
     tip : (k, 3) array or None
         Tip position (m) from ``System.extras["tip_pose"]`` (None when the model has none).
     energy : (k,) array
@@ -204,6 +211,9 @@ class SimResult:
     theta_a_target: Array
     target_index: Array
     u: Array
+    u_lower: Array | None
+    u_upper: Array | None
+    saturated: Array | None
     tip: Array | None
     energy: Array
     lyapunov: Array | None
@@ -364,8 +374,8 @@ def simulate(
     counter = {"rhs": 0}  # right-hand-side (= dynamics) evaluations
     t_cap = [np.inf]  # controller time is clamped below the current segment's end (left limit there)
 
-    def evaluate(t: float, x: Array) -> tuple[Array, Array, Array, Array, Array]:
-        """(ẋ, u, θ_a, A, M) at (t, x); raises _Stop on non-finite values or singular M."""
+    def evaluate(t: float, x: Array) -> tuple[Array, Array, Array, Array, Array, Measurement]:
+        """(ẋ, u, θ_a, A, M, measurement) at (t, x); raises _Stop on non-finite values or singular M."""
         counter["rhs"] += 1
         q, qd, z = x[:n], x[n:2 * n], x[i_z:i_o]
         dyn = dynamics(q, qd)
@@ -373,7 +383,8 @@ def simulate(
         theta = theta_of(q, dyn.y, x)
         thd = A.T @ qd
         tc = t if t < t_cap[0] else np.nextafter(t_cap[0], -np.inf)
-        u, zd = controller(Measurement(tc, q, qd, theta, thd, A), z)
+        meas = Measurement(tc, q, qd, theta, thd, A)
+        u, zd = controller(meas, z)
         u = np.asarray(u, dtype=float).reshape(m)
         rhs = A @ u - np.asarray(dyn.bias, dtype=float)
         if not (np.all(np.isfinite(rhs)) and np.all(np.isfinite(dyn.M)) and np.all(np.isfinite(zd))):
@@ -385,7 +396,7 @@ def simulate(
         parts = [qd, qdd, np.asarray(zd, dtype=float).reshape(n_z)]
         if online:
             parts.append(thd)
-        return np.concatenate(parts), u, theta, A, np.asarray(dyn.M, dtype=float)
+        return np.concatenate(parts), u, theta, A, np.asarray(dyn.M, dtype=float), meas
 
     def fun(t: float, x: Array) -> Array:
         return evaluate(t, x)[0]
@@ -490,11 +501,21 @@ def simulate(
     TH = np.empty((k, m))
     Ms = np.empty((k, n, n))
     As = np.empty((k, n, m))
+    limits = getattr(controller, "limits", None)
+    unclipped = None  # the same controller without limits: its output tells whether u was saturated
+    if limits is not None and dataclasses.is_dataclass(controller) and hasattr(limits, "bounds"):
+        u_lo, u_hi = (np.asarray(b, dtype=float) for b in limits.bounds(m))
+        unclipped = dataclasses.replace(controller, limits=type(limits)(None, None))  # type: ignore[type-var]
+    sat = np.zeros((k, m), dtype=np.int8)
     for i in range(k):
         try:
-            _, U_arr[i], TH[i], As[i], Ms[i] = evaluate(float(T[i]), X[i])
+            _, U_arr[i], TH[i], As[i], Ms[i], meas = evaluate(float(T[i]), X[i])
         except _Stop:  # keep the sample; its outputs are undefined
             U_arr[i], TH[i], As[i], Ms[i] = np.nan, np.nan, np.nan, np.nan
+            continue
+        if unclipped is not None:
+            raw = np.asarray(unclipped(meas, X[i, i_z:i_o])[0], dtype=float).reshape(m)
+            sat[i] = (raw < u_lo) | (raw > u_hi)
     Q, QD = X[:, :n], X[:, n:2 * n]
     kinetic = 0.5 * np.einsum("ki,kij,kj->k", QD, Ms, QD)
     pot = np.array([float(system.potential(q)) for q in Q]) if system.potential is not None else np.full(k, np.nan)
@@ -517,7 +538,8 @@ def simulate(
     post = time.perf_counter() - t0p
     return SimResult(
         t=T, q=Q.copy(), qdot=QD.copy(), z=X[:, i_z:i_o].copy(), theta_a=TH, theta_a_target=theta_ad_all[tidx],
-        target_index=tidx.astype(np.int64), u=U_arr, tip=tip, energy=H, lyapunov=lyap, input_power=p_in,
+        target_index=tidx.astype(np.int64), u=U_arr, u_lower=None if unclipped is None else u_lo,
+        u_upper=None if unclipped is None else u_hi, saturated=None if unclipped is None else sat, tip=tip, energy=H, lyapunov=lyap, input_power=p_in,
         dissipated_power=p_diss, target_times=starts, segment_times=bounds[:-1].copy(), t_reached=float(t_reached),
         status=status, message=message, controller=str(getattr(controller, "name", type(controller).__name__)),
         theta_a_mode=theta_a_mode, theta_a_source="online" if online else ("dynamics" if use_model_y else "y_fn"),

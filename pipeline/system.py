@@ -113,6 +113,10 @@ class System:
     extras : mapping of str to callable
         Optional model-specific outputs (e.g. ``"tip_pose"``: q -> (4, 4), ``"backbone"``:
         q -> (k, 3)) used by plotting; never needed by controllers or the simulator.
+    input_bounds : (m, 2) array or None
+        Physical limits [u_min, u_max] of each input (units of u, ±inf for no limit), e.g. [0, inf) for
+        a tendon, which can only pull; None: every input unbounded. Controllers intersect them with their
+        own ``u_min``/``u_max`` (see :func:`collocate.controllers.input_limits`).
     """
 
     name: str
@@ -129,6 +133,7 @@ class System:
     actuation_coordinates: Callable[[Array], Array] | None = None
     symbolic: SymbolicModel | None = None
     extras: Mapping[str, Callable[..., Any]] = field(default_factory=dict)
+    input_bounds: Array | None = None
 
     @property
     def n(self) -> int:
@@ -143,3 +148,42 @@ class System:
 
 class ModelError(ValueError):
     """A model description is inconsistent (shapes, domain, mass matrix...). Message says where."""
+
+
+def parse_input_bounds(spec: Any, m: int, where: str) -> Array:
+    """Input bounds (m, 2) from a config list of m pairs ``[lower, upper]`` (null: no limit on that side).
+
+    Parameters
+    ----------
+    spec : list of m pairs
+        E.g. ``[[0, null], [null, null]]`` (first input ≥ 0, second free).
+    m : int
+        Number of inputs.
+    where : str
+        File / field for error messages.
+
+    Returns
+    -------
+    (m, 2) array
+        Lower and upper bounds, −inf / +inf where null.
+
+    Raises
+    ------
+    ModelError
+        Wrong length, a pair that is not two numbers or nulls, NaN, or lower > upper.
+    """
+    if isinstance(spec, str) or not isinstance(spec, (list, tuple)) or len(spec) != m:
+        raise ModelError(f"{where}: input_bounds must be a list of {m} pairs [lower, upper] (null: no limit)")
+    out = np.empty((m, 2))
+    for j, pair in enumerate(spec):
+        if isinstance(pair, str) or not isinstance(pair, (list, tuple)) or len(pair) != 2:
+            raise ModelError(f"{where}: input_bounds[{j}] must be [lower, upper], got {pair!r}")
+        for k, (v, inf) in enumerate(zip(pair, (-np.inf, np.inf))):
+            try:
+                out[j, k] = inf if v is None else float(v)
+            except (TypeError, ValueError):
+                raise ModelError(f"{where}: input_bounds[{j}][{k}] must be a number or null, got {v!r}") from None
+        if np.isnan(out[j]).any() or out[j, 0] > out[j, 1]:
+            raise ModelError(f"{where}: input_bounds[{j}] = {pair!r} needs lower ≤ upper")
+    out.setflags(write=False)
+    return out

@@ -6,3 +6,4 @@ u: null
 steps: null
 u_min: null
 u_max: null
+respect_actuator_limits: true   # false: ignore the model's input bounds (tendons may push)

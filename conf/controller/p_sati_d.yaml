@@ -6,5 +6,8 @@ k_d: 10.0
 k_i: 2000.0
 gamma: 1.0
 z0: null          # initial integral state: null (zero), a list of m values, or "feedforward"
-u_min: null       # input limits applied by every controller (e.g. 0 for tendons that only pull)
+u_min: null       # input limits of the controller, intersected with the model's (a tendon only pulls: u ≥ 0)
 u_max: null
+respect_actuator_limits: true   # false: ignore the model's input bounds (the unconstrained run, tendons may push)
+anti_windup: none # none (the paper's law) | clamp (conditional integration while an input is saturated)
+anti_windup_band: null   # clamp: band beyond a limit over which integration fades out (units of u; null: 1e-3 max(1, |limit|))

@@ -5,3 +5,4 @@ k_d: 10.0
 auto_margin: 0.5
 u_min: null
 u_max: null
+respect_actuator_limits: true   # false: ignore the model's input bounds (tendons may push)

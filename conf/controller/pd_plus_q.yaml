@@ -7,3 +7,4 @@ k_d_q: null
 reference: requested   # q_d of (25): "requested" (the configuration asked for) or "equilibrium"
 u_min: null
 u_max: null
+respect_actuator_limits: true   # false: ignore the model's input bounds (tendons may push)

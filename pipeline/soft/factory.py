@@ -178,4 +178,12 @@ def gvs_factory(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
             "actuator_lengths": rod.actuator_lengths,
             "rod": lambda: rod,
         },
+        input_bounds=_input_bounds(rod),
     )
+
+
+def _input_bounds(rod: Rod) -> np.ndarray:
+    """(m, 2) physical input limits from the actuators' types (tendons [0, ∞), chambers as configured)."""
+    b = np.array([a.bounds for a in rod.actuators], dtype=float).reshape(rod.m, 2)
+    b.setflags(write=False)
+    return b

@@ -122,6 +122,10 @@ class Actuator:
         Offset and its derivative in the cross-section frame.
     area : callable X -> (p,) or None
         Chamber section a(X) in m² (None for tendons).
+    bounds : (float, float)
+        Physical input limits [u_min, u_max]: a tendon only pulls, [0, inf) N by default; a chamber is
+        unbounded by default (a pressure relative to ambient may be negative); the spec keys ``u_min`` /
+        ``u_max`` override either side.
     """
 
     name: str
@@ -130,6 +134,7 @@ class Actuator:
     d: OffsetFn
     d_prime: OffsetFn
     area: Callable[[Array], Array] | None = None
+    bounds: tuple[float, float] = (-np.inf, np.inf)
 
     @property
     def sign(self) -> float:
@@ -143,7 +148,7 @@ class Actuator:
 
 def build_actuator(spec: Mapping[str, Any], total_length: float, index: int) -> Actuator:
     """Actuator from a config entry ``{name, type: tendon|chamber, span: [a, b], routing: {kind, ...},
-    area: <m² or expression> (chambers)}``."""
+    area: <m² or expression> (chambers), u_min, u_max}`` (limits: see :class:`Actuator`)."""
     kind = str(spec.get("type", "tendon"))
     if kind not in ("tendon", "chamber"):
         raise ModelError(f"actuator {index}: type must be tendon or chamber, got {kind!r}")
@@ -161,7 +166,12 @@ def build_actuator(spec: Mapping[str, Any], total_length: float, index: int) -> 
         if "area" not in spec:
             raise ModelError(f"actuator {index}: a chamber needs an area (m² or expression of X)")
         area = expression_function(spec["area"], total_length)[0]
-    return Actuator(str(spec.get("name", f"{kind}{index + 1}")), kind, (xs, xe), d, dd, area)
+    lo_default = 0.0 if kind == "tendon" else -np.inf  # a tendon only pulls: tension u = T ≥ 0
+    lo = lo_default if spec.get("u_min") is None else float(spec["u_min"])
+    hi = np.inf if spec.get("u_max") is None else float(spec["u_max"])
+    if not lo <= hi:
+        raise ModelError(f"actuator {index}: u_min {lo} exceeds u_max {hi}")
+    return Actuator(str(spec.get("name", f"{kind}{index + 1}")), kind, (xs, xe), d, dd, area, (lo, hi))
 
 
 def wrench_and_length(

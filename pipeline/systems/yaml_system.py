@@ -17,12 +17,14 @@ Every expression goes through the whitelist parser (:mod:`collocate.expressions`
 ``<coordinate>_dot`` and may appear only in ``kinetic_energy`` and ``dissipation``. Optional keys:
 ``theta_u`` (n − m expressions, the unactuated coordinates of Thm. 2), ``actuation_coordinates``
 (m expressions of g(q) when known; the check stage still verifies J_g = Aᵀ), ``description``,
-``source`` (the file, for error messages). Without ``kinetic_energy``/``mass_matrix`` the model has
+``source`` (the file, for error messages), ``input_bounds`` (m pairs ``[lower, upper]`` of physical input
+limits, null for none; default unbounded). Without ``kinetic_energy``/``mass_matrix`` the model has
 only A(q) (``dynamics`` is None), which is all check and synthesis need.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -30,7 +32,7 @@ import sympy as sp
 
 from collocate.expressions import RESERVED_NAMES, ExpressionError, parse_expression, parse_number, symbol
 from collocate.lagrangian import check_mass_matrix, mass_matrix_from_kinetic_energy, system_from_model
-from collocate.system import ModelError, SymbolicModel, System
+from collocate.system import ModelError, SymbolicModel, System, parse_input_bounds
 from collocate.systems import register
 
 #: Keys a YAML system may have (others are rejected, to catch typos such as ``potential``).
@@ -38,7 +40,7 @@ YAML_KEYS: frozenset[str] = frozenset(
     {
         "name", "description", "source", "factory", "coordinates", "parameters", "kinetic_energy",
         "mass_matrix", "potential_energy", "dissipation", "damping_matrix", "actuation_matrix", "domain",
-        "reference", "theta_u", "actuation_coordinates",
+        "reference", "theta_u", "actuation_coordinates", "input_bounds",
     }
 )
 
@@ -179,7 +181,7 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
         Keys read: ``name`` (required), ``description``, ``source``, ``coordinates`` (required),
         ``parameters``, ``kinetic_energy`` | ``mass_matrix``, ``potential_energy``, ``dissipation`` |
         ``damping_matrix``, ``actuation_matrix`` (required), ``domain`` (required), ``reference``,
-        ``theta_u``, ``actuation_coordinates``; ``factory`` is ignored.
+        ``theta_u``, ``actuation_coordinates``, ``input_bounds``; ``factory`` is ignored.
     actuation_cfg : mapping or None
         Unused (analytic models carry their actuation in ``actuation_matrix``).
 
@@ -270,6 +272,8 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
         theta_u=theta_u,
         where=where,
     )
+    if cfg.get("input_bounds") is not None:
+        system = dataclasses.replace(system, input_bounds=parse_input_bounds(cfg["input_bounds"], m, where))
     check_actuation_at_reference(system, where)
     check_mass_matrix(system, where)
     return system
