@@ -187,7 +187,7 @@ def compute_metrics(result: Any, schedule: Schedule, system: System | None = Non
         window entries have the keys of :data:`WINDOW_KEYS`; ``summary`` has ``theta_error_ss_mean``,
         ``tip_error_ss_mean``, ``tip_error_ss_requested_mean`` (means over the windows), ``u_peak`` and
         ``t_reached``; ``solver`` has ``wall_time``, ``steps``, ``nfev``, ``njev``, ``nlu``, ``jac_fev``,
-        ``restarts``; ``saturation`` (:func:`saturation_metrics`, when the run records it). Windows the run
+        ``restarts``, ``fallback_times`` (segments redone by the fallback solver); ``saturation`` (:func:`saturation_metrics`, when the run records it). Windows the run
         never reached are left out (a partial run has fewer).
     """
     tip_pose = None if system is None or not system.extras else system.extras.get("tip_pose")
@@ -224,6 +224,8 @@ def compute_metrics(result: Any, schedule: Schedule, system: System | None = Non
         out["saturation"] = saturation_metrics(result.t, sat)
     out["solver"] = {k: (float(getattr(result, k)) if k == "wall_time" else int(getattr(result, k)))
                      for k in ("wall_time", "steps", "nfev", "njev", "nlu", "jac_fev", "restarts")}
+    fb = getattr(result, "fallback_times", None)
+    out["solver"]["fallback_times"] = [] if fb is None else [float(v) for v in np.atleast_1d(fb)]
     return json_safe(out)
 
 

@@ -145,6 +145,8 @@ def _simulate_lines(d: Mapping[str, Any], config: Mapping[str, Any]) -> list[str
         )
         if r["status"] != "success":
             lines.append(f"  {label}: stopped at t = {_fmt(r['t_reached'])} s: {r['message']}")
+        elif np.size(r.get("fallback_times", [])):
+            lines.append(f"  {label}: {r['message']}")
         lines += _saturation_lines(label, met.get("saturation"))
     return lines
 

@@ -17,7 +17,11 @@ Solver
     output. Steps of the schedule (and of an open-loop input schedule, ``controller.starts``) are
     discontinuities of u: the solver is stopped at each step time and restarted from the state reached, so it
     never steps over them; inside a segment the controller sees the time clamped below the segment's end, so
-    the last step of a segment evaluates the old target at its right end (left limit), as it should.
+    the last step of a segment evaluates the old target at its right end (left limit), as it should. Each
+    segment is integrated on a local time origin (s = t − t_start: scipy refuses steps below 10 ulp of the
+    solver's time, and the first steps after a target step can be shorter than that at t = 2 s), and a
+    segment on which the solver fails is redone once with ``fallback`` (Radau by default), which the
+    run's message and ``fallback_times`` record.
 
 Jacobian (``jacobian`` key of the solver config)
     ``"fd"`` (default): forward differences of the right-hand side, N + 1 evaluations for N state
@@ -59,7 +63,8 @@ _SOLVERS = {"BDF": BDF, "Radau": Radau}
 THETA_A_MODES: tuple[str, ...] = ("closed_form", "quadrature", "model", "online")
 
 #: Keys of the solver config read by :func:`solver_settings`.
-SOLVER_KEYS: tuple[str, ...] = ("method", "rtol", "atol", "max_step", "output_dt", "jacobian", "first_step")
+SOLVER_KEYS: tuple[str, ...] = ("method", "rtol", "atol", "max_step", "output_dt", "jacobian", "first_step",
+                                 "fallback")
 
 #: Status values of :class:`SimResult`.
 STATUSES: tuple[str, ...] = ("success", "nan", "failed", "invalid")
@@ -90,6 +95,9 @@ class SolverSettings:
         Hand forward differences (with the exact q̇ block) or scipy's ``num_jac``.
     first_step : float or None
         Initial step (s) after each (re)start; None lets scipy choose.
+    fallback : {"BDF", "Radau"} or None
+        Solver that retries a segment (from its start) on which ``method`` failed; the run's message and
+        ``fallback_times`` say so. None: no retry (the run stops with status "failed").
     """
 
     method: str = "BDF"
@@ -99,10 +107,12 @@ class SolverSettings:
     output_dt: float = 0.01
     jacobian: str = "fd"
     first_step: float | None = None
+    fallback: str | None = "Radau"
 
 
 def solver_settings(cfg: Mapping[str, Any] | None) -> SolverSettings:
-    """Read ``method``, ``rtol``, ``atol``, ``max_step`` (null: ∞), ``output_dt``, ``jacobian``, ``first_step``.
+    """Read ``method``, ``rtol``, ``atol``, ``max_step`` (null: ∞), ``output_dt``, ``jacobian``, ``first_step``,
+    ``fallback``.
 
     Missing keys take the defaults of :class:`SolverSettings`; unknown keys are ignored (the config may be a
     larger group). OmegaConf containers are accepted.
@@ -117,10 +127,14 @@ def solver_settings(cfg: Mapping[str, Any] | None) -> SolverSettings:
         raise ValueError(f"solver.jacobian must be 'fd' or 'scipy', got {jac!r}")
     max_step = cfg.get("max_step", d.max_step)
     first = cfg.get("first_step", d.first_step)
+    fallback = cfg.get("fallback", d.fallback)
+    if fallback is not None and str(fallback) not in _SOLVERS:
+        raise ValueError(f"solver.fallback must be one of {sorted(_SOLVERS)} or null, got {fallback!r}")
     s = SolverSettings(
         method=method, rtol=float(cfg.get("rtol", d.rtol)), atol=float(cfg.get("atol", d.atol)),
         max_step=np.inf if max_step is None else float(max_step), output_dt=float(cfg.get("output_dt", d.output_dt)),
         jacobian=jac, first_step=None if first is None else float(first),
+        fallback=None if fallback is None else str(fallback),
     )
     if not (s.rtol > 0 and s.atol > 0 and s.max_step > 0 and s.output_dt > 0):
         raise ValueError(f"solver: rtol, atol, max_step and output_dt must be > 0, got {s}")
@@ -174,7 +188,11 @@ class SimResult:
     target_times : (T,) array
         Start times of the schedule's targets (s).
     segment_times : (s,) array
-        Times (s) where the solver was (re)started: 0 and every input discontinuity inside (0, t_end).
+        Times (s) where the solver was (re)started: 0 and every input discontinuity inside (0, t_end). Each
+        segment is integrated on its own local time origin (see ``run_segment`` in :func:`simulate`).
+    fallback_times : (f,) array
+        Start times (s) of the segments on which ``method`` failed and the fallback solver redid the segment
+        (empty when none; the message names them).
     t_reached : float
         Last accepted solver time (s); t_end on success.
     status : {"success", "nan", "failed", "invalid"}
@@ -221,6 +239,7 @@ class SimResult:
     dissipated_power: Array
     target_times: Array
     segment_times: Array
+    fallback_times: Array
     t_reached: float
     status: str
     message: str
@@ -435,54 +454,82 @@ def simulate(
     stats = {"steps": 0, "nfev": 0, "njev": 0, "nlu": 0}
     status, message = "success", "reached t_end"
     x, t_reached = x0.copy(), 0.0
-    solver_cls = _SOLVERS[st.method]
     extra = {} if st.first_step is None else {"first_step": st.first_step}
     bar = _progress_bar(progress, t_end)
     start = time.perf_counter()
     restarts = 0
+    fallback_times: list[float] = []
+    notes: list[str] = []
+
+    def run_segment(method: str, t_a: float, t_b: float, x_a: Array) -> tuple[str, str]:
+        """Integrate [t_a, t_b] from x_a with ``method`` on the local time s = t − t_a; store grid samples.
+
+        Why the local origin: scipy's BDF and Radau refuse steps below 10 ulp(t) ("Required step size is
+        less than spacing between numbers"). After a target step the fast velocity modes of a stiff closed
+        loop (rates ~ K_D Aᵀ M⁻¹ A, up to ~1e12 s⁻¹ on the soft arm with 1000× gains) have a boundary layer
+        that the error control resolves with first steps ~1e-15 s: possible at t = 0 (ulp ~ 1e-323), not at
+        t = 2 s (10 ulp = 4.4e-15 s) or t = 60 s (7.1e-14 s). With s starting at 0 every segment gets the
+        same resolution as the first one.
+        """
+        nonlocal gi, x, t_reached
+        fun_s = lambda s_, x_: fun(t_a + s_, x_)  # noqa: E731
+        jac_s = (lambda s_, x_: jac(t_a + s_, x_)) if st.jacobian == "fd" else None  # noqa: E731
+        solver = _SOLVERS[method](fun_s, 0.0, x_a, t_b - t_a, rtol=st.rtol, atol=st.atol, max_step=st.max_step,
+                                  jac=jac_s, **extra)
+        try:
+            while solver.status == "running":
+                t_prev = t_a + solver.t
+                msg = solver.step()
+                t_sol = t_a + float(solver.t)
+                if solver.status == "failed":
+                    return "failed", f"solver failed at t = {t_sol:.6g}: {msg}"
+                xn = solver.y
+                if not np.all(np.isfinite(xn)):
+                    return "nan", f"non-finite state at t = {t_sol:.6g}"
+                if valid is not None and not bool(valid(xn[:n])):
+                    return "invalid", f"state outside the model's validity at t = {t_sol:.6g}"
+                stats["steps"] += 1
+                t_now = t_b if solver.status == "finished" else t_sol
+                j = gi
+                while j < grid.size and grid[j] <= t_now + 1e-12 * max(1.0, t_end):
+                    j += 1
+                if j > gi:
+                    dense = solver.dense_output()
+                    for tk in grid[gi:j]:
+                        ts.append(float(tk))
+                        xs.append(xn.copy() if tk >= t_now else
+                                  np.asarray(dense(min(tk, t_now) - t_a), dtype=float))
+                    gi = j
+                x, t_reached = xn.copy(), t_now
+                bar.update(t_now - t_prev)
+        except _Stop as exc:
+            return exc.status, str(exc)
+        finally:
+            stats["nfev"] += int(solver.nfev)
+            stats["njev"] += int(solver.njev)
+            stats["nlu"] += int(solver.nlu)
+        return "success", "reached t_end"
+
     try:
         for seg in range(len(bounds) - 1):
             t_a, t_b = float(bounds[seg]), float(bounds[seg + 1])
-            t_cap[0] = t_b if seg < len(bounds) - 2 else np.inf
+            t_cap[0] = t_b  # left limit at the segment's end (also at t_end, should a target start there)
             if seg > 0:
                 restarts += 1
-            solver = solver_cls(fun, t_a, x, t_b, rtol=st.rtol, atol=st.atol, max_step=st.max_step,
-                                jac=jac if st.jacobian == "fd" else None, **extra)
-            try:
-                while solver.status == "running":
-                    t_prev = solver.t
-                    msg = solver.step()
-                    if solver.status == "failed":
-                        status, message = "failed", f"solver failed at t = {solver.t:.6g}: {msg}"
-                        break
-                    xn = solver.y
-                    if not np.all(np.isfinite(xn)):
-                        status, message = "nan", f"non-finite state at t = {solver.t:.6g}"
-                        break
-                    if valid is not None and not bool(valid(xn[:n])):
-                        status, message = "invalid", f"state outside the model's validity at t = {solver.t:.6g}"
-                        break
-                    stats["steps"] += 1
-                    t_now = t_b if solver.status == "finished" else float(solver.t)
-                    j = gi
-                    while j < grid.size and grid[j] <= t_now + 1e-12 * max(1.0, t_end):
-                        j += 1
-                    if j > gi:
-                        dense = solver.dense_output()
-                        for tk in grid[gi:j]:
-                            ts.append(float(tk))
-                            xs.append(xn.copy() if tk >= t_now else np.asarray(dense(min(tk, t_now)), dtype=float))
-                        gi = j
-                    x, t_reached = xn.copy(), t_now
-                    bar.update(t_now - t_prev)
-            except _Stop as exc:
-                status, message = exc.status, str(exc)
-            finally:
-                stats["nfev"] += int(solver.nfev)
-                stats["njev"] += int(solver.njev)
-                stats["nlu"] += int(solver.nlu)
+            x_a, kept, gi_a = x.copy(), len(ts), gi
+            status, message = run_segment(st.method, t_a, t_b, x_a)
+            if status == "failed" and st.fallback is not None and st.fallback != st.method:
+                # retry the whole segment from its start with the other implicit solver; say so
+                notes.append(f"{st.method} {message} (segment {t_a:g}–{t_b:g} s); retried with {st.fallback}")
+                fallback_times.append(t_a)
+                del ts[kept:], xs[kept:]
+                gi, x, t_reached = gi_a, x_a, t_a
+                bar.n = t_a
+                status, message = run_segment(st.fallback, t_a, t_b, x_a)
             if status != "success":
                 break
+        if notes:
+            message = f"{message}; " + "; ".join(notes)
     finally:
         bar.close()
     wall = time.perf_counter() - start
@@ -540,7 +587,8 @@ def simulate(
         t=T, q=Q.copy(), qdot=QD.copy(), z=X[:, i_z:i_o].copy(), theta_a=TH, theta_a_target=theta_ad_all[tidx],
         target_index=tidx.astype(np.int64), u=U_arr, u_lower=None if unclipped is None else u_lo,
         u_upper=None if unclipped is None else u_hi, saturated=None if unclipped is None else sat, tip=tip, energy=H, lyapunov=lyap, input_power=p_in,
-        dissipated_power=p_diss, target_times=starts, segment_times=bounds[:-1].copy(), t_reached=float(t_reached),
+        dissipated_power=p_diss, target_times=starts, segment_times=bounds[:-1].copy(),
+        fallback_times=np.array(fallback_times, dtype=float), t_reached=float(t_reached),
         status=status, message=message, controller=str(getattr(controller, "name", type(controller).__name__)),
         theta_a_mode=theta_a_mode, theta_a_source="online" if online else ("dynamics" if use_model_y else "y_fn"),
         method=st.method, steps=stats["steps"], nfev=stats["nfev"], njev=stats["njev"],
