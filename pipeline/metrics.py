@@ -30,6 +30,13 @@ each window, with e(t) = θ_ad − θ_a(t) and the step d = θ_ad − θ_a(t_i) 
     switch otherwise; ``first`` / ``last``: the first and last saturated sample times (None if never);
     ``intervals``: the number of separate saturated stretches.
 
+``crossing`` (on the selected controller's entry, per baseline; :func:`crossing_times`)
+    Per window and per tip reference (``equilibrium``: the tip of the target's equilibrium q_d, i.e. the one
+    with θ_ad; ``requested``: the tip of the q_d a step asked for), the time from the window's start after
+    which this run's tip error ‖p_tip − p_ref‖ stays at or below the baseline's until the window's end (last
+    crossing, linearly interpolated between samples as ``settling_time``); 0 when it is never above, NaN
+    when it is above at the window's last sample.
+
 Everything is computed from the samples alone (no interpolation except the band crossing), so metrics of
 synthetic signals are hand-checkable. NaN becomes ``None`` in :func:`json_safe` (JSON has no NaN).
 """
@@ -62,7 +69,7 @@ def settling_time(t: Array, err: Array, band: float) -> float:
     ----------
     t : (k,) array
     err : (k,) array
-        Error norm, ≥ 0.
+        Error norm, ≥ 0 (any signal works: "inside" means err ≤ band).
     band : float
 
     Returns
@@ -168,6 +175,61 @@ def saturation_metrics(t: Array, saturated: Array) -> dict[str, dict[str, float 
     return out
 
 
+#: Tip references of :func:`tip_errors`: the target's equilibrium (with θ_ad) and the requested q_d.
+TIP_REFERENCES: tuple[str, ...] = ("equilibrium", "requested")
+
+
+def target_tips(schedule: Schedule, system: System | None) -> dict[str, Array] | None:
+    """Tip positions (T, 3) (m) of each target's equilibrium q_d and requested q_d (NaN rows where a step
+    requested no configuration); None without ``system.extras["tip_pose"]``."""
+    tip_pose = None if system is None or not system.extras else system.extras.get("tip_pose")
+    if tip_pose is None:
+        return None
+    tip = lambda q: np.asarray(tip_pose(np.asarray(q, dtype=float)), dtype=float)[:3, 3]  # noqa: E731
+    eq = np.stack([tip(tg.q_d) for tg in schedule.targets])
+    req = np.stack([tip(tg.q_requested) if getattr(tg, "q_requested", None) is not None else np.full(3, np.nan)
+                    for tg in schedule.targets])
+    return {"equilibrium": eq, "requested": req}
+
+
+def tip_errors(result: Any, schedule: Schedule, system: System | None) -> dict[str, Array] | None:
+    """‖p_tip(t) − p_ref(target active at t)‖₂ (k,) (m) for each reference of :data:`TIP_REFERENCES`
+    (NaN where the reference is undefined); None when the run or the model has no tip."""
+    tips = target_tips(schedule, system)
+    if tips is None or getattr(result, "tip", None) is None:
+        return None
+    idx = np.asarray(result.target_index, dtype=int)
+    P = np.asarray(result.tip, dtype=float)
+    return {ref: np.linalg.norm(P - tips[ref][idx], axis=1) for ref in TIP_REFERENCES}
+
+
+def crossing_times(result: Any, baseline: Any, schedule: Schedule, system: System | None) -> dict[str, Any] | None:
+    """Per window, per reference: when ``result``'s tip error falls below ``baseline``'s for good (module
+    docstring); NaN where undefined. Only the samples both runs share (same times) are compared.
+
+    Returns
+    -------
+    dict or None
+        ``{"window_<i>": {"equilibrium": s, "requested": s}}`` (s from the window's start); None without tips.
+    """
+    ea, eb = tip_errors(result, schedule, system), tip_errors(baseline, schedule, system)
+    if ea is None or eb is None:
+        return None
+    k = min(np.size(result.t), np.size(baseline.t))
+    same = k > 0 and np.array_equal(np.asarray(result.t)[:k], np.asarray(baseline.t)[:k])
+    out: dict[str, Any] = {}
+    for i in range(len(schedule.targets)):
+        sel = np.nonzero(np.asarray(result.target_index)[:k] == i)[0] if same else np.zeros(0, dtype=int)
+        win: dict[str, float] = {}
+        for ref in TIP_REFERENCES:
+            d = ea[ref][sel] - eb[ref][sel]
+            ok = sel.size >= 2 and bool(np.all(np.isfinite(d)))
+            # d > 0 "outside the band 0": settling_time locates its last exit
+            win[ref] = settling_time(np.asarray(result.t)[sel], d, 0.0) if ok else math.nan
+        out[f"window_{i}"] = win
+    return out
+
+
 def compute_metrics(result: Any, schedule: Schedule, system: System | None = None) -> dict[str, Any]:
     """Metrics of a :class:`~collocate.simulation.SimResult`, one entry per target window.
 
@@ -257,6 +319,7 @@ def flatten(metrics: Mapping[str, Any], sep: str = ".") -> dict[str, Any]:
     return flat
 
 
-__all__ = ["SETTLING_BAND", "STEADY_FRACTION", "WINDOW_KEYS", "compute_metrics", "flatten", "saturation_metrics", "json_safe",
+__all__ = ["SETTLING_BAND", "STEADY_FRACTION", "WINDOW_KEYS", "TIP_REFERENCES", "compute_metrics", "crossing_times", "flatten",
+           "saturation_metrics", "target_tips", "tip_errors", "json_safe",
            "settling_time", "window_metrics"]
 

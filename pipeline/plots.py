@@ -13,7 +13,10 @@ File names written by :func:`plot_runs` in ``out_dir`` (each as ``.png`` and ``.
   window's first ``window_length`` seconds (Fig. 7, the paper uses 1-s sub-intervals after each step);
 - ``fig8_frames_<label>``: per run, 3-D backbone frames per window, initial and final frame highlighted, the
   target tip as a star (Fig. 8; only for systems with ``extras["backbone"]``, else skipped with a note);
-- ``energy``: H(t) of every run and, for PD+ (23) runs, the Lyapunov function V(t).
+- ``energy``: H(t) of every run and, for PD+ (23) runs, the Lyapunov function V(t);
+- ``tip_error``: the Cartesian tip error of every run on a log axis against both references (the equilibrium
+  with θ_ad solid, the requested q_d dashed), target steps marked (only for systems with
+  ``extras["tip_pose"]``, else skipped with a note).
 
 ``<label>`` is the run label with characters other than letters, digits, ``-`` and ``_`` replaced by ``_``.
 """
@@ -29,6 +32,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from collocate.control import Schedule
+from collocate.metrics import tip_errors
 from collocate.system import System
 
 Array = np.ndarray
@@ -245,6 +249,41 @@ def figure_energy(runs: Sequence[tuple[str, Any]]) -> Figure:
 
 
 # --------------------------------------------------------------------------------------------------
+# Tip error
+# --------------------------------------------------------------------------------------------------
+
+
+def figure_tip_error(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: System) -> Figure | None:
+    """‖p_tip(t) − p_ref‖ (m) of every run on a log axis, 7 in wide: one colour per run, solid against the tip
+    of the target's equilibrium (the one with θ_ad), dashed against the tip of the requested q_d (when the
+    steps requested configurations); dotted vertical lines at the target steps. None without tips."""
+    errs = [(label, r, tip_errors(r, schedule, system)) for label, r in runs]
+    errs = [(label, r, e) for label, r, e in errs if e is not None]
+    if not errs:
+        return None
+    styles = {"equilibrium": ("-", r"eq($\theta_{ad}$)"), "requested": ("--", "$q_d$")}
+    with _style():
+        fig = Figure(figsize=(PAGE_WIDTH, 2.8))
+        ax = fig.subplots()
+        for (label, r, e), c in zip(errs, _colors(len(errs))):
+            for ref, (ls, name) in styles.items():
+                v = e[ref]
+                if not np.any(np.isfinite(v)):
+                    continue
+                # a zero error cannot be drawn on the log axis: masked rather than clipped
+                ax.plot(r.t, np.where(v > 0, v, np.nan), color=c, ls=ls, label=f"{label} vs {name}")
+        for ts in np.asarray(errs[0][1].target_times)[1:]:
+            ax.axvline(float(ts), color="0.5", lw=0.6, ls=":")
+        ax.set_yscale("log")
+        ax.set_xlim(float(errs[0][1].t[0]), max(float(r.t[-1]) for _, r, _ in errs))
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("tip error (m)")
+        ax.legend(loc="upper right", ncol=2)
+        fig.subplots_adjust(left=0.09, right=0.98, bottom=0.15, top=0.96)
+    return fig
+
+
+# --------------------------------------------------------------------------------------------------
 # Sweeps
 # --------------------------------------------------------------------------------------------------
 
@@ -309,8 +348,13 @@ def plot_runs(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: Syste
         else:
             files += save_figure(fig8, out / f"fig8_frames_{_safe(label)}")
     files += save_figure(figure_energy(runs), out / "energy")
+    tip = figure_tip_error(runs, schedule, system)
+    if tip is None:
+        notes.append(f"tip_error skipped: system {system.name!r} has no extras['tip_pose']")
+    else:
+        files += save_figure(tip, out / "tip_error")
     return {"files": files, "notes": notes}
 
 
 __all__ = ["COLUMN_WIDTH", "DPI", "PAGE_WIDTH", "STYLE", "figure_coordinates", "figure_energy", "figure_frames",
-           "figure_inputs", "figure_sweep", "plot_runs", "save_figure"]
+           "figure_inputs", "figure_sweep", "figure_tip_error", "plot_runs", "save_figure"]

@@ -125,30 +125,43 @@ def _gains_lines(d: Mapping[str, Any]) -> list[str]:
 
 
 def _simulate_lines(d: Mapping[str, Any], config: Mapping[str, Any]) -> list[str]:
+    """Per run: solver statistics, steady-state |θ̃_a| per window and the Cartesian tip error per window
+    against both references (the equilibrium with θ_ad, and the requested q_d) with their means beside the
+    paper's figure (``system.experiment.paper_tip_error``); then saturation, fallbacks and crossing times."""
     import json
 
     paper = (((config.get("system") or {}).get("experiment") or {}).get("paper_tip_error") or {})
-    lines = [f"  θ_a from: {d['theta_a_mode']}; {d['t_end']:g} s simulated"]
-    head = f"  {'controller':<12} {'status':<8} {'steps':>6} {'nfev':>6} {'njev':>5}  steady-state |θ̃_a| per window"
-    lines.append(head + "   tip error (m) per window   mean tip error (paper)")
+    lines = [f"  θ_a from: {d['theta_a_mode']}; {d['t_end']:g} s simulated; steady-state means over the last "
+             "10 % of each window; tip error against eq(θ_ad) = the equilibrium with the target's θ_ad, and "
+             "against q_d = the configuration the step asked for"]
+    head = (f"  {'controller':<12} {'status':<8} {'steps':>6} {'nfev':>6} {'njev':>5}  {'|θ̃_a| per window':<32} "
+            f"{'tip vs eq(θ_ad) per window':<32} {'mean':<8} {'tip vs q_d per window':<32} {'mean':<8} paper")
+    lines.append(head)
+    fmt = lambda v: "—" if v is None else _fmt(v)  # noqa: E731
+    body, extra = [], []
     for label in d["labels"]:
         r = d["runs"][label]
         met = json.loads(r["metrics_json"])
         wins = [met[k] for k in sorted(met) if k.startswith("window_")]
-        th = ", ".join(_fmt(w["theta_error_ss"]) for w in wins)
-        tip = ", ".join(_fmt(w["tip_error_ss"]) if w["tip_error_ss"] is not None else "—" for w in wins)
-        mean = met["summary"]["tip_error_ss_mean"]
-        ref = f" ({_fmt(paper[label])})" if label in paper else ""
-        lines.append(
-            f"  {label:<12} {r['status']:<8} {r['steps']:>6} {r['nfev']:>6} {r['njev']:>5}  {th:<32} {tip:<26} "
-            f"{_fmt(mean) if mean is not None else '—'}{ref}"
+        th = ", ".join(fmt(w["theta_error_ss"]) for w in wins)
+        tip = ", ".join(fmt(w["tip_error_ss"]) for w in wins)
+        req = ", ".join(fmt(w.get("tip_error_ss_requested")) for w in wins)
+        sm = met["summary"]
+        body.append(
+            f"  {label:<12} {r['status']:<8} {r['steps']:>6} {r['nfev']:>6} {r['njev']:>5}  {th:<32} {tip:<32} "
+            f"{fmt(sm['tip_error_ss_mean']):<8} {req:<32} {fmt(sm.get('tip_error_ss_requested_mean')):<8} "
+            f"{_fmt(paper[label]) if label in paper else '—'}"
         )
         if r["status"] != "success":
-            lines.append(f"  {label}: stopped at t = {_fmt(r['t_reached'])} s: {r['message']}")
+            extra.append(f"  {label}: stopped at t = {_fmt(r['t_reached'])} s: {r['message']}")
         elif np.size(r.get("fallback_times", [])):
-            lines.append(f"  {label}: {r['message']}")
-        lines += _saturation_lines(label, met.get("saturation"))
-    return lines
+            extra.append(f"  {label}: {r['message']}")
+        extra += _saturation_lines(label, met.get("saturation"))
+        for base, cr in (met.get("crossing") or {}).items():
+            parts = [f"{ref} " + ", ".join(fmt(cr[w][ref]) for w in sorted(cr)) for ref in ("equilibrium", "requested")]
+            extra.append(f"  {label} tip error below {base}'s from (s after each step; — = not by the window's "
+                         f"end): vs {parts[0].replace('equilibrium', 'eq(θ_ad)', 1)}; vs {parts[1].replace('requested', 'q_d', 1)}")
+    return lines + body + extra
 
 
 def _saturation_lines(label: str, sat: Mapping[str, Any] | None) -> list[str]:

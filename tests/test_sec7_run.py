@@ -41,3 +41,51 @@ def test_no_tendon_input_is_ever_negative_by_default(sec7: dict[str, Any]) -> No
         for j in range(8):
             dt = np.diff(r["t"])
             assert met[f"u{j + 1}"]["time"] == pytest.approx(float(np.sum(dt[sat[:-1, j]])), abs=1e-12)
+
+
+@pytest.mark.slow
+def test_both_tip_references_crossing_and_the_tip_error_figure(sec7: dict[str, Any]) -> None:
+    from collocate import report
+
+    for ext in ("png", "pdf"):
+        assert (sec7["dir"] / "figures" / f"tip_error.{ext}").stat().st_size > 1000
+    met = sec7["metrics"]
+    for label in ("p_sati_d", "pd_plus_q"):
+        for i in range(3):
+            w = met[label][f"window_{i}"]
+            assert w["tip_error_ss"] > 0 and w["tip_error_ss_requested"] > 0
+        assert met[label]["summary"]["tip_error_ss_requested_mean"] > 0
+    cross = met["p_sati_d"]["crossing"]["pd_plus_q"]
+    assert sorted(cross) == ["window_0", "window_1", "window_2"]
+    for w in cross.values():
+        assert set(w) == {"equilibrium", "requested"}
+        assert all(v is None or 0.0 <= v <= 2.0 for v in w.values())
+    text = report.summary(sec7["simulate"], sec7["dir"] / "simulate.h5")
+    assert "tip vs eq(θ_ad) per window" in text and "tip vs q_d per window" in text
+    row = next(ln for ln in text.splitlines() if ln.strip().startswith("p_sati_d "))
+    assert row.rstrip().endswith("5.8e-05") or row.rstrip().endswith("5.80e-05")
+    assert "p_sati_d tip error below pd_plus_q's from" in text and "saturated inputs" in text
+
+
+def test_the_long_experiment_holds_the_same_three_targets_30_s_each(config) -> None:
+    from collocate.stages.gains import targets_config
+
+    short, long = targets_config(config()), targets_config(config("+experiment=soft_arm_long"))
+    assert [s["t"] for s in long] == [0.0, 30.0, 60.0] and config("+experiment=soft_arm_long")["simulation"]["t_end"] == 90.0
+    assert [s["q_d"] for s in long] == [s["q_d"] for s in short]  # read from the system, never copied
+
+
+@pytest.mark.slow
+def test_the_long_experiment_runs_in_the_default_solver_and_shows_the_crossing(tmp_path: Path, config) -> None:
+    """90 s of both controllers with BDF (no Radau retry needed); P-satI-D's tip error ends below PD+ in q's
+    against the equilibrium with θ_ad in every 30-s window (measured 9.1e-3, 1.1e-3, 6.1e-3 m against
+    1.7e-2, 3.1e-2, 1.6e-2 m)."""
+    runner.execute(config("+experiment=soft_arm_long", "gains.samples=16"), "simulate", tmp_path)
+    met = json.loads((tmp_path / "metrics.json").read_text())
+    for label in ("p_sati_d", "pd_plus_q"):
+        assert met[label]["status"] == "success" and met[label]["summary"]["t_reached"] == 90.0
+        assert met[label]["solver"]["fallback_times"] == [] and met[label]["solver"]["restarts"] == 2
+    cross = met["p_sati_d"]["crossing"]["pd_plus_q"]
+    assert all(cross[f"window_{i}"]["equilibrium"] is not None for i in range(3))
+    for i in range(3):
+        assert met["p_sati_d"][f"window_{i}"]["tip_error_ss"] < met["pd_plus_q"][f"window_{i}"]["tip_error_ss"]

@@ -4,7 +4,8 @@ Simulates the selected ``controller`` and, when ``simulation.compare`` is true, 
 ``baselines`` group (by default the q-space PD+ (25)), all on the same target schedule, with
 :func:`collocate.simulation.simulate`. The artifact holds one group per run under ``runs/<label>``
 (t, q, q̇, θ_a, θ_a targets, u, integral state, tip, energy, Lyapunov function, solver statistics, status)
-and their metrics; ``metrics.json`` (dvc metrics) is exported beside it. Wall-clock times are printed,
+and their metrics, the selected controller's with the time its tip error falls below each baseline's
+(``crossing``, :func:`collocate.metrics.crossing_times`); ``metrics.json`` (dvc metrics) is exported beside it. Wall-clock times are printed,
 never stored (reruns give byte-identical files).
 """
 
@@ -19,7 +20,7 @@ import numpy as np
 
 from collocate.control import Gains, controllers
 from collocate.gains import parse_gains
-from collocate.metrics import compute_metrics, json_safe
+from collocate.metrics import compute_metrics, crossing_times, json_safe
 from collocate.schema import Artifact
 from collocate.settings import ConfigError, choice, setting
 from collocate.simulation import SimResult, simulate
@@ -92,6 +93,8 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     progress = False if os.environ.get(PROGRESS_ENV) == "0" else None
     registry = controllers()
     data: dict[str, Any] = {"labels": [], "runs": {}, "t_end": float(t_end), "theta_a_mode": mode}
+    results: dict[str, SimResult] = {}
+    metrics: dict[str, dict[str, Any]] = {}
     for label, cfg, g in _runs(config, system.m, gains):
         name = str(cfg.get("name", label))
         if name not in registry:
@@ -99,10 +102,18 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
         controller = registry[name](cfg, system, schedule, g)
         res = simulate(system, controller, schedule, mode, view.y, q0, qdot0, float(t_end),
                        setting(config, "simulation.solver", dict, {}), progress=progress)
-        metrics = compute_metrics(res, schedule, system)
-        metrics.get("solver", {}).pop("wall_time", None)
+        met = compute_metrics(res, schedule, system)
+        met.get("solver", {}).pop("wall_time", None)
         data["labels"].append(label)
-        data["runs"][label] = {**_encode(res), "metrics_json": json.dumps(json_safe(metrics), sort_keys=True)}
+        results[label], metrics[label] = res, met
+    # when the selected controller's tip error falls below each baseline's (per window and reference)
+    primary = data["labels"][0]
+    crossing = {b: crossing_times(results[primary], results[b], schedule, system) for b in data["labels"][1:]}
+    if any(c is not None for c in crossing.values()):
+        metrics[primary]["crossing"] = json_safe({b: c for b, c in crossing.items() if c is not None})
+    for label in data["labels"]:
+        data["runs"][label] = {**_encode(results[label]),
+                               "metrics_json": json.dumps(json_safe(metrics[label]), sort_keys=True)}
     return Artifact(stage="simulate", system=system.name, config=dump_config(config), data=data)
 
 
