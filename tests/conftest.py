@@ -20,7 +20,8 @@ def compose(*overrides: str) -> dict[str, Any]:
     return out
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def config() -> Callable[..., dict[str, Any]]:
-    """``config("system=pcc", ...)`` composes the shipped config with overrides."""
+    """``config("system=pcc", ...)`` composes the shipped config with overrides (a pure function: session
+    scope, so module-scoped fixtures may use it)."""
     return compose

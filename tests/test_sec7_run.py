@@ -16,11 +16,9 @@ T_END = 4.4  # s: all three targets of eq. (26) (steps at 2 and 4 s), the last o
 
 
 @pytest.fixture(scope="module")
-def sec7(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
-    from conftest import compose
-
+def sec7(tmp_path_factory: pytest.TempPathFactory, config) -> dict[str, Any]:
     out = tmp_path_factory.mktemp("sec7")
-    cfg = compose("gains.samples=16", f"simulation.t_end={T_END}")
+    cfg = config("gains.samples=16", f"simulation.t_end={T_END}")
     res = runner.execute(cfg, "plot", out)
     sim = next(r.artifact for r in res if r.artifact.stage == "simulate")
     return {"dir": Path(out), "simulate": sim, "metrics": json.loads((out / "metrics.json").read_text())}
