@@ -41,6 +41,7 @@ import numpy as np
 
 from collocate.control import Gains, Measurement, Schedule, register_controller
 from collocate.gains import config_vector, actuation_matrix, potential_gradient
+from collocate.settings import ConfigError
 from collocate.system import System
 from collocate.systems.yaml_system import to_plain
 
@@ -87,7 +88,7 @@ def input_limits(cfg: Mapping[str, Any], m: int, physical: Array | None = None) 
     Raises
     ------
     ValueError
-        u_min > u_max, or an empty intersection with the physical bounds.
+        u_min > u_max; ConfigError (a ValueError) for an empty intersection with the physical bounds.
     """
 
     def side(key: str) -> Array | None:
@@ -106,7 +107,7 @@ def input_limits(cfg: Mapping[str, Any], m: int, physical: Array | None = None) 
         hi = b[:, 1].copy() if hi is None else np.minimum(hi, b[:, 1])
         if np.any(lo > hi):
             bad = [j + 1 for j in np.nonzero(lo > hi)[0]]
-            raise ValueError(f"controller: u_min/u_max exclude every input the actuators allow (inputs {bad}); "
+            raise ConfigError(f"controller: u_min/u_max exclude every input the actuators allow (inputs {bad}); "
                              "fix u_min/u_max or set controller.respect_actuator_limits=false")
         lo = None if np.all(np.isneginf(lo)) else lo
         hi = None if np.all(np.isposinf(hi)) else hi
@@ -120,7 +121,7 @@ def physical_bounds(cfg: Mapping[str, Any], system: System) -> Array | None:
     """The model's input bounds unless ``respect_actuator_limits`` is false (then None: unconstrained)."""
     respect = cfg.get("respect_actuator_limits", True)
     if not isinstance(respect, bool):
-        raise ValueError(f"controller.respect_actuator_limits must be true or false, got {respect!r}")
+        raise ConfigError(f"controller.respect_actuator_limits must be true or false, got {respect!r}")
     return system.input_bounds if respect else None
 
 
@@ -316,12 +317,12 @@ def p_sati_d(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: 
         z0 = np.full(m, float(z0_cfg)) if np.ndim(z0_cfg) == 0 else config_vector(z0_cfg, m, "z0")
     anti_windup = str(cfg.get("anti_windup") or "none")
     if anti_windup not in ANTI_WINDUP:
-        raise ValueError(f"controller.anti_windup must be one of {', '.join(ANTI_WINDUP)}, got {anti_windup!r}")
+        raise ConfigError(f"controller.anti_windup must be one of {', '.join(ANTI_WINDUP)}, got {anti_windup!r}")
     limits = _limits(cfg, system)
     lo, hi = limits.bounds(m)
     band_cfg = cfg.get("anti_windup_band")
     if band_cfg is not None and not float(band_cfg) > 0:
-        raise ValueError(f"controller.anti_windup_band must be > 0 (units of u), got {band_cfg!r}")
+        raise ConfigError(f"controller.anti_windup_band must be > 0 (units of u), got {band_cfg!r}")
     band = lambda b: np.full(m, float(band_cfg)) if band_cfg is not None else 1e-3 * np.maximum(1.0, np.where(np.isfinite(b), np.abs(b), 1.0))  # noqa: E731
     return PSatID(
         starts=_starts(schedule), theta_ad=_frozen(_stack(schedule, "theta_ad")), K_P=_frozen(gains.K_P),

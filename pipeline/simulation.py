@@ -54,6 +54,7 @@ import numpy as np
 from scipy.integrate import BDF, Radau
 
 from collocate.control import Controller, Measurement, Schedule
+from collocate.settings import ConfigError
 from collocate.system import ModelError, System
 
 Array = np.ndarray
@@ -129,7 +130,7 @@ def solver_settings(cfg: Mapping[str, Any] | None) -> SolverSettings:
     first = cfg.get("first_step", d.first_step)
     fallback = cfg.get("fallback", d.fallback)
     if fallback is not None and str(fallback) not in _SOLVERS:
-        raise ValueError(f"solver.fallback must be one of {sorted(_SOLVERS)} or null, got {fallback!r}")
+        raise ConfigError(f"simulation.solver.fallback must be one of {sorted(_SOLVERS)} or null, got {fallback!r}")
     s = SolverSettings(
         method=method, rtol=float(cfg.get("rtol", d.rtol)), atol=float(cfg.get("atol", d.atol)),
         max_step=np.inf if max_step is None else float(max_step), output_dt=float(cfg.get("output_dt", d.output_dt)),
