@@ -198,10 +198,10 @@ class PSatID(_Scheduled):
         discontinuous and chatter where the unclipped input sits on the limit (BDF then fails with
         "Required step size is less than spacing between numbers", measured on the 1-DOF test system);
         the band makes it Lipschitz. Component j of z is paired with input j, exact for a diagonal K_I
-        (the shipped gains).
+        (the shipped gains). Learned from Åström & Hägglund, "Advanced PID Control" (2006), Sec. 3.5
+        (conditional integration); no code copied.
     band_lower, band_upper : (m,) arrays
-        Width of the band beyond each limit (units of u): ``anti_windup_band`` or 1e-3 max(1, |limit|). Learned from Åström & Hägglund, "Advanced
-        PID Control" (2006), Sec. 3.5 (conditional integration); no code copied.
+        Width of the band beyond each limit (units of u): ``anti_windup_band`` or 1e-3 max(1, |limit|).
     """
 
     theta_ad: Array = field(repr=False)
@@ -323,7 +323,12 @@ def p_sati_d(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: 
     band_cfg = cfg.get("anti_windup_band")
     if band_cfg is not None and not float(band_cfg) > 0:
         raise ConfigError(f"controller.anti_windup_band must be > 0 (units of u), got {band_cfg!r}")
-    band = lambda b: np.full(m, float(band_cfg)) if band_cfg is not None else 1e-3 * np.maximum(1.0, np.where(np.isfinite(b), np.abs(b), 1.0))  # noqa: E731
+
+    def band(limit: Array) -> Array:
+        if band_cfg is not None:
+            return np.full(m, float(band_cfg))
+        return 1e-3 * np.maximum(1.0, np.where(np.isfinite(limit), np.abs(limit), 1.0))
+
     return PSatID(
         starts=_starts(schedule), theta_ad=_frozen(_stack(schedule, "theta_ad")), K_P=_frozen(gains.K_P),
         K_D=_frozen(gains.K_D), K_I_over_gamma=_frozen(np.asarray(gains.K_I, dtype=float) / gains.gamma),
@@ -370,5 +375,5 @@ def open_loop(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains:
     return OpenLoop(starts=starts, u=_frozen(U), limits=_limits(cfg, system))
 
 
-__all__ = ["ANTI_WINDUP", "InputLimits", "physical_bounds", "OpenLoop", "PDPlus", "PDPlusQ", "PSatID", "input_limits", "open_loop", "p_sati_d",
-           "pd_plus", "pd_plus_q"]
+__all__ = ["ANTI_WINDUP", "InputLimits", "OpenLoop", "PDPlus", "PDPlusQ", "PSatID", "input_limits", "open_loop",
+           "p_sati_d", "pd_plus", "pd_plus_q", "physical_bounds"]

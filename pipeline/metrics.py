@@ -249,7 +249,8 @@ def compute_metrics(result: Any, schedule: Schedule, system: System | None = Non
         window entries have the keys of :data:`WINDOW_KEYS`; ``summary`` has ``theta_error_ss_mean``,
         ``tip_error_ss_mean``, ``tip_error_ss_requested_mean`` (means over the windows), ``u_peak`` and
         ``t_reached``; ``solver`` has ``wall_time``, ``steps``, ``nfev``, ``njev``, ``nlu``, ``jac_fev``,
-        ``restarts``, ``fallback_times`` (segments redone by the fallback solver); ``saturation`` (:func:`saturation_metrics`, when the run records it). Windows the run
+        ``restarts``, ``fallback_times`` (segments redone by the fallback solver); ``saturation``
+        (:func:`saturation_metrics`, when the run records it). Windows the run
         never reached are left out (a partial run has fewer).
     """
     tip_pose = None if system is None or not system.extras else system.extras.get("tip_pose")
@@ -319,7 +320,8 @@ def flatten(metrics: Mapping[str, Any], sep: str = ".") -> dict[str, Any]:
     return flat
 
 
-__all__ = ["SETTLING_BAND", "STEADY_FRACTION", "WINDOW_KEYS", "TIP_REFERENCES", "compute_metrics", "crossing_times", "flatten",
+__all__ = ["SETTLING_BAND", "STEADY_FRACTION", "TIP_REFERENCES", "WINDOW_KEYS", "compute_metrics", "crossing_times",
+           "flatten",
            "saturation_metrics", "target_tips", "tip_errors", "json_safe",
            "settling_time", "window_metrics"]
 

@@ -158,9 +158,9 @@ def _simulate_lines(d: Mapping[str, Any], config: Mapping[str, Any]) -> list[str
             extra.append(f"  {label}: {r['message']}")
         extra += _saturation_lines(label, met.get("saturation"))
         for base, cr in (met.get("crossing") or {}).items():
-            parts = [f"{ref} " + ", ".join(fmt(cr[w][ref]) for w in sorted(cr)) for ref in ("equilibrium", "requested")]
+            eq, req = (", ".join(fmt(cr[w][ref]) for w in sorted(cr)) for ref in ("equilibrium", "requested"))
             extra.append(f"  {label} tip error below {base}'s from (s after each step; — = not by the window's "
-                         f"end): vs {parts[0].replace('equilibrium', 'eq(θ_ad)', 1)}; vs {parts[1].replace('requested', 'q_d', 1)}")
+                         f"end): vs eq(θ_ad) {eq}; vs q_d {req}")
     return lines + body + extra
 
 

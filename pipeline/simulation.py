@@ -587,7 +587,8 @@ def simulate(
     return SimResult(
         t=T, q=Q.copy(), qdot=QD.copy(), z=X[:, i_z:i_o].copy(), theta_a=TH, theta_a_target=theta_ad_all[tidx],
         target_index=tidx.astype(np.int64), u=U_arr, u_lower=None if unclipped is None else u_lo,
-        u_upper=None if unclipped is None else u_hi, saturated=None if unclipped is None else sat, tip=tip, energy=H, lyapunov=lyap, input_power=p_in,
+        u_upper=None if unclipped is None else u_hi, saturated=None if unclipped is None else sat, tip=tip,
+        energy=H, lyapunov=lyap, input_power=p_in,
         dissipated_power=p_diss, target_times=starts, segment_times=bounds[:-1].copy(),
         fallback_times=np.array(fallback_times, dtype=float), t_reached=float(t_reached),
         status=status, message=message, controller=str(getattr(controller, "name", type(controller).__name__)),

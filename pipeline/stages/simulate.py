@@ -5,8 +5,8 @@ Simulates the selected ``controller`` and, when ``simulation.compare`` is true, 
 :func:`collocate.simulation.simulate`. The artifact holds one group per run under ``runs/<label>``
 (t, q, q̇, θ_a, θ_a targets, u, integral state, tip, energy, Lyapunov function, solver statistics, status)
 and their metrics, the selected controller's with the time its tip error falls below each baseline's
-(``crossing``, :func:`collocate.metrics.crossing_times`); ``metrics.json`` (dvc metrics) is exported beside it. Wall-clock times are printed,
-never stored (reruns give byte-identical files).
+(``crossing``, :func:`collocate.metrics.crossing_times`); ``metrics.json`` (dvc metrics) is exported beside it.
+Wall-clock times are printed, never stored (reruns give byte-identical files).
 """
 
 from __future__ import annotations
