@@ -21,6 +21,13 @@ from collocate.theory.integrability import check_system
 Array = np.ndarray
 SYSTEM_DIR = Path(str(files("collocate.conf"))) / "system"
 
+# One mass on a spring, force input: M = 1 kg, k = 1 N/m, c = 0.5 N s/m, A = 1, so y = q and u_ff = k θ_ad.
+ONE_DOF: dict[str, Any] = {
+    "name": "one_dof", "coordinates": ["x"], "parameters": {"k": 1.0, "c": 0.5},
+    "mass_matrix": [["1"]], "potential_energy": "k/2*x**2", "damping_matrix": [["c"]],
+    "actuation_matrix": [["1"]], "domain": {"x": [-3.0, 3.0]}, "reference": {"x": 0.0},
+}
+
 
 @lru_cache(maxsize=None)
 def load(name: str) -> tuple[System, Any]:

@@ -23,6 +23,20 @@ each window, with e(t) = θ_ad − θ_a(t) and the step d = θ_ad − θ_a(t_i) 
     max over the window's samples of maxⱼ |uⱼ(t)|, and √(mean over samples and components of uⱼ²) (N for
     tendons).
 
+``saturation`` (per run, one entry ``u<j>`` per input, 1-based)
+    ``time``: how long input j was saturated (its unclipped value outside the controller's limits), from the
+    output samples as a zero-order hold: Σ_k s_k (t_{k+1} − t_k) over all samples but the last (s_k = 1 when
+    saturated at t_k), exact for saturation that starts and ends on grid points, within one output step per
+    switch otherwise; ``first`` / ``last``: the first and last saturated sample times (None if never);
+    ``intervals``: the number of separate saturated stretches.
+
+``crossing`` (on the selected controller's entry, per baseline; :func:`crossing_times`)
+    Per window and per tip reference (``equilibrium``: the tip of the target's equilibrium q_d, i.e. the one
+    with θ_ad; ``requested``: the tip of the q_d a step asked for), the time from the window's start after
+    which this run's tip error ‖p_tip − p_ref‖ stays at or below the baseline's until the window's end (last
+    crossing, linearly interpolated between samples as ``settling_time``); 0 when it is never above, NaN
+    when it is above at the window's last sample.
+
 Everything is computed from the samples alone (no interpolation except the band crossing), so metrics of
 synthetic signals are hand-checkable. NaN becomes ``None`` in :func:`json_safe` (JSON has no NaN).
 """
@@ -55,7 +69,7 @@ def settling_time(t: Array, err: Array, band: float) -> float:
     ----------
     t : (k,) array
     err : (k,) array
-        Error norm, ≥ 0.
+        Error norm, ≥ 0 (any signal works: "inside" means err ≤ band).
     band : float
 
     Returns
@@ -129,6 +143,93 @@ def window_metrics(
     return {k: out[k] for k in WINDOW_KEYS}
 
 
+def saturation_metrics(t: Array, saturated: Array) -> dict[str, dict[str, float | int]]:
+    """Per input: saturated ``time`` (s), ``first`` / ``last`` saturated sample (s, NaN if never) and the
+    number of saturated ``intervals`` (module docstring).
+
+    Parameters
+    ----------
+    t : (k,) array
+        Sample times, increasing.
+    saturated : (k, m) array of 0/1
+
+    Returns
+    -------
+    dict
+        ``{"u1": {"time", "first", "last", "intervals"}, ...}``.
+    """
+    t = np.asarray(t, dtype=float)
+    S = np.asarray(saturated, dtype=bool).reshape(t.size, -1)
+    dt = np.diff(t)
+    out: dict[str, dict[str, float | int]] = {}
+    for j in range(S.shape[1]):
+        s = S[:, j]
+        on = np.nonzero(s)[0]
+        starts = int(np.count_nonzero(s[1:] & ~s[:-1]) + (1 if s.size and s[0] else 0))
+        out[f"u{j + 1}"] = {
+            "time": float(np.sum(dt[s[:-1]])),
+            "first": float(t[on[0]]) if on.size else math.nan,
+            "last": float(t[on[-1]]) if on.size else math.nan,
+            "intervals": starts,
+        }
+    return out
+
+
+#: Tip references of :func:`tip_errors`: the target's equilibrium (with θ_ad) and the requested q_d.
+TIP_REFERENCES: tuple[str, ...] = ("equilibrium", "requested")
+
+
+def target_tips(schedule: Schedule, system: System | None) -> dict[str, Array] | None:
+    """Tip positions (T, 3) (m) of each target's equilibrium q_d and requested q_d (NaN rows where a step
+    requested no configuration); None without ``system.extras["tip_pose"]``."""
+    tip_pose = None if system is None or not system.extras else system.extras.get("tip_pose")
+    if tip_pose is None:
+        return None
+    tip = lambda q: np.asarray(tip_pose(np.asarray(q, dtype=float)), dtype=float)[:3, 3]  # noqa: E731
+    eq = np.stack([tip(tg.q_d) for tg in schedule.targets])
+    req = np.stack([tip(tg.q_requested) if getattr(tg, "q_requested", None) is not None else np.full(3, np.nan)
+                    for tg in schedule.targets])
+    return {"equilibrium": eq, "requested": req}
+
+
+def tip_errors(result: Any, schedule: Schedule, system: System | None) -> dict[str, Array] | None:
+    """‖p_tip(t) − p_ref(target active at t)‖₂ (k,) (m) for each reference of :data:`TIP_REFERENCES`
+    (NaN where the reference is undefined); None when the run or the model has no tip."""
+    tips = target_tips(schedule, system)
+    if tips is None or getattr(result, "tip", None) is None:
+        return None
+    idx = np.asarray(result.target_index, dtype=int)
+    P = np.asarray(result.tip, dtype=float)
+    return {ref: np.linalg.norm(P - tips[ref][idx], axis=1) for ref in TIP_REFERENCES}
+
+
+def crossing_times(result: Any, baseline: Any, schedule: Schedule, system: System | None) -> dict[str, Any] | None:
+    """Per window, per reference: when ``result``'s tip error falls below ``baseline``'s for good (module
+    docstring); NaN where undefined. Only the samples both runs share (same times) are compared.
+
+    Returns
+    -------
+    dict or None
+        ``{"window_<i>": {"equilibrium": s, "requested": s}}`` (s from the window's start); None without tips.
+    """
+    ea, eb = tip_errors(result, schedule, system), tip_errors(baseline, schedule, system)
+    if ea is None or eb is None:
+        return None
+    k = min(np.size(result.t), np.size(baseline.t))
+    same = k > 0 and np.array_equal(np.asarray(result.t)[:k], np.asarray(baseline.t)[:k])
+    out: dict[str, Any] = {}
+    for i in range(len(schedule.targets)):
+        sel = np.nonzero(np.asarray(result.target_index)[:k] == i)[0] if same else np.zeros(0, dtype=int)
+        win: dict[str, float] = {}
+        for ref in TIP_REFERENCES:
+            d = ea[ref][sel] - eb[ref][sel]
+            ok = sel.size >= 2 and bool(np.all(np.isfinite(d)))
+            # d > 0 "outside the band 0": settling_time locates its last exit
+            win[ref] = settling_time(np.asarray(result.t)[sel], d, 0.0) if ok else math.nan
+        out[f"window_{i}"] = win
+    return out
+
+
 def compute_metrics(result: Any, schedule: Schedule, system: System | None = None) -> dict[str, Any]:
     """Metrics of a :class:`~collocate.sim.simulation.SimResult`, one entry per target window.
 
@@ -148,7 +249,9 @@ def compute_metrics(result: Any, schedule: Schedule, system: System | None = Non
         window entries have the keys of :data:`WINDOW_KEYS`; ``summary`` has ``theta_error_ss_mean``,
         ``tip_error_ss_mean``, ``tip_error_ss_requested_mean`` (means over the windows), ``u_peak`` and
         ``t_reached``; ``solver`` has ``wall_time``, ``steps``, ``nfev``, ``njev``, ``nlu``, ``jac_fev``,
-        ``restarts``. Windows the run never reached are left out (a partial run has fewer).
+        ``restarts``, ``fallback_times`` (segments redone by the fallback solver); ``saturation``
+        (:func:`saturation_metrics`, when the run records it). Windows the run
+        never reached are left out (a partial run has fewer).
     """
     tip_pose = None if system is None or not system.extras else system.extras.get("tip_pose")
     out: dict[str, Any] = {"controller": result.controller, "status": result.status, "theta_a_mode": result.theta_a_mode}
@@ -179,8 +282,13 @@ def compute_metrics(result: Any, schedule: Schedule, system: System | None = Non
         "u_peak": float(max((w["u_peak"] for w in wins), default=math.nan)),
         "t_reached": float(result.t_reached),
     }
+    sat = getattr(result, "saturated", None)
+    if sat is not None:
+        out["saturation"] = saturation_metrics(result.t, sat)
     out["solver"] = {k: (float(getattr(result, k)) if k == "wall_time" else int(getattr(result, k)))
                      for k in ("wall_time", "steps", "nfev", "njev", "nlu", "jac_fev", "restarts")}
+    fb = getattr(result, "fallback_times", None)
+    out["solver"]["fallback_times"] = [] if fb is None else [float(v) for v in np.atleast_1d(fb)]
     return json_safe(out)
 
 
@@ -212,6 +320,8 @@ def flatten(metrics: Mapping[str, Any], sep: str = ".") -> dict[str, Any]:
     return flat
 
 
-__all__ = ["SETTLING_BAND", "STEADY_FRACTION", "WINDOW_KEYS", "compute_metrics", "flatten", "json_safe",
+__all__ = ["SETTLING_BAND", "STEADY_FRACTION", "TIP_REFERENCES", "WINDOW_KEYS", "compute_metrics", "crossing_times",
+           "flatten",
+           "saturation_metrics", "target_tips", "tip_errors", "json_safe",
            "settling_time", "window_metrics"]
 

@@ -1,0 +1,89 @@
+"""The default Section VII run (soft arm, P-satI-D (24) against the q-space PD+ (25)), on a short horizon that
+still visits all three targets: tendons only pull, the saturation report, both tip-error references."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from collocate.stages import runner
+
+T_END = 4.4  # s: all three targets of eq. (26) (steps at 2 and 4 s), the last one briefly
+
+
+@pytest.fixture(scope="module")
+def sec7(tmp_path_factory: pytest.TempPathFactory, config) -> dict[str, Any]:
+    out = tmp_path_factory.mktemp("sec7")
+    cfg = config("gains.samples=16", f"simulation.t_end={T_END}")
+    res = runner.execute(cfg, "plot", out)
+    sim = next(r.artifact for r in res if r.artifact.stage == "simulate")
+    return {"dir": Path(out), "simulate": sim, "metrics": json.loads((out / "metrics.json").read_text())}
+
+
+@pytest.mark.slow
+def test_no_tendon_input_is_ever_negative_by_default(sec7: dict[str, Any]) -> None:
+    runs = sec7["simulate"].data["runs"]
+    assert sorted(runs) == ["p_sati_d", "pd_plus_q"]
+    for label, r in runs.items():
+        assert r["status"] == "success", r["message"]
+        assert np.min(r["u"]) >= 0.0, label
+        np.testing.assert_array_equal(r["u_lower"], np.zeros(8))
+        sat = np.asarray(r["saturated"], dtype=bool)
+        assert sat.shape == r["u"].shape and sat.any(), label  # without the bound some tendon would push
+        np.testing.assert_array_equal(r["u"][sat], 0.0)  # saturated at the lower bound: exactly zero tension
+        met = sec7["metrics"][label]["saturation"]
+        for j in range(8):
+            dt = np.diff(r["t"])
+            assert met[f"u{j + 1}"]["time"] == pytest.approx(float(np.sum(dt[sat[:-1, j]])), abs=1e-12)
+
+
+@pytest.mark.slow
+def test_both_tip_references_crossing_and_the_tip_error_figure(sec7: dict[str, Any]) -> None:
+    import collocate.report.text as report
+
+    for ext in ("png", "pdf"):
+        assert (sec7["dir"] / "figures" / f"tip_error.{ext}").stat().st_size > 1000
+    met = sec7["metrics"]
+    for label in ("p_sati_d", "pd_plus_q"):
+        for i in range(3):
+            w = met[label][f"window_{i}"]
+            assert w["tip_error_ss"] > 0 and w["tip_error_ss_requested"] > 0
+        assert met[label]["summary"]["tip_error_ss_requested_mean"] > 0
+    cross = met["p_sati_d"]["crossing"]["pd_plus_q"]
+    assert sorted(cross) == ["window_0", "window_1", "window_2"]
+    for w in cross.values():
+        assert set(w) == {"equilibrium", "requested"}
+        assert all(v is None or 0.0 <= v <= 2.0 for v in w.values())
+    text = report.summary(sec7["simulate"], sec7["dir"] / "simulate.h5")
+    assert "tip vs eq(θ_ad) per window" in text and "tip vs q_d per window" in text
+    row = next(ln for ln in text.splitlines() if ln.strip().startswith("p_sati_d "))
+    assert row.rstrip().endswith("5.8e-05") or row.rstrip().endswith("5.80e-05")
+    assert "p_sati_d tip error below pd_plus_q's from" in text and "saturated inputs" in text
+
+
+def test_the_long_experiment_holds_the_same_three_targets_30_s_each(config) -> None:
+    from collocate.stages.gains import targets_config
+
+    short, long = targets_config(config()), targets_config(config("+experiment=soft_arm_long"))
+    assert [s["t"] for s in long] == [0.0, 30.0, 60.0] and config("+experiment=soft_arm_long")["simulation"]["t_end"] == 90.0
+    assert [s["q_d"] for s in long] == [s["q_d"] for s in short]  # read from the system, never copied
+
+
+@pytest.mark.slow
+def test_the_long_experiment_runs_in_the_default_solver_and_shows_the_crossing(tmp_path: Path, config) -> None:
+    """90 s of both controllers with BDF (no Radau retry needed); P-satI-D's tip error ends below PD+ in q's
+    against the equilibrium with θ_ad in every 30-s window (measured 9.1e-3, 1.1e-3, 6.1e-3 m against
+    1.7e-2, 3.1e-2, 1.6e-2 m)."""
+    runner.execute(config("+experiment=soft_arm_long", "gains.samples=16"), "simulate", tmp_path)
+    met = json.loads((tmp_path / "metrics.json").read_text())
+    for label in ("p_sati_d", "pd_plus_q"):
+        assert met[label]["status"] == "success" and met[label]["summary"]["t_reached"] == 90.0
+        assert met[label]["solver"]["fallback_times"] == [] and met[label]["solver"]["restarts"] == 2
+    cross = met["p_sati_d"]["crossing"]["pd_plus_q"]
+    assert all(cross[f"window_{i}"]["equilibrium"] is not None for i in range(3))
+    for i in range(3):
+        assert met["p_sati_d"][f"window_{i}"]["tip_error_ss"] < met["pd_plus_q"][f"window_{i}"]["tip_error_ss"]
