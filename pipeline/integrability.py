@@ -28,9 +28,11 @@ from collocate.numeric import (
     default_fd_step,
     domain_scale,
     fd_jacobian_with_error,
+    fd_step_floor,
     sample_box,
+    validate_fd_step,
 )
-from collocate.system import System
+from collocate.system import ModelError, System
 
 Array = np.ndarray
 
@@ -44,6 +46,9 @@ N_PROBES = 4
 #: (w.r.t. the magnitude of the residual's terms) above which the residual is certainly nonzero.
 PROBE_DIGITS = 50
 PROBE_RTOL = 1e-30
+#: A finite-difference symmetry test that passes only because, at every sample, the tolerance of some
+#: pair exceeds this fraction of the largest derivative |∂A_ji/∂q_k| of the column is undecided.
+UNDECIDED_TOL_FRACTION = 0.1
 
 
 # --------------------------------------------------------------------------------------------------
@@ -108,7 +113,15 @@ class NumericSymmetryTest:
     pair_asymmetry : (n, n) array
         max over samples of |J_jk − J_kj| (upper triangle).
     symmetric : bool
-        ``worst_ratio <= 1``.
+        ``worst_ratio <= 1`` and the test was decisive.
+    decisive : bool
+        False when the differences cannot decide eq. (4) (then ``symmetric`` is False too): a
+        difference or its error estimate is NaN/inf, every difference is exactly zero although the
+        column varies between samples (the step does not resolve A), or the column passes only
+        because the tolerance of some pair exceeds UNDECIDED_TOL_FRACTION × the largest derivative
+        of the column at every sample (noise as large as the quantity tested).
+    undecided_reason : str
+        Why the test was not decisive ("" when it was).
     """
 
     samples: int
@@ -122,6 +135,8 @@ class NumericSymmetryTest:
     pair_ratio: Array
     pair_asymmetry: Array
     symmetric: bool
+    decisive: bool = True
+    undecided_reason: str = ""
 
 
 @dataclass(frozen=True)
@@ -134,8 +149,9 @@ class ColumnCheck:
         Column i (0-based).
     integrable : bool
         Verdict.
-    decided_by : {"symbolic", "numeric"}
-        Which test gave the verdict.
+    decided_by : {"symbolic", "numeric", "undecided"}
+        Which test gave the verdict; "undecided" when sympy could not decide and the finite-difference
+        test was not decisive (then ``integrable`` is False: never "yes" without a decision).
     symbolic_status : {"zero", "nonzero", "undecided", "timeout", "unavailable", "skipped"}
         Outcome of the symbolic test: all residuals proven zero; some residual nonzero; sympy could
         not prove the (numerically vanishing) residuals; the time budget ran out; no closed form
@@ -288,8 +304,13 @@ class CheckResult:
 
     @property
     def failing_columns(self) -> tuple[int, ...]:
-        """Columns violating eq. (4)."""
+        """Columns not shown to satisfy eq. (4): violating or undecided."""
         return tuple(c.index for c in self.columns if not c.integrable)
+
+    @property
+    def undecided_columns(self) -> tuple[int, ...]:
+        """Columns neither sympy nor finite differences could decide (counted as not integrable)."""
+        return tuple(c.index for c in self.columns if c.decided_by == "undecided")
 
 
 # --------------------------------------------------------------------------------------------------
@@ -543,6 +564,12 @@ def rank_report(system: System, samples: Array, rtol: float = RANK_RTOL) -> Rank
 
     def one(q: Array) -> tuple[float, float, float, int]:
         A = _A(system, q)
+        if not np.all(np.isfinite(A)):
+            # An SVD of NaN/inf fails obscurely ("SVD did not converge"); the model is at fault.
+            raise ModelError(
+                f"{system.name}: actuation matrix A(q) is not finite at q = {np.asarray(q).tolist()} "
+                "(in the domain or at the reference): fix actuation_matrix or narrow the domain"
+            )
         smin, smax, _ = _ratio(A)
         s_eq = np.linalg.svd(equilibrate(A, scale, cs), compute_uv=False)
         ratio = float(s_eq[-1] / s_eq[0]) if s_eq[0] > 0.0 else 0.0
@@ -586,12 +613,18 @@ def actuation_jacobians(system: System, samples: Array, fd_step: Array | float |
     err : (N, n, m, n) array
         Error estimate of J (:func:`collocate.numeric.fd_jacobian_with_error`).
     step : (n,) array
-        Step used (default ε^{1/3} × domain width).
+        Step used: ``fd_step`` (positive, finite; ValueError otherwise) or ε^{1/3} × domain width,
+        raised to :func:`collocate.numeric.fd_step_floor` of the largest sampled |q_k|.
     """
+    scale = domain_scale(system.domain)
     if fd_step is None:
-        step = default_fd_step(domain_scale(system.domain))
+        step = default_fd_step(scale)
     else:
-        step = np.broadcast_to(np.asarray(fd_step, dtype=float), (system.n,)).copy()
+        step = validate_fd_step(fd_step, system.n)
+    # One step for every sample, raised to the floor at the largest |q_k| sampled: a step that q ± h
+    # cannot resolve makes every difference zero, which would read as "symmetric" (issue 7, item 1).
+    magnitude = np.max(np.abs(samples), axis=0) if len(samples) else np.zeros(system.n)
+    step = np.maximum(step, fd_step_floor(magnitude, scale))
     Js, errs = [], []
     for q in samples:
         J, err = fd_jacobian_with_error(lambda x: _A(system, x), q, step)
@@ -607,7 +640,14 @@ def actuation_jacobians(system: System, samples: Array, fd_step: Array | float |
     return J_all, err_all, step
 
 
-def symmetry_test(J: Array, err: Array, samples: Array, step: Array, safety: float = FD_SAFETY) -> NumericSymmetryTest:
+def symmetry_test(
+    J: Array,
+    err: Array,
+    samples: Array,
+    step: Array,
+    safety: float = FD_SAFETY,
+    values: Array | None = None,
+) -> NumericSymmetryTest:
     """Eq. (4) from finite differences for one column.
 
     Parameters
@@ -618,11 +658,19 @@ def symmetry_test(J: Array, err: Array, samples: Array, step: Array, safety: flo
     step : (n,) array
     safety : float
         Factor between error estimate and tolerance.
+    values : (N, n) array, optional
+        The column A_i at the samples. With it, differences that are all exactly zero although the
+        column varies between samples make the test undecided (the step does not resolve A).
     """
     N, n, _ = J.shape
-    R = np.abs(J - np.swapaxes(J, 1, 2))
-    jmax = np.max(np.abs(J), axis=(1, 2))  # (N,)
-    tol = safety * (err + np.swapaxes(err, 1, 2)) + 64.0 * EPS * jmax[:, None, None]
+    finite = bool(np.all(np.isfinite(J)) and np.all(np.isfinite(err)))
+    # Non-finite entries are replaced so that the statistics below stay defined; the test is then
+    # undecided whatever they say.
+    Jf = np.where(np.isfinite(J), J, 0.0)
+    errf = np.where(np.isfinite(err), err, 0.0)
+    R = np.abs(Jf - np.swapaxes(Jf, 1, 2))
+    jmax = np.max(np.abs(Jf), axis=(1, 2)) if N else np.zeros(0)  # (N,)
+    tol = safety * (errf + np.swapaxes(errf, 1, 2)) + 64.0 * EPS * jmax[:, None, None]
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(tol > 0.0, R / tol, np.where(R > 0.0, np.inf, 0.0))
     iu = np.triu_indices(n, 1)
@@ -634,12 +682,30 @@ def symmetry_test(J: Array, err: Array, samples: Array, step: Array, safety: flo
         return NumericSymmetryTest(
             samples=N, step=step, max_asymmetry=0.0, relative_asymmetry=0.0, tolerance=0.0, worst_ratio=0.0,
             worst_pair=(0, 0), worst_point=np.asarray(samples[0] if N else np.zeros(n), float),
-            pair_ratio=np.zeros((n, n)), pair_asymmetry=np.zeros((n, n)), symmetric=True,
+            pair_ratio=np.zeros((n, n)), pair_asymmetry=np.zeros((n, n)), symmetric=N > 0 or n < 2,
+            decisive=N > 0 or n < 2, undecided_reason="" if N > 0 or n < 2 else "no samples",
         )
     s, j, k = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.where(jmax > 0.0, R_up.reshape(N, -1).max(axis=1) / jmax, 0.0)
     worst = float(ratio[s, j, k])
+    reason = ""
+    if not finite:
+        bad = int(np.flatnonzero(~(np.isfinite(J) & np.isfinite(err)).reshape(N, -1).all(axis=1))[0])
+        reason = f"A or its differences are not finite near q = {np.asarray(samples[bad]).tolist()}"
+    elif values is not None and not np.any(J) and np.ptp(np.asarray(values, float), axis=0).max() > 0.0:
+        reason = "every difference is exactly zero although A varies between samples (step too small for A)"
+    elif worst <= 1.0:
+        # Passing is only evidence when the tolerance could have caught an asymmetry of the size of
+        # the column's derivatives: a pair whose tolerance exceeds it at every sample tested nothing.
+        jscale = float(jmax.max())
+        if jscale > 0.0:
+            insensitive = np.all(tol >= UNDECIDED_TOL_FRACTION * jscale, axis=0) & upper  # (n, n)
+            if np.any(insensitive):
+                a, b = (int(v) for v in np.argwhere(insensitive)[0])
+                reason = (f"the finite-difference tolerance of pair ({a}, {b}) exceeds "
+                          f"{UNDECIDED_TOL_FRACTION:g} × the largest derivative {jscale:.3g} at every sample")
+    decisive = not reason
     return NumericSymmetryTest(
         samples=N,
         step=step,
@@ -651,7 +717,9 @@ def symmetry_test(J: Array, err: Array, samples: Array, step: Array, safety: flo
         worst_point=np.asarray(samples[s], float).copy(),
         pair_ratio=ratio.max(axis=0),
         pair_asymmetry=R_up.max(axis=0),
-        symmetric=bool(worst <= 1.0),
+        symmetric=bool(decisive and worst <= 1.0),
+        decisive=decisive,
+        undecided_reason=reason,
     )
 
 
@@ -809,7 +877,10 @@ def check_system(
     t0 = time.perf_counter()
     if samples > 0:
         J, err, step = actuation_jacobians(system, Q, fd_step)
-        numeric_tests = [symmetry_test(J[:, :, i, :], err[:, :, i, :], Q, step) for i in range(m)]
+        A_samples = np.stack([_A(system, q) for q in Q])  # (N, n, m), for the all-zero-difference test
+        numeric_tests = [
+            symmetry_test(J[:, :, i, :], err[:, :, i, :], Q, step, values=A_samples[:, :, i]) for i in range(m)
+        ]
     else:
         numeric_tests = [None] * m
     timings.append(("numeric", time.perf_counter() - t0))
@@ -839,8 +910,11 @@ def check_system(
                     "and samples=0 leaves no numeric test"
                 )
             integrable = nt.symmetric
-            decided_by = "numeric"
-            if not integrable:
+            decided_by = "numeric" if nt.decisive else "undecided"
+            if not nt.decisive:
+                reasons.append(f"column {i + 1}: undecided (sympy: {sym_status}; finite differences: "
+                               f"{nt.undecided_reason}); not counted as integrable")
+            elif not integrable:
                 iu = zip(*np.nonzero(nt.pair_ratio > 1.0))
                 failing = [
                     FailingPair(i, int(j), int(k), (system.coordinates[j], system.coordinates[k]), None,
@@ -873,7 +947,12 @@ def check_system(
         if collocated:
             reasons.append("every column of A satisfies eq. (4)")
         else:
-            reasons.append(f"columns {[c + 1 for c in failing_cols]} violate eq. (4)")
+            violating = [c.index + 1 for c in columns if not c.integrable and c.decided_by != "undecided"]
+            undecided = [c.index + 1 for c in columns if c.decided_by == "undecided"]
+            if violating:
+                reasons.append(f"columns {violating} violate eq. (4)")
+            if undecided:
+                reasons.append(f"columns {undecided} could not be decided: not shown collocated")
         rows = tuple(range(n))
     if full_rank_reference or samples == 0:
         row_point = np.asarray(system.reference, float).copy()

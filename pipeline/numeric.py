@@ -48,6 +48,45 @@ def default_fd_step(scale: Array | float) -> Array:
     return np.cbrt(EPS) * np.where(scale > 0.0, scale, 1.0)
 
 
+#: Smallest step of a central difference, in units of ε · max(|x_k|, scale_k): below ~ε |x_k| the
+#: perturbed coordinate x_k ± h rounds back to x_k and every difference is exactly zero, and until
+#: ~1e3 ε |x_k| the difference carries fewer than three significant digits (issue 7, item 1).
+FD_STEP_FLOOR = 1e3
+
+
+def fd_step_floor(magnitude: Array | float, scale: Array | float = 0.0) -> Array:
+    """Smallest usable central-difference step per coordinate: FD_STEP_FLOOR · ε · max(|x|, scale).
+
+    Parameters
+    ----------
+    magnitude : (n,) array or float
+        Largest |x_k| at which the difference is taken (units of x_k).
+    scale : (n,) array or float
+        Characteristic length of each coordinate (0 when unknown), same units.
+
+    Returns
+    -------
+    (n,) array
+        Step floor, same units (0 only when both magnitude and scale are 0).
+    """
+    return FD_STEP_FLOOR * EPS * np.maximum(np.abs(np.asarray(magnitude, dtype=float)), np.asarray(scale, dtype=float))
+
+
+def validate_fd_step(step: Array | float, n: int) -> Array:
+    """A user-given finite-difference step as an (n,) array; ValueError unless positive and finite.
+
+    A zero, negative, NaN or infinite step makes every difference meaningless (zero, NaN or of the
+    wrong sign), which a symmetry test would otherwise read as "symmetric".
+    """
+    try:
+        h = np.broadcast_to(np.asarray(step, dtype=float), (n,)).copy()
+    except ValueError:
+        raise ValueError(f"finite-difference step must be one number or {n} numbers, got {step!r}") from None
+    if not np.all(np.isfinite(h)) or np.any(h <= 0.0):
+        raise ValueError(f"finite-difference step must be positive and finite, got {np.asarray(step).tolist()!r}")
+    return h
+
+
 def domain_scale(domain: Array) -> Array:
     """Characteristic length of each coordinate of a box domain: its width (1 where the width is 0).
 
@@ -90,8 +129,9 @@ def fd_jacobian(
     x : (n,) array
         Point.
     step : (n,) array or float, optional
-        Step h per coordinate. Default :func:`default_fd_step` of ``scale`` (or of max(|x|, 1) when
-        no scale is given). Truncation error is h² |f‴| / 6, round-off ε |f| / h.
+        Step h per coordinate (positive, finite; ValueError otherwise). Default :func:`default_fd_step`
+        of ``scale`` (or of max(|x|, 1) when no scale is given). Either is raised to
+        :func:`fd_step_floor` of (|x|, scale) so that x ± h differs from x. Truncation error is h² |f‴| / 6, round-off ε |f| / h.
     scale : (n,) array or float, optional
         Characteristic length of each coordinate (e.g. :func:`domain_scale`), used for the default step.
     vectorized : bool
@@ -144,7 +184,9 @@ def fd_jacobian_with_error(
             scale = np.maximum(np.abs(x), 1.0)
         h = default_fd_step(np.broadcast_to(np.asarray(scale, dtype=float), (n,)))
     else:
-        h = np.broadcast_to(np.asarray(step, dtype=float), (n,)).copy()
+        h = validate_fd_step(step, n)
+    # Never a step that x ± h cannot resolve (see FD_STEP_FLOOR).
+    h = np.maximum(h, fd_step_floor(x, 0.0 if scale is None else scale))
     E = np.diag(h)
     multiples = (1.0, 2.0) if estimate else (1.0,)
     X = np.concatenate([np.concatenate([x + c * E, x - c * E]) for c in multiples])
@@ -311,12 +353,15 @@ def call_with_timeout(fn: Callable[..., Any], args: tuple[Any, ...], timeout: fl
 
 __all__ = [
     "EPS",
+    "FD_STEP_FLOOR",
     "TimedCall",
     "call_with_timeout",
     "default_fd_step",
     "domain_scale",
     "fd_jacobian",
     "fd_jacobian_with_error",
+    "fd_step_floor",
+    "validate_fd_step",
     "gauss_legendre_01",
     "sample_box",
 ]

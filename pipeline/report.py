@@ -31,7 +31,10 @@ def _names(coords: list[str], idx: Any) -> str:
 
 def _check_lines(d: Mapping[str, Any]) -> list[str]:
     coords = d["coordinates"]
-    verdict = "COLLOCATED" if d["collocated"] else "NOT COLLOCATED"
+    undecided = [k for k, c in d["columns"].items() if c["decided_by"] == "undecided"]
+    verdict = "COLLOCATED" if d["collocated"] else ("NOT COLLOCATED" if not undecided or any(
+        not c["integrable"] and c["decided_by"] != "undecided" for c in d["columns"].values()
+    ) else "UNDECIDED (not shown collocated)")
     kind = {"fully": "fully actuated", "over": "overactuated", "under": "underactuated"}[d["actuation"]]
     lines = [f"  {kind} (n = {d['n']}, m = {d['m']}): {verdict}"]
     lines.append(f"  {'column':>6}  {'eq. (4)':<10} {'decided by':<10} {'FD asym./tol':>12}  failing pairs")
@@ -45,7 +48,7 @@ def _check_lines(d: Mapping[str, Any]) -> list[str]:
             for (j, k), res, v in zip(pairs.tolist(), residuals, c["failing_values"])
         )
         lines.append(
-            f"  {int(key) + 1:>6}  {'ok' if c['integrable'] else 'FAILS':<10} {c['decided_by']:<10} "
+            f"  {int(key) + 1:>6}  {'ok' if c['integrable'] else ('undecided' if c['decided_by'] == 'undecided' else 'FAILS'):<10} {c['decided_by']:<10} "
             f"{_fmt(ratio) if ratio is not None else '—':>12}  {failing or '—'}"
         )
     r = d["rank"]

@@ -24,7 +24,8 @@ from collocate.integrability import (
     rank_report,
 )
 from collocate.schema import Artifact
-from collocate.settings import choice, setting
+from collocate.numeric import validate_fd_step
+from collocate.settings import ConfigError, choice, setting
 from collocate.stages.model import system_from_config
 from collocate.system import System
 
@@ -61,6 +62,8 @@ def _column_data(col: Any) -> dict[str, Any]:
             "pair_ratio": t.pair_ratio,
             "pair_asymmetry": t.pair_asymmetry,
             "symmetric": bool(t.symmetric),
+            "decisive": bool(t.decisive),
+            "undecided_reason": t.undecided_reason,
         }
     return data
 
@@ -134,6 +137,7 @@ def decode(data: Mapping[str, Any], system: str) -> CheckResult:
                 relative_asymmetry=t["relative_asymmetry"], tolerance=t["tolerance"], worst_ratio=t["worst_ratio"],
                 worst_pair=_ints(t["worst_pair"]), worst_point=np.asarray(t["worst_point"]),  # type: ignore[arg-type]
                 pair_ratio=np.asarray(t["pair_ratio"]), pair_asymmetry=np.asarray(t["pair_asymmetry"]), symmetric=bool(t["symmetric"]),
+                decisive=bool(t.get("decisive", True)), undecided_reason=str(t.get("undecided_reason", "")),
             )
         columns.append(ColumnCheck(int(key), bool(c["integrable"]), c["decided_by"], c["symbolic_status"], failing, 0.0, numeric))
     r = data["rank"]
@@ -160,6 +164,11 @@ def decode(data: Mapping[str, Any], system: str) -> CheckResult:
 def check_from_config(config: Mapping[str, Any], system: System) -> CheckResult:
     """Run the integrability check on ``system`` with the ``check`` settings."""
     fd_step = setting(config, "check.fd_step", lambda v: np.asarray(v, dtype=float), None)
+    if fd_step is not None:
+        try:
+            validate_fd_step(fd_step, system.n)
+        except ValueError as exc:
+            raise ConfigError(f"check.fd_step: {exc} (use null for the default ε^(1/3) × domain width)") from None
     return check_system(
         system,
         method=choice(config, "check.method", METHODS, "auto"),

@@ -1,0 +1,132 @@
+"""Adversarial settings must never turn an indecisive test into a "yes" (issue 7).
+
+Item 1: a finite-difference step that cannot resolve the coordinates (1e-8 on r ≈ 4e7, 0, NaN, inf)
+made every difference zero and the symmetry test of eq. (4) passed, so Example 2 (satellite, not
+collocated) was reported COLLOCATED.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pytest
+
+from collocate.integrability import check_system, symmetry_test
+from collocate.numeric import EPS, fd_jacobian_with_error, fd_step_floor
+from collocate.settings import ConfigError
+from collocate.stages.check import check_from_config
+from collocate.system import System
+
+EXE = [sys.executable, "-m", "collocate"]
+
+
+def collocate(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    return subprocess.run([*EXE, *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=600)
+
+
+def numeric_system(A: Callable[[np.ndarray], np.ndarray], domain: list[list[float]], m: int) -> System:
+    """A system known only numerically (as a soft model is): the finite differences decide eq. (4)."""
+    n = len(domain)
+    dom = np.asarray(domain, float)
+    return System(
+        name="adversarial", description="adversarial", coordinates=tuple(f"q{i + 1}" for i in range(n)),
+        n_inputs=m, domain=dom, reference=dom.mean(axis=1), actuation_matrix=A,
+    )
+
+
+def satellite_like() -> System:
+    """Example 2's A(q) = [[1, 0], [0, r]] on r ∈ [6.6e6, 5e7]: column 2 fails eq. (4) with residual −1."""
+    return numeric_system(lambda q: np.array([[1.0, 0.0], [0.0, q[0]]]), [[6.6e6, 5.0e7], [-3.1416, 3.1416]], 2)
+
+
+def test_cli_tiny_fd_step_does_not_make_the_satellite_collocated(tmp_path):
+    res = collocate("check", "system=satellite", "check.method=numeric", "check.fd_step=1e-8", cwd=tmp_path)
+    assert res.returncode == 3, (res.stdout, res.stderr)
+    assert ": COLLOCATED" not in res.stdout and ("NOT COLLOCATED" in res.stdout or "UNDECIDED" in res.stdout)
+
+
+def test_cli_zero_fd_step_is_a_configuration_error(tmp_path):
+    res = collocate("check", "system=satellite", "check.method=numeric", "check.fd_step=0", cwd=tmp_path)
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    assert "check.fd_step" in res.stderr and len(res.stderr.strip().splitlines()) <= 2
+
+
+@pytest.mark.parametrize("step", [0.0, -1e-3, float("nan"), float("inf"), [1e-3, 0.0]])
+def test_non_positive_or_non_finite_fd_step_is_rejected(config, step):
+    cfg = config("system=satellite", "check.method=numeric")
+    cfg["check"]["fd_step"] = step
+    with pytest.raises(ConfigError, match=r"check\.fd_step: .*positive and finite"):
+        check_from_config(cfg, satellite_like())
+
+
+@pytest.mark.parametrize("step", [1e-8, 1e-12, 1e-300, 5e-324])
+def test_tiny_step_never_yields_collocated(step):
+    res = check_system(satellite_like(), method="numeric", samples=16, fd_step=step)
+    assert not res.collocated
+    assert not res.columns[1].integrable
+    assert res.columns[0].integrable  # the constant column stays decided
+
+
+def test_step_is_raised_to_the_floor_that_resolves_the_coordinate():
+    x = np.array([4.2e7])
+    J, err = fd_jacobian_with_error(lambda v: np.array([v[0] ** 2 / 4.2e7]), x, 1e-12)
+    assert J[0, 0] == pytest.approx(2.0, rel=1e-3)  # the step 1e-12 alone gives exactly 0 (x + h == x)
+    assert fd_step_floor(x, 0.0)[0] == pytest.approx(1e3 * EPS * 4.2e7)
+
+
+def test_nan_differences_are_undecided_never_symmetric():
+    J = np.zeros((3, 2, 2))
+    J[1, 0, 1] = np.nan
+    t = symmetry_test(J, np.zeros_like(J), np.zeros((3, 2)), np.ones(2))
+    assert not t.decisive and not t.symmetric and "not finite" in t.undecided_reason
+
+
+def test_all_zero_differences_of_a_varying_column_are_undecided():
+    J = np.zeros((3, 2, 2))
+    values = np.array([[0.0, 1.0], [0.0, 2.0], [0.0, 3.0]])  # the column changes between samples
+    t = symmetry_test(J, np.zeros_like(J), np.zeros((3, 2)), np.ones(2), values=values)
+    assert not t.decisive and not t.symmetric
+    constant = symmetry_test(J, np.zeros_like(J), np.zeros((3, 2)), np.ones(2), values=np.ones((3, 2)))
+    assert constant.decisive and constant.symmetric  # a constant column is a gradient: zero J is exact
+
+
+def test_tolerance_larger_than_the_derivatives_is_undecided():
+    # An asymmetry of 1 hidden under an error estimate of 10: the test could not see it.
+    J = np.tile(np.array([[0.0, 0.0], [1.0, 0.0]]), (4, 1, 1))
+    t = symmetry_test(J, np.full_like(J, 10.0), np.zeros((4, 2)), np.ones(2))
+    assert t.worst_ratio <= 1.0 and not t.decisive and not t.symmetric
+
+
+def test_nan_differences_give_an_undecided_column_not_collocated():
+    # A column that is NaN outside the domain [0, 1]² (outside the model's validity), probed there by
+    # a large step: never "integrable".
+    def A(q: np.ndarray) -> np.ndarray:
+        return np.array([[1.0], [np.nan if q[0] > 1.0 else 0.0]])
+
+    res = check_system(numeric_system(A, [[0.0, 1.0], [0.0, 1.0]], 1), method="auto", samples=16, fd_step=0.5)
+    assert not res.collocated
+    assert res.undecided_columns == (0,) and res.columns[0].decided_by == "undecided"
+    assert any("could not be decided" in r for r in res.reasons)
+
+
+def test_default_step_still_decides_the_satellite_and_a_gradient():
+    assert not check_system(satellite_like(), method="numeric", samples=16).collocated
+    grad = numeric_system(lambda q: np.array([[np.cos(q[0]) * q[1]], [np.sin(q[0])]]), [[0.0, 1.0], [0.0, 2.0]], 1)
+    res = check_system(grad, method="numeric", samples=16)
+    assert res.collocated and res.columns[0].decided_by == "numeric"
+
+
+def test_non_finite_actuation_matrix_in_the_domain_is_a_model_error():
+    from collocate.system import ModelError
+
+    def A(q: np.ndarray) -> np.ndarray:
+        return np.array([[1.0], [np.nan if q[0] > 0.5 else 0.0]])
+
+    with pytest.raises(ModelError, match="not finite at q"):
+        check_system(numeric_system(A, [[0.0, 1.0], [0.0, 1.0]], 1), samples=16)
