@@ -15,7 +15,7 @@ check:
   method: auto            # auto | symbolic | numeric
   samples: 64             # configurations sampled in the domain (rank, σ_min, numeric symmetry)
   seed: 0
-  symbolic_timeout: 5.0   # seconds sympy may spend deciding one column before the numeric fallback
+  symbolic_timeout: 5.0   # seconds sympy may spend on one column; 0 = finite differences only; running out = error (exit 1)
   fd_step: null           # finite-difference step; null = chosen from the domain scale
 
 synthesize:
@@ -24,7 +24,7 @@ synthesize:
   quadrature_nodes: 24    # Gauss–Legendre nodes of the homotopy integral (numeric path)
   samples: 16             # configurations where the synthesis is verified
   seed: 1
-  symbolic_timeout: 10.0
+  symbolic_timeout: 10.0  # seconds per sympy step (integration, proofs, det J_h); running out = error (exit 1)
 
 # Target schedule of the gains/simulate stages: steps [{t: s, theta_a: [...] | q_d: [...] | u: [...]}].
 # null = the selected system's experiment.targets.

@@ -49,7 +49,8 @@ from collocate.integrability import (
     decide_zero_batch,
 )
 from collocate.numeric import (
-    call_with_timeout,
+    TimedCall,
+    call_within_budget,
     default_fd_step,
     domain_scale,
     fd_jacobian_with_error,
@@ -60,12 +61,18 @@ from collocate.system import System
 
 Array = np.ndarray
 
-#: Default seconds allowed for solving det J_h = 0 (a report item, not worth the synthesis' budget).
-SOLVE_BUDGET = 0.25
-#: Budget (s) of computing and simplifying det J_h symbolically: a report item (nonsingularity is verified
-#: numerically at the samples either way), so it must not dominate the synthesis (Ex. 5 with 4 bodies and
-#: the paper's θ_u needs ~12 s).
-DET_BUDGET = 0.5
+#: det J_h is a report item (J_h is verified nonsingular numerically at the samples either way). Which
+#: determinants are attempted is decided by size, never by time, so that reruns store the same thing:
+#: det J_h is computed when the entries of the matrix have at most DET_MAX_OPS operations (sympy's
+#: count_ops; Ex. 3: 12, Ex. 1: 30, Ex. 5 with the complementary θ_u: 127 and ≈ 1–3 s of simplify).
+DET_MAX_OPS = 100
+#: Largest A_o^θ entry (count_ops of A_a⁻¹ A_o) that is simplified; larger ones are stored as computed.
+SIMPLIFY_MAX_OPS = 200
+#: det J_h = 0 is solved factor by factor, for factors that depend on q through one atom only (a
+#: coordinate, or one elementary function of a combination of coordinates) and are polynomials of
+#: degree ≤ SOLVE_MAX_DEGREE in it: sympy.solve of anything else may run for minutes (Ex. 1's factor
+#: l2 sin q2 − l3 sin q1 cos(q1 + q2 + q3) does).
+SOLVE_MAX_DEGREE = 2
 
 
 class NotCollocatedError(ValueError):
@@ -448,18 +455,56 @@ def _simplify_det(matrix: sp.Matrix, sign: int = 1) -> sp.Expr:
         return det_s
 
 
-def _solve_det(det_s: sp.Expr, q: Sequence[sp.Symbol]) -> tuple[sp.Eq, ...]:
-    """Solutions of det J_h = 0, factor by factor, each for its first coordinate (worker)."""
+def solvable_factor(f: sp.Expr, q: Sequence[sp.Symbol]) -> bool:
+    """Whether ``f`` = 0 is solved for the report: f depends on q through a single atom (a coordinate,
+    or one function application / non-integer power whose arguments are linear in q) and is a
+    polynomial of degree ≤ SOLVE_MAX_DEGREE in it. Decided by structure only (deterministic)."""
+    qset = set(q)
+    atoms = {a for a in f.atoms(sp.Function) if a.free_symbols & qset}
+    atoms |= {a for a in f.atoms(sp.Pow) if a.free_symbols & qset and not a.exp.is_Integer}
+    if len(atoms) > 1:
+        return False
+    if atoms:
+        (atom,) = atoms
+        for arg in atom.args:
+            if not arg.free_symbols & qset:
+                continue
+            if not arg.is_polynomial(*qset) or sp.Poly(arg, *sorted(arg.free_symbols & qset, key=str)).total_degree() > 1:
+                return False
+        gen = sp.Dummy("a")
+        g = f.xreplace({atom: gen})
+    else:
+        syms = sorted(f.free_symbols & qset, key=str)
+        if len(syms) != 1:
+            return False
+        gen, g = syms[0], f
+    if g.free_symbols & qset:
+        return False
+    try:
+        return sp.Poly(g, gen).degree() <= SOLVE_MAX_DEGREE
+    except sp.PolynomialError:
+        return False
+
+
+def _solve_det(det_s: sp.Expr, q: Sequence[sp.Symbol]) -> tuple[tuple[sp.Eq, ...], int]:
+    """Solutions of det J_h = 0, factor by factor, each for its first coordinate (worker).
+
+    Returns the solutions and the number of factors not attempted (:func:`solvable_factor`).
+    """
     try:
         factors = [f for f, _mult in sp.factor_list(det_s)[1]]
     except sp.PolynomialError:  # not a polynomial in its generators (e.g. sqrt·sin): use the product
         factors = list(sp.Mul.make_args(det_s))
     zeros: list[sp.Eq] = []
+    skipped = 0
     for f in factors:
         if isinstance(f, sp.Pow) and f.exp.is_positive:
             f = f.base
         syms = [s for s in q if f.has(s)]
         if not syms:
+            continue
+        if not solvable_factor(f, q):
+            skipped += 1
             continue
         x = syms[0]
         try:
@@ -467,7 +512,7 @@ def _solve_det(det_s: sp.Expr, q: Sequence[sp.Symbol]) -> tuple[sp.Eq, ...]:
         except NotImplementedError:
             continue
         zeros.extend(sp.Eq(x, sol) for sol in solutions)
-    return tuple(zeros)
+    return tuple(zeros), skipped
 
 
 def _simplify_list(exprs: Sequence[sp.Expr]) -> list[sp.Expr]:
@@ -609,8 +654,7 @@ def synthesize(
     samples: int = 16,
     seed: int = 1,
     symbolic_timeout: float = 10.0,
-    solve_timeout: float = SOLVE_BUDGET,
-    det_timeout: float = DET_BUDGET,
+    det_max_ops: int | None = DET_MAX_OPS,
 ) -> Synthesis:
     """Actuation coordinates g and change of coordinates θ = h(q) (Thm. 1, Cor. 1, Thm. 2).
 
@@ -636,10 +680,11 @@ def synthesize(
         Seed of those samples.
     symbolic_timeout : float
         Budget (s) of the symbolic integration and of each exact verification.
-    solve_timeout : float
-        Budget (s) of solving det J_h = 0 (``det_J_h_zeros`` is None when it runs out).
-    det_timeout : float
-        Budget (s) of computing and simplifying det J_h (``det_J_h`` is None when it runs out).
+    det_max_ops : int or None
+        det J_h is computed only when the entries of the matrix have at most this many operations
+        (``count_ops``; None: always). Every sympy step runs under ``symbolic_timeout``; one that
+        runs out raises :class:`collocate.numeric.BudgetExceeded` (a budget of 0 is a deterministic
+        "not attempted": the closed form is skipped).
 
     Returns
     -------
@@ -713,14 +758,18 @@ def synthesize(
         chosen = "quadrature"
     else:
         q_star = [_exact(x) for x in system.reference]
-        call = call_with_timeout(_integrate_columns, (sym.A, y_cols, sym.q, q_star), symbolic_timeout)
+        call = call_within_budget(
+            _integrate_columns, (sym.A, y_cols, sym.q, q_star), symbolic_timeout,
+            "symbolic integration of A (synthesize.symbolic_timeout)",
+        )
         if call.status == "ok":
             y_exprs = tuple(call.value)
             chosen = "symbolic"
         else:
             chosen = "quadrature"
-            why = "exceeded its budget" if call.status == "timeout" else f"failed ({call.value})"
-            notes.append(f"symbolic integration {why} after {call.seconds:.2f} s; using Gauss-Legendre quadrature")
+            # No seconds here: notes are stored, and must not depend on the machine's speed.
+            why = "not attempted (budget 0 s)" if call.status == "timeout" else f"failed ({call.value})"
+            notes.append(f"symbolic integration {why}; using Gauss-Legendre quadrature")
     timings.append(("integrate", time.perf_counter() - t0))
 
     t0 = time.perf_counter()
@@ -728,7 +777,8 @@ def synthesize(
     if chosen == "symbolic":
         assert sym is not None and y_exprs is not None
         diffs = [sp.diff(y_exprs[c], sym.q[k]) - sym.A[k, y_cols[c]] for c in range(len(y_cols)) for k in range(n)]
-        status, _, _ = decide_zero_batch(diffs, sym.q, params, system.domain, timeout=symbolic_timeout, seed=seed)
+        status, _, _ = decide_zero_batch(diffs, sym.q, params, system.domain, timeout=symbolic_timeout, seed=seed,
+                                         what="proving J_g = Aᵀ (synthesize.symbolic_timeout)")
         jacobian_exact = all(s == "zero" for s in status)
         if not jacobian_exact:
             bad = [s for s in status if s != "zero"]
@@ -789,7 +839,8 @@ def synthesize(
         target = sym.A[:, list(theta_cols)]  # J_hᵀ (I; 0) must equal A (resp. A_a)
         lhs = J_h.T[:, :n_a]
         diffs = [lhs[k, c] - target[k, c] for k in range(n) for c in range(n_a)]
-        status, _, _ = decide_zero_batch(diffs, sym.q, params, system.domain, timeout=symbolic_timeout, seed=seed + 1)
+        status, _, _ = decide_zero_batch(diffs, sym.q, params, system.domain, timeout=symbolic_timeout,
+                                         seed=seed + 1, what="proving J_hᵀ (I; 0) = A (synthesize.symbolic_timeout)")
         power_exact = all(s == "zero" for s in status)
         # det J_h: by blocks for the complementary θ_u (unit rows), directly otherwise.
         if theta_u_source == "complementary":
@@ -797,23 +848,35 @@ def synthesize(
             det_args = (sp.Matrix(sym.A[list(rows), list(theta_cols)]), Permutation(perm).signature())
         else:
             det_args = (J_h, 1)
-        ds = call_with_timeout(_simplify_det, det_args, min(symbolic_timeout, det_timeout))
-        if ds.status == "ok":
-            det_J_h = ds.value
-            # Where det J_h vanishes is a report item: a short budget, not the synthesis' one.
-            dz = call_with_timeout(_solve_det, (det_J_h, sym.q), solve_timeout)
-            if dz.status == "ok":
-                det_zeros = dz.value
-            else:
-                notes.append(f"det J_h = 0 not solved within {solve_timeout:.1f} s ({dz.status})")
-        else:
-            notes.append(f"det J_h not computed within {min(symbolic_timeout, det_timeout):.1f} s ({ds.status}); "
+        det_ops = sum(sp.count_ops(e) for e in det_args[0])
+        if det_max_ops is not None and det_ops > det_max_ops:
+            notes.append(f"det J_h not attempted: its matrix has {det_ops} operations (limit {det_max_ops}); "
                          "J_h is verified nonsingular numerically at the samples")
+        else:
+            ds = call_within_budget(_simplify_det, det_args, symbolic_timeout, "det J_h (synthesize.symbolic_timeout)")
+            if ds.status == "ok":
+                det_J_h = ds.value
+                dz = call_within_budget(_solve_det, (det_J_h, sym.q), symbolic_timeout,
+                                        "solving det J_h = 0 (synthesize.symbolic_timeout)")
+                if dz.status == "ok":
+                    det_zeros, skipped = dz.value
+                    if skipped:
+                        notes.append(f"det J_h = 0 not solved for {skipped} factor(s) that are not polynomial "
+                                     f"in a single function of q (degree ≤ {SOLVE_MAX_DEGREE})")
+                else:
+                    notes.append(f"det J_h = 0 not solved ({dz.status}: {dz.value})")
+            else:
+                notes.append(f"det J_h not computed ({ds.status}: {ds.value}); "
+                             "J_h is verified nonsingular numerically at the samples")
         if m > n and check.other_columns:
             A_a = sym.A[:, list(check.selected_columns)]
             A_o = sym.A[:, list(check.other_columns)]
             raw = A_a.LUsolve(A_o)
-            ao = call_with_timeout(_simplify_list, (list(raw),), min(symbolic_timeout, 3.0))
+            if max(sp.count_ops(e) for e in raw) <= SIMPLIFY_MAX_OPS:
+                ao = call_within_budget(_simplify_list, (list(raw),), symbolic_timeout,
+                                        "simplifying A_o^θ (synthesize.symbolic_timeout)")
+            else:
+                ao = TimedCall("not attempted", None, 0.0)
             A_o_theta = sp.Matrix(raw.rows, raw.cols, ao.value) if ao.status == "ok" else raw
     timings.append(("exact_theta", time.perf_counter() - t0))
 

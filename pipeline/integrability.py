@@ -24,7 +24,7 @@ import sympy as sp
 
 from collocate.numeric import (
     EPS,
-    call_with_timeout,
+    call_within_budget,
     default_fd_step,
     domain_scale,
     fd_jacobian_with_error,
@@ -46,6 +46,8 @@ N_PROBES = 4
 #: (w.r.t. the magnitude of the residual's terms) above which the residual is certainly nonzero.
 PROBE_DIGITS = 50
 PROBE_RTOL = 1e-30
+#: Failing residuals of eq. (4) with at most this many operations in all are simplified for the report.
+RESIDUAL_SIMPLIFY_MAX_OPS = 200
 #: A finite-difference symmetry test that passes only because, at every sample, the tolerance of some
 #: pair exceeds this fraction of the largest derivative |∂A_ji/∂q_k| of the column is undecided.
 UNDECIDED_TOL_FRACTION = 0.1
@@ -458,6 +460,7 @@ def decide_zero_batch(
     *,
     timeout: float,
     seed: int = 0,
+    what: str = "proving residuals zero (check.symbolic_timeout)",
 ) -> tuple[list[str], list[float], float]:
     """Decide whether each expression is identically zero: cheap tests first, proofs under a budget.
 
@@ -478,9 +481,13 @@ def decide_zero_batch(
     domain : (n, 2) array
         Where probes are drawn.
     timeout : float
-        Budget of the proof step, seconds.
+        Budget of the proof step, seconds. 0: no proof is attempted (status "timeout", deterministic);
+        a positive budget that runs out raises :class:`collocate.numeric.BudgetExceeded`, since a
+        verdict that depends on the machine's load must not be stored.
     seed : int
         Seed of the probe points.
+    what : str
+        The step and its budget setting, for the BudgetExceeded message.
 
     Returns
     -------
@@ -508,8 +515,8 @@ def decide_zero_batch(
             pending.append(idx)
     seconds = 0.0
     if pending:
-        call = call_with_timeout(
-            _prove_zero_batch, ([exprs[i] for i in pending], rational_parameters(parameters), tuple(q)), timeout
+        call = call_within_budget(
+            _prove_zero_batch, ([exprs[i] for i in pending], rational_parameters(parameters), tuple(q)), timeout, what
         )
         seconds = call.seconds
         if call.status == "ok":
@@ -802,9 +809,11 @@ def _symbolic_column(system: System, i: int, timeout: float, seed: int) -> tuple
     if failing_idx:
         # Nicer residuals for the report, within what is left of the budget.
         raw = [residuals[p] for p in failing_idx]
-        left = timeout - (time.perf_counter() - t0)
-        call = call_with_timeout(_simplify_batch, (raw,), min(left, 2.0))
-        nice = call.value if call.status == "ok" else raw
+        # Simplified by size, not by time left, so the stored residuals are the same on every run.
+        nice = raw
+        if timeout > 0.0 and sum(sp.count_ops(e) for e in raw) <= RESIDUAL_SIMPLIFY_MAX_OPS:
+            call = call_within_budget(_simplify_batch, (raw,), timeout, "simplifying residuals (check.symbolic_timeout)")
+            nice = call.value if call.status == "ok" else raw
         for p, expr in zip(failing_idx, nice):
             j, k = pairs[p]
             failing.append(FailingPair(i, j, k, (system.coordinates[j], system.coordinates[k]), expr, values[p]))

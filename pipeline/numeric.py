@@ -286,7 +286,77 @@ class TimedCall:
     seconds: float
 
 
-def _child(conn: Any, fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
+class BudgetExceeded(RuntimeError):
+    """A sympy step ran past its wall-clock budget.
+
+    Whether a step finishes in time depends on the machine's load, so the outcome of a budget is never
+    stored (byte-identical reruns, issue 7 item 8): what is attempted is decided deterministically
+    beforehand (a budget of 0 s, or a size limit on the expression), and a step that still runs out
+    of time is an error naming the step and the setting that raises its budget.
+    """
+
+
+#: Extra CPU seconds a worker may use beyond its wall-clock budget before the kernel ends it
+#: (RLIMIT_CPU): the parent kills it at the budget; this catches a worker whose parent is gone.
+WORKER_CPU_MARGIN = 2.0
+_PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>
+
+
+def _die_with_parent() -> None:
+    """Make the kernel send SIGKILL to this (forked) process when its parent exits (Linux only).
+
+    prctl(PR_SET_PDEATHSIG) through ctypes (see prctl(2)); elsewhere a no-op, the pipe watchdog of
+    :func:`_child` and RLIMIT_CPU still end the worker.
+    """
+    import ctypes
+    import ctypes.util
+    import signal
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):  # pragma: no cover - no libc / prctl
+        pass
+
+
+def _watch_parent(sentinel: Any) -> None:
+    """Portable fallback: exit as soon as the parent's end of ``sentinel`` (a pipe) closes."""
+    import os
+    import threading
+
+    def wait() -> None:
+        try:
+            sentinel.recv_bytes()  # blocks; EOF (parent gone or done) raises
+        except (EOFError, OSError):
+            pass
+        os._exit(0)
+
+    threading.Thread(target=wait, daemon=True).start()
+
+
+def _limit_cpu(seconds: float) -> None:
+    """RLIMIT_CPU of the worker: the kernel ends it after ``seconds`` of CPU time whatever happens."""
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - non-POSIX
+        return
+    limit = max(1, int(np.ceil(seconds)))
+    try:
+        resource.setrlimit(resource.RLIMIT_CPU, (limit, limit + 1))
+    except (ValueError, OSError):  # pragma: no cover - hard limit already lower
+        pass
+
+
+def _child(
+    conn: Any, sentinel: Any, sentinel_w: Any, cpu_seconds: float, fn: Callable[..., Any], args: tuple[Any, ...]
+) -> None:
+    _die_with_parent()
+    sentinel_w.close()  # the fork copied the parent's write end: only the parent's may keep it open
+    _watch_parent(sentinel)
+    _limit_cpu(cpu_seconds)
     try:
         result = ("ok", fn(*args))
     except BaseException as exc:  # report any failure of the worker to the parent
@@ -305,6 +375,10 @@ def call_with_timeout(fn: Callable[..., Any], args: tuple[Any, ...], timeout: fl
     Used for sympy simplification and integration, which cannot be interrupted otherwise. A fork
     shares the parent's imported modules, so start-up costs milliseconds, not a re-import of sympy.
     Where fork is unavailable (Windows) the call runs in-process without a time limit.
+
+    The worker never outlives its stage: it asks the kernel for SIGKILL when its parent dies
+    (PR_SET_PDEATHSIG on Linux), exits when a pipe from the parent reaches EOF (any POSIX system,
+    also after kill -9 of the parent), and has RLIMIT_CPU = timeout + WORKER_CPU_MARGIN.
 
     Parameters
     ----------
@@ -329,12 +403,16 @@ def call_with_timeout(fn: Callable[..., Any], args: tuple[Any, ...], timeout: fl
             return TimedCall("error", f"{type(exc).__name__}: {exc}", time.perf_counter() - t0)
     ctx = multiprocessing.get_context("fork")
     parent, child = ctx.Pipe(duplex=False)
+    sentinel_r, sentinel_w = ctx.Pipe(duplex=False)  # never written: its EOF tells the worker we are gone
     with warnings.catch_warnings():
         # The worker runs only sympy (no BLAS, no threads), so fork's multithreading caveat is moot.
         warnings.simplefilter("ignore", DeprecationWarning)
-        proc = ctx.Process(target=_child, args=(child, fn, args), daemon=True)
+        proc = ctx.Process(
+            target=_child, args=(child, sentinel_r, sentinel_w, timeout + WORKER_CPU_MARGIN, fn, args), daemon=True
+        )
         proc.start()
     child.close()
+    sentinel_r.close()
     try:
         if parent.poll(timeout):
             try:
@@ -348,10 +426,35 @@ def call_with_timeout(fn: Callable[..., Any], args: tuple[Any, ...], timeout: fl
             proc.kill()
         proc.join()
         parent.close()
+        sentinel_w.close()
     return TimedCall(status, value, time.perf_counter() - t0)
 
 
+def call_within_budget(fn: Callable[..., Any], args: tuple[Any, ...], budget: float, what: str) -> TimedCall:
+    """:func:`call_with_timeout`, but a budget > 0 that runs out raises :class:`BudgetExceeded`.
+
+    A budget of 0 is a deterministic "not attempted" (status "timeout", nothing run); any other
+    outcome ("ok", "error") is the same on every run, so it may be stored.
+
+    Parameters
+    ----------
+    fn, args, budget
+        As in :func:`call_with_timeout` (``budget`` in seconds).
+    what : str
+        The step and the setting that controls its budget, for the error message.
+    """
+    call = call_with_timeout(fn, args, budget)
+    if call.status == "timeout" and budget > 0.0:
+        raise BudgetExceeded(
+            f"{what} did not finish within {budget:g} s; nothing was stored, since a result that "
+            "depends on the machine's load would not be reproducible (raise the budget or choose the numeric method)"
+        )
+    return call
+
+
 __all__ = [
+    "BudgetExceeded",
+    "call_within_budget",
     "EPS",
     "FD_STEP_FLOOR",
     "TimedCall",

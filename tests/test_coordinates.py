@@ -86,7 +86,7 @@ def jacobian_is_AT(system: System, syn) -> bool:  # noqa: ANN001
 
 def test_spring_g_exact_and_vanishing_at_reference() -> None:
     s = spring()
-    syn = synthesize(s, check_system(s), solve_timeout=30.0, det_timeout=60.0)
+    syn = synthesize(s, check_system(s))
     assert syn.method == "symbolic" and syn.actuation == "fully" and syn.verified
     assert syn.jacobian_exact and syn.power_invariance_exact
     assert jacobian_is_AT(s, syn)
@@ -140,7 +140,7 @@ def test_tendon_printed_g_and_A_o_theta() -> None:
 def test_tendon_with_first_column_as_A_a() -> None:
     s = tendon()
     chk = dataclasses.replace(check_system(s), selected_columns=(0,), other_columns=(1,))
-    syn = synthesize(s, chk, solve_timeout=30.0, det_timeout=60.0)
+    syn = synthesize(s, chk)
     assert syn.y_columns == (0, 1) and syn.verified
     expected = -R / (sp.sqrt(a**2 + b**2) * sp.sin(sp.atan(a / b) + qt / 2))
     assert sp.simplify(syn.A_o_theta[0, 0] - expected) == 0
@@ -188,7 +188,7 @@ def test_pcc_with_paper_theta_u() -> None:
     s = pcc(2)
     q = s.symbolic.q
     # det J_h is a report item under its own budget: generous here so the test does not depend on load
-    syn = synthesize(s, check_system(s), theta_u=pcc_printed_theta_u(q), det_timeout=60.0)
+    syn = synthesize(s, check_system(s), theta_u=pcc_printed_theta_u(q), det_max_ops=None)
     assert syn.theta_u_source == "user" and syn.verified
     assert syn.jacobian_exact and syn.power_invariance_exact
     assert syn.power_invariance_residual < 1e-10
@@ -246,7 +246,7 @@ def test_pcc_equation_17_misprints() -> None:
 def test_pcc_complementary_theta_u(bodies: int) -> None:
     s = pcc(bodies)
     chk = check_system(s)
-    syn = synthesize(s, chk, det_timeout=60.0)  # det J_h has its own budget: generous here (load)
+    syn = synthesize(s, chk, det_max_ops=None)  # det J_h of any size (Ex. 5: above DET_MAX_OPS)
     assert syn.method == "symbolic" and syn.verified and syn.theta_u_source == "complementary"
     assert jacobian_is_AT(s, syn)
     q = s.symbolic.q

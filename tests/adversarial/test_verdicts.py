@@ -130,3 +130,61 @@ def test_non_finite_actuation_matrix_in_the_domain_is_a_model_error():
 
     with pytest.raises(ModelError, match="not finite at q"):
         check_system(numeric_system(A, [[0.0, 1.0], [0.0, 1.0]], 1), samples=16)
+
+
+# ------------------------------------------------------------------------------ item 8: reproducible bytes
+
+
+def _synthesize_bytes(tmp: Path, tag: str, hash_seed: str) -> dict[str, bytes]:
+    cwd = tmp / tag  # same relative output folder in each run: the resolved config is the same
+    cwd.mkdir()
+    out = cwd / "outputs" / "spring_mechanism"
+    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONHASHSEED": hash_seed}
+    res = subprocess.run([*EXE, "synthesize", "system=spring_mechanism"], cwd=cwd,
+                         capture_output=True, text=True, env=env, timeout=600)
+    assert res.returncode == 0, res.stderr
+    return {name: (out / name).read_bytes() for name in ("model.h5", "check.h5", "synthesize.h5")}
+
+
+def test_synthesize_is_byte_identical_across_hash_seeds_and_cpu_load(tmp_path):
+    # det J_h = 0 used to be solved within 0.25 s or not, depending on load, and the outcome (and
+    # "after 1.34 s" notes) were stored. Now what is attempted is decided by size, never by time.
+    first = _synthesize_bytes(tmp_path, "a", "0")
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    try:
+        loaded = _synthesize_bytes(tmp_path, "b", "4242")
+    finally:
+        for hog in hogs:
+            hog.kill()
+            hog.wait()
+    again = _synthesize_bytes(tmp_path, "c", "17")
+    for name in first:
+        assert first[name] == loaded[name] == again[name], name
+    # ...and the report item that used to depend on load is there every time (decided by structure).
+    from collocate.schema import read_artifact
+
+    zeros = read_artifact(tmp_path / "b" / "outputs" / "spring_mechanism" / "synthesize.h5").data["det_J_h_zeros"]
+    assert "q1 = 0" in zeros and "q1 = pi" in zeros
+
+
+def test_no_wall_time_in_stored_notes(config, tmp_path):
+    import re
+
+    from collocate import runner
+
+    # The fallback note of the symbolic integration used to carry the seconds it took.
+    results = runner.execute(config("system=no_closed_form"), "synthesize", tmp_path, force=True, every=False)
+    notes = results[-1].artifact.data["notes"]
+    assert any("quadrature" in note for note in notes)
+    assert not any(re.search(r"\d\s*s\b", note) for note in notes), notes
+
+
+def test_budget_that_runs_out_is_an_error_not_a_stored_outcome():
+    import time as _time
+
+    from collocate.numeric import BudgetExceeded, call_within_budget
+
+    with pytest.raises(BudgetExceeded, match="slow step"):
+        call_within_budget(_time.sleep, (5.0,), 0.2, "slow step")
+    skipped = call_within_budget(_time.sleep, (5.0,), 0.0, "slow step")  # 0 s: deterministic "not attempted"
+    assert skipped.status == "timeout"
