@@ -19,7 +19,13 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import sympy as sp
 
+from collocate.numeric import call_with_timeout
 from collocate.system import Array, Dynamics, ModelError, SymbolicModel, System
+
+#: Wall-clock budget (s) of each symbolic derivation of the model stage (M from T, c, ∂U/∂q, D), run in
+#: a forked worker: a short expression can take minutes ((x1 + x2 + 2)**100 expanded). Running out is a
+#: configuration error naming the field (exit 2), never a stored outcome.
+MODEL_BUDGET = 10.0
 
 
 
@@ -43,24 +49,70 @@ def quadratic_form_matrix(form: sp.Expr, qdot: Sequence[sp.Symbol], what: str, w
     Raises
     ------
     ModelError
-        ``form`` is not a homogeneous quadratic polynomial in q̇ (checked exactly, on its polynomial
-        structure in q̇: every monomial has total degree 2).
+        ``form`` is not a homogeneous quadratic polynomial in q̇ (checked exactly on its structure,
+        without expanding: polynomial in q̇, Hessian free of q̇, value and gradient zero at q̇ = 0).
     """
     qdot = tuple(qdot)
-    expanded = sp.expand(form)
-    if expanded == 0:
-        return sp.zeros(len(qdot), len(qdot))
-    try:
-        poly = sp.Poly(expanded, *qdot)
-    except sp.PolynomialError:
-        raise ModelError(f"{where}: {what} must be a quadratic form in the velocities, got {form}") from None
-    degrees = {sum(monom) for monom in poly.monoms()}
-    if degrees != {2}:
+    n = len(qdot)
+    # Decided on the structure, without expanding: sp.expand((x1 + x2 + 2)**100 * x1_dot**2) alone
+    # takes minutes (issue 7, item 3). A polynomial of degree ≤ 2 in q̇ equals its second-order Taylor
+    # polynomial at q̇ = 0, so form is ½ q̇ᵀ K q̇ iff it is polynomial in q̇, its Hessian K is free of q̇
+    # and its value and gradient at q̇ = 0 vanish.
+    if form == 0:
+        return sp.zeros(n, n)
+    if not form.is_polynomial(*qdot):
+        raise ModelError(f"{where}: {what} must be a quadratic form in the velocities, got {_short(form)}")
+    K = sp.hessian(form, qdot)
+    at_rest = {v: sp.Integer(0) for v in qdot}
+    wrong: list[str] = []
+    if K.free_symbols & set(qdot):
+        wrong.append("above 2")
+    if form.xreplace(at_rest) != 0:
+        wrong.append("0")
+    if any(form.diff(v).xreplace(at_rest) != 0 for v in qdot):
+        wrong.append("1")
+    if wrong:
         raise ModelError(
             f"{where}: {what} must be a homogeneous quadratic form in the velocities "
-            f"(½ q̇ᵀ K(q) q̇); it has terms of degree {sorted(degrees)} in {', '.join(map(str, qdot))}"
+            f"(½ q̇ᵀ K(q) q̇); it has terms of degree {', '.join(sorted(wrong))} in {', '.join(map(str, qdot))}"
         )
-    return sp.hessian(form, qdot)
+    return K
+
+
+def _short(expr: Any, limit: int = 120) -> str:
+    """An expression for a message, cut to ``limit`` characters (a 4000-digit literal is not echoed)."""
+    text = str(expr)
+    return text if len(text) <= limit else f"{text[: limit - 20]}… ({len(text)} characters)"
+
+
+def within_model_budget(fn: Callable[..., Any], args: tuple[Any, ...], field: str, budget: float = MODEL_BUDGET) -> Any:
+    """``fn(*args)`` in a forked worker under ``budget`` seconds; failures become one-line ModelErrors.
+
+    Parameters
+    ----------
+    fn, args
+        The derivation and its arguments (sympy objects; the result must be picklable).
+    field : str
+        "file: field" of the expression, for the message.
+    budget : float
+        Seconds.
+
+    Raises
+    ------
+    ModelError
+        The derivation raised (its message, which names the field when it is a ModelError) or did not
+        finish within the budget.
+    """
+    call = call_with_timeout(fn, args, budget)
+    if call.status == "ok":
+        return call.value
+    if call.status == "timeout":
+        raise ModelError(f"{field}: too complex: deriving the model from it did not finish within {budget:g} s; "
+                         "write it in a simpler (e.g. factored, not expanded) form")
+    text = str(call.value)
+    if text.startswith("ModelError: "):
+        raise ModelError(text[len("ModelError: "):])
+    raise ModelError(f"{field}: cannot derive the model from it ({_short(text)})")
 
 
 def mass_matrix_from_kinetic_energy(T: sp.Expr, qdot: Sequence[sp.Symbol], where: str) -> sp.Matrix:
@@ -234,6 +286,7 @@ def system_from_model(
     theta_u: sp.Matrix | None = None,
     extras: Mapping[str, Callable[..., Any]] | None = None,
     where: str,
+    terms: LagrangianTerms | None = None,
 ) -> System:
     """Build the numeric :class:`System` of a symbolic model (eq. (1)).
 
@@ -259,13 +312,17 @@ def system_from_model(
         Further model-specific callables.
     where : str
         Context for error messages.
+    terms : LagrangianTerms or None
+        The derived terms when already computed (e.g. by :func:`derive_terms` under
+        :func:`within_model_budget`); derived here otherwise.
 
     Returns
     -------
     System
         With ``symbolic`` set to ``model`` (its ``y`` and ``theta_u`` filled in when given).
     """
-    terms = derive_terms(model, where)
+    if terms is None:
+        terms = derive_terms(model, where)
     n, m = model.A.shape
     q, qdot = tuple(model.q), tuple(model.qdot)
     A_fn = lambdify_q(model.A, model, (n, m))

@@ -29,7 +29,13 @@ import numpy as np
 import sympy as sp
 
 from collocate.expressions import RESERVED_NAMES, ExpressionError, parse_expression, parse_number, symbol
-from collocate.lagrangian import check_mass_matrix, mass_matrix_from_kinetic_energy, system_from_model
+from collocate.lagrangian import (
+    check_mass_matrix,
+    derive_terms,
+    mass_matrix_from_kinetic_energy,
+    system_from_model,
+    within_model_budget,
+)
 from collocate.system import ModelError, SymbolicModel, System
 from collocate.systems import register
 
@@ -228,7 +234,8 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
     M = None
     if cfg.get("kinetic_energy") is not None:
         T = _expr(cfg["kinetic_energy"], names_qdot, f"{where}: kinetic_energy")
-        M = mass_matrix_from_kinetic_energy(T, qdot, f"{where}: kinetic_energy")
+        M = within_model_budget(mass_matrix_from_kinetic_energy, (T, qdot, f"{where}: kinetic_energy"),
+                                f"{where}: kinetic_energy")
     elif cfg.get("mass_matrix") is not None:
         M = _matrix(cfg["mass_matrix"], (n, n), names_q, f"{where}: mass_matrix")
 
@@ -246,7 +253,7 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
         if not (D - D.T).is_zero_matrix:
             raise ModelError(f"{where}: damping_matrix must be symmetric")
         qd = sp.Matrix(qdot)
-        F = sp.expand((qd.T * D * qd)[0, 0] / 2)
+        F = (qd.T * D * qd)[0, 0] / 2  # not expanded: quadratic_form_matrix needs no expansion
 
     y = None
     if cfg.get("actuation_coordinates") is not None:
@@ -259,6 +266,10 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
 
     domain, reference = parse_bounds(cfg["domain"], cfg.get("reference"), coordinates, where)
     model = SymbolicModel(q=q, qdot=qdot, parameters=values, A=A, M=M, U=U, F=F)
+    # Coriolis forces, ∂U/∂q and D: differentiations that can blow up, under the model budget.
+    fields = [f for f in ("kinetic_energy", "mass_matrix", "potential_energy", "dissipation", "damping_matrix")
+              if cfg.get(f) is not None]
+    terms = within_model_budget(derive_terms, (model, where), f"{where}: {' / '.join(fields) or 'model'}")
     system = system_from_model(
         model,
         name=name,
@@ -269,6 +280,7 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
         actuation_coordinates=y,
         theta_u=theta_u,
         where=where,
+        terms=terms,
     )
     check_actuation_at_reference(system, where)
     check_mass_matrix(system, where)

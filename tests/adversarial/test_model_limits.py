@@ -75,3 +75,64 @@ def test_worker_has_its_own_cpu_limit():
     assert call.status == "ok"
     soft, _hard = call.value
     assert 0 < soft <= 3.0 + WORKER_CPU_MARGIN + 1
+
+
+# ------------------------------------------------------------------------------ item 3: the model stage never hangs
+
+EXE = [sys.executable, "-m", "collocate"]
+
+_HOSTILE = """\
+name: {name}
+description: hostile model
+coordinates: [x1, x2]
+parameters: {{}}
+kinetic_energy: "{T}"
+potential_energy: "{U}"
+actuation_matrix: [["{A}"], ["0"]]
+domain: {{x1: [{lo}, {hi}], x2: [-1, 1]}}
+reference: {{x1: {ref}, x2: 0.0}}
+"""
+
+
+def user_system(tmp: Path, name: str = "hostile", T: str = "x1_dot**2/2 + x2_dot**2/2", U: str = "0",
+                A: str = "1", lo: str = "-1", hi: str = "1", ref: str = "0.0") -> Path:
+    conf = tmp / "conf" / "system"
+    conf.mkdir(parents=True, exist_ok=True)
+    (conf / f"{name}.yaml").write_text(_HOSTILE.format(name=name, T=T, U=U, A=A, lo=lo, hi=hi, ref=ref))
+    return tmp / "conf"
+
+
+def collocate(*args: str, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    return subprocess.run([*EXE, *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=timeout)
+
+
+def test_fifty_character_kinetic_energy_does_not_hang_the_model_stage(tmp_path):
+    conf = user_system(tmp_path, T="(x1 + x2 + 2)**100*x1_dot**2/2 + x2_dot**2/2")
+    res = collocate("model", "--config-dir", str(conf), "system=hostile", cwd=tmp_path, timeout=60)
+    assert res.returncode == 0, res.stderr
+
+
+def test_velocity_degree_is_decided_without_expanding():
+    import sympy as sp
+
+    from collocate.lagrangian import quadratic_form_matrix
+    from collocate.system import ModelError
+
+    x1, x2, v1, v2 = sp.symbols("x1 x2 x1_dot x2_dot")
+    t0 = time.perf_counter()
+    K = quadratic_form_matrix((x1 + x2 + 2) ** 400 * v1**2 / 2 + v2**2 / 2, (v1, v2), "kinetic_energy", "f")
+    assert time.perf_counter() - t0 < 2.0
+    assert K == sp.Matrix([[(x1 + x2 + 2) ** 400, 0], [0, 1]])
+    assert quadratic_form_matrix((v1 + x1 * v2) ** 2, (v1, v2), "T", "f") == sp.Matrix([[2, 2 * x1], [2 * x1, 2 * x1**2]])
+    for bad, degree in (((x1 + 2) ** 50 * v1**3, "above 2"), (v1**2 + x1, "0"), (v1**2 + (x1 + 1) ** 60 * v2, "1")):
+        with pytest.raises(ModelError, match=f"degree {degree}"):
+            quadratic_form_matrix(bad, (v1, v2), "kinetic_energy", "f")
+
+
+def test_a_derivation_that_runs_out_of_time_names_the_field():
+    from collocate.lagrangian import within_model_budget
+    from collocate.system import ModelError
+
+    with pytest.raises(ModelError, match=r"^my.yaml: kinetic_energy: too complex"):
+        within_model_budget(time.sleep, (5.0,), "my.yaml: kinetic_energy", budget=0.2)
