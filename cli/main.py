@@ -2,8 +2,9 @@
 
 Stage commands (``model``, ``check``, ``synthesize``, ``run``) hand their arguments to hydra untouched,
 so every hydra feature works: overrides (``system=satellite``), ``-m`` sweeps, launchers, ``--cfg job``,
-``--config-dir DIR``. Exit codes: 0 success (for ``check``: collocated), 3 not collocated, 2 usage or
-configuration error, 1 any other failure, 4 (``gains --strict``) gain conditions violated.
+``--config-dir DIR``. Exit codes: 0 success (for ``check``: collocated), 3 not collocated (or
+undecided), 2 usage or configuration error, 1 any other failure, 4 (``gains --strict``) gain conditions
+violated, 5 synthesis not verified (``synthesize``, and ``gains``/``simulate`` refusing its coordinates).
 """
 
 from __future__ import annotations
@@ -16,7 +17,15 @@ from typing import Any, Callable
 
 import click
 
-EXIT_OK, EXIT_FAILURE, EXIT_USAGE, EXIT_NOT_COLLOCATED, EXIT_NOT_CERTIFIED = 0, 1, 2, 3, 4
+EXIT_OK, EXIT_FAILURE, EXIT_USAGE, EXIT_NOT_COLLOCATED, EXIT_NOT_CERTIFIED, EXIT_NOT_VERIFIED = 0, 1, 2, 3, 4, 5
+#: Exit code of each verdict of :func:`collocate.report.outcome`.
+EXIT_OF_OUTCOME = {
+    "ok": EXIT_OK,
+    "not_collocated": EXIT_NOT_COLLOCATED,
+    "not_verified": EXIT_NOT_VERIFIED,
+    "not_certified": EXIT_NOT_CERTIFIED,
+    "failed": EXIT_FAILURE,
+}
 _DEBUG_ENV = "COLLOCATE_DEBUG"  # set by --debug; read by the task in this and in launcher processes
 _STRICT_ENV = "COLLOCATE_STRICT"  # set by --strict (stage commands)
 
@@ -68,7 +77,7 @@ def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: boo
     """Run the pipeline up to ``stage`` on a resolved config, print the summaries, end with the exit code."""
     from collocate import report, runner
     from collocate.stages import ORDER
-    from collocate.stages.synthesize import NotCollocated
+    from collocate.stages.synthesize import NotCollocated, NotVerified
 
     try:
         if config.get("output_dir"):
@@ -82,6 +91,11 @@ def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: boo
         if multirun:
             return
         raise StageExit(EXIT_NOT_COLLOCATED) from None
+    except NotVerified as exc:
+        click.echo(f"error: {exc}", err=True)
+        if multirun:
+            return
+        raise StageExit(EXIT_NOT_VERIFIED) from None
     except _user_errors() as exc:
         if os.environ.get(_DEBUG_ENV):
             raise
@@ -99,7 +113,7 @@ def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: boo
     for res in results:
         if res.recomputed or stage in (res.stage, "run"):
             click.echo(report.summary(res.artifact, res.path))
-    code = report.exit_code(results[-1].artifact, strict=bool(os.environ.get(_STRICT_ENV)))
+    code = EXIT_OF_OUTCOME[report.outcome(results[-1].artifact, strict=bool(os.environ.get(_STRICT_ENV)))]
     if code and not multirun:
         raise StageExit(code)
 
@@ -213,7 +227,7 @@ def cli(debug: bool) -> None:
 for _stage, _help in (
     ("model", "Build the model: M, bias forces, potential, damping and A(q) from the system config."),
     ("check", "Check collocation (eq. (4)) and rank of A(q). Exit 0 collocated, 3 not."),
-    ("synthesize", "Synthesize actuation coordinates y = g(q) and θ = h(q) (Thm 1, Cor 1, Thm 2)."),
+    ("synthesize", "Synthesize actuation coordinates y = g(q) and θ = h(q) (Thm 1, Cor 1, Thm 2). Exit 5 if not verified."),
     ("gains", "Targets and gains with the certificate of Cor. 2 (K_P > αI, γ > γ̄, (21)-(22)); --strict: exit 4 if violated."),
     ("simulate", "Simulate the closed loop(s) (PD+ (23), P-satI-D (24), q-space PD+ (25)); writes metrics.json."),
     ("plot", "Figures 6-8 and energy/Lyapunov plots (PNG + PDF) under <output>/figures/."),

@@ -927,7 +927,9 @@ def synthesize(
     timings.append(("verify_numeric", time.perf_counter() - t0))
 
     verified = bool(
-        (samples > 0 or jacobian_exact is True)  # something must have been checked
+        # J_h's nonsingularity and J_h^{-T} A = (I; 0) are only ever checked at the samples:
+        # without samples nothing about h was verified, whatever the exact checks say.
+        samples > 0
         and jac_ratio <= 1.0
         and pow_res <= 1e-8
         and np.isfinite(max_cond)

@@ -171,17 +171,26 @@ def summary(artifact: Artifact, path: Path) -> str:
     return "\n".join([head, *fn(artifact.data)])
 
 
-def exit_code(artifact: Artifact, strict: bool = False) -> int:
-    """Exit status of the command whose last artifact is ``artifact``: 3 when the system is not
-    collocated; 4 when gain conditions are violated and ``strict`` (or the config's gains.strict)."""
+def outcome(artifact: Artifact, strict: bool = False) -> str:
+    """Verdict of the command whose last artifact is ``artifact``; the CLI maps it to its exit code.
+
+    Returns
+    -------
+    {"ok", "not_collocated", "not_verified", "not_certified", "failed"}
+        "not_collocated": the check did not show the system collocated (a failing or undecided
+        column); "not_verified": the synthesis' verification failed; "not_certified": gain conditions
+        are violated and ``strict`` (or the config's gains.strict); "failed": a simulation run stopped.
+    """
     if artifact.stage == "check" and not artifact.data["collocated"]:
-        return 3
+        return "not_collocated"
+    if artifact.stage == "synthesize" and not artifact.data["verified"]:
+        return "not_verified"
     if artifact.stage == "simulate" and any(r["status"] != "success" for r in artifact.data["runs"].values()):
-        return 1
+        return "failed"
     if artifact.stage == "gains" and not artifact.data["certified"]:
         strict = strict or bool(((yaml.safe_load(artifact.config) or {}).get("gains") or {}).get("strict"))
-        return 4 if strict else 0
-    return 0
+        return "not_certified" if strict else "ok"
+    return "ok"
 
 
 def _jsonable(x: Any) -> Any:

@@ -169,10 +169,13 @@ def check_from_config(config: Mapping[str, Any], system: System) -> CheckResult:
             validate_fd_step(fd_step, system.n)
         except ValueError as exc:
             raise ConfigError(f"check.fd_step: {exc} (use null for the default ε^(1/3) × domain width)") from None
+    samples = setting(config, "check.samples", int, 64)
+    if samples < 1:  # the rank survey and the finite-difference test would check nothing
+        raise ConfigError(f"check.samples: needs at least 1 sample of the domain, got {samples}")
     return check_system(
         system,
         method=choice(config, "check.method", METHODS, "auto"),
-        samples=setting(config, "check.samples", int, 64),
+        samples=samples,
         seed=setting(config, "check.seed", int, 0),
         symbolic_timeout=setting(config, "check.symbolic_timeout", float, 5.0),
         fd_step=fd_step,

@@ -18,6 +18,7 @@ from collocate.control import Gains, Schedule
 from collocate.gains import ScheduledTarget, select_gains
 from collocate.schema import Artifact
 from collocate.settings import ConfigError, setting
+from collocate.stages.synthesize import require_verified
 from collocate.views import SynthesisView
 
 NEEDS: tuple[str, ...] = ("model", "check", "synthesize")
@@ -57,6 +58,10 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     """Select and certify the gains; return the ``gains`` artifact (writes nothing)."""
     from collocate.runner import dump_config
 
+    require_verified(inputs["synthesize"], "gains")
+    samples = setting(config, "gains.samples", int, 256)
+    if samples < 1:  # α would be the sup over the targets alone: a vacuous certificate
+        raise ConfigError(f"gains.samples: the certificate needs at least 1 domain sample, got {samples}")
     view = SynthesisView(inputs["synthesize"])
     system = view.system
     domain = setting(config, "gains.domain", lambda v: np.asarray(v, dtype=float).reshape(system.n, 2), None)
@@ -65,7 +70,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
         view.coordinates,
         targets_config(config),
         config.get("controller") or {},
-        samples=setting(config, "gains.samples", int, 256),
+        samples=samples,
         seed=setting(config, "gains.seed", int, 0),
         refine=setting(config, "gains.refine", int, None),
         domain=domain,

@@ -25,6 +25,7 @@ from collocate.settings import ConfigError, choice, setting
 from collocate.simulation import SimResult, simulate
 from collocate.stages.gains import inapplicable as _gains_inapplicable
 from collocate.stages.gains import schedule_and_gains
+from collocate.stages.synthesize import require_verified
 from collocate.views import SynthesisView
 
 NEEDS: tuple[str, ...] = ("model", "check", "synthesize", "gains")
@@ -78,11 +79,17 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     """Simulate the controller(s) on the model; return the ``simulate`` artifact (writes nothing)."""
     from collocate.runner import dump_config
 
+    require_verified(inputs["synthesize"], "simulate")
     view = SynthesisView(inputs["synthesize"])
     system = view.system
     schedule, gains = schedule_and_gains(inputs["gains"])
     experiment = (config.get("system") or {}).get("experiment") or {}
-    t_end = setting(config, "simulation.t_end", float, None) or experiment.get("t_end")
+    t_end = setting(config, "simulation.t_end", float, None)
+    if t_end is not None and not (np.isfinite(t_end) and t_end > 0.0):
+        # 0 used to fall through to the experiment's horizon silently.
+        raise ConfigError(f"simulation.t_end: must be a positive, finite horizon in seconds, got {t_end!r}")
+    if t_end is None:
+        t_end = experiment.get("t_end")
     if t_end is None:
         raise ConfigError("simulation.t_end: not set and the system's experiment has no t_end")
     vec = lambda key, default: setting(config, key, lambda v: np.asarray(v, dtype=float).reshape(system.n), default)  # noqa: E731

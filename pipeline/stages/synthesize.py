@@ -31,6 +31,24 @@ class NotCollocated(RuntimeError):
     """Synthesis asked of a system that is not collocated (exit status 3)."""
 
 
+class NotVerified(RuntimeError):
+    """A later stage asked to use coordinates whose synthesis was not verified (exit status 5)."""
+
+
+def require_verified(artifact: Artifact, stage: str) -> None:
+    """Refuse (NotVerified) a ``synthesize`` artifact whose coordinates failed their verification.
+
+    An unverified θ = h(q) (det J_h ≡ 0, J_g ≠ Aᵀ, ...) makes every later quantity meaningless; the
+    gains stage used to die in a LinAlgError on it.
+    """
+    if not bool(artifact.data.get("verified")):
+        notes = "; ".join(artifact.data.get("notes") or []) or "see `collocate inspect` of synthesize.h5"
+        raise NotVerified(
+            f"{stage}: the synthesized coordinates of {artifact.system} are not verified ({notes[:300]}); "
+            "fix synthesize.theta_u / the model's actuation_coordinates and rerun `collocate synthesize`"
+        )
+
+
 def _texts(exprs: Sequence[Any] | None) -> list[str] | None:
     from collocate.expressions import expression_text
 
@@ -113,6 +131,9 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
             f"{system.name} is not collocated: column(s) {failing or '—'} of A violate eq. (4); "
             "no actuation coordinates exist (Thm 1/2). See `collocate check` for the failing pairs."
         )
+    samples = setting(config, "synthesize.samples", int, 16)
+    if samples < 1:  # no sample: J_h's nonsingularity would be unverified, "verified" vacuous
+        raise ConfigError(f"synthesize.samples: needs at least 1 verification sample, got {samples}")
     nodes = setting(config, "synthesize.quadrature_nodes", int, 24)
     if nodes < 2:
         raise ConfigError("synthesize.quadrature_nodes: needs at least 2 nodes")
@@ -122,7 +143,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
         method=choice(config, "synthesize.method", METHODS, "auto"),
         theta_u=theta_u_expressions(config, system),
         quadrature_nodes=nodes,
-        samples=setting(config, "synthesize.samples", int, 16),
+        samples=samples,
         seed=setting(config, "synthesize.seed", int, 1),
         symbolic_timeout=setting(config, "synthesize.symbolic_timeout", float, 10.0),
     )

@@ -188,3 +188,64 @@ def test_budget_that_runs_out_is_an_error_not_a_stored_outcome():
         call_within_budget(_time.sleep, (5.0,), 0.2, "slow step")
     skipped = call_within_budget(_time.sleep, (5.0,), 0.0, "slow step")  # 0 s: deterministic "not attempted"
     assert skipped.status == "timeout"
+
+
+# ------------------------------------------------------------------------------ item 10: vacuous results
+
+
+@pytest.mark.parametrize(
+    "stage, overrides, message",
+    [
+        ("check", ["system=spring_mechanism", "check.samples=0"], "check.samples: needs at least 1"),
+        ("synthesize", ["system=spring_mechanism", "synthesize.samples=0"], "synthesize.samples: needs at least 1"),
+        ("gains", ["system=double_well", "gains.samples=0", "gains.strict=true"], "gains.samples: the certificate needs"),
+        ("simulate", ["system=double_well", "simulation.t_end=0"], "simulation.t_end: must be a positive"),
+        ("simulate", ["system=double_well", "simulation.t_end=-1"], "simulation.t_end: must be a positive"),
+    ],
+)
+def test_zero_samples_or_horizon_is_a_configuration_error(config, tmp_path, stage, overrides, message):
+    from collocate import runner
+
+    with pytest.raises(ConfigError, match=message):
+        runner.execute(config(*overrides), stage, tmp_path)
+
+
+def test_synthesis_without_samples_is_never_verified():
+    from collocate.coordinates import synthesize
+
+    sat = numeric_system(lambda q: np.eye(2), [[0.0, 1.0], [0.0, 1.0]], 2)
+    syn = synthesize(sat, check_system(sat, samples=8), samples=0)
+    assert not syn.verified
+
+
+def test_cli_zero_horizon_exits_2(tmp_path):
+    res = collocate("simulate", "system=double_well", "simulation.t_end=0", cwd=tmp_path)
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    assert "simulation.t_end" in res.stderr and len(res.stderr.strip().splitlines()) <= 2
+
+
+# ------------------------------------------------------------------------------ item 9: unverified synthesis
+
+
+def test_unverified_synthesis_exits_5_and_gains_refuses_it(tmp_path):
+    # θ_u = 2 x1 repeats the actuated coordinate: det J_h ≡ 0.
+    syn = collocate("synthesize", "system=double_well", "synthesize.theta_u=[2*x1]", cwd=tmp_path)
+    assert syn.returncode == 5, (syn.stdout, syn.stderr)
+    assert "verified: NO" in syn.stdout
+    gains = collocate("gains", "system=double_well", "synthesize.theta_u=[2*x1]", cwd=tmp_path)
+    assert gains.returncode == 5, (gains.stdout, gains.stderr)
+    assert "not verified" in gains.stderr and "LinAlgError" not in gains.stderr
+    assert len(gains.stderr.strip().splitlines()) <= 2
+
+
+def test_simulate_refuses_unverified_coordinates(config, tmp_path):
+    from collocate import runner
+    from collocate.stages.synthesize import NotVerified
+
+    from collocate.stages import simulate
+
+    cfg = config("system=double_well", "synthesize.theta_u=[2*x1]")
+    unverified = runner.execute(cfg, "synthesize", tmp_path)[-1].artifact
+    assert not unverified.data["verified"]
+    with pytest.raises(NotVerified, match="simulate: .* not verified"):
+        simulate.run(cfg, {"synthesize": unverified, "gains": None})  # type: ignore[dict-item]
