@@ -23,6 +23,8 @@ only A(q) (``dynamics`` is None), which is all check and synthesis need.
 
 from __future__ import annotations
 
+import re
+
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -66,18 +68,65 @@ def config_origin(cfg: Mapping[str, Any]) -> str:
     return str(source) if source else f"system {cfg.get('name', '?')!r}"
 
 
+def _brief(message: str) -> str:
+    """A message with long digit runs cut (a 4000-digit literal is not echoed whole)."""
+    return re.sub(r"\d{40,}", lambda m: f"{m.group()[:12]}…({len(m.group())} digits)", message)
+
+
+def finite_real_expression(expr: sp.Expr, where: str) -> sp.Expr:
+    """``expr`` unless one of its constants is infinite, undefined, complex or beyond double precision.
+
+    sympy folds ``x1/0`` into zoo·x1, ``sqrt(-1)`` into I and keeps ``2**(pi*10**6)`` exact; numpy
+    then fails far from the config (KeyError 'ComplexInfinity', "cannot write ImaginaryUnit",
+    OverflowError). Each maximal constant subexpression is evaluated to 15 digits here instead.
+
+    Raises
+    ------
+    ModelError
+        One line naming ``where`` (file: field) and what is wrong.
+    """
+    if expr.has(sp.zoo, sp.oo, sp.nan) or expr.has(-sp.oo):
+        raise ModelError(f"{where}: is infinite or undefined (a division by zero?)")
+    stack: list[sp.Basic] = [expr]
+    while stack:
+        node = stack.pop()
+        if node.is_number:
+            try:
+                value = complex(node.evalf(15))
+            except (OverflowError, TypeError, ValueError):
+                value = complex(float("inf"))
+            if not (np.isfinite(value.real) and np.isfinite(value.imag)):
+                raise ModelError(_brief(f"{where}: the constant {_clip(node)} is too large for double precision"))
+            if value.imag != 0.0 or node.has(sp.I):
+                raise ModelError(f"{where}: the constant {_clip(node)} is not real (square root of a negative number?)")
+            continue
+        stack.extend(node.args)
+    return expr
+
+
+def _clip(expr: sp.Basic, limit: int = 60) -> str:
+    text = _brief(str(expr))
+    return text if len(text) <= limit else f"{text[: limit - 10]}…"
+
+
 def _expr(text: Any, names: Mapping[str, sp.Symbol], where: str) -> sp.Expr:
     try:
-        return parse_expression(text, names, where)
+        expr = parse_expression(text, names, where)
     except ExpressionError as exc:
-        raise ModelError(str(exc)) from None
+        raise ModelError(_brief(str(exc))) from None
+    return finite_real_expression(expr, where)
 
 
 def _number(text: Any, where: str) -> float:
     try:
-        return parse_number(text, where)
+        value = parse_number(text, where)
     except ExpressionError as exc:
-        raise ModelError(str(exc)) from None
+        raise ModelError(_brief(str(exc))) from None
+    except OverflowError:
+        raise ModelError(f"{where}: the number is too large for double precision") from None
+    if not np.isfinite(value):
+        raise ModelError(f"{where}: must be a finite number, got {value}")
+    return value
 
 
 def _matrix(rows: Any, shape: tuple[int | None, int | None], names: Mapping[str, sp.Symbol], where: str) -> sp.Matrix:
@@ -152,6 +201,10 @@ def parse_bounds(
         lo, hi = (_number(v, f"{where}: domain.{c}[{k}]") for k, v in enumerate(pair))
         if not lo < hi:
             raise ModelError(f"{where}: domain.{c} has lower bound {lo} ≥ upper bound {hi}")
+        if not np.isfinite(hi - lo) or max(abs(lo), abs(hi)) > MAX_BOUND:
+            # hi − lo overflows (±1e308) and every sample, width and step is inf/NaN downstream.
+            raise ModelError(f"{where}: domain.{c} = [{lo:g}, {hi:g}] is beyond ±{MAX_BOUND:g}; "
+                             "use units in which the coordinate is moderate")
         bounds[i] = lo, hi
     if reference is None:
         return bounds, bounds.mean(axis=1)
@@ -165,6 +218,26 @@ def parse_bounds(
                 f"{where}: reference {c} = {ref[i]} is outside the domain [{bounds[i, 0]}, {bounds[i, 1]}]"
             )
     return bounds, ref
+
+
+#: Largest |bound| of a domain: the samples, widths and finite-difference steps stay far from overflow.
+MAX_BOUND = 1e150
+
+
+def check_forces_at_reference(system: System, where: str) -> None:
+    """Raise ModelError if ∂U/∂q or the damping matrix is not finite at q* (e.g. U = sqrt(x1), q* = 0).
+
+    Like A and M: an infinite force at the reference makes every later stage meaningless.
+    """
+    with np.errstate(all="ignore"):
+        grad = None if system.potential_gradient is None else system.potential_gradient(system.reference)
+        D = None if system.damping_matrix is None else system.damping_matrix(system.reference)
+    if grad is not None and not np.all(np.isfinite(grad)):
+        raise ModelError(f"{where}: potential_energy: its gradient ∂U/∂q is not finite at the reference "
+                         f"q* = {system.reference.tolist()} (move the reference or fix the expression)")
+    if D is not None and not np.all(np.isfinite(D)):
+        raise ModelError(f"{where}: dissipation/damping_matrix: the damping matrix is not finite at the reference "
+                         f"q* = {system.reference.tolist()} (move the reference or fix the expression)")
 
 
 def check_actuation_at_reference(system: System, where: str) -> None:
@@ -283,6 +356,7 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
         terms=terms,
     )
     check_actuation_at_reference(system, where)
+    check_forces_at_reference(system, where)
     check_mass_matrix(system, where)
     return system
 

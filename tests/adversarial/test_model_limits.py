@@ -136,3 +136,45 @@ def test_a_derivation_that_runs_out_of_time_names_the_field():
 
     with pytest.raises(ModelError, match=r"^my.yaml: kinetic_energy: too complex"):
         within_model_budget(time.sleep, (5.0,), "my.yaml: kinetic_energy", budget=0.2)
+
+
+# ------------------------------------------------------------------------------ item 15: one clear line per model error
+
+_BASE = {
+    "name": "hostile", "source": "my.yaml", "coordinates": ["x1", "x2"],
+    "kinetic_energy": "x1_dot**2/2 + x2_dot**2/2", "potential_energy": "0",
+    "actuation_matrix": [["1"], ["0"]], "domain": {"x1": [-1, 1], "x2": [-1, 1]},
+}
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"actuation_matrix": [["x1/0"], ["0"]]}, r"my.yaml: actuation_matrix\[0\]\[0\]: is infinite or undefined"),
+        ({"actuation_matrix": [["2**(pi*10**6)*x1"], ["0"]]}, r"actuation_matrix\[0\]\[0\]: the constant .* too large"),
+        ({"actuation_matrix": [["sqrt(-1)"], ["0"]]}, r"actuation_matrix\[0\]\[0\]: the constant I is not real"),
+        ({"potential_energy": "1" * 4000 + "*x1**3"}, r"potential_energy: the constant 1{12}…\(4000 digits\)"),
+        ({"domain": {"x1": [-1e308, 1e308], "x2": [-1, 1]}, "reference": {"x1": 0, "x2": 0}},
+         r"my.yaml: domain.x1 = .* is beyond"),
+        ({"potential_energy": "sqrt(x1)", "domain": {"x1": [0, 1], "x2": [-1, 1]}, "reference": {"x1": 0, "x2": 0}},
+         r"potential_energy: its gradient ∂U/∂q is not finite at the reference"),
+        ({"dissipation": "x1_dot**2/(2*x1)", "domain": {"x1": [0, 1], "x2": [-1, 1]}, "reference": {"x1": 0, "x2": 0}},
+         r"dissipation/damping_matrix: the damping matrix is not finite at the reference"),
+    ],
+)
+def test_hostile_model_is_one_clear_line_naming_the_field(change, message):
+    from collocate.system import ModelError
+    from collocate.systems.yaml_system import yaml_system
+
+    with pytest.raises(ModelError, match=message) as info:
+        yaml_system({**_BASE, **change})
+    text = str(info.value)
+    assert "\n" not in text and len(text) < 300
+
+
+def test_cli_division_by_zero_exits_2_in_one_line(tmp_path):
+    conf = user_system(tmp_path, A="x1/0")
+    res = collocate("check", "--config-dir", str(conf), "system=hostile", cwd=tmp_path)
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    assert "actuation_matrix[0][0]: is infinite or undefined" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and "KeyError" not in res.stderr
