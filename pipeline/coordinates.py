@@ -887,17 +887,23 @@ def synthesize(
     jac_res = jac_ratio = an_res = pow_res = 0.0
     min_det, max_cond = np.inf, 0.0
     perm_cols = list(theta_cols) + [c for c in range(m) if c not in theta_cols]
+    nonfinite = False  # a NaN must fail the verification: max(0.0, nan) would silently keep 0.0
     for q in Q:
         A = _A(system, q)
         Amax = max(float(np.max(np.abs(A))), np.finfo(float).tiny)
-        Jfd, err = fd_jacobian_with_error(y_fn, q, step)
+        with np.errstate(all="ignore"):
+            Jfd, err = fd_jacobian_with_error(y_fn, q, step)
+            Jh = coords._Jh1(q)
+        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(Jfd)) and np.all(np.isfinite(err))
+                and np.all(np.isfinite(Jh)) and np.all(np.isfinite(np.asarray(y_jac_fn(q), dtype=float)))):
+            nonfinite = True
+            continue
         At = A[:, list(y_cols)].T
         R = np.abs(Jfd - At)
         tol = FD_SAFETY * err + 64.0 * np.finfo(float).eps * Amax
         jac_res = max(jac_res, float(R.max()) / Amax)
         jac_ratio = max(jac_ratio, float(np.max(R / tol)))
         an_res = max(an_res, float(np.max(np.abs(np.asarray(y_jac_fn(q)) - At))) / Amax)
-        Jh = coords._Jh1(q)
         min_det = min(min_det, abs(float(np.linalg.det(Jh))))
         Jh_s = Jh * scale[None, :]
         rn = np.linalg.norm(Jh_s, axis=1)
@@ -930,6 +936,7 @@ def synthesize(
         # J_h's nonsingularity and J_h^{-T} A = (I; 0) are only ever checked at the samples:
         # without samples nothing about h was verified, whatever the exact checks say.
         samples > 0
+        and not nonfinite
         and jac_ratio <= 1.0
         and pow_res <= 1e-8
         and np.isfinite(max_cond)
@@ -939,6 +946,8 @@ def synthesize(
     )
     if not np.isfinite(max_cond) or min_det == 0.0:
         notes.append("J_h is singular at some verification sample")
+    if nonfinite:
+        notes.append("g, θ_u or their Jacobians are not finite at some verification sample")
     if chosen != "model" and np.max(np.abs(g_ref), initial=0.0) > 1e-12 * max(1.0, float(np.max(np.abs(g_ref)))):
         notes.append(f"g(q*) = {g_ref.tolist()} is not 0")
 

@@ -146,6 +146,7 @@ def _synthesize_bytes(tmp: Path, tag: str, hash_seed: str) -> dict[str, bytes]:
     return {name: (out / name).read_bytes() for name in ("model.h5", "check.h5", "synthesize.h5")}
 
 
+@pytest.mark.slow  # three CLI runs, one of them beside two CPU hogs: ≈ 20 s
 def test_synthesize_is_byte_identical_across_hash_seeds_and_cpu_load(tmp_path):
     # det J_h = 0 used to be solved within 0.25 s or not, depending on load, and the outcome (and
     # "after 1.34 s" notes) were stored. Now what is attempted is decided by size, never by time.
@@ -249,3 +250,13 @@ def test_simulate_refuses_unverified_coordinates(config, tmp_path):
     assert not unverified.data["verified"]
     with pytest.raises(NotVerified, match="simulate: .* not verified"):
         simulate.run(cfg, {"synthesize": unverified, "gains": None})  # type: ignore[dict-item]
+
+
+def test_nan_at_verification_samples_is_not_verified(config, tmp_path):
+    # θ_u = sqrt(x2 − 1/2) is NaN on half the domain: max(0, nan) used to keep the residuals at 0 (or
+    # the determinant raised "SVD did not converge"); a NaN must fail the verification.
+    from collocate import runner
+
+    art = runner.execute(config("system=double_well", "synthesize.theta_u=['sqrt(x2-0.5)']"), "synthesize", tmp_path)[-1].artifact
+    assert not art.data["verified"]
+    assert any("not finite" in note for note in art.data["notes"])
