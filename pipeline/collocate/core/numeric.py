@@ -48,6 +48,45 @@ def default_fd_step(scale: Array | float) -> Array:
     return np.cbrt(EPS) * np.where(scale > 0.0, scale, 1.0)
 
 
+#: Smallest step of a central difference, in units of ε · max(|x_k|, scale_k): below ~ε |x_k| the
+#: perturbed coordinate x_k ± h rounds back to x_k and every difference is exactly zero, and until
+#: ~1e3 ε |x_k| the difference carries fewer than three significant digits (issue 7, item 1).
+FD_STEP_FLOOR = 1e3
+
+
+def fd_step_floor(magnitude: Array | float, scale: Array | float = 0.0) -> Array:
+    """Smallest usable central-difference step per coordinate: FD_STEP_FLOOR · ε · max(|x|, scale).
+
+    Parameters
+    ----------
+    magnitude : (n,) array or float
+        Largest |x_k| at which the difference is taken (units of x_k).
+    scale : (n,) array or float
+        Characteristic length of each coordinate (0 when unknown), same units.
+
+    Returns
+    -------
+    (n,) array
+        Step floor, same units (0 only when both magnitude and scale are 0).
+    """
+    return FD_STEP_FLOOR * EPS * np.maximum(np.abs(np.asarray(magnitude, dtype=float)), np.asarray(scale, dtype=float))
+
+
+def validate_fd_step(step: Array | float, n: int) -> Array:
+    """A user-given finite-difference step as an (n,) array; ValueError unless positive and finite.
+
+    A zero, negative, NaN or infinite step makes every difference meaningless (zero, NaN or of the
+    wrong sign), which a symmetry test would otherwise read as "symmetric".
+    """
+    try:
+        h = np.broadcast_to(np.asarray(step, dtype=float), (n,)).copy()
+    except ValueError:
+        raise ValueError(f"finite-difference step must be one number or {n} numbers, got {step!r}") from None
+    if not np.all(np.isfinite(h)) or np.any(h <= 0.0):
+        raise ValueError(f"finite-difference step must be positive and finite, got {np.asarray(step).tolist()!r}")
+    return h
+
+
 def domain_scale(domain: Array) -> Array:
     """Characteristic length of each coordinate of a box domain: its width (1 where the width is 0).
 
@@ -90,8 +129,9 @@ def fd_jacobian(
     x : (n,) array
         Point.
     step : (n,) array or float, optional
-        Step h per coordinate. Default :func:`default_fd_step` of ``scale`` (or of max(|x|, 1) when
-        no scale is given). Truncation error is h² |f‴| / 6, round-off ε |f| / h.
+        Step h per coordinate (positive, finite; ValueError otherwise). Default :func:`default_fd_step`
+        of ``scale`` (or of max(|x|, 1) when no scale is given). Either is raised to
+        :func:`fd_step_floor` of (|x|, scale) so that x ± h differs from x. Truncation error is h² |f‴| / 6, round-off ε |f| / h.
     scale : (n,) array or float, optional
         Characteristic length of each coordinate (e.g. :func:`domain_scale`), used for the default step.
     vectorized : bool
@@ -144,7 +184,9 @@ def fd_jacobian_with_error(
             scale = np.maximum(np.abs(x), 1.0)
         h = default_fd_step(np.broadcast_to(np.asarray(scale, dtype=float), (n,)))
     else:
-        h = np.broadcast_to(np.asarray(step, dtype=float), (n,)).copy()
+        h = validate_fd_step(step, n)
+    # Never a step that x ± h cannot resolve (see FD_STEP_FLOOR).
+    h = np.maximum(h, fd_step_floor(x, 0.0 if scale is None else scale))
     E = np.diag(h)
     multiples = (1.0, 2.0) if estimate else (1.0,)
     X = np.concatenate([np.concatenate([x + c * E, x - c * E]) for c in multiples])
@@ -244,7 +286,77 @@ class TimedCall:
     seconds: float
 
 
-def _child(conn: Any, fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
+class BudgetExceeded(RuntimeError):
+    """A sympy step ran past its wall-clock budget.
+
+    Whether a step finishes in time depends on the machine's load, so the outcome of a budget is never
+    stored (byte-identical reruns, issue 7 item 8): what is attempted is decided deterministically
+    beforehand (a budget of 0 s, or a size limit on the expression), and a step that still runs out
+    of time is an error naming the step and the setting that raises its budget.
+    """
+
+
+#: Extra CPU seconds a worker may use beyond its wall-clock budget before the kernel ends it
+#: (RLIMIT_CPU): the parent kills it at the budget; this catches a worker whose parent is gone.
+WORKER_CPU_MARGIN = 2.0
+_PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>
+
+
+def _die_with_parent() -> None:
+    """Make the kernel send SIGKILL to this (forked) process when its parent exits (Linux only).
+
+    prctl(PR_SET_PDEATHSIG) through ctypes (see prctl(2)); elsewhere a no-op, the pipe watchdog of
+    :func:`_child` and RLIMIT_CPU still end the worker.
+    """
+    import ctypes
+    import ctypes.util
+    import signal
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):  # pragma: no cover - no libc / prctl
+        pass
+
+
+def _watch_parent(sentinel: Any) -> None:
+    """Portable fallback: exit as soon as the parent's end of ``sentinel`` (a pipe) closes."""
+    import os
+    import threading
+
+    def wait() -> None:
+        try:
+            sentinel.recv_bytes()  # blocks; EOF (parent gone or done) raises
+        except (EOFError, OSError):
+            pass
+        os._exit(0)
+
+    threading.Thread(target=wait, daemon=True).start()
+
+
+def _limit_cpu(seconds: float) -> None:
+    """RLIMIT_CPU of the worker: the kernel ends it after ``seconds`` of CPU time whatever happens."""
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - non-POSIX
+        return
+    limit = max(1, int(np.ceil(seconds)))
+    try:
+        resource.setrlimit(resource.RLIMIT_CPU, (limit, limit + 1))
+    except (ValueError, OSError):  # pragma: no cover - hard limit already lower
+        pass
+
+
+def _child(
+    conn: Any, sentinel: Any, sentinel_w: Any, cpu_seconds: float, fn: Callable[..., Any], args: tuple[Any, ...]
+) -> None:
+    _die_with_parent()
+    sentinel_w.close()  # the fork copied the parent's write end: only the parent's may keep it open
+    _watch_parent(sentinel)
+    _limit_cpu(cpu_seconds)
     try:
         result = ("ok", fn(*args))
     except BaseException as exc:  # report any failure of the worker to the parent
@@ -263,6 +375,10 @@ def call_with_timeout(fn: Callable[..., Any], args: tuple[Any, ...], timeout: fl
     Used for sympy simplification and integration, which cannot be interrupted otherwise. A fork
     shares the parent's imported modules, so start-up costs milliseconds, not a re-import of sympy.
     Where fork is unavailable (Windows) the call runs in-process without a time limit.
+
+    The worker never outlives its stage: it asks the kernel for SIGKILL when its parent dies
+    (PR_SET_PDEATHSIG on Linux), exits when a pipe from the parent reaches EOF (any POSIX system,
+    also after kill -9 of the parent), and has RLIMIT_CPU = timeout + WORKER_CPU_MARGIN.
 
     Parameters
     ----------
@@ -287,12 +403,16 @@ def call_with_timeout(fn: Callable[..., Any], args: tuple[Any, ...], timeout: fl
             return TimedCall("error", f"{type(exc).__name__}: {exc}", time.perf_counter() - t0)
     ctx = multiprocessing.get_context("fork")
     parent, child = ctx.Pipe(duplex=False)
+    sentinel_r, sentinel_w = ctx.Pipe(duplex=False)  # never written: its EOF tells the worker we are gone
     with warnings.catch_warnings():
         # The worker runs only sympy (no BLAS, no threads), so fork's multithreading caveat is moot.
         warnings.simplefilter("ignore", DeprecationWarning)
-        proc = ctx.Process(target=_child, args=(child, fn, args), daemon=True)
+        proc = ctx.Process(
+            target=_child, args=(child, sentinel_r, sentinel_w, timeout + WORKER_CPU_MARGIN, fn, args), daemon=True
+        )
         proc.start()
     child.close()
+    sentinel_r.close()
     try:
         if parent.poll(timeout):
             try:
@@ -306,17 +426,45 @@ def call_with_timeout(fn: Callable[..., Any], args: tuple[Any, ...], timeout: fl
             proc.kill()
         proc.join()
         parent.close()
+        sentinel_w.close()
     return TimedCall(status, value, time.perf_counter() - t0)
 
 
+def call_within_budget(fn: Callable[..., Any], args: tuple[Any, ...], budget: float, what: str) -> TimedCall:
+    """:func:`call_with_timeout`, but a budget > 0 that runs out raises :class:`BudgetExceeded`.
+
+    A budget of 0 is a deterministic "not attempted" (status "timeout", nothing run); any other
+    outcome ("ok", "error") is the same on every run, so it may be stored.
+
+    Parameters
+    ----------
+    fn, args, budget
+        As in :func:`call_with_timeout` (``budget`` in seconds).
+    what : str
+        The step and the setting that controls its budget, for the error message.
+    """
+    call = call_with_timeout(fn, args, budget)
+    if call.status == "timeout" and budget > 0.0:
+        raise BudgetExceeded(
+            f"{what} did not finish within {budget:g} s; nothing was stored, since a result that "
+            "depends on the machine's load would not be reproducible (raise the budget or choose the numeric method)"
+        )
+    return call
+
+
 __all__ = [
+    "BudgetExceeded",
+    "call_within_budget",
     "EPS",
+    "FD_STEP_FLOOR",
     "TimedCall",
     "call_with_timeout",
     "default_fd_step",
     "domain_scale",
     "fd_jacobian",
     "fd_jacobian_with_error",
+    "fd_step_floor",
+    "validate_fd_step",
     "gauss_legendre_01",
     "sample_box",
 ]

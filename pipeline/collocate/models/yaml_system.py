@@ -25,13 +25,21 @@ only A(q) (``dynamics`` is None), which is all check and synthesis need.
 from __future__ import annotations
 
 import dataclasses
+import re
+
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 import sympy as sp
 
 from collocate.core.expressions import RESERVED_NAMES, ExpressionError, parse_expression, parse_number, symbol
-from collocate.models.lagrangian import check_mass_matrix, mass_matrix_from_kinetic_energy, system_from_model
+from collocate.models.lagrangian import (
+    check_mass_matrix,
+    derive_terms,
+    mass_matrix_from_kinetic_energy,
+    system_from_model,
+    within_model_budget,
+)
 from collocate.core.settings import to_plain
 from collocate.core.system import ModelError, SymbolicModel, System, parse_input_bounds
 from collocate.models.registry import register
@@ -52,18 +60,65 @@ def config_origin(cfg: Mapping[str, Any]) -> str:
     return str(source) if source else f"system {cfg.get('name', '?')!r}"
 
 
+def _brief(message: str) -> str:
+    """A message with long digit runs cut (a 4000-digit literal is not echoed whole)."""
+    return re.sub(r"\d{40,}", lambda m: f"{m.group()[:12]}…({len(m.group())} digits)", message)
+
+
+def finite_real_expression(expr: sp.Expr, where: str) -> sp.Expr:
+    """``expr`` unless one of its constants is infinite, undefined, complex or beyond double precision.
+
+    sympy folds ``x1/0`` into zoo·x1, ``sqrt(-1)`` into I and keeps ``2**(pi*10**6)`` exact; numpy
+    then fails far from the config (KeyError 'ComplexInfinity', "cannot write ImaginaryUnit",
+    OverflowError). Each maximal constant subexpression is evaluated to 15 digits here instead.
+
+    Raises
+    ------
+    ModelError
+        One line naming ``where`` (file: field) and what is wrong.
+    """
+    if expr.has(sp.zoo, sp.oo, sp.nan) or expr.has(-sp.oo):
+        raise ModelError(f"{where}: is infinite or undefined (a division by zero?)")
+    stack: list[sp.Basic] = [expr]
+    while stack:
+        node = stack.pop()
+        if node.is_number:
+            try:
+                value = complex(node.evalf(15))
+            except (OverflowError, TypeError, ValueError):
+                value = complex(float("inf"))
+            if not (np.isfinite(value.real) and np.isfinite(value.imag)):
+                raise ModelError(_brief(f"{where}: the constant {_clip(node)} is too large for double precision"))
+            if value.imag != 0.0 or node.has(sp.I):
+                raise ModelError(f"{where}: the constant {_clip(node)} is not real (square root of a negative number?)")
+            continue
+        stack.extend(node.args)
+    return expr
+
+
+def _clip(expr: sp.Basic, limit: int = 60) -> str:
+    text = _brief(str(expr))
+    return text if len(text) <= limit else f"{text[: limit - 10]}…"
+
+
 def _expr(text: Any, names: Mapping[str, sp.Symbol], where: str) -> sp.Expr:
     try:
-        return parse_expression(text, names, where)
+        expr = parse_expression(text, names, where)
     except ExpressionError as exc:
-        raise ModelError(str(exc)) from None
+        raise ModelError(_brief(str(exc))) from None
+    return finite_real_expression(expr, where)
 
 
 def _number(text: Any, where: str) -> float:
     try:
-        return parse_number(text, where)
+        value = parse_number(text, where)
     except ExpressionError as exc:
-        raise ModelError(str(exc)) from None
+        raise ModelError(_brief(str(exc))) from None
+    except OverflowError:
+        raise ModelError(f"{where}: the number is too large for double precision") from None
+    if not np.isfinite(value):
+        raise ModelError(f"{where}: must be a finite number, got {value}")
+    return value
 
 
 def _matrix(rows: Any, shape: tuple[int | None, int | None], names: Mapping[str, sp.Symbol], where: str) -> sp.Matrix:
@@ -138,6 +193,10 @@ def parse_bounds(
         lo, hi = (_number(v, f"{where}: domain.{c}[{k}]") for k, v in enumerate(pair))
         if not lo < hi:
             raise ModelError(f"{where}: domain.{c} has lower bound {lo} ≥ upper bound {hi}")
+        if not np.isfinite(hi - lo) or max(abs(lo), abs(hi)) > MAX_BOUND:
+            # hi − lo overflows (±1e308) and every sample, width and step is inf/NaN downstream.
+            raise ModelError(f"{where}: domain.{c} = [{lo:g}, {hi:g}] is beyond ±{MAX_BOUND:g}; "
+                             "use units in which the coordinate is moderate")
         bounds[i] = lo, hi
     if reference is None:
         return bounds, bounds.mean(axis=1)
@@ -151,6 +210,26 @@ def parse_bounds(
                 f"{where}: reference {c} = {ref[i]} is outside the domain [{bounds[i, 0]}, {bounds[i, 1]}]"
             )
     return bounds, ref
+
+
+#: Largest |bound| of a domain: the samples, widths and finite-difference steps stay far from overflow.
+MAX_BOUND = 1e150
+
+
+def check_forces_at_reference(system: System, where: str) -> None:
+    """Raise ModelError if ∂U/∂q or the damping matrix is not finite at q* (e.g. U = sqrt(x1), q* = 0).
+
+    Like A and M: an infinite force at the reference makes every later stage meaningless.
+    """
+    with np.errstate(all="ignore"):
+        grad = None if system.potential_gradient is None else system.potential_gradient(system.reference)
+        D = None if system.damping_matrix is None else system.damping_matrix(system.reference)
+    if grad is not None and not np.all(np.isfinite(grad)):
+        raise ModelError(f"{where}: potential_energy: its gradient ∂U/∂q is not finite at the reference "
+                         f"q* = {system.reference.tolist()} (move the reference or fix the expression)")
+    if D is not None and not np.all(np.isfinite(D)):
+        raise ModelError(f"{where}: dissipation/damping_matrix: the damping matrix is not finite at the reference "
+                         f"q* = {system.reference.tolist()} (move the reference or fix the expression)")
 
 
 def check_actuation_at_reference(system: System, where: str) -> None:
@@ -220,7 +299,8 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
     M = None
     if cfg.get("kinetic_energy") is not None:
         T = _expr(cfg["kinetic_energy"], names_qdot, f"{where}: kinetic_energy")
-        M = mass_matrix_from_kinetic_energy(T, qdot, f"{where}: kinetic_energy")
+        M = within_model_budget(mass_matrix_from_kinetic_energy, (T, qdot, f"{where}: kinetic_energy"),
+                                f"{where}: kinetic_energy")
     elif cfg.get("mass_matrix") is not None:
         M = _matrix(cfg["mass_matrix"], (n, n), names_q, f"{where}: mass_matrix")
 
@@ -238,7 +318,7 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
         if not (D - D.T).is_zero_matrix:
             raise ModelError(f"{where}: damping_matrix must be symmetric")
         qd = sp.Matrix(qdot)
-        F = sp.expand((qd.T * D * qd)[0, 0] / 2)
+        F = (qd.T * D * qd)[0, 0] / 2  # not expanded: quadratic_form_matrix needs no expansion
 
     y = None
     if cfg.get("actuation_coordinates") is not None:
@@ -251,6 +331,10 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
 
     domain, reference = parse_bounds(cfg["domain"], cfg.get("reference"), coordinates, where)
     model = SymbolicModel(q=q, qdot=qdot, parameters=values, A=A, M=M, U=U, F=F)
+    # Coriolis forces, ∂U/∂q and D: differentiations that can blow up, under the model budget.
+    fields = [f for f in ("kinetic_energy", "mass_matrix", "potential_energy", "dissipation", "damping_matrix")
+              if cfg.get(f) is not None]
+    terms = within_model_budget(derive_terms, (model, where), f"{where}: {' / '.join(fields) or 'model'}")
     system = system_from_model(
         model,
         name=name,
@@ -261,10 +345,12 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
         actuation_coordinates=y,
         theta_u=theta_u,
         where=where,
+        terms=terms,
     )
     if cfg.get("input_bounds") is not None:
         system = dataclasses.replace(system, input_bounds=parse_input_bounds(cfg["input_bounds"], m, where))
     check_actuation_at_reference(system, where)
+    check_forces_at_reference(system, where)
     check_mass_matrix(system, where)
     return system
 

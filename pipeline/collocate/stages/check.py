@@ -24,9 +24,10 @@ from collocate.theory.integrability import (
     rank_report,
 )
 from collocate.artifacts.schema import Artifact
+from collocate.core.numeric import validate_fd_step
+from collocate.core.settings import ConfigError, choice, setting
 from collocate.artifacts.schema import dump_config
 from collocate.core.expressions import expression_text
-from collocate.core.settings import choice, setting
 from collocate.stages.model import system_from_config
 from collocate.core.system import System
 
@@ -61,6 +62,8 @@ def _column_data(col: Any) -> dict[str, Any]:
             "pair_ratio": t.pair_ratio,
             "pair_asymmetry": t.pair_asymmetry,
             "symmetric": bool(t.symmetric),
+            "decisive": bool(t.decisive),
+            "undecided_reason": t.undecided_reason,
         }
     return data
 
@@ -134,6 +137,7 @@ def decode(data: Mapping[str, Any], system: str) -> CheckResult:
                 relative_asymmetry=t["relative_asymmetry"], tolerance=t["tolerance"], worst_ratio=t["worst_ratio"],
                 worst_pair=_ints(t["worst_pair"]), worst_point=np.asarray(t["worst_point"]),  # type: ignore[arg-type]
                 pair_ratio=np.asarray(t["pair_ratio"]), pair_asymmetry=np.asarray(t["pair_asymmetry"]), symmetric=bool(t["symmetric"]),
+                decisive=bool(t.get("decisive", True)), undecided_reason=str(t.get("undecided_reason", "")),
             )
         columns.append(ColumnCheck(int(key), bool(c["integrable"]), c["decided_by"], c["symbolic_status"], failing, 0.0, numeric))
     r = data["rank"]
@@ -160,10 +164,18 @@ def decode(data: Mapping[str, Any], system: str) -> CheckResult:
 def check_from_config(config: Mapping[str, Any], system: System) -> CheckResult:
     """Run the integrability check on ``system`` with the ``check`` settings."""
     fd_step = setting(config, "check.fd_step", lambda v: np.asarray(v, dtype=float), None)
+    if fd_step is not None:
+        try:
+            validate_fd_step(fd_step, system.n)
+        except ValueError as exc:
+            raise ConfigError(f"check.fd_step: {exc} (use null for the default ε^(1/3) × domain width)") from None
+    samples = setting(config, "check.samples", int, 64)
+    if samples < 1:  # the rank survey and the finite-difference test would check nothing
+        raise ConfigError(f"check.samples: needs at least 1 sample of the domain, got {samples}")
     return check_system(
         system,
         method=choice(config, "check.method", METHODS, "auto"),
-        samples=setting(config, "check.samples", int, 64),
+        samples=samples,
         seed=setting(config, "check.seed", int, 0),
         symbolic_timeout=setting(config, "check.symbolic_timeout", float, 5.0),
         fd_step=fd_step,

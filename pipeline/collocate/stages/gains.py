@@ -17,9 +17,10 @@ import numpy as np
 from collocate.control.contract import Gains, Schedule
 from collocate.control.certificate import ScheduledTarget, select_gains
 from collocate.artifacts.schema import Artifact
-from collocate.artifacts.schema import dump_config
 from collocate.core.settings import ConfigError, setting
+from collocate.stages.synthesize import require_verified
 from collocate.stages.views import SynthesisView
+from collocate.artifacts.schema import dump_config
 
 NEEDS: tuple[str, ...] = ("model", "check", "synthesize")
 SECTIONS: tuple[str, ...] = ("targets", "controller", "gains")
@@ -56,6 +57,10 @@ def _storable(value: Any) -> Any:
 
 def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     """Select and certify the gains; return the ``gains`` artifact (writes nothing)."""
+    require_verified(inputs["synthesize"], "gains")
+    samples = setting(config, "gains.samples", int, 256)
+    if samples < 1:  # α would be the sup over the targets alone: a vacuous certificate
+        raise ConfigError(f"gains.samples: the certificate needs at least 1 domain sample, got {samples}")
     view = SynthesisView(inputs["synthesize"])
     system = view.system
     domain = setting(config, "gains.domain", lambda v: np.asarray(v, dtype=float).reshape(system.n, 2), None)
@@ -67,7 +72,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
         view.coordinates,
         targets_config(config),
         config.get("controller") or {},
-        samples=setting(config, "gains.samples", int, 256),
+        samples=samples,
         seed=setting(config, "gains.seed", int, 0),
         refine=setting(config, "gains.refine", int, None),
         domain=domain,
