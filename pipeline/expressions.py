@@ -15,6 +15,7 @@ the file, the field and the offending token.
 from __future__ import annotations
 
 import ast
+import keyword
 import math
 from types import MappingProxyType
 from typing import Callable, Mapping
@@ -76,8 +77,36 @@ _FUNCTIONS: Mapping[str, tuple[Callable[..., sp.Expr], tuple[int, int | None]]] 
 )
 _CONSTANTS: Mapping[str, sp.Expr] = MappingProxyType({"pi": sp.pi, "E": sp.E})
 
-#: Names no model may declare (they are functions or constants of the expression language).
-RESERVED_NAMES: frozenset[str] = frozenset(_FUNCTIONS) | frozenset(_CONSTANTS)
+# Names that mean something to sympy's printers or to the numpy code ``sympy.lambdify`` generates from a
+# model (sympy's singletons I, oo, zoo, nan, S; the module names the generated code refers to), and
+# Python's keywords (a coordinate ``lambda`` cannot be written in an expression): declaring one would
+# make a model's name silently mean something else downstream.
+_SPECIAL_NAMES: frozenset[str] = frozenset(
+    {"I", "S", "N", "O", "Q", "oo", "zoo", "nan", "inf", "numpy", "np", "math", "mpmath", "scipy", "sympy",
+     "sp", "builtins"}
+) | frozenset(keyword.kwlist) | frozenset(keyword.softkwlist)
+
+#: Names no model may declare (functions or constants of the expression language, sympy/numpy names,
+#: Python keywords).
+RESERVED_NAMES: frozenset[str] = frozenset(_FUNCTIONS) | frozenset(_CONSTANTS) | _SPECIAL_NAMES
+
+
+def name_problem(ident: object) -> str | None:
+    """Why ``ident`` cannot be declared as a name, or None when it can.
+
+    Names are ASCII identifiers: Python's parser folds identifiers with NFKC (``ｋ`` reads as ``k``,
+    ``ｐｉ`` as ``pi``), so a non-ASCII name could silently alias another name or a constant. The one
+    rule for every factory, and for the parser's own ``names`` argument.
+    """
+    if not isinstance(ident, str):
+        return f"{ident!r} is not a name (expected text)"
+    if not ident.isascii():
+        return f"{ident!r} has non-ASCII characters (names are ASCII letters, digits and _)"
+    if not ident.isidentifier() or ident.startswith("_"):
+        return f"{ident!r} is not a valid identifier (ASCII letters, digits and _, not starting with a digit or _)"
+    if ident in RESERVED_NAMES:
+        return f"{ident!r} is reserved (a function, constant, keyword or sympy/numpy name); rename it"
+    return None
 
 #: The whitelisted function names, for documentation and error messages.
 FUNCTION_NAMES: tuple[str, ...] = tuple(sorted(_FUNCTIONS))
@@ -311,8 +340,9 @@ def parse_expression(text: str | int | float, names: Mapping[str, sp.Basic], whe
         expression over the size caps; the message names ``where`` and the offending token.
     """
     for ident in names:
-        if not ident.isidentifier() or ident.startswith("_") or ident in RESERVED_NAMES:
-            raise ExpressionError(f"{where}: {ident!r} cannot be declared as a name (reserved or not an identifier)")
+        problem = name_problem(ident)
+        if problem is not None:
+            raise ExpressionError(f"{where}: {problem}: it cannot be declared as a name")
     if isinstance(text, bool):
         raise ExpressionError(f"{where}: expected an expression, got the boolean {text!r}")
     if isinstance(text, (int, float)):
@@ -323,6 +353,13 @@ def parse_expression(text: str | int | float, names: Mapping[str, sp.Basic], whe
         raise ExpressionError(f"{where}: expression longer than {MAX_LENGTH} characters")
     if not text.strip():
         raise ExpressionError(f"{where}: empty expression")
+    if not text.isascii():
+        # The vocabulary is ASCII; outside strings (not allowed) a non-ASCII character can only be part of
+        # a name, which Python's parser would fold with NFKC onto another name (ｋ -> k, ｐｉ -> pi).
+        col, char = next((i, c) for i, c in enumerate(text) if not c.isascii())
+        raise ExpressionError(
+            f"{where}: non-ASCII character {char!r} (U+{ord(char):04X}) at column {col + 1}: names are ASCII"
+        )
     try:
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
@@ -394,7 +431,7 @@ class _WhitelistPrinter(StrPrinter):
         return f"({text})" if value < 0 else text
 
     def _print_Symbol(self, expr: sp.Symbol) -> str:  # noqa: N802
-        if not expr.name.isidentifier() or expr.name.startswith("_") or expr.name in RESERVED_NAMES:
+        if name_problem(expr.name) is not None:
             raise ExpressionError(f"cannot write symbol {expr.name!r} as text (not a valid declared name)")
         return expr.name
 

@@ -28,7 +28,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import sympy as sp
 
-from collocate.expressions import RESERVED_NAMES, ExpressionError, parse_expression, parse_number, symbol
+from collocate.expressions import ExpressionError, name_problem, parse_expression, parse_number, symbol
 from collocate.lagrangian import check_mass_matrix, mass_matrix_from_kinetic_energy, system_from_model
 from collocate.system import ModelError, SymbolicModel, System
 from collocate.systems import register
@@ -99,10 +99,9 @@ def _names(coordinates: Sequence[str], parameters: Sequence[str], where: str) ->
     seen: dict[str, str] = {}
     for kind, items in (("coordinate", coordinates), ("parameter", parameters)):
         for ident in items:
-            if not isinstance(ident, str) or not ident.isidentifier() or ident.startswith("_"):
-                raise ModelError(f"{where}: {kind} name {ident!r} is not a valid identifier (letters, digits, _)")
-            if ident in RESERVED_NAMES:
-                raise ModelError(f"{where}: {kind} name {ident!r} is reserved (a function or constant); rename it")
+            problem = name_problem(ident)
+            if problem is not None:
+                raise ModelError(f"{where}: {kind} name {problem}")
             if ident in seen:
                 raise ModelError(f"{where}: {kind} name {ident!r} collides with the {seen[ident]} of the same name")
             seen[ident] = kind
