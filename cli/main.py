@@ -21,8 +21,26 @@ _DEBUG_ENV = "COLLOCATE_DEBUG"  # set by --debug; read by the task in this and i
 _STRICT_ENV = "COLLOCATE_STRICT"  # set by --strict (stage commands)
 
 
+def _echo(message: str, err: bool = False) -> None:
+    """``click.echo`` that survives a closed pipe (``collocate check ... | head -1``).
+
+    The reader has gone: the rest of the output is dropped (stdout pointed at /dev/null, so neither
+    this nor the interpreter's final flush raises again) and the command keeps its own exit status.
+    """
+    try:
+        click.echo(message, err=err)
+    except BrokenPipeError:
+        stream = sys.stderr if err else sys.stdout
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, stream.fileno())
+        finally:
+            os.close(devnull)
+
+
 class StageExit(SystemExit):
     """Raised by a task to end a single run with a code; hydra lets SystemExit through untouched."""
+
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:
@@ -67,6 +85,8 @@ def _system_source(hydra_cfg: Any) -> str | None:
 def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: bool) -> None:
     """Run the pipeline up to ``stage`` on a resolved config, print the summaries, end with the exit code."""
     from collocate import report, runner
+    from collocate.cli.errors import SweepJobFailed
+    from collocate.report import printable
     from collocate.stages import ORDER
     from collocate.stages.synthesize import NotCollocated
 
@@ -74,31 +94,31 @@ def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: boo
         if config.get("output_dir"):
             out = Path(str(config["output_dir"]))
         elif out is None:
-            out = Path("outputs") / runner.default_folder(config)
+            out = runner.output_folder(config, Path("outputs"))
         every = stage == "run"
         results = runner.execute(config, ORDER[-1] if every else stage, out, force=every, every=every)
     except NotCollocated as exc:
-        click.echo(f"error: {exc}", err=True)
+        _echo(f"error: {printable(exc)}", err=True)
         if multirun:
             return
         raise StageExit(EXIT_NOT_COLLOCATED) from None
     except _user_errors() as exc:
         if os.environ.get(_DEBUG_ENV):
             raise
-        click.echo(f"error: {exc}", err=True)
+        _echo(f"error: {printable(exc)}", err=True)
         if multirun:
-            raise
+            raise SweepJobFailed(EXIT_USAGE) from None
         raise StageExit(EXIT_USAGE) from None
     except Exception as exc:  # noqa: BLE001 - one clear line; traceback with --debug
         if os.environ.get(_DEBUG_ENV):
             raise
-        click.echo(f"error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", err=True)
+        _echo(f"error: {type(exc).__name__}: {printable(exc)} (rerun with --debug for the traceback)", err=True)
         if multirun:
-            raise
+            raise SweepJobFailed(EXIT_FAILURE) from None
         raise StageExit(EXIT_FAILURE) from None
     for res in results:
         if res.recomputed or stage in (res.stage, "run"):
-            click.echo(report.summary(res.artifact, res.path))
+            _echo(report.summary(res.artifact, res.path))
     code = report.exit_code(results[-1].artifact, strict=bool(os.environ.get(_STRICT_ENV)))
     if code and not multirun:
         raise StageExit(code)
@@ -110,16 +130,28 @@ def _task(stage: str) -> Callable[[Any], None]:
     def task(cfg: Any) -> None:
         from hydra.core.hydra_config import HydraConfig
         from hydra.types import RunMode
-        from omegaconf import OmegaConf
+        from omegaconf import DictConfig, OmegaConf
 
         hc = HydraConfig.get()
         multirun = hc.mode == RunMode.MULTIRUN
         if multirun:  # no progress bars interleaved from sweep jobs
             os.environ["COLLOCATE_PROGRESS"] = "0"
+        from collocate.config_files import reject_interpolations
+        from collocate.report import printable
+
         try:
+            # System configs are data: an interpolation (${oc.env:HOME}, ${now:...}) would put the
+            # environment or the clock into artifacts, wherever it came from (file, override).
+            for section in ("system", "actuation"):
+                if isinstance(cfg.get(section), DictConfig):
+                    reject_interpolations(OmegaConf.to_container(cfg[section], resolve=False), section)
             config = OmegaConf.to_container(cfg, resolve=True)
         except _user_errors() as exc:
-            click.echo(f"error: {exc}", err=True)
+            _echo(f"error: {printable(exc)}", err=True)
+            if multirun:
+                from collocate.cli.errors import SweepJobFailed
+
+                raise SweepJobFailed(EXIT_USAGE) from None
             raise StageExit(EXIT_USAGE) from None
         assert isinstance(config, dict)
         source = _system_source(hc)
@@ -132,8 +164,39 @@ def _task(stage: str) -> Callable[[Any], None]:
     return task
 
 
+def _config_dirs(overrides: tuple[str, ...]) -> list[Path]:
+    """The user config directories named by hydra's ``--config-dir DIR`` / ``-cd DIR`` (or ``=DIR``)."""
+    dirs: list[Path] = []
+    for i, arg in enumerate(overrides):
+        for flag in ("--config-dir", "-cd"):
+            if arg == flag and i + 1 < len(overrides):
+                dirs.append(Path(overrides[i + 1]))
+            elif arg.startswith(flag + "="):
+                dirs.append(Path(arg[len(flag) + 1:]))
+    return dirs
+
+
+def _check_config_dirs(dirs: list[Path]) -> None:
+    """Refuse (exit 2, one line) a user config directory with a malformed or unsafe YAML file, before
+    hydra reads any of it (alias bombs, interpolations and tags in system files, YAML errors)."""
+    from collocate.config_files import check_config_dir
+    from collocate.report import printable
+    from collocate.settings import ConfigError
+
+    for config_dir in dirs:
+        if not config_dir.is_dir():
+            continue  # hydra reports a missing directory itself
+        try:
+            check_config_dir(config_dir)
+        except ConfigError as exc:
+            _echo(f"error: {printable(exc)}", err=True)
+            raise SystemExit(EXIT_USAGE) from None
+
+
 def _hydra_main(stage: str, overrides: tuple[str, ...]) -> None:
     import hydra
+
+    _check_config_dirs(_config_dirs(overrides))
 
     main = hydra.main(config_path="pkg://collocate.conf", config_name="config", version_base="1.3")(_task(stage))
     argv = sys.argv
@@ -155,21 +218,24 @@ def _params_main(stage: str, args: tuple[str, ...]) -> None:
     dvc's hydra composition (``dvc exp run -S key=value``) composes ``conf/`` into ``params.yaml``;
     the dvc stages read it this way so that every ``-S`` override reaches the program.
     """
-    import yaml
-
     i = args.index("--params")
     if i + 1 >= len(args) or len(args) != 2:
-        click.echo("error: --params takes one file and no other overrides (edit the file instead)", err=True)
+        _echo("error: --params takes one file and no other overrides (edit the file instead)", err=True)
         raise SystemExit(EXIT_USAGE)
+    from collocate.config_files import load_config_file, reject_interpolations
+    from collocate.report import printable
+    from collocate.settings import ConfigError
+
     path = Path(args[i + 1])
     try:
-        config = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        click.echo(f"error: --params {path}: {exc}", err=True)
+        config = load_config_file(path, data=False)
+        if not isinstance(config, dict) or "system" not in config:
+            raise ConfigError(f"--params {path}: not a composed collocate config (no `system` section)")
+        for section in ("system", "actuation"):
+            reject_interpolations(config.get(section), f"--params {path}: {section}")
+    except ConfigError as exc:
+        _echo(f"error: {printable(exc)}", err=True)
         raise SystemExit(EXIT_USAGE) from None
-    if not isinstance(config, dict) or "system" not in config:
-        click.echo(f"error: --params {path}: not a composed collocate config (no `system` section)", err=True)
-        raise SystemExit(EXIT_USAGE)
     config.pop("hydra", None)
     _execute(stage, config, None, multirun=False)
 
@@ -228,7 +294,7 @@ def systems_cmd(config_dir: str | None) -> None:
     """List the available systems: name, n, m and one line of description."""
     from collocate.report import system_table
 
-    click.echo(system_table(Path(config_dir) if config_dir else None))
+    _echo(system_table(Path(config_dir) if config_dir else None))
 
 
 @cli.command("inspect")
@@ -236,18 +302,20 @@ def systems_cmd(config_dir: str | None) -> None:
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output (stable, documented in the README).")
 def inspect_cmd(path: str, as_json: bool) -> None:
     """Summarize an artifact: stage, system, verdicts, expressions, residuals, provenance."""
-    from collocate.report import inspect_dict, inspect_text
+    from collocate.report import inspect_dict, inspect_text, printable
     from collocate.schema import ArtifactError, read_artifact
 
     try:
         art = read_artifact(path)
+        text = json.dumps(inspect_dict(art), indent=2, sort_keys=True) if as_json else inspect_text(art)
     except ArtifactError as exc:
-        click.echo(f"error: {exc}", err=True)
+        _echo(f"error: {printable(exc)}", err=True)
         sys.exit(EXIT_USAGE)
-    if as_json:
-        click.echo(json.dumps(inspect_dict(art), indent=2, sort_keys=True))
-    else:
-        click.echo(inspect_text(art))
+    except (KeyError, IndexError, TypeError, ValueError) as exc:  # a readable file of a layout we do not know
+        _echo(f"error: {printable(path)}: not a collocate artifact of a known layout "
+              f"({type(exc).__name__}: {printable(exc)}); rerun the stage that writes it", err=True)
+        sys.exit(EXIT_USAGE)
+    _echo(text)
 
 
 @cli.command("sweep-report")
@@ -261,19 +329,30 @@ def sweep_report_cmd(sweep_dir: str, x_key: str | None, y_key: str) -> None:
     from collocate.plots import figure_sweep, save_figure
     from collocate.schema import write_bytes_atomic
 
+    from collocate.report import printable
+    from collocate.schema import ArtifactError
+
     root = Path(sweep_dir)
-    rows, keys = sweep.collect(root)
-    if not rows:
-        click.echo(f"error: {root}: no job folder with a simulate.h5 (run `collocate simulate -m ...` first)", err=True)
+    try:
+        rows, keys = sweep.collect(root)
+    except ArtifactError as exc:
+        _echo(f"error: {printable(exc)} (delete or rerun that job)", err=True)
         sys.exit(EXIT_USAGE)
-    click.echo(sweep.to_table(rows, keys))
+    except (KeyError, IndexError, TypeError, ValueError) as exc:  # json/yaml of a job that is not ours
+        _echo(f"error: {printable(root)}: a job's simulate.h5 has an unknown layout ({type(exc).__name__}: "
+              f"{printable(exc)}); delete or rerun that job", err=True)
+        sys.exit(EXIT_USAGE)
+    if not rows:
+        _echo(f"error: {root}: no job folder with a simulate.h5 (run `collocate simulate -m ...` first)", err=True)
+        sys.exit(EXIT_USAGE)
+    _echo(sweep.to_table(rows, keys))
     write_bytes_atomic(sweep.to_csv(rows, keys).encode(), root / "sweep_report.csv")
     x = x_key or sweep.numeric_key(rows, keys)
     if x is None:
-        click.echo("note: no numeric swept key: no sweep plot (choose one with --x)")
+        _echo("note: no numeric swept key: no sweep plot (choose one with --x)")
     else:
         save_figure(figure_sweep(rows, x, y_key, group="run", logx=True), root / "sweep_report")
-    click.echo(f"wrote {root / 'sweep_report.csv'}" + ("" if x is None else f" and {root / 'sweep_report'}.png|pdf"))
+    _echo(f"wrote {root / 'sweep_report.csv'}" + ("" if x is None else f" and {root / 'sweep_report'}.png|pdf"))
 
 
 def main() -> None:

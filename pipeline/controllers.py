@@ -34,6 +34,7 @@ import numpy as np
 
 from collocate.control import Gains, Measurement, Schedule, register_controller
 from collocate.gains import config_vector, actuation_matrix, potential_gradient
+from collocate.settings import ConfigError
 from collocate.system import System
 from collocate.systems.yaml_system import to_plain
 
@@ -69,7 +70,7 @@ def input_limits(cfg: Mapping[str, Any], m: int) -> InputLimits:
 
     lo, hi = side("u_min"), side("u_max")
     if lo is not None and hi is not None and np.any(lo > hi):
-        raise ValueError(f"controller: u_min {lo.tolist()} exceeds u_max {hi.tolist()}")
+        raise ConfigError(f"controller: u_min {lo.tolist()} exceeds u_max {hi.tolist()}")
     return InputLimits(lo, hi)
 
 
@@ -243,7 +244,7 @@ def pd_plus_q(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains:
     cfg = to_plain(cfg)
     ref = str(cfg.get("reference", "requested"))
     if ref not in ("requested", "equilibrium"):
-        raise ValueError(f"pd_plus_q: reference must be 'requested' or 'equilibrium', got {ref!r}")
+        raise ConfigError(f"pd_plus_q: reference must be 'requested' or 'equilibrium', got {ref!r}")
     qs = []
     for tg in schedule.targets:
         q_req = getattr(tg, "q_requested", None)
@@ -261,13 +262,13 @@ def open_loop(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains:
     cfg = to_plain(cfg)
     m = system.m
     if cfg.get("u") is not None and cfg.get("steps") is not None:
-        raise ValueError("open_loop: give either u or steps, not both")
+        raise ConfigError("open_loop: give either u or steps, not both")
     if cfg.get("u") is not None:
         starts, U = (0.0,), config_vector(cfg["u"], m, "open_loop.u")[None, :]
     elif cfg.get("steps") is not None:
         steps = sorted(cfg["steps"], key=lambda s: float(s["t"]))
         if not steps or float(steps[0]["t"]) != 0.0:
-            raise ValueError("open_loop.steps: the first step must start at t = 0")
+            raise ConfigError("open_loop.steps: the first step must start at t = 0")
         starts = tuple(float(s["t"]) for s in steps)
         U = np.stack([config_vector(s["u"], m, f"open_loop.steps t = {s['t']}: u") for s in steps])
     else:

@@ -37,6 +37,7 @@ import scipy.optimize
 
 from collocate.control import Gains, Schedule, Target
 from collocate.numeric import default_fd_step, domain_scale, fd_jacobian, fd_jacobian_with_error, sample_box
+from collocate.settings import ConfigError
 from collocate.system import System
 from collocate.systems.yaml_system import to_plain
 
@@ -92,7 +93,7 @@ def potential_gradient(system: System, q: Array) -> Array:
     if system.potential_gradient is not None:
         return np.asarray(system.potential_gradient(q), dtype=float).reshape(system.n)
     if system.dynamics is None:
-        raise ValueError(f"system {system.name!r} has neither a potential gradient nor dynamics")
+        raise ConfigError(f"system {system.name!r} has neither a potential gradient nor dynamics")
     return np.asarray(system.dynamics(q, np.zeros_like(q)).bias, dtype=float).reshape(system.n)
 
 
@@ -361,7 +362,7 @@ def config_vector(value: Any, size: int, where: str) -> Array:
     if isinstance(value, (int, float, str)) and size == 1:
         value = [value]
     if not isinstance(value, (list, tuple)) or len(value) != size:
-        raise ValueError(f"{where}: expected a list of {size} numbers, got {value!r}")
+        raise ConfigError(f"{where}: expected a list of {size} numbers, got {value!r}")
     return np.array([float(v) if not isinstance(v, str) else parse_number(v, where) for v in value], dtype=float)
 
 
@@ -382,7 +383,7 @@ def make_target(
     keys = [k for k in ("theta_a", "q_d", "u") if k in step]
     t = float(step.get("t", 0.0))
     if len(keys) != 1:
-        raise ValueError(f"schedule step at t = {t}: give exactly one of theta_a, q_d, u (got {keys or 'none'})")
+        raise ConfigError(f"schedule step at t = {t}: give exactly one of theta_a, q_d, u (got {keys or 'none'})")
     kind = keys[0]
     n, m, n_a = system.n, system.m, n_actuated(system)
     if step.get("q_guess") is not None:
@@ -405,7 +406,7 @@ def make_target(
         y_d = np.asarray(coords.y(q_d), dtype=float)[:m]
         scale = _theta_scale(system, coords, q_d)
         if y_d.shape != theta_ad.shape or np.any(np.abs(y_d - theta_ad) > 1e-8 * (np.abs(theta_ad) + np.max(scale))):
-            raise ValueError(f"schedule step t = {t}: theta_a = {theta_ad.tolist()} is not reachable (overactuated: "
+            raise ConfigError(f"schedule step t = {t}: theta_a = {theta_ad.tolist()} is not reachable (overactuated: "
                              f"the first {n} components give g(q_d) = {y_d.tolist()})")
     theta_ud = np.asarray(coords.h(q_d), dtype=float)[n_a:]
     residual = range_residual(system, q_req if q_req is not None else q_d)
@@ -424,13 +425,13 @@ def build_schedule(system: System, coords: CoordinatesLike, steps: Sequence[Mapp
     """
     steps = to_plain(steps)
     if not steps:
-        raise ValueError("schedule: needs at least one step")
+        raise ConfigError("schedule: needs at least one step")
     ordered = sorted(steps, key=lambda s: float(s.get("t", 0.0)))
     if float(ordered[0].get("t", 0.0)) != 0.0:
-        raise ValueError(f"schedule: the first step must start at t = 0, got t = {ordered[0].get('t')}")
+        raise ConfigError(f"schedule: the first step must start at t = 0, got t = {ordered[0].get('t')}")
     times = [float(s.get("t", 0.0)) for s in ordered]
     if len(set(times)) != len(times):
-        raise ValueError(f"schedule: two steps start at the same time ({times})")
+        raise ConfigError(f"schedule: two steps start at the same time ({times})")
     targets: list[ScheduledTarget] = []
     guess: Array | None = None
     for st in ordered:
@@ -454,7 +455,7 @@ def _matrix_gain(value: Any, m: int, name: str) -> Array:
         return np.diag(arr)
     if arr.shape == (m, m):
         return arr.copy()
-    raise ValueError(f"gain {name}: expected a scalar, {m} diagonal entries or an {m}x{m} matrix, got shape {arr.shape}")
+    raise ConfigError(f"gain {name}: expected a scalar, {m} diagonal entries or an {m}x{m} matrix, got shape {arr.shape}")
 
 
 @dataclass(frozen=True)
@@ -505,7 +506,7 @@ def parse_gains(gains_cfg: Mapping[str, Any], m: int) -> GainSpec:
     """
     gains_cfg = to_plain(gains_cfg)
     if "k_d" not in gains_cfg or gains_cfg["k_d"] is None:
-        raise ValueError("gains: k_d is required (a scalar, a list of m or an m x m matrix)")
+        raise ConfigError("gains: k_d is required (a scalar, a list of m or an m x m matrix)")
     kp = gains_cfg.get("k_p", "auto")
     K_P = None if (isinstance(kp, str) and kp == "auto") else _matrix_gain(kp, m, "k_p")
     K_D = _matrix_gain(gains_cfg["k_d"], m, "k_d")
@@ -513,11 +514,11 @@ def parse_gains(gains_cfg: Mapping[str, Any], m: int) -> GainSpec:
     K_I = np.zeros((m, m)) if ki is None else _matrix_gain(ki, m, "k_i")
     gamma = float(gains_cfg.get("gamma", 1.0))
     if not gamma > 0:
-        raise ValueError(f"gains: gamma must be > 0, got {gamma}")
+        raise ConfigError(f"gains: gamma must be > 0, got {gamma}")
     kpq, kdq = gains_cfg.get("k_p_q"), gains_cfg.get("k_d_q")
     margin = float(gains_cfg.get("auto_margin", 0.5))
     if not margin > 0:
-        raise ValueError(f"gains: auto_margin must be > 0, got {margin}")
+        raise ConfigError(f"gains: auto_margin must be > 0, got {margin}")
     return GainSpec(K_P, K_D, K_I, gamma, None if kpq is None else float(kpq), None if kdq is None else float(kdq),
                     margin)
 
@@ -565,7 +566,7 @@ class Linearization:
 def linearize(system: System, q_d: Array, u_ff: Array) -> Linearization:
     """Terms of the linearization at (q_d, q̇ = 0) with holding input u_ff (see :func:`closed_loop_matrix`)."""
     if system.dynamics is None:
-        raise ValueError(f"system {system.name!r} has no dynamics; gains need M, D and U")
+        raise ConfigError(f"system {system.name!r} has no dynamics; gains need M, D and U")
     q_d = np.asarray(q_d, dtype=float)
     zero = np.zeros(system.n)
     M = np.asarray(system.dynamics(q_d, zero).M, dtype=float)
@@ -675,7 +676,7 @@ def shaped_potential(system: System, coords: CoordinatesLike, target: Target, K_
     q̇ᵀ(½Ṁq̇ − c) = 0).
     """
     if system.potential is None:
-        raise ValueError(f"system {system.name!r} has no potential U(q)")
+        raise ConfigError(f"system {system.name!r} has no potential U(q)")
     theta_a = np.asarray(coords.y(q), dtype=float)[: system.m]
     e = target.theta_ad - theta_a
     return float(system.potential(np.asarray(q, dtype=float))) + float(target.u_ff @ e) + 0.5 * float(e @ K_P @ e)

@@ -6,6 +6,7 @@ The JSON form of ``inspect`` is stable (documented in the README): keys are only
 
 from __future__ import annotations
 
+import unicodedata
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -15,6 +16,41 @@ import yaml
 from collocate.schema import Artifact
 
 JSON_FORMAT_VERSION = 1
+
+# Unicode categories never printed raw: controls (newline, ESC of ANSI sequences, NUL), format
+# characters (bidirectional overrides, zero-width), line/paragraph separators, surrogates, private use,
+# unassigned.
+_UNPRINTABLE = frozenset({"Cc", "Cf", "Zl", "Zp", "Cs", "Co", "Cn"})
+
+
+def printable(text: object) -> str:
+    """``str(text)`` with every control or invisible character written as a Python escape (``\\n``, ``\\x1b``).
+
+    The one helper every printer applies to strings that come from a file or an artifact (names,
+    descriptions, expressions, notes, error messages), so that a name such as ``"x\\nFAKE: COLLOCATED"``
+    or one with ANSI escapes cannot forge or recolour output lines.
+    """
+    s = str(text)
+    if s.isprintable():
+        return s
+    return "".join(
+        c.encode("unicode_escape").decode("ascii") if unicodedata.category(c) in _UNPRINTABLE else c for c in s
+    )
+
+
+def _printable_tree(x: Any) -> Any:
+    """:func:`printable` applied to every string of a nested payload (numbers and arrays of numbers kept)."""
+    if isinstance(x, Mapping):
+        return {printable(k): _printable_tree(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_printable_tree(v) for v in x]
+    if isinstance(x, np.ndarray) and x.dtype.kind in "USO":
+        return np.vectorize(lambda v: _printable_tree(v), otypes=[object])(x) if x.size else x
+    if isinstance(x, bytes):
+        return printable(x.decode("utf-8", "backslashreplace"))
+    if isinstance(x, str):
+        return printable(x)
+    return x
 
 
 def _fmt(x: Any) -> str:
@@ -158,14 +194,16 @@ _LINES = {"model": _model_lines, "check": _check_lines, "synthesize": _synthesiz
 
 
 def summary(artifact: Artifact, path: Path) -> str:
-    """The readable table a stage prints after writing ``path``."""
-    head = f"[{artifact.stage}] {artifact.system} -> {path}"
+    """The readable table a stage prints after writing ``path`` (every string from the artifact escaped
+    with :func:`printable`)."""
+    head = f"[{printable(artifact.stage)}] {printable(artifact.system)} -> {printable(path)}"
     fn = _LINES.get(artifact.stage)
     if fn is None:
         return head
+    data = _printable_tree(artifact.data)
     if artifact.stage == "simulate":
-        return "\n".join([head, *fn(artifact.data, yaml.safe_load(artifact.config) or {})])
-    return "\n".join([head, *fn(artifact.data)])
+        return "\n".join([head, *fn(data, _printable_tree(yaml.safe_load(artifact.config) or {}))])
+    return "\n".join([head, *fn(data)])
 
 
 def exit_code(artifact: Artifact, strict: bool = False) -> int:
@@ -229,19 +267,23 @@ def inspect_dict(artifact: Artifact) -> dict[str, Any]:
 def inspect_text(artifact: Artifact) -> str:
     """The human form of ``collocate inspect``."""
     prov = (
-        f"  schema v{artifact.schema_version}, collocate {artifact.package_version}, "
-        f"git {artifact.git_revision[:12] or '—'}"
+        f"  schema v{printable(artifact.schema_version)}, collocate {printable(artifact.package_version)}, "
+        f"git {printable(artifact.git_revision[:12] or '—')}"
     )
-    inputs = [f"  input {k}: sha256 {v[:16]}…" for k, v in sorted(artifact.inputs.items())]
+    inputs = [f"  input {printable(k)}: sha256 {printable(v[:16])}…" for k, v in sorted(artifact.inputs.items())]
     return "\n".join([summary(artifact, artifact.path or Path("?")), prov, *inputs])
 
 
 def system_table(config_dir: Path | None = None) -> str:
-    """``collocate systems``: name, n, m and description of every system config found."""
+    """``collocate systems``: name, n, m and description of every system config found.
+
+    Each file is checked by :func:`collocate.config_files.check_yaml_text` before anything else reads
+    it (no alias expansion, no interpolation, no tags): a bad file is listed with its one-line reason,
+    the others are still built. Every string from a file is escaped with :func:`printable`.
+    """
     from importlib.resources import files
 
-    from omegaconf import OmegaConf
-
+    from collocate.config_files import check_yaml_text, read_yaml_text
     from collocate.systems import build_system
 
     sources: dict[str, Any] = {}
@@ -254,10 +296,11 @@ def system_table(config_dir: Path | None = None) -> str:
     rows = [f"{'system':<20} {'n':>3} {'m':>3}  description"]
     for name, src in sources.items():
         try:
-            cfg = OmegaConf.to_container(OmegaConf.create(src.read_text()), resolve=True)
-            cfg = {**cfg, "source": str(src)}  # type: ignore[dict-item]
+            text = read_yaml_text(src) if isinstance(src, Path) else src.read_text()
+            cfg = check_yaml_text(text, src, data=True)
+            cfg = {**cfg, "source": str(src)}
             system = build_system(cfg)
-            rows.append(f"{name:<20} {system.n:>3} {system.m:>3}  {system.description}")
+            rows.append(f"{printable(name):<20} {system.n:>3} {system.m:>3}  {printable(system.description)}")
         except Exception as exc:  # noqa: BLE001 - a broken file is listed, not fatal
-            rows.append(f"{name:<20} {'?':>3} {'?':>3}  (cannot be built: {exc})")
+            rows.append(f"{printable(name):<20} {'?':>3} {'?':>3}  (cannot be built: {printable(exc)})")
     return "\n".join(rows)

@@ -15,6 +15,7 @@ from typing import Any, Mapping
 import yaml
 
 from collocate import schema
+from collocate.config_files import folder_name_problem
 from collocate.settings import ConfigError
 from collocate.stages import ORDER, stage_module
 
@@ -29,22 +30,65 @@ class StageResult:
     recomputed: bool
 
 
+def stored_config(config: Mapping[str, Any]) -> dict[str, Any]:
+    """``config`` without ``system.source``: the file a system came from is for error messages only.
+
+    Its path depends on where the file lies (a user's ``--config-dir``), so storing it would make two
+    copies of one system file in different folders give different artifacts.
+    """
+    out = dict(config)
+    system = out.get("system")
+    if isinstance(system, Mapping) and "source" in system:
+        out["system"] = {k: v for k, v in system.items() if k != "source"}
+    return out
+
+
 def config_sections(config: Mapping[str, Any], stage: str) -> dict[str, Any]:
-    """The parts of ``config`` a stage's result depends on (its own sections and its inputs')."""
+    """The parts of ``config`` a stage's result depends on (its own sections and its inputs'), as stored."""
     keys: list[str] = []
     for name in ORDER[: ORDER.index(stage) + 1]:
         keys.extend(stage_module(name).SECTIONS)
+    config = stored_config(config)
     return {k: config.get(k) for k in keys}
 
 
 def default_folder(config: Mapping[str, Any]) -> str:
     """``<system>``, or ``<system>+<actuation>`` when an actuation routing is selected (so routings of
-    the same rod do not overwrite each other's artifacts)."""
-    name = str(config["system"]["name"])
+    the same rod do not overwrite each other's artifacts).
+
+    Raises
+    ------
+    ConfigError
+        A name that is missing or could leave the output root (``/abs``, ``..``, ``.``, control
+        characters; see :func:`collocate.config_files.folder_name_problem`).
+    """
+    system = config.get("system")
+    name = system.get("name") if isinstance(system, Mapping) else None
+    problem = folder_name_problem(name)
+    if problem:
+        raise ConfigError(f"system.name {problem}")
     actuation = config.get("actuation")
     if isinstance(actuation, Mapping) and actuation.get("name"):
+        problem = folder_name_problem(actuation["name"])
+        if problem:
+            raise ConfigError(f"actuation.name {problem}")
         name += f"+{actuation['name']}"
-    return name
+    return str(name)
+
+
+def output_folder(config: Mapping[str, Any], root: Path) -> Path:
+    """``root/<default_folder>``, checked to resolve inside ``root`` (a symlinked name cannot leave it).
+
+    Raises
+    ------
+    ConfigError
+        The folder would lie outside ``root``.
+    """
+    out = root / default_folder(config)
+    base = root.resolve()
+    if not out.resolve().is_relative_to(base):
+        raise ConfigError(f"output folder {out} resolves outside {base}; pass output_dir=... to write elsewhere")
+    return out
 
 
 def artifact_path(output_dir: Path, stage: str) -> Path:
@@ -130,5 +174,5 @@ def execute(
 
 
 def dump_config(config: Mapping[str, Any]) -> str:
-    """Deterministic YAML text of a resolved config (sorted keys), as stored in artifacts."""
-    return yaml.safe_dump(dict(config), sort_keys=True, default_flow_style=False, allow_unicode=True)
+    """Deterministic YAML text of a resolved config (sorted keys, no ``system.source``), as stored in artifacts."""
+    return yaml.safe_dump(stored_config(config), sort_keys=True, default_flow_style=False, allow_unicode=True)

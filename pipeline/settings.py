@@ -11,7 +11,9 @@ class ConfigError(ValueError):
     """A setting has the wrong type or value; the message names ``section.key`` and what is expected."""
 
 
-def setting(config: Mapping[str, Any], path: str, kind: Callable[[Any], T], default: T) -> T:
+def setting(
+    config: Mapping[str, Any], path: str, kind: Callable[[Any], T], default: T, maximum: float | None = None
+) -> T:
     """``config[section][key]`` converted with ``kind`` (int, float, str...), or ``default`` when absent.
 
     Parameters
@@ -24,6 +26,9 @@ def setting(config: Mapping[str, Any], path: str, kind: Callable[[Any], T], defa
         Conversion applied to the value; a failure becomes a :class:`ConfigError`.
     default
         Returned when the key (or its section) is absent or null.
+    maximum : float or None
+        Largest allowed value (a bound on sample counts and the like, so that an oversize setting is a
+        clear error instead of a MemoryError or an endless run).
     """
     node: Any = config
     for part in path.split("."):
@@ -35,10 +40,13 @@ def setting(config: Mapping[str, Any], path: str, kind: Callable[[Any], T], defa
     if kind is int and isinstance(node, bool):
         raise ConfigError(f"{path}: expected an integer, got {node!r}")
     try:
-        return kind(node)
-    except (TypeError, ValueError):
+        value = kind(node)
+    except (TypeError, ValueError, OverflowError):
         name = getattr(kind, "__name__", str(kind))
         raise ConfigError(f"{path}: expected {name}, got {node!r} (fix it in conf/config.yaml or the override)") from None
+    if maximum is not None and value > maximum:  # type: ignore[operator]
+        raise ConfigError(f"{path}: {node!r} is larger than the limit {maximum:g} (choose a smaller value)")
+    return value
 
 
 def choice(config: Mapping[str, Any], path: str, options: tuple[str, ...], default: str) -> str:

@@ -49,6 +49,7 @@ import numpy as np
 from scipy.integrate import BDF, Radau
 
 from collocate.control import Controller, Measurement, Schedule
+from collocate.settings import ConfigError
 from collocate.system import ModelError, System
 
 Array = np.ndarray
@@ -58,6 +59,8 @@ _SOLVERS = {"BDF": BDF, "Radau": Radau}
 THETA_A_MODES: tuple[str, ...] = ("closed_form", "quadrature", "model", "online")
 
 #: Keys of the solver config read by :func:`solver_settings`.
+#: Most points of the uniform output grid (t_end / output_dt); each holds a state of 2n (+ controller) values.
+MAX_OUTPUT_POINTS = 1_000_000
 SOLVER_KEYS: tuple[str, ...] = ("method", "rtol", "atol", "max_step", "output_dt", "jacobian", "first_step")
 
 #: Status values of :class:`SimResult`.
@@ -110,10 +113,10 @@ def solver_settings(cfg: Mapping[str, Any] | None) -> SolverSettings:
     d = SolverSettings()
     method = str(cfg.get("method", d.method))
     if method not in _SOLVERS:
-        raise ValueError(f"solver.method must be one of {sorted(_SOLVERS)}, got {method!r}")
+        raise ConfigError(f"solver.method must be one of {sorted(_SOLVERS)}, got {method!r}")
     jac = str(cfg.get("jacobian", d.jacobian))
     if jac not in ("fd", "scipy"):
-        raise ValueError(f"solver.jacobian must be 'fd' or 'scipy', got {jac!r}")
+        raise ConfigError(f"solver.jacobian must be 'fd' or 'scipy', got {jac!r}")
     max_step = cfg.get("max_step", d.max_step)
     first = cfg.get("first_step", d.first_step)
     s = SolverSettings(
@@ -122,7 +125,7 @@ def solver_settings(cfg: Mapping[str, Any] | None) -> SolverSettings:
         jacobian=jac, first_step=None if first is None else float(first),
     )
     if not (s.rtol > 0 and s.atol > 0 and s.max_step > 0 and s.output_dt > 0):
-        raise ValueError(f"solver: rtol, atol, max_step and output_dt must be > 0, got {s}")
+        raise ConfigError(f"solver: rtol, atol, max_step and output_dt must be > 0, got {s}")
     return s
 
 
@@ -315,18 +318,23 @@ def simulate(
     if system.dynamics is None:
         raise ModelError(f"system {system.name!r} has no dynamics: cannot simulate")
     if theta_a_mode not in THETA_A_MODES:
-        raise ValueError(f"theta_a_mode must be one of {THETA_A_MODES}, got {theta_a_mode!r}")
+        raise ConfigError(f"theta_a_mode must be one of {THETA_A_MODES}, got {theta_a_mode!r}")
     st = solver_cfg if isinstance(solver_cfg, SolverSettings) else solver_settings(solver_cfg)
     t_end = float(t_end)
-    if not t_end > 0:
-        raise ValueError(f"t_end must be > 0, got {t_end}")
+    if not (t_end > 0 and np.isfinite(t_end)):
+        raise ConfigError(f"simulation.t_end must be a finite time > 0 s, got {t_end}")
+    if t_end / st.output_dt > MAX_OUTPUT_POINTS:
+        raise ConfigError(
+            f"simulation.solver.output_dt = {st.output_dt:g} s gives {t_end / st.output_dt:.3g} output points over "
+            f"{t_end:g} s, more than {MAX_OUTPUT_POINTS:g}: choose a larger output_dt"
+        )
     n, m = system.n, system.m
     n_z = int(getattr(controller, "n_z", 0))
     z0 = np.broadcast_to(np.asarray(getattr(controller, "z0", 0.0), dtype=float), (n_z,)).copy()
     q0 = np.asarray(q0, dtype=float).reshape(-1)
     qdot0 = np.asarray(qdot0, dtype=float).reshape(-1)
     if q0.shape != (n,) or qdot0.shape != (n,):
-        raise ValueError(f"q0 and qdot0 must have {n} components, got {q0.shape} and {qdot0.shape}")
+        raise ConfigError(f"q0 and qdot0 must have {n} components, got {q0.shape} and {qdot0.shape}")
     dynamics = system.dynamics
     dyn0 = dynamics(q0, qdot0)
 
@@ -345,7 +353,7 @@ def simulate(
             use_model_y = y_ref.shape == y_model0.shape and bool(
                 np.allclose(y_model0, y_ref, rtol=1e-12, atol=1e-12 * (1.0 + np.max(np.abs(y_ref), initial=0.0))))
     if y_fn is None and not use_model_y:
-        raise ValueError(f"theta_a_mode {theta_a_mode!r} needs y_fn (the model gives no Dynamics.y)")
+        raise ConfigError(f"theta_a_mode {theta_a_mode!r} needs y_fn (the model gives no Dynamics.y)")
     online = theta_a_mode == "online"
     n_o = m if online else 0
     y_o0 = (np.asarray(dyn0.y, dtype=float).reshape(-1)[:m] if use_model_y else y_of(q0)) if online else np.zeros(0)

@@ -16,6 +16,7 @@ from typing import Any, Mapping, Sequence
 
 import yaml
 
+from collocate.report import printable
 from collocate.schema import read_artifact
 
 SUMMARY_KEYS = ("tip_error_ss_mean", "theta_error_ss_mean", "tip_error_ss_requested_mean", "u_peak", "t_reached")
@@ -80,13 +81,13 @@ def to_csv(rows: Sequence[Mapping[str, Any]], keys: Sequence[str]) -> str:
 
 
 def to_table(rows: Sequence[Mapping[str, Any]], keys: Sequence[str]) -> str:
-    """Fixed-width text table for stdout."""
-    columns = ["run", *keys, "status", "tip_error_ss_mean", "theta_error_ss_mean", "u_peak"]
+    """Fixed-width text table for stdout (cells from job folders and artifacts escaped by ``printable``)."""
+    columns = ["run", *map(printable, keys), "status", "tip_error_ss_mean", "theta_error_ss_mean", "u_peak"]
 
     def cell(v: Any) -> str:
-        return f"{v:.3g}" if isinstance(v, float) else ("—" if v is None else str(v))
+        return f"{v:.3g}" if isinstance(v, float) else ("—" if v is None else printable(v))
 
-    cells = [[cell(r.get(c)) for c in columns] for r in rows]
+    cells = [[cell(r.get(c)) for c in ["run", *keys, *columns[1 + len(keys):]]] for r in rows]
     widths = [max(len(c), *(len(row[i]) for row in cells)) if cells else len(c) for i, c in enumerate(columns)]
     lines = ["  ".join(c.ljust(w) for c, w in zip(columns, widths))]
     lines += ["  ".join(v.ljust(w) for v, w in zip(row, widths)) for row in cells]

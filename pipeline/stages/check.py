@@ -32,6 +32,9 @@ NEEDS: tuple[str, ...] = ("model",)
 SECTIONS: tuple[str, ...] = ("check",)
 METHODS = ("auto", "symbolic", "numeric")
 
+#: Most samples of the rank survey / finite-difference test (a bound, so 1e9 is a clear error).
+MAX_SAMPLES = 100_000
+
 
 def _column_data(col: Any) -> dict[str, Any]:
     from collocate.expressions import expression_text
@@ -163,7 +166,7 @@ def check_from_config(config: Mapping[str, Any], system: System) -> CheckResult:
     return check_system(
         system,
         method=choice(config, "check.method", METHODS, "auto"),
-        samples=setting(config, "check.samples", int, 64),
+        samples=setting(config, "check.samples", int, 64, maximum=MAX_SAMPLES),
         seed=setting(config, "check.seed", int, 0),
         symbolic_timeout=setting(config, "check.symbolic_timeout", float, 5.0),
         fd_step=fd_step,

@@ -23,6 +23,9 @@ from collocate.views import SynthesisView
 NEEDS: tuple[str, ...] = ("model", "check", "synthesize")
 SECTIONS: tuple[str, ...] = ("targets", "controller", "gains")
 
+#: Most samples of the certificate (a bound, so 1e9 is a clear error).
+MAX_SAMPLES = 100_000
+
 
 def targets_config(config: Mapping[str, Any]) -> list[Any]:
     """The schedule steps: ``targets`` if set, else the system's ``experiment.targets``."""
@@ -65,7 +68,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
         view.coordinates,
         targets_config(config),
         config.get("controller") or {},
-        samples=setting(config, "gains.samples", int, 256),
+        samples=setting(config, "gains.samples", int, 256, maximum=MAX_SAMPLES),
         seed=setting(config, "gains.seed", int, 0),
         refine=setting(config, "gains.refine", int, None),
         domain=domain,

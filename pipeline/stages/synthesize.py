@@ -30,6 +30,10 @@ METHODS = ("auto", "symbolic", "numeric")
 class NotCollocated(RuntimeError):
     """Synthesis asked of a system that is not collocated (exit status 3)."""
 
+#: Bounds of the settings (an oversize value is a clear configuration error, not a MemoryError).
+MAX_SAMPLES = 10_000  # verification samples
+MAX_NODES = 1_000  # Gauss-Legendre nodes of the homotopy integral
+
 
 def _texts(exprs: Sequence[Any] | None) -> list[str] | None:
     from collocate.expressions import expression_text
@@ -113,7 +117,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
             f"{system.name} is not collocated: column(s) {failing or '—'} of A violate eq. (4); "
             "no actuation coordinates exist (Thm 1/2). See `collocate check` for the failing pairs."
         )
-    nodes = setting(config, "synthesize.quadrature_nodes", int, 24)
+    nodes = setting(config, "synthesize.quadrature_nodes", int, 24, maximum=MAX_NODES)
     if nodes < 2:
         raise ConfigError("synthesize.quadrature_nodes: needs at least 2 nodes")
     syn = synthesize(
@@ -122,7 +126,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
         method=choice(config, "synthesize.method", METHODS, "auto"),
         theta_u=theta_u_expressions(config, system),
         quadrature_nodes=nodes,
-        samples=setting(config, "synthesize.samples", int, 16),
+        samples=setting(config, "synthesize.samples", int, 16, maximum=MAX_SAMPLES),
         seed=setting(config, "synthesize.seed", int, 1),
         symbolic_timeout=setting(config, "synthesize.symbolic_timeout", float, 10.0),
     )

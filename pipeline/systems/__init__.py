@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib
 from typing import Any, Callable, Mapping
 
+from collocate.config_files import folder_name_problem
 from collocate.registry import Registry
 from collocate.system import ModelError, System
 
@@ -57,6 +58,10 @@ def build_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any]
     if isinstance(system_cfg, DictConfig):
         system_cfg = OmegaConf.to_container(system_cfg, resolve=True)  # type: ignore[assignment]
     system_cfg = {k: v for k, v in system_cfg.items() if k not in NOT_MODEL_KEYS}
+    problem = folder_name_problem(system_cfg.get("name"))
+    if problem:
+        where = system_cfg.get("source") or "system"
+        raise ModelError(f"{where}: 'name' {problem}")
     registry = factories()
     if name not in registry:
         known = ", ".join(sorted(registry))

@@ -73,3 +73,219 @@ def test_lookalike_and_reserved_names_are_refused(changes: dict[str, Any], messa
 def test_ascii_system_still_builds() -> None:
     system = build_system(_system())
     assert (system.n, system.m) == (2, 1)
+
+
+# --- helpers for the command line ----------------------------------------------------------------------
+
+GOOD = """\
+name: good
+description: two carts, one force
+coordinates: [x1, x2]
+parameters: {k: 100.0}
+kinetic_energy: "x1_dot**2/2 + x2_dot**2/2"
+potential_energy: "k*x1**2/2 + x2**2/2"
+actuation_matrix: [["1"], ["0"]]
+domain: {x1: [-1, 1], x2: [-1, 1]}
+"""
+
+
+def run(*args: str, cwd: Path, timeout: float = 60) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "MPLBACKEND": "Agg", "COLLOCATE_PROGRESS": "0"}
+    env.pop("HYDRA_FULL_ERROR", None)
+    return subprocess.run([sys.executable, "-m", "collocate", *args], cwd=cwd, capture_output=True, text=True,
+                          env=env, timeout=timeout)
+
+
+def conf_dir(root: Path, files: dict[str, str | bytes]) -> Path:
+    """A ``--config-dir`` with ``system/<name>.yaml`` files."""
+    (root / "conf" / "system").mkdir(parents=True, exist_ok=True)
+    for name, text in files.items():
+        path = root / "conf" / "system" / f"{name}.yaml"
+        path.write_bytes(text if isinstance(text, bytes) else text.encode())
+    return root / "conf"
+
+
+def bomb(depth: int, kind: str = "list") -> str:
+    """A billion-laughs file: ``depth`` anchors, each aliasing the previous one nine times."""
+    lines = ["name: bomb", "coordinates: [x1]", 'a0: &a0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
+    for i in range(1, depth + 1):
+        if kind == "list":
+            lines.append(f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 9)}]")
+        else:  # mapping merge keys
+            lines.append(f"a{i}: &a{i} {{{', '.join(f'k{j}: *a{i - 1}' for j in range(9))}}}")
+    return "\n".join(lines) + "\n"
+
+
+# --- YAML bombs (item 4), malformed YAML (item 15), interpolations (item 14): file checks -------------------
+
+from collocate.config_files import ConfigFileError, check_yaml_text  # noqa: E402
+
+
+@pytest.mark.parametrize("depth", [5, 7, 9])
+@pytest.mark.parametrize("kind", ["list", "mapping"])
+def test_alias_bombs_are_refused_without_expanding(depth: int, kind: str) -> None:
+    with pytest.raises(ConfigFileError, match=r"bomb.yaml:3:\d+: YAML anchor &a0 is not allowed"):
+        check_yaml_text(bomb(depth, kind), "bomb.yaml", data=True)
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("name: x\nb: *a\n", r"f.yaml:2:4: .*alias"),  # an alias of an undefined anchor
+        ("name: x\nbase: &b {k: 1}\nother: {<<: *b}\n", r"f.yaml:2:7: YAML anchor &b"),
+        ("name: a\x00b\n", r"f.yaml:1:8: character U\+0000"),
+        ("name: !!python/object/apply:os.system ['touch CANARY']\n", r"f.yaml:1:7: YAML tag .*python/object"),
+        ("name: !!python/name:os.system\n", r"f.yaml:1:7: YAML tag"),
+        ("name: x\nname: y\n", r"f.yaml:2:1: duplicate key 'name'"),
+        ("name: x\ncoordinates: [x1\n", r"f.yaml:3:1: "),
+        ("- name: x\n", r"f.yaml:1:1: the file is a list"),
+        ("", r"f.yaml: the file is empty"),
+        ("# only a comment\n", r"f.yaml: the file is empty"),
+        ("just text\n", r"f.yaml:1:1: the file is a single value"),
+        ("name: x\ndescription: ${oc.env:HOME}\n", r"f.yaml:2:14: interpolation '\$\{oc.env:HOME\}'"),
+        ("name: x\ndescription: made ${now:%Y}\n", r"f.yaml:2:14: interpolation"),
+        ("name: x\nparameters: {k: '${name}'}\n", r"f.yaml:2:17: interpolation"),
+        ("name: x\n${oc.env:HOME}: 1\n", r"f.yaml:2:1: interpolation"),
+    ],
+    ids=["undefined-alias", "merge-key", "nul-byte", "python-tag", "python-name-tag", "duplicate-key", "syntax",
+         "list-root", "empty", "comment-only", "scalar-root", "oc.env", "now", "plain-reference", "key"],
+)
+def test_malformed_or_unsafe_system_files_are_one_line_errors(text: str, message: str) -> None:
+    with pytest.raises(ConfigFileError, match=message) as info:
+        check_yaml_text(text, "f.yaml", data=True)
+    assert "\n" not in str(info.value)
+
+
+def test_plain_files_still_load() -> None:
+    assert check_yaml_text(GOOD, "good.yaml", data=True)["coordinates"] == ["x1", "x2"]
+
+
+def test_systems_lists_good_files_and_one_line_per_bad_file_fast(tmp_path: Path) -> None:
+    conf = conf_dir(tmp_path, {"good": GOOD, "bomb": bomb(9), "env": GOOD.replace("two carts", "${oc.env:HOME}"),
+                               "ctl": GOOD.replace("name: good", 'name: "x\\nFAKE: COLLOCATED \\e[31m"')})
+    res = run("systems", "--config-dir", str(conf), cwd=tmp_path, timeout=30)  # the bomb took > 120 s
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    assert any(line.startswith("good ") and "two carts, one force" in line for line in lines)
+    assert any(line.startswith("bomb ") and "bomb.yaml:3:5: YAML anchor" in line for line in lines)
+    assert any(line.startswith("env ") and "env.yaml:2:14: interpolation" in line for line in lines)
+    assert any(line.startswith("ctl ") and "not allowed" in line for line in lines)
+    assert not any(line.startswith("FAKE") for line in lines) and "\x1b" not in res.stdout
+    assert os.environ.get("HOME", "/nonexistent") not in res.stdout
+
+
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        (bomb(9), r"bomb.yaml:3:5: YAML anchor"),
+        (b"name: a\x00b\n", r"bomb.yaml:1:8: character U\+0000"),
+        ("name: !!python/object/apply:os.system ['touch CANARY_collocate']\n", r"bomb.yaml:1:7: YAML tag"),
+        ("name: x\nname: y\n", r"bomb.yaml:2:1: duplicate key"),
+        ("- 1\n", r"bomb.yaml:1:1: the file is a list"),
+        ("", r"bomb.yaml: the file is empty"),
+        (GOOD.replace("two carts", "${oc.env:HOME}"), r"bomb.yaml:2:14: interpolation"),
+    ],
+    ids=["alias-bomb", "nul", "python-tag", "duplicate", "list", "empty", "oc.env"],
+)
+def test_stage_refuses_a_bad_file_before_hydra_reads_it(tmp_path: Path, bad: str | bytes, message: str) -> None:
+    import re
+
+    conf = conf_dir(tmp_path, {"good": GOOD, "bomb": bad})
+    res = run("model", "--config-dir", str(conf), "system=bomb", cwd=tmp_path, timeout=30)
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert re.search(message, res.stderr) and len(res.stderr.strip().splitlines()) <= 2, res.stderr
+    assert "Traceback" not in res.stderr and not (tmp_path / CANARY).exists()
+    assert not (tmp_path / "outputs").exists()
+
+
+def test_interpolation_from_an_override_is_refused(tmp_path: Path) -> None:
+    conf = conf_dir(tmp_path, {"good": GOOD})
+    res = run("model", "--config-dir", str(conf), "system=good", "system.description=${oc.env:HOME}", cwd=tmp_path)
+    assert res.returncode == 2 and "system.description: interpolation" in res.stderr, res.stderr
+    assert not (tmp_path / "outputs").exists()
+
+
+# --- names that decide where files go, control characters (item 5) --------------------------------------
+
+from collocate.runner import default_folder, output_folder  # noqa: E402
+from collocate.settings import ConfigError  # noqa: E402
+
+BAD_NAMES = ["/an/absolute/dir", "../../../x", ".", "..", "a/../../b", "a/b", "x\nFAKE: COLLOCATED",
+             "\x1b[31mred", "", ".hidden", "a..b", "tab\tname", "x" * 101, "ｇｏｏｄ"]
+
+
+@pytest.mark.parametrize("name", BAD_NAMES)
+def test_system_names_that_could_leave_outputs_are_refused(name: str, tmp_path: Path) -> None:
+    with pytest.raises(ModelError, match="'name'"):
+        build_system(_system(name=name))
+    with pytest.raises(ConfigError, match="system.name"):
+        output_folder({"system": {"name": name}}, tmp_path / "outputs")
+    with pytest.raises(ConfigError, match="actuation.name"):
+        default_folder({"system": {"name": "ok"}, "actuation": {"name": name or "/"}})
+
+
+@pytest.mark.parametrize("name", ["good", "soft_arm", "pcc-2.v1", "a+b", "X_1"])
+def test_ordinary_names_stay_allowed(name: str, tmp_path: Path) -> None:
+    assert build_system(_system(name=name)).name == name
+    assert output_folder({"system": {"name": name}}, tmp_path) == tmp_path / name
+
+
+def test_symlinked_output_folder_cannot_leave_the_root(tmp_path: Path) -> None:
+    (tmp_path / "outputs").mkdir()
+    (tmp_path / "elsewhere").mkdir()
+    (tmp_path / "outputs" / "good").symlink_to(tmp_path / "elsewhere")
+    with pytest.raises(ConfigError, match="outside"):
+        output_folder({"system": {"name": "good"}}, tmp_path / "outputs")
+
+
+@pytest.mark.parametrize("name", ["/abs/dir", "../../../x", "."])
+def test_cli_writes_nothing_outside_outputs(tmp_path: Path, name: str) -> None:
+    work = tmp_path / "a" / "b" / "c"
+    work.mkdir(parents=True)
+    conf = conf_dir(work, {"good": GOOD.replace("name: good", f'name: "{name}"')})
+    before = sorted(p for p in tmp_path.rglob("*"))
+    res = run("model", "--config-dir", str(conf), "system=good", cwd=work)
+    assert res.returncode == 2 and "name" in res.stderr and "Traceback" not in res.stderr, res.stderr
+    assert sorted(p for p in tmp_path.rglob("*") if "__pycache__" not in p.parts) == before
+
+
+def test_explicit_output_dir_is_honoured(tmp_path: Path) -> None:
+    conf = conf_dir(tmp_path, {"good": GOOD})
+    res = run("model", "--config-dir", str(conf), "system=good", f"output_dir={tmp_path / 'mine'}", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "mine" / "model.h5").is_file()
+
+
+from collocate.report import inspect_text, printable, summary  # noqa: E402
+from collocate.schema import Artifact, read_artifact, write_artifact  # noqa: E402
+
+FORGED = ["x\nFAKE: COLLOCATED", "x\rFAKE: COLLOCATED", "\x1b[2K\x1b[1AFAKE", "x\u2028FAKE", "\u202eDETALLOCOC",
+          "nul\x00byte", "bell\x07", "x\x85FAKE"]
+
+
+@pytest.mark.parametrize("text", FORGED)
+def test_printable_escapes_control_and_invisible_characters(text: str) -> None:
+    out = printable(text)
+    assert out.isprintable() and "\n" not in out and "\x1b" not in out
+    assert printable("plain text, ünïcödé, θ_u = (y, q)") == "plain text, ünïcödé, θ_u = (y, q)"
+
+
+@pytest.mark.parametrize("text", [t for t in FORGED if "\x00" not in t])  # HDF5 strings cannot hold NUL
+def test_tampered_artifact_strings_cannot_forge_lines(tmp_path: Path, text: str) -> None:
+    art = Artifact(stage="model", system=text, config="",
+                   data={"n": 1, "m": 1, "has_closed_form": True, "has_dynamics": False, "coordinates": [text]})
+    path = write_artifact(art, tmp_path / "model.h5")
+    back = read_artifact(path)
+    for out in (summary(back, path), inspect_text(back)):
+        for line in out.splitlines():
+            assert not line.lstrip("\u202e").startswith(("FAKE", "DETALL")) and line.isprintable(), out
+
+
+def test_inspect_escapes_a_forged_system_name(tmp_path: Path) -> None:
+    art = Artifact(stage="model", system="x\nFAKE: COLLOCATED\x1b[0m", config="",
+                   data={"n": 1, "m": 1, "has_closed_form": True, "has_dynamics": False, "coordinates": ["q"]})
+    path = write_artifact(art, tmp_path / "model.h5")
+    res = run("inspect", str(path), cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert not any(line.startswith("FAKE") for line in res.stdout.splitlines()) and "\x1b" not in res.stdout
+    assert "x\\nFAKE: COLLOCATED\\x1b[0m" in res.stdout
