@@ -311,7 +311,7 @@ def inspect_cmd(path: str, as_json: bool) -> None:
     except ArtifactError as exc:
         _echo(f"error: {printable(exc)}", err=True)
         sys.exit(EXIT_USAGE)
-    except (KeyError, IndexError, TypeError, ValueError) as exc:  # a readable file of a layout we do not know
+    except (AttributeError, KeyError, IndexError, TypeError, ValueError) as exc:  # a readable file of a layout we do not know
         _echo(f"error: {printable(path)}: not a collocate artifact of a known layout "
               f"({type(exc).__name__}: {printable(exc)}); rerun the stage that writes it", err=True)
         sys.exit(EXIT_USAGE)
@@ -338,7 +338,7 @@ def sweep_report_cmd(sweep_dir: str, x_key: str | None, y_key: str) -> None:
     except ArtifactError as exc:
         _echo(f"error: {printable(exc)} (delete or rerun that job)", err=True)
         sys.exit(EXIT_USAGE)
-    except (KeyError, IndexError, TypeError, ValueError) as exc:  # json/yaml of a job that is not ours
+    except (AttributeError, KeyError, IndexError, TypeError, ValueError) as exc:  # json/yaml of a job that is not ours
         _echo(f"error: {printable(root)}: a job's simulate.h5 has an unknown layout ({type(exc).__name__}: "
               f"{printable(exc)}); delete or rerun that job", err=True)
         sys.exit(EXIT_USAGE)

@@ -289,3 +289,77 @@ def test_inspect_escapes_a_forged_system_name(tmp_path: Path) -> None:
     assert res.returncode == 0, res.stderr
     assert not any(line.startswith("FAKE") for line in res.stdout.splitlines()) and "\x1b" not in res.stdout
     assert "x\\nFAKE: COLLOCATED\\x1b[0m" in res.stdout
+
+
+# --- the configuration-error contract (item 15) -------------------------------------------------------------
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (("simulate", "system=double_well", "simulation.t_end=-1"), "simulation.t_end must be a finite time > 0"),
+        (("simulate", "system=double_well", "simulation.t_end=inf"), "simulation.t_end must be a finite time > 0"),
+        (("simulate", "system=double_well", "simulation.solver.output_dt=1e-9"), "choose a larger output_dt"),
+        (("simulate", "system=double_well", "simulation.solver.rtol=-1"), "rtol, atol, max_step and output_dt"),
+        (("check", "system=double_well", "check.samples=1000000000"), "check.samples: 1000000000 is larger"),
+        (("synthesize", "system=double_well", "synthesize.quadrature_nodes=1000000"), "quadrature_nodes: 1000000"),
+        (("synthesize", "system=double_well", "synthesize.samples=1e9"), "synthesize.samples"),
+        (("gains", "system=double_well", "gains.samples=1e9"), "gains.samples"),
+        (("model", "system=double_well", "system.name=null"), "name is required"),
+        (("model", "system=double_well", "system.name=../x"), "is not allowed"),
+    ],
+    ids=["t_end<0", "t_end=inf", "output_dt", "rtol", "check.samples", "nodes", "syn.samples", "gains.samples",
+         "no-name", "dotdot-name"],
+)
+def test_configuration_errors_exit_2_in_one_line(tmp_path: Path, args: tuple[str, ...], message: str) -> None:
+    res = run(*args, cwd=tmp_path, timeout=120)
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert message in res.stderr and "Traceback" not in res.stderr, res.stderr
+    assert len(res.stderr.strip().splitlines()) <= 2, res.stderr
+
+
+def test_a_failed_sweep_job_is_a_clean_error_and_the_others_run(tmp_path: Path) -> None:
+    conf = conf_dir(tmp_path, {"good": GOOD, "nocoords": GOOD.replace("coordinates: [x1, x2]\n", "")})
+    res = run("model", "--config-dir", str(conf), "-m", "system=nocoords,good", cwd=tmp_path)
+    assert res.returncode != 0 and "Traceback" not in res.stderr, res.stderr
+    assert "'coordinates' is required" in res.stderr and "a sweep job failed" in res.stderr
+    assert (tmp_path / "outputs/multirun/system=good/model.h5").is_file()
+
+
+def test_closed_pipe_keeps_the_exit_status_without_traceback(tmp_path: Path) -> None:
+    # `true` exits at once: the pipe is closed long before collocate (≈ 1 s of start-up) writes its first line
+    cmd = f"{sys.executable} -m collocate check system=satellite | true; exit ${{PIPESTATUS[0]}}"
+    res = subprocess.run(["bash", "-c", cmd], cwd=tmp_path, capture_output=True, text=True, timeout=60,
+                         env={**os.environ, "COLLOCATE_PROGRESS": "0"})
+    assert res.returncode == 3 and "Traceback" not in res.stderr and "Broken pipe" not in res.stderr, res.stderr
+
+
+def test_inspect_and_sweep_report_on_malformed_files_are_clean_errors(tmp_path: Path) -> None:
+    (tmp_path / "junk.h5").write_bytes(b"not hdf5 at all")
+    (tmp_path / "sweep" / "job=1").mkdir(parents=True)
+    (tmp_path / "sweep" / "job=1" / "simulate.h5").write_bytes(b"\x89HDF\r\n\x1a\n truncated")
+    art = Artifact(stage="simulate", system="good", config="[1, 2]", data={"labels": ["pd"]})  # a layout we do not know
+    write_artifact(art, tmp_path / "sweep2" / "job=1" / "simulate.h5")
+    for args in (("inspect", "junk.h5"), ("inspect", "sweep2/job=1/simulate.h5"), ("sweep-report", "sweep"),
+                 ("sweep-report", "sweep2")):
+        res = run(*args, cwd=tmp_path)
+        assert res.returncode == 2 and "Traceback" not in res.stderr, (args, res.stderr)
+        assert len(res.stderr.strip().splitlines()) == 1 and res.stderr.startswith("error: "), (args, res.stderr)
+
+
+# --- artifacts do not depend on where the system file lies (item 16) ----------------------------------------
+
+def test_two_copies_of_a_system_file_give_identical_artifacts(tmp_path: Path) -> None:
+    digests = []
+    for folder in ("first/place", "second"):
+        conf = conf_dir(tmp_path / folder, {"good": GOOD})
+        res = run("check", "--config-dir", str(conf), "system=good", cwd=tmp_path / folder)
+        assert res.returncode == 0, res.stderr
+        digests.append([(tmp_path / folder / "outputs/good" / f"{s}.h5").read_bytes() for s in ("model", "check")])
+        assert str(tmp_path).encode() not in digests[-1][0] + digests[-1][1]
+    assert digests[0] == digests[1]
+
+
+def test_source_stays_in_error_messages(tmp_path: Path) -> None:
+    conf = conf_dir(tmp_path, {"good": GOOD.replace('"k*x1**2/2 + x2**2/2"', '"k*x1**2/2 + zz"')})
+    res = run("model", "--config-dir", str(conf), "system=good", cwd=tmp_path)
+    assert res.returncode == 2 and "good.yaml: potential_energy" in res.stderr, res.stderr
