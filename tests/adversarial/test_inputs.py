@@ -363,3 +363,18 @@ def test_source_stays_in_error_messages(tmp_path: Path) -> None:
     conf = conf_dir(tmp_path, {"good": GOOD.replace('"k*x1**2/2 + x2**2/2"', '"k*x1**2/2 + zz"')})
     res = run("model", "--config-dir", str(conf), "system=good", cwd=tmp_path)
     assert res.returncode == 2 and "good.yaml: potential_energy" in res.stderr, res.stderr
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (bomb(9).replace("name: bomb", "system: {name: bomb}"), "params.yaml:3:5: YAML anchor"),
+        ("system: {name: x, description: '${oc.env:HOME}'}\n", "system.description: interpolation"),
+        ("system: {name: x}\nsystem: {name: y}\n", "params.yaml:2:1: duplicate key"),
+    ],
+    ids=["bomb", "interpolation", "duplicate"],
+)
+def test_params_file_is_checked_like_a_config_file(tmp_path: Path, text: str, message: str) -> None:
+    (tmp_path / "params.yaml").write_text(text)
+    res = run("model", "--params", "params.yaml", cwd=tmp_path, timeout=30)
+    assert res.returncode == 2 and message in res.stderr and "Traceback" not in res.stderr, res.stderr

@@ -51,13 +51,15 @@ def _assert_safe(text: str) -> None:
     assert not Path(CANARY).exists(), f"{text!r} ran code"
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=300, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.lists(st.sampled_from(_FRAGMENTS), min_size=1, max_size=6).map(" ".join))
 def test_injection_fragments_are_never_evaluated(text: str) -> None:
     _assert_safe(text)
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=300, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.text(max_size=40))
 def test_arbitrary_text_is_rejected_cleanly_or_parsed(text: str) -> None:
     _assert_safe(text)
@@ -112,7 +114,8 @@ def _extend(children: st.SearchStrategy[sp.Expr]) -> st.SearchStrategy[sp.Expr]:
 _TREES = st.recursive(_ATOMS, _extend, max_leaves=10)
 
 
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=200, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(_TREES)
 def test_printed_whitelist_expressions_round_trip(expr: sp.Expr) -> None:
     try:
@@ -137,7 +140,8 @@ def _text_extend(children: st.SearchStrategy[str]) -> st.SearchStrategy[str]:
     )
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=300, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.recursive(_OPERANDS, _text_extend, max_leaves=8))
 def test_any_accepted_text_round_trips(text: str) -> None:
     try:
