@@ -10,7 +10,7 @@ when it has
 * a syntax, encoding or reader error (a NUL byte), or is larger than :data:`MAX_FILE_BYTES`;
 * an anchor or alias (``&a``/``*a``) or an explicit tag (``!!python/object``, ``!!str``);
 * a duplicate key in a mapping;
-* and, for a *system* file: a root that is not a non-empty mapping, or any ``${`` (an interpolation:
+* and, for a *system* (or *actuation*) file: a root that is not a non-empty mapping, or any ``${`` (an interpolation:
   system files are data; resolvers would put the environment, the clock or other files into artifacts).
 
 Learned from PyYAML's documentation of its low-level ``parse``/``compose`` API (no code copied).
@@ -30,8 +30,8 @@ from collocate.settings import ConfigError
 MAX_FILE_BYTES = 1_000_000
 #: Most YAML files scanned in one config directory.
 MAX_FILES = 2_000
-#: Hydra's groups whose files are pure data (no interpolations allowed).
-DATA_GROUPS: frozenset[str] = frozenset({"system"})
+#: Hydra's groups whose files are pure data (no interpolations allowed): the model and its actuator routing.
+DATA_GROUPS: frozenset[str] = frozenset({"system", "actuation"})
 
 #: What a system's (or an actuation's) ``name`` may be: it names the output folder ``outputs/<name>``.
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,99}")
@@ -159,7 +159,7 @@ def load_config_file(path: Path, data: bool) -> Any:
 def check_config_dir(config_dir: Path) -> None:
     """Check every ``*.yaml`` under a user config directory before hydra reads any of them.
 
-    Files of the groups in :data:`DATA_GROUPS` (``system/``) are checked as data files. A directory is
+    Files of the groups in :data:`DATA_GROUPS` (``system/``, ``actuation/``) are checked as data files. A directory is
     checked whole (hydra may load any of its files through defaults lists and experiments), so one bad
     file stops the command with a message naming it.
 

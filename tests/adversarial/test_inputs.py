@@ -378,3 +378,11 @@ def test_params_file_is_checked_like_a_config_file(tmp_path: Path, text: str, me
     (tmp_path / "params.yaml").write_text(text)
     res = run("model", "--params", "params.yaml", cwd=tmp_path, timeout=30)
     assert res.returncode == 2 and message in res.stderr and "Traceback" not in res.stderr, res.stderr
+
+
+def test_actuation_files_are_data_too(tmp_path: Path) -> None:
+    conf = conf_dir(tmp_path, {"good": GOOD})
+    (conf / "actuation").mkdir()
+    (conf / "actuation" / "mine.yaml").write_text("name: mine\nactuators: ${oc.env:HOME}\n")
+    res = run("model", "--config-dir", str(conf), "system=good", cwd=tmp_path, timeout=30)
+    assert res.returncode == 2 and "mine.yaml:2:12: interpolation" in res.stderr, res.stderr
