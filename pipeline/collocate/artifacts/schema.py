@@ -529,11 +529,24 @@ def check_fresh(artifact: Artifact, upstream: Mapping[str, Artifact]) -> None:
             )
 
 
+def stored_config(config: Mapping[str, Any]) -> dict[str, Any]:
+    """``config`` without ``system.source``: the file a system came from is for error messages only.
+
+    Its path depends on where the file lies (a user's ``--config-dir``), so storing it would make two
+    copies of one system file in different folders give different artifacts.
+    """
+    out = dict(config)
+    system = out.get("system")
+    if isinstance(system, Mapping) and "source" in system:
+        out["system"] = {k: v for k, v in system.items() if k != "source"}
+    return out
+
+
 def dump_config(config: Mapping[str, Any]) -> str:
-    """Deterministic YAML text of a resolved config, as stored in artifacts.
+    """Deterministic YAML text of a resolved config (no ``system.source``), as stored in artifacts.
 
     Keys keep their order (hydra's composition order), never sorted: later stages rebuild the system
     from this text, and some mappings' order carries meaning (a Legendre block's ``orders`` fix the order
     of its columns). Equal configs still give equal text, so reruns stay byte-identical.
     """
-    return yaml.safe_dump(dict(config), sort_keys=False, default_flow_style=False, allow_unicode=True)
+    return yaml.safe_dump(stored_config(config), sort_keys=False, default_flow_style=False, allow_unicode=True)

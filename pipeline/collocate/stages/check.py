@@ -35,6 +35,9 @@ NEEDS: tuple[str, ...] = ("model",)
 SECTIONS: tuple[str, ...] = ("check",)
 METHODS = ("auto", "symbolic", "numeric")
 
+#: Most samples of the rank survey / finite-difference test (a bound, so 1e9 is a clear error).
+MAX_SAMPLES = 100_000
+
 
 def _column_data(col: Any) -> dict[str, Any]:
     pairs = col.failing_pairs
@@ -169,7 +172,7 @@ def check_from_config(config: Mapping[str, Any], system: System) -> CheckResult:
             validate_fd_step(fd_step, system.n)
         except ValueError as exc:
             raise ConfigError(f"check.fd_step: {exc} (use null for the default ε^(1/3) × domain width)") from None
-    samples = setting(config, "check.samples", int, 64)
+    samples = setting(config, "check.samples", int, 64, maximum=MAX_SAMPLES)
     if samples < 1:  # the rank survey and the finite-difference test would check nothing
         raise ConfigError(f"check.samples: needs at least 1 sample of the domain, got {samples}")
     return check_system(

@@ -25,6 +25,9 @@ from collocate.artifacts.schema import dump_config
 NEEDS: tuple[str, ...] = ("model", "check", "synthesize")
 SECTIONS: tuple[str, ...] = ("targets", "controller", "gains")
 
+#: Most samples of the certificate (a bound, so 1e9 is a clear error).
+MAX_SAMPLES = 100_000
+
 
 def targets_config(config: Mapping[str, Any]) -> list[Any]:
     """The schedule steps: ``targets`` if set, else the system's ``experiment.targets``."""
@@ -58,7 +61,7 @@ def _storable(value: Any) -> Any:
 def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     """Select and certify the gains; return the ``gains`` artifact (writes nothing)."""
     require_verified(inputs["synthesize"], "gains")
-    samples = setting(config, "gains.samples", int, 256)
+    samples = setting(config, "gains.samples", int, 256, maximum=MAX_SAMPLES)
     if samples < 1:  # α would be the sup over the targets alone: a vacuous certificate
         raise ConfigError(f"gains.samples: the certificate needs at least 1 domain sample, got {samples}")
     view = SynthesisView(inputs["synthesize"])

@@ -29,6 +29,7 @@ from typing import Any, Callable, Iterator, Mapping
 import yaml
 
 from collocate.artifacts import schema
+from collocate.core.config_files import folder_name_problem
 from collocate.core.settings import ConfigError
 from collocate.stages import ORDER, stage_module
 
@@ -118,21 +119,51 @@ class StageResult:
 
 
 def config_sections(config: Mapping[str, Any], stage: str) -> dict[str, Any]:
-    """The parts of ``config`` a stage's result depends on (its own sections and its inputs')."""
+    """The parts of ``config`` a stage's result depends on (its own sections and its inputs'), as stored."""
     keys: list[str] = []
     for name in ORDER[: ORDER.index(stage) + 1]:
         keys.extend(stage_module(name).SECTIONS)
+    config = schema.stored_config(config)
     return {k: config.get(k) for k in keys}
 
 
 def default_folder(config: Mapping[str, Any]) -> str:
     """``<system>``, or ``<system>+<actuation>`` when an actuation routing is selected (so routings of
-    the same rod do not overwrite each other's artifacts)."""
-    name = str(config["system"]["name"])
+    the same rod do not overwrite each other's artifacts).
+
+    Raises
+    ------
+    ConfigError
+        A name that is missing or could leave the output root (``/abs``, ``..``, ``.``, control
+        characters; see :func:`collocate.core.config_files.folder_name_problem`).
+    """
+    system = config.get("system")
+    name = system.get("name") if isinstance(system, Mapping) else None
+    problem = folder_name_problem(name)
+    if problem:
+        raise ConfigError(f"system.name {problem}")
     actuation = config.get("actuation")
     if isinstance(actuation, Mapping) and actuation.get("name"):
+        problem = folder_name_problem(actuation["name"])
+        if problem:
+            raise ConfigError(f"actuation.name {problem}")
         name += f"+{actuation['name']}"
-    return name
+    return str(name)
+
+
+def output_folder(config: Mapping[str, Any], root: Path) -> Path:
+    """``root/<default_folder>``, checked to resolve inside ``root`` (a symlinked name cannot leave it).
+
+    Raises
+    ------
+    ConfigError
+        The folder would lie outside ``root``.
+    """
+    out = root / default_folder(config)
+    base = root.resolve()
+    if not out.resolve().is_relative_to(base):
+        raise ConfigError(f"output folder {out} resolves outside {base}; pass output_dir=... to write elsewhere")
+    return out
 
 
 def artifact_path(output_dir: Path, stage: str) -> Path:

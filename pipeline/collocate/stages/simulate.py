@@ -85,10 +85,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     schedule, gains = schedule_and_gains(inputs["gains"])
     experiment = (config.get("system") or {}).get("experiment") or {}
     t_end = setting(config, "simulation.t_end", float, None)
-    if t_end is not None and not (np.isfinite(t_end) and t_end > 0.0):
-        # 0 used to fall through to the experiment's horizon silently.
-        raise ConfigError(f"simulation.t_end: must be a positive, finite horizon in seconds, got {t_end!r}")
-    if t_end is None:
+    if t_end is None:  # (0 is not None: simulate() refuses it rather than running the experiment's horizon)
         t_end = experiment.get("t_end")
     if t_end is None:
         raise ConfigError("simulation.t_end: not set and the system's experiment has no t_end")

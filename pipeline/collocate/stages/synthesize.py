@@ -32,6 +32,10 @@ METHODS = ("auto", "symbolic", "numeric")
 class NotCollocated(RuntimeError):
     """Synthesis asked of a system that is not collocated (exit status 3)."""
 
+#: Bounds of the settings (an oversize value is a clear configuration error, not a MemoryError).
+MAX_SAMPLES = 10_000  # verification samples
+MAX_NODES = 1_000  # Gauss-Legendre nodes of the homotopy integral
+
 
 class NotVerified(RuntimeError):
     """A later stage asked to use coordinates whose synthesis was not verified (exit status 5)."""
@@ -127,10 +131,10 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
             f"{system.name} is not collocated: column(s) {failing or '—'} of A violate eq. (4); "
             "no actuation coordinates exist (Thm 1/2). See `collocate check` for the failing pairs."
         )
-    samples = setting(config, "synthesize.samples", int, 16)
+    samples = setting(config, "synthesize.samples", int, 16, maximum=MAX_SAMPLES)
     if samples < 1:  # no sample: J_h's nonsingularity would be unverified, "verified" vacuous
         raise ConfigError(f"synthesize.samples: needs at least 1 verification sample, got {samples}")
-    nodes = setting(config, "synthesize.quadrature_nodes", int, 24)
+    nodes = setting(config, "synthesize.quadrature_nodes", int, 24, maximum=MAX_NODES)
     if nodes < 2:
         raise ConfigError("synthesize.quadrature_nodes: needs at least 2 nodes")
     syn = synthesize(

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from collocate.core.settings import ConfigError
 from collocate.core.system import System
 
 Array = np.ndarray
@@ -23,7 +24,7 @@ def potential_gradient(system: System, q: Array) -> Array:
     if system.potential_gradient is not None:
         return np.asarray(system.potential_gradient(q), dtype=float).reshape(system.n)
     if system.dynamics is None:
-        raise ValueError(f"system {system.name!r} has neither a potential gradient nor dynamics")
+        raise ConfigError(f"system {system.name!r} has neither a potential gradient nor dynamics")
     return np.asarray(system.dynamics(q, np.zeros_like(q)).bias, dtype=float).reshape(system.n)
 
 
