@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from collocate.artifacts.schema import dump_config
+from collocate.control.laws import input_limits, physical_bounds
 from collocate.stages import runner
 from collocate.models.registry import build_system
 
@@ -53,9 +54,18 @@ def test_variant_composes_builds_and_changes_only_its_factor(name: str, config) 
         "windows_30s": {"system.experiment.t_end", "system.experiment.targets"},
     }
     if name in ("tendons_pull", "inputs_unconstrained"):  # explicit either way, whatever the default is
-        value = 0.0 if name == "tendons_pull" else None
-        assert cfg["controller"]["u_min"] == value and cfg["baselines"]["pd_plus_q"]["u_min"] == value
-        assert changed <= {"controller.u_min", "baselines.pd_plus_q.u_min"}
+        pull = name == "tendons_pull"
+        for ctrl in (cfg["controller"], cfg["baselines"]["pd_plus_q"]):
+            assert ctrl["u_min"] == (0.0 if pull else None) and ctrl["respect_actuator_limits"] is pull
+            # the limits the controller applies: u ≥ 0 on all eight tendons, or none at all
+            limits = input_limits(ctrl, system.m, physical_bounds(ctrl, system))
+            if pull:
+                np.testing.assert_array_equal(limits.lower, np.zeros(8))
+            else:
+                assert limits.lower is None and limits.upper is None
+        keys = {f"{c}.{k}" for c in ("controller", "baselines.pd_plus_q")
+                for k in ("u_min", "u_max", "respect_actuator_limits")}
+        assert changed <= keys and (pull or {"controller.respect_actuator_limits"} <= changed)
         return
     assert changed == expected[name]
     if name == "oblique_start_printed":
