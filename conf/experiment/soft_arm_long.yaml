@@ -10,3 +10,8 @@ targets:
   - {t: 60.0, q_d: "${system.experiment.targets[2].q_d}"}
 simulation:
   t_end: 90.0
+# The gains stage takes the schedule's end from the experiment (simulation.* is no input of it), so the
+# last window's settling-time check needs the horizon there too (without it: "window -54 s").
+system:
+  experiment:
+    t_end: 90.0

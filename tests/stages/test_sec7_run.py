@@ -71,6 +71,7 @@ def test_the_long_experiment_holds_the_same_three_targets_30_s_each(config) -> N
     short, long = targets_config(config()), targets_config(config("+experiment=soft_arm_long"))
     assert [s["t"] for s in long] == [0.0, 30.0, 60.0] and config("+experiment=soft_arm_long")["simulation"]["t_end"] == 90.0
     assert [s["q_d"] for s in long] == [s["q_d"] for s in short]  # read from the system, never copied
+    assert config("+experiment=soft_arm_long")["system"]["experiment"]["t_end"] == 90.0  # the gains stage's horizon
 
 
 @pytest.mark.slow
@@ -85,5 +86,40 @@ def test_the_long_experiment_runs_in_the_default_solver_and_shows_the_crossing(t
         assert met[label]["solver"]["fallback_times"] == [] and met[label]["solver"]["restarts"] == 2
     cross = met["p_sati_d"]["crossing"]["pd_plus_q"]
     assert all(cross[f"window_{i}"]["equilibrium"] is not None for i in range(3))
+    from collocate.artifacts.schema import read_artifact
+
+    windows = read_artifact(tmp_path / "gains.h5", stage="gains").data["window"]
+    np.testing.assert_array_equal(windows, [30.0, 30.0, 30.0])  # the certificate's windows: the last one too
     for i in range(3):
         assert met["p_sati_d"][f"window_{i}"]["tip_error_ss"] < met["pd_plus_q"][f"window_{i}"]["tip_error_ss"]
+
+
+@pytest.mark.slow
+def test_sweep_report_gives_both_tip_errors_the_slowest_mode_and_the_crossing(sec7: dict[str, Any], tmp_path: Path) -> None:
+    """The sensitivity study's table (``collocate sweep-report``): per job both tip errors, the slowest
+    quasi-static integral rate from gains.h5 and the crossing times, on the selected controller's row."""
+    import shutil
+
+    from collocate.artifacts.schema import read_artifact
+    from collocate.report import sweep
+
+    for variant in ("a", "b"):
+        job = tmp_path / f"+sensitivity={variant}"
+        job.mkdir()
+        for name in ("gains.h5", "simulate.h5"):
+            shutil.copy(sec7["dir"] / name, job / name)
+    rows, keys = sweep.collect(tmp_path)
+    assert keys == ["+sensitivity"] and [r["run"] for r in rows] == ["p_sati_d", "pd_plus_q"] * 2
+    rates = read_artifact(sec7["dir"] / "gains.h5", stage="gains").data["integral_rates"]
+    cross = sec7["metrics"]["p_sati_d"]["crossing"]["pd_plus_q"]
+    expect = {ref: "/".join("—" if cross[f"window_{i}"][ref] is None else f"{cross[f'window_{i}'][ref]:.3g}"
+                            for i in range(3)) for ref in ("equilibrium", "requested")}
+    for primary, baseline in (rows[0:2], rows[2:4]):
+        assert primary["slowest_rate"] == pytest.approx(float(np.min(rates)), rel=1e-15) and 0 < primary["slowest_rate"] < 0.8
+        assert (primary["crossing_eq"], primary["crossing_req"]) == (expect["equilibrium"], expect["requested"])
+        assert all(baseline.get(k) is None for k in sweep.JOB_KEYS)
+        for r in (primary, baseline):
+            assert r["tip_error_ss_mean"] > 0 and r["tip_error_ss_requested_mean"] > 0
+    header = sweep.to_table(rows, keys).splitlines()[0].split()
+    assert {"tip_error_ss_mean", "tip_error_ss_requested_mean", *sweep.JOB_KEYS} <= set(header)
+    assert sweep.to_csv(rows, keys).splitlines()[0].endswith("slowest_rate,crossing_eq,crossing_req")
