@@ -77,8 +77,8 @@ def test_the_long_experiment_holds_the_same_three_targets_30_s_each(config) -> N
 @pytest.mark.slow
 def test_the_long_experiment_runs_in_the_default_solver_and_shows_the_crossing(tmp_path: Path, config) -> None:
     """90 s of both controllers with BDF (no Radau retry needed); P-satI-D's tip error ends below PD+ in q's
-    against the equilibrium with θ_ad in every 30-s window (measured 9.1e-3, 1.1e-3, 6.1e-3 m against
-    1.7e-2, 3.1e-2, 1.6e-2 m)."""
+    against the equilibrium with θ_ad in every 30-s window (measured 1.3e-3, 1.7e-4, 7.6e-4 m against
+    2.3e-3, 2.5e-3, 5.8e-3 m)."""
     runner.execute(config("+experiment=soft_arm_long", "gains.samples=16"), "simulate", tmp_path)
     met = json.loads((tmp_path / "metrics.json").read_text())
     for label in ("p_sati_d", "pd_plus_q"):
