@@ -133,7 +133,7 @@ def main() -> None:
 
     # The slow mode is the integral's, quasi-statically ż ≈ tanh(θ̃), θ̃ ≈ −Aᵀ K⁻¹ A (K_I/γ) z with
     # K = K_U + A K_P Aᵀ: rate k_I λ_min(Aᵀ K⁻¹ A) ≈ k_I / (k_P + k_t), k_t the stiffest tendon-space direction.
-    from collocate.control.certificate import linearize
+    from collocate.control.linearization import linearize
 
     print("\nquasi-static integral rates k_I·eig(Aᵀ K⁻¹ A) (1/s), stiffest open-loop tendon-space stiffness (N/m), "
           "slowest tendon direction:")

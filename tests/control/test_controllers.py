@@ -11,6 +11,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import collocate.control.certificate as G
+import collocate.control.linearization as L
+import collocate.control.lyapunov as LY
+import collocate.control.targets as TG
+import collocate.theory.potential as POT
 from collocate.control.contract import Gains, Measurement, Schedule
 from collocate.control.laws import controllers
 from collocate.core.numeric import fd_jacobian
@@ -31,7 +35,7 @@ def build(name: str, cfg: dict[str, Any], system: System, schedule: Schedule, g:
 
 
 def measure(system: System, coords: Any, t: float, q: Array, qdot: Array) -> Measurement:
-    A = G.actuation_matrix(system, q)
+    A = POT.actuation_matrix(system, q)
     return Measurement(t, q, qdot, np.asarray(coords.y(q), float)[: system.m], A.T @ qdot, A)
 
 
@@ -71,15 +75,15 @@ CASES = [
 def test_linearization_matches_fd_of_nonlinear_closed_loop(name: str, step: dict, guess: list | None) -> None:
     system, syn = load(name)
     n, m = system.n, system.m
-    tg = G.make_target(system, syn.coords, step, None if guess is None else np.array(guess))
+    tg = TG.make_target(system, syn.coords, step, None if guess is None else np.array(guess))
     sched = Schedule((tg,))
-    lin = G.linearize(system, tg.q_d, tg.u_ff)
+    lin = L.linearize(system, tg.q_d, tg.u_ff)
     scale = np.concatenate([np.ptp(system.domain, axis=1), np.ones(n), np.ones(m)])
     g = gains(m, kp=20.0, kd=1.5, ki=6.0, gamma=2.0, kpq=12.0, kdq=0.8)
     for ctrl_name, F_ref in (
-        ("p_sati_d", G.closed_loop_matrix(lin, g.K_P, g.K_D, g.K_I, g.gamma)),
-        ("pd_plus", G.closed_loop_matrix(lin, g.K_P, g.K_D)),
-        ("pd_plus_q", G.q_pd_matrix(lin, g.k_P, g.k_D)),
+        ("p_sati_d", L.closed_loop_matrix(lin, g.K_P, g.K_D, g.K_I, g.gamma)),
+        ("pd_plus", L.closed_loop_matrix(lin, g.K_P, g.K_D)),
+        ("pd_plus_q", L.q_pd_matrix(lin, g.k_P, g.k_D)),
     ):
         ctrl = build(ctrl_name, {"reference": "equilibrium"}, system, sched, g)
         f = closed_loop(system, syn.coords, ctrl)
@@ -136,7 +140,7 @@ def test_pd_plus_lyapunov_never_increases(name: str, step: dict, q0: list, kp: f
     """
     system, syn = load(name)
     n = system.n
-    tg = G.make_target(system, syn.coords, step)
+    tg = TG.make_target(system, syn.coords, step)
     g = gains(system.m, kp=kp, kd=0.5)
     ctrl = build("pd_plus", {}, system, Schedule((tg,)), g)
     x0 = np.concatenate([q0, np.zeros(n), [0.0]])
@@ -149,7 +153,7 @@ def test_pd_plus_lyapunov_never_increases(name: str, step: dict, q0: list, kp: f
     def V(x: Array) -> float:
         q, qd = x[:n], x[n:2 * n]
         M = system.dynamics(q, qd).M
-        return 0.5 * qd @ M @ qd + G.shaped_potential(system, syn.coords, tg, g.K_P, q)
+        return 0.5 * qd @ M @ qd + LY.shaped_potential(system, syn.coords, tg, g.K_P, q)
 
     Vs = np.array([V(X[:, k]) for k in range(ts.size)])
     W = X[-1]
@@ -172,10 +176,10 @@ def test_pd_plus_lyapunov_never_increases(name: str, step: dict, q0: list, kp: f
 def test_p_sati_d_integral_converges_to_feedforward(name: str, step: dict, q0: list, g: Gains) -> None:
     system, syn = load(name)
     n, m = system.n, system.m
-    tg = G.make_target(system, syn.coords, step)
+    tg = TG.make_target(system, syn.coords, step)
     assert np.max(np.abs(tg.u_ff)) > 0.1  # a potential to compensate
-    lin = G.linearize(system, tg.q_d, tg.u_ff)
-    assert G.spectral_abscissa(G.closed_loop_matrix(lin, g.K_P, g.K_D, g.K_I, g.gamma)) < 0
+    lin = L.linearize(system, tg.q_d, tg.u_ff)
+    assert L.spectral_abscissa(L.closed_loop_matrix(lin, g.K_P, g.K_D, g.K_I, g.gamma)) < 0
     # no model in the law: the controller must not read u_ff, q_d or θ_ud (replace them by NaN)
     blind = dataclasses.replace(tg, u_ff=np.full(m, np.nan), q_d=np.full(n, np.nan), theta_ud=np.full(n - min(n, m), np.nan))
     ctrl = build("p_sati_d", {}, system, Schedule((blind,)), g)
@@ -196,7 +200,7 @@ def test_p_sati_d_integral_converges_to_feedforward(name: str, step: dict, q0: l
 
 def _two_targets() -> tuple[System, Any, Schedule]:
     system, syn = load("cartesian_forces")
-    sched = G.build_schedule(system, syn.coords, [
+    sched = TG.build_schedule(system, syn.coords, [
         {"t": 0.0, "u": [2.0, 15.0], "q_guess": [0.5, 0.9, 0.6]},
         {"t": 1.5, "q_d": [0.6, 0.8, 0.5]},
     ])
@@ -224,14 +228,14 @@ def test_controller_formulas_at_random_states() -> None:
         np.testing.assert_allclose(u, g.K_P @ e - g.K_D @ meas.theta_a_dot + g.K_I @ z / g.gamma, rtol=1e-13)
         np.testing.assert_allclose(zd, np.tanh(e), rtol=1e-15)
         q_ref = tg.q_requested if tg.q_requested is not None else tg.q_d
-        ff = np.linalg.pinv(G.actuation_matrix(system, q_ref)) @ G.potential_gradient(system, q_ref)
+        ff = np.linalg.pinv(POT.actuation_matrix(system, q_ref)) @ POT.potential_gradient(system, q_ref)
         u, _ = pdq(meas, z)
         np.testing.assert_allclose(u, ff + meas.A.T @ (g.k_P * (q_ref - q) - g.k_D * qd), rtol=1e-12)
     # (25) at rest at the (equilibrium) q_d: u = A⁺(q_d)∇U(q_d), which holds it: A u = ∇U
     tg0 = sched.targets[0]
     u, _ = pdq(measure(system, syn.coords, 0.0, tg0.q_d, np.zeros(3)), np.zeros(0))
-    gradU = G.potential_gradient(system, tg0.q_d)
-    np.testing.assert_allclose(G.actuation_matrix(system, tg0.q_d) @ u, gradU, atol=1e-9 * np.max(np.abs(gradU)))
+    gradU = POT.potential_gradient(system, tg0.q_d)
+    np.testing.assert_allclose(POT.actuation_matrix(system, tg0.q_d) @ u, gradU, atol=1e-9 * np.max(np.abs(gradU)))
     np.testing.assert_allclose(u, tg0.u_ff, rtol=1e-8)  # = [J_h^{-T}∇U]_a at an equilibrium
     # ... and the sign: ∂L/∂q = −∇U at rest, so the feedforward is +A⁺∇U (gravity: nonzero)
     assert np.max(np.abs(u)) > 1.0
@@ -319,9 +323,9 @@ def test_p_sati_d_integral_error_decays_at_the_quasi_static_rate() -> None:
     tanh linear), once the mechanical transient is over θ̃_a(t) ∝ exp(−λ t) with λ = k_I/(γ(k_P + κ))."""
     system, syn = load("spring_mass_2dof", k1=2.0, c1=3.0, c2=2.0, gs=0.0)
     g = gains(1, kp=5.0, kd=2.0, ki=0.03, gamma=1.0)
-    tg = G.make_target(system, syn.coords, {"t": 0.0, "theta_a": [0.01]})
+    tg = TG.make_target(system, syn.coords, {"t": 0.0, "theta_a": [0.01]})
     assert 0 < tg.u_ff[0] < 0.01
-    lam = G.integral_rates(G.linearize(system, tg.q_d, tg.u_ff), g.K_P, g.K_I, g.gamma)[0][0]
+    lam = L.integral_rates(L.linearize(system, tg.q_d, tg.u_ff), g.K_P, g.K_I, g.gamma)[0][0]
     ctrl = build("p_sati_d", {}, system, Schedule((tg,)), g)
     t_eval = np.linspace(50.0, 400.0, 8)
     sol = solve_ivp(closed_loop(system, syn.coords, ctrl), (0.0, 400.0), np.zeros(2 * system.n + 1), method="LSODA",
@@ -332,4 +336,4 @@ def test_p_sati_d_integral_error_decays_at_the_quasi_static_rate() -> None:
     slope = -np.polyfit(t_eval, np.log(err), 1)[0]
     assert slope == pytest.approx(lam, rel=0.01)
     # the decay is not the bound's: κ > 0 makes it slower than k_I/(γ k_P)
-    assert lam < 0.9 * G.rate_bound(g.K_P, g.K_I, g.gamma)
+    assert lam < 0.9 * L.rate_bound(g.K_P, g.K_I, g.gamma)

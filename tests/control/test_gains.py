@@ -13,6 +13,10 @@ import sympy as sp
 from omegaconf import OmegaConf
 
 import collocate.control.certificate as G
+import collocate.control.gain_spec as GS
+import collocate.control.linearization as L
+import collocate.control.targets as TG
+import collocate.theory.potential as POT
 from collocate.theory.coordinates import synthesize
 from collocate.theory.integrability import check_system
 from collocate.core.system import System
@@ -56,15 +60,15 @@ def test_spring_mass_theta_hessian_and_alpha_analytic() -> None:
     rng = np.random.default_rng(1)
     for q in rng.uniform(-1, 1, (4, 2)):
         # G = J_h^{-T}(Kq + f) exactly, Property 2
-        np.testing.assert_allclose(G.theta_gradient(system, syn.coords, q), Jinv.T @ (K @ q + f), atol=1e-12)
-        H, err = G.theta_hessian(system, syn.coords, q, with_error=True)
+        np.testing.assert_allclose(POT.theta_gradient(system, syn.coords, q), Jinv.T @ (K @ q + f), atol=1e-12)
+        H, err = POT.theta_hessian(system, syn.coords, q, with_error=True)
         # G is affine: the central difference is exact up to round-off ε|G|/h ≈ 1e-10
         np.testing.assert_allclose(H, H_exact, atol=1e-8)
         assert np.all(np.abs(H - H_exact) <= err + 1e-12)
     # α = U_au U_uu⁻¹ U_ua − U_aa = −1 / (aᵀ K⁻¹ a) (Schur complement of H_θ = J_h^{-T} K J_h⁻¹)
     alpha_exact = -1.0 / (a @ np.linalg.solve(K, a))
     assert alpha_exact == pytest.approx(1.0 / 1.1, rel=1e-12)
-    assert G.schur_matrix(H_exact, 1)[0, 0] == pytest.approx(alpha_exact, rel=1e-12)
+    assert POT.schur_matrix(H_exact, 1)[0, 0] == pytest.approx(alpha_exact, rel=1e-12)
     rep = G.select_gains(system, syn.coords, [{"t": 0.0, "theta_a": [0.2]}], {"k_p": 5.0, "k_d": 1.0}, samples=32)
     assert rep.alpha == pytest.approx(alpha_exact, rel=1e-8)
     assert rep.kp_margin == pytest.approx(5.0 - alpha_exact, rel=1e-8)
@@ -81,7 +85,7 @@ def test_spring_mass_targets_hand_computed() -> None:
     theta_ad = 0.2
     u_exact = (theta_ad + a @ Kinv @ f) / (a @ Kinv @ a)
     q_exact = Kinv @ (a * u_exact - f)
-    sched = G.build_schedule(system, syn.coords, [
+    sched = TG.build_schedule(system, syn.coords, [
         {"t": 2.0, "q_d": [0.1, 0.3]},
         {"t": 0.0, "theta_a": [theta_ad]},
         {"t": 1.0, "u": [1.0]},
@@ -111,7 +115,7 @@ def test_spring_mass_targets_hand_computed() -> None:
     assert tg2.equilibrium_residual == pytest.approx(np.linalg.norm(r) / ref, rel=1e-8)
     assert tg2.equilibrium_residual > 1e-2
     # a q_d that is an equilibrium is kept and has zero residual
-    tg3 = G.make_target(system, syn.coords, {"t": 0.0, "q_d": q1.tolist()})
+    tg3 = TG.make_target(system, syn.coords, {"t": 0.0, "q_d": q1.tolist()})
     np.testing.assert_allclose(tg3.q_d, q1, atol=1e-12)
     assert tg3.equilibrium_residual < 1e-12
 
@@ -140,20 +144,20 @@ def _same_spectrum(x: np.ndarray, y: np.ndarray, tol: float) -> None:
 def test_spring_mass_linearized_eigenvalues_hand_computed() -> None:
     system, syn = load("spring_mass_2dof")
     M, D, K, _, a, _ = spring_mass_closed_form(system)
-    tg = G.make_target(system, syn.coords, {"t": 0.0, "theta_a": [0.2]})
-    lin = G.linearize(system, tg.q_d, tg.u_ff)
+    tg = TG.make_target(system, syn.coords, {"t": 0.0, "theta_a": [0.2]})
+    lin = L.linearize(system, tg.q_d, tg.u_ff)
     np.testing.assert_allclose(lin.K_U, K, atol=1e-8)  # constant A: no Σ ∂a_j/∂q u_j term
     np.testing.assert_allclose(lin.M, M)
     np.testing.assert_allclose(lin.D, D)
     kp, kd, ki, gamma = 3.0, 0.7, 2.0, 1.5
     K1, C1 = K + kp * np.outer(a, a), D + kd * np.outer(a, a)
-    F = G.closed_loop_matrix(lin, np.array([[kp]]), np.array([[kd]]))
+    F = L.closed_loop_matrix(lin, np.array([[kp]]), np.array([[kd]]))
     _same_spectrum(np.linalg.eigvals(F), _char_poly(M, C1, K1, None, a), 1e-7)
-    F = G.closed_loop_matrix(lin, np.array([[kp]]), np.array([[kd]]), np.array([[ki]]), gamma)
+    F = L.closed_loop_matrix(lin, np.array([[kp]]), np.array([[kd]]), np.array([[ki]]), gamma)
     assert F.shape == (5, 5)
     _same_spectrum(np.linalg.eigvals(F), _char_poly(M, C1, K1, ki / gamma, a), 1e-7)
     # (25): K + k_P a aᵀ, D + k_D a aᵀ (constant A)
-    F = G.q_pd_matrix(lin, kp, kd)
+    F = L.q_pd_matrix(lin, kp, kd)
     _same_spectrum(np.linalg.eigvals(F), _char_poly(M, C1, K1, None, a), 1e-7)
 
 
@@ -182,12 +186,12 @@ def test_spring_mass_gamma_bar_against_routh_hurwitz() -> None:
     crit = sorted(float(r) for mnr in minors for r in sp.Poly(mnr, kap).real_roots() if r > 0)
     assert all(float(mnr.subs(kap, crit[0] / 2)) > 0 for mnr in minors)  # stable just below
     kappa_bar = crit[0]
-    tg = G.make_target(system, syn.coords, {"t": 0.0, "theta_a": [0.2]})
-    lin = G.linearize(system, tg.q_d, tg.u_ff)
-    gbar, grid = G.gamma_bar(lin, np.array([[3.0]]), np.array([[0.7]]), np.array([[40.0]]), gamma)
+    tg = TG.make_target(system, syn.coords, {"t": 0.0, "theta_a": [0.2]})
+    lin = L.linearize(system, tg.q_d, tg.u_ff)
+    gbar, grid = L.gamma_bar(lin, np.array([[3.0]]), np.array([[0.7]]), np.array([[40.0]]), gamma)
     assert gbar == pytest.approx(40.0 / kappa_bar, rel=1e-6)
-    F = lambda g: G.closed_loop_matrix(lin, np.array([[3.0]]), np.array([[0.7]]), np.array([[40.0]]), g)  # noqa: E731
-    assert G.spectral_abscissa(F(gbar * 1.01)) < 0 < G.spectral_abscissa(F(gbar * 0.99))
+    F = lambda g: L.closed_loop_matrix(lin, np.array([[3.0]]), np.array([[0.7]]), np.array([[40.0]]), g)  # noqa: E731
+    assert L.spectral_abscissa(F(gbar * 1.01)) < 0 < L.spectral_abscissa(F(gbar * 0.99))
     assert grid.shape[1] == 2 and np.all(np.diff(grid[:, 0]) > 0)
 
 
@@ -230,7 +234,7 @@ def test_theta_hessian_fd_matches_exact_chain_rule_cartesian_forces() -> None:
     for q in rng.uniform(-2.5, 2.5, (12, 3)):
         if np.linalg.cond(syn.coords.h_jacobian(q)) > 1e3:
             continue  # near det J_h = 0 the FD error bound is large; skip such draws (deterministic seed)
-        H_fd, err = G.theta_hessian(system, syn.coords, q, with_error=True)
+        H_fd, err = POT.theta_hessian(system, syn.coords, q, with_error=True)
         He = H_exact(q)
         scale = np.max(np.abs(He))
         assert np.max(np.abs(H_fd - He)) <= 1e-6 * scale
@@ -245,7 +249,7 @@ def test_theta_hessian_fd_matches_exact_chain_rule_spring_mechanism() -> None:
     H_exact = _exact_theta_hessian(system, list(syn.theta_expressions))
     for q in ([0.9, -0.5], [0.4, 0.3], [2.0, -2.5], [-1.0, 0.7]):
         q = np.array(q)
-        H_fd = G.theta_hessian(system, syn.coords, q)
+        H_fd = POT.theta_hessian(system, syn.coords, q)
         He = H_exact(q)
         assert np.max(np.abs(H_fd - He)) <= 1e-6 * np.max(np.abs(He))
 
@@ -253,12 +257,12 @@ def test_theta_hessian_fd_matches_exact_chain_rule_spring_mechanism() -> None:
 def test_stiffness_at_equilibrium_equals_pulled_back_theta_hessian() -> None:
     """At an equilibrium (G = (u_ff, 0)): ∇²U − Σ_j u_ff,j ∇²g_j = J_hᵀ ∇²_θU_θ J_h (two FD routes)."""
     system, syn = load("cartesian_forces")
-    tg = G.make_target(system, syn.coords, {"t": 0.0, "u": [2.0, 15.0]}, q_guess=np.array([0.5, 0.9, 0.6]))
+    tg = TG.make_target(system, syn.coords, {"t": 0.0, "u": [2.0, 15.0]}, q_guess=np.array([0.5, 0.9, 0.6]))
     np.testing.assert_allclose(tg.u_ff, [2.0, 15.0], rtol=1e-8)  # J_h^{-T} A = (I; 0)
-    np.testing.assert_allclose(G.theta_gradient(system, syn.coords, tg.q_d)[2:], 0.0, atol=1e-8)
-    lin = G.linearize(system, tg.q_d, tg.u_ff)
+    np.testing.assert_allclose(POT.theta_gradient(system, syn.coords, tg.q_d)[2:], 0.0, atol=1e-8)
+    lin = L.linearize(system, tg.q_d, tg.u_ff)
     J = syn.coords.h_jacobian(tg.q_d)
-    pulled = J.T @ G.theta_hessian(system, syn.coords, tg.q_d) @ J
+    pulled = J.T @ POT.theta_hessian(system, syn.coords, tg.q_d) @ J
     np.testing.assert_allclose(lin.K_U, pulled, atol=1e-6 * np.max(np.abs(pulled)))
 
 
@@ -300,8 +304,8 @@ def test_auto_kp_rule() -> None:
     np.testing.assert_allclose(rep.gains.K_P, expected * np.eye(1))
     assert rep.kp_margin > 0 and not any("K_P" in v for v in rep.violations)
     # negative α (open-loop convex potential) still gives a positive K_P
-    assert G.auto_kp(-3.0, 1.0, 0.5) == pytest.approx(1.5)
-    assert G.auto_kp(4.0, 1.0, 0.5) == pytest.approx(6.0)
+    assert GS.auto_kp(-3.0, 1.0, 0.5) == pytest.approx(1.5)
+    assert GS.auto_kp(4.0, 1.0, 0.5) == pytest.approx(6.0)
 
 
 def test_condition_22_and_21_violations_are_reported() -> None:
@@ -315,29 +319,29 @@ def test_condition_22_and_21_violations_are_reported() -> None:
 
 
 def test_gain_config_parsing() -> None:
-    spec = G.parse_gains({"k_p": [1.0, 2.0], "k_d": 3.0, "k_i": [[1.0, 0.1], [0.1, 2.0]], "gamma": 2.0,
+    spec = GS.parse_gains({"k_p": [1.0, 2.0], "k_d": 3.0, "k_i": [[1.0, 0.1], [0.1, 2.0]], "gamma": 2.0,
                           "k_p_q": 7.0, "name": "ignored"}, 2)
     np.testing.assert_array_equal(spec.K_P, np.diag([1.0, 2.0]))
     np.testing.assert_array_equal(spec.K_D, 3.0 * np.eye(2))
     np.testing.assert_array_equal(spec.K_I, [[1.0, 0.1], [0.1, 2.0]])
     assert spec.gamma == 2.0 and spec.k_P_q == 7.0 and spec.k_D_q is None
-    assert G.parse_gains({"k_d": 1.0}, 2).K_P is None  # k_p defaults to auto
+    assert GS.parse_gains({"k_d": 1.0}, 2).K_P is None  # k_p defaults to auto
     with pytest.raises(ValueError, match="k_d is required"):
-        G.parse_gains({"k_p": 1.0}, 2)
+        GS.parse_gains({"k_p": 1.0}, 2)
     with pytest.raises(ValueError, match="gamma"):
-        G.parse_gains({"k_d": 1.0, "gamma": 0.0}, 2)
+        GS.parse_gains({"k_d": 1.0, "gamma": 0.0}, 2)
     with pytest.raises(ValueError, match="shape"):
-        G.parse_gains({"k_d": [1.0, 2.0, 3.0]}, 2)
+        GS.parse_gains({"k_d": [1.0, 2.0, 3.0]}, 2)
 
 
 def test_schedule_config_errors() -> None:
     system, syn = load("spring_mass_2dof")
     with pytest.raises(ValueError, match="first step must start at t = 0"):
-        G.build_schedule(system, syn.coords, [{"t": 1.0, "theta_a": [0.1]}])
+        TG.build_schedule(system, syn.coords, [{"t": 1.0, "theta_a": [0.1]}])
     with pytest.raises(ValueError, match="exactly one of"):
-        G.build_schedule(system, syn.coords, [{"t": 0.0, "theta_a": [0.1], "u": [1.0]}])
+        TG.build_schedule(system, syn.coords, [{"t": 0.0, "theta_a": [0.1], "u": [1.0]}])
     with pytest.raises(ValueError, match="list of 2 numbers"):
-        G.build_schedule(system, syn.coords, [{"t": 0.0, "q_d": [0.1]}])
+        TG.build_schedule(system, syn.coords, [{"t": 0.0, "q_d": [0.1]}])
 
 
 def test_sati_certificate_consistent_with_abscissa() -> None:
@@ -349,9 +353,9 @@ def test_sati_certificate_consistent_with_abscissa() -> None:
     gb = rep.gamma_bar[0]
     assert np.isfinite(gb) and rep.gamma_range[0] < gb < rep.gamma_range[1]
     assert (rep.sati_abscissa[0] < 0) == (1.0 > gb)
-    lin = G.linearize(system, rep.schedule.targets[0].q_d, rep.schedule.targets[0].u_ff)
-    F = lambda g: G.closed_loop_matrix(lin, rep.gains.K_P, rep.gains.K_D, rep.gains.K_I, g)  # noqa: E731
-    assert G.spectral_abscissa(F(gb * 1.001)) < 0 <= G.spectral_abscissa(F(gb * 0.999))
+    lin = L.linearize(system, rep.schedule.targets[0].q_d, rep.schedule.targets[0].u_ff)
+    F = lambda g: L.closed_loop_matrix(lin, rep.gains.K_P, rep.gains.K_D, rep.gains.K_I, g)  # noqa: E731
+    assert L.spectral_abscissa(F(gb * 1.001)) < 0 <= L.spectral_abscissa(F(gb * 0.999))
 
 
 def test_soft_rod_targets_round_trip() -> None:
@@ -359,12 +363,12 @@ def test_soft_rod_targets_round_trip() -> None:
     and holding input (two different solves: statics in q, and the (q, u) statics with g(q) = θ_ad)."""
     system, syn = load("pcc_soft")
     u = np.array([0.6, 0.35, 0.1])
-    by_u = G.make_target(system, syn.coords, {"t": 0.0, "u": u.tolist()})
-    by_theta = G.make_target(system, syn.coords, {"t": 0.0, "theta_a": by_u.theta_ad.tolist()})
+    by_u = TG.make_target(system, syn.coords, {"t": 0.0, "u": u.tolist()})
+    by_theta = TG.make_target(system, syn.coords, {"t": 0.0, "theta_a": by_u.theta_ad.tolist()})
     assert np.max(np.abs(by_theta.q_d - by_u.q_d) / np.ptp(system.domain, axis=1)) <= 1e-8
     np.testing.assert_allclose(by_theta.u_ff, u, rtol=1e-7)
     # [∂U_θ/∂θ]_a = u and [∂U_θ/∂θ]_u = 0 at the equilibrium (Property 2 with J_h^{-T} A = (I; 0))
-    Gq = G.theta_gradient(system, syn.coords, by_u.q_d)
+    Gq = POT.theta_gradient(system, syn.coords, by_u.q_d)
     np.testing.assert_allclose(Gq[:3], u, rtol=1e-8)
     np.testing.assert_allclose(Gq[3:], 0.0, atol=1e-8 * np.max(np.abs(u)))
     np.testing.assert_allclose(by_u.theta_ud, syn.coords.h(by_u.q_d)[3:])
@@ -397,19 +401,19 @@ def test_integral_rates_closed_form_bound_and_spectral_abscissa(k1: float) -> No
     system, syn = load("spring_mass_2dof", k1=k1, c1=3.0, c2=2.0)
     _, _, K, _, a, _ = spring_mass_closed_form(system)
     kappa = 1.0 / (a @ np.linalg.solve(K, a))
-    tg = G.make_target(system, syn.coords, {"t": 0.0, "theta_a": [0.2]})
-    lin = G.linearize(system, tg.q_d, tg.u_ff)
+    tg = TG.make_target(system, syn.coords, {"t": 0.0, "theta_a": [0.2]})
+    lin = L.linearize(system, tg.q_d, tg.u_ff)
     k_P, k_D, gamma = 5.0, 2.0, 0.7
     rel = []
     for k_I in (0.1, 0.01):
         KP, KD, KI = k_P * np.eye(1), k_D * np.eye(1), k_I * np.eye(1)
-        rates, kap = G.integral_rates(lin, KP, KI, gamma)
+        rates, kap = L.integral_rates(lin, KP, KI, gamma)
         np.testing.assert_allclose(kap, [kappa], rtol=1e-6)
         np.testing.assert_allclose(rates, [k_I / (gamma * (k_P + kappa))], rtol=1e-6)
-        bound = G.rate_bound(KP, KI, gamma)
+        bound = L.rate_bound(KP, KI, gamma)
         assert bound == pytest.approx(k_I / (gamma * k_P), rel=1e-12)
         assert (rates[0] <= bound) == (kappa >= 0)
-        sa = G.spectral_abscissa(G.closed_loop_matrix(lin, KP, KD, KI, gamma))
+        sa = L.spectral_abscissa(L.closed_loop_matrix(lin, KP, KD, KI, gamma))
         rel.append(abs(sa + rates[0]) / rates[0])
     assert rel[1] < 0.03 and rel[1] < 0.2 * rel[0]  # O(λ τ_mech): ten times slower, ten times closer
 
@@ -426,4 +430,4 @@ def test_gains_report_stores_rates_settling_times_and_windows() -> None:
     assert rep.rate_bound == pytest.approx(0.1 / 5.0)
     short = [n for n in rep.notes if "shorter than the quasi-static time" in n]
     assert len(short) == 1 and short[0].startswith("target 1:")  # 3 s < ln(200)/0.017 s; 997 s > ln(50)/0.017 s
-    assert G.settle_time(1e-4, 1e-3, 0.5) == 0.0 and G.settle_time(1.0, 1e-3, 0.0) == np.inf
+    assert L.settle_time(1e-4, 1e-3, 0.5) == 0.0 and L.settle_time(1.0, 1e-3, 0.0) == np.inf

@@ -92,7 +92,7 @@ def test_pd_plus_lyapunov_function_never_increases_and_matches_its_dissipation()
         integral, _, _ = window_integral(r, diss, i)
         assert abs((V[sel[-1]] - V[sel[0]]) + integral) <= 1e-7 * integral
     # V is the shaped potential of gains.shaped_potential plus the kinetic energy
-    from collocate.control.certificate import shaped_potential
+    from collocate.control.lyapunov import shaped_potential
 
     k = len(r.t) // 3
     tg = report.schedule.targets[r.target_index[k]]

@@ -8,7 +8,7 @@ never depends on whether the model is rigid, symbolic or a soft rod.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol
+from typing import NamedTuple, Protocol, Sequence
 
 import numpy as np
 
@@ -31,6 +31,16 @@ class Target:
         The equilibrium configuration h⁻¹(θ_ad, θ_ud).
     u_ff : (m,) array
         Feedforward ∂U_θ/∂θ_a at (θ_ad, θ_ud), eq. (23): the input holding the equilibrium.
+    kind : {"theta_a", "q_d", "u"}
+        How the step was given (:func:`collocate.control.targets.make_target`).
+    q_requested : (n,) array or None
+        The configuration requested by a ``q_d`` step (the reference of the q-space PD+ (25)); None otherwise.
+    u_requested : (m,) array or None
+        The inputs requested by a ``u`` step; None otherwise.
+    equilibrium_residual : float or None
+        :func:`collocate.theory.equilibria.range_residual` at the requested configuration (``q_d`` steps) or
+        at q_d (others): the relative part of ∇U outside range A, 0 for an exact equilibrium; None when not
+        computed (the certificate computes it then).
     """
 
     t_start: float
@@ -38,6 +48,20 @@ class Target:
     theta_ud: Array
     q_d: Array
     u_ff: Array
+    kind: str = "theta_a"
+    q_requested: Array | None = None
+    u_requested: Array | None = None
+    equilibrium_residual: float | None = None
+
+
+def active_index(starts: Sequence[float] | Array, t: float | Array) -> int | Array:
+    """Index of the step active at time(s) t of a schedule with sorted start times ``starts``.
+
+    The step i with starts[i] ≤ t < starts[i + 1] (a step is active from its own start on); 0 before the
+    first start. A scalar t gives an int, an array of times an int array of the same shape.
+    """
+    idx = np.maximum(0, np.searchsorted(np.asarray(starts, dtype=float), t, side="right") - 1)
+    return int(idx) if np.ndim(idx) == 0 else idx
 
 
 @dataclass(frozen=True)
@@ -46,10 +70,14 @@ class Schedule:
 
     targets: tuple[Target, ...]
 
+    @property
+    def starts(self) -> tuple[float, ...]:
+        """Start time (s) of each target."""
+        return tuple(float(tg.t_start) for tg in self.targets)
+
     def index(self, t: float) -> int:
         """Index of the target active at time t."""
-        starts = [tg.t_start for tg in self.targets]
-        return max(0, int(np.searchsorted(starts, t, side="right")) - 1)
+        return int(active_index(self.starts, t))
 
     def active(self, t: float) -> Target:
         """The target active at time t."""

@@ -208,6 +208,18 @@ def fd_jacobian_with_error(
 # --------------------------------------------------------------------------------------------------
 
 
+def lambda_min(S: Array) -> float:
+    """Smallest eigenvalue of the symmetric part ½(S + Sᵀ) of a square S; +inf for an empty matrix."""
+    S = np.asarray(S, dtype=float)
+    return float(np.linalg.eigvalsh(0.5 * (S + S.T))[0]) if S.size else np.inf
+
+
+def lambda_max(S: Array) -> float:
+    """Largest eigenvalue of the symmetric part ½(S + Sᵀ) of a square S; −inf for an empty matrix."""
+    S = np.asarray(S, dtype=float)
+    return float(np.linalg.eigvalsh(0.5 * (S + S.T))[-1]) if S.size else -np.inf
+
+
 def gauss_legendre_01(k: int) -> tuple[Array, Array]:
     """Gauss–Legendre nodes and weights on [0, 1] (exact for polynomials of degree ≤ 2k − 1).
 
@@ -466,5 +478,7 @@ __all__ = [
     "fd_step_floor",
     "validate_fd_step",
     "gauss_legendre_01",
+    "lambda_max",
+    "lambda_min",
     "sample_box",
 ]

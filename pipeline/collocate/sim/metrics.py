@@ -8,7 +8,7 @@ each window, with e(t) = θ_ad − θ_a(t) and the step d = θ_ad − θ_a(t_i) 
     t ≥ t_end_w − 0.1 (t_end_w − t_i) (units of θ_a, e.g. m of tendon).
 ``tip_error_ss`` / ``tip_error_ss_requested``
     The same mean of ‖p_tip(t) − p_tip(q_d)‖₂ (m), q_d the target's equilibrium, resp. the configuration
-    requested by a ``q_d`` step (:attr:`collocate.control.certificate.ScheduledTarget.q_requested`; NaN for other steps).
+    requested by a ``q_d`` step (:attr:`collocate.control.contract.Target.q_requested`; NaN for other steps).
     The paper's "average norm of the steady-state Cartesian error" is the mean of these over the windows
     (``summary``).
 ``settling_time``

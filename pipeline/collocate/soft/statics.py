@@ -4,22 +4,28 @@ Forward:  r(q) = ∂U/∂q(q) − A(q) u = 0   (K q + ∂U_g/∂q = A(q) u for a
 Inverse:  [∂U/∂q(q) − A(q) u; y(q) − θ_a] = 0 for (q, u) jointly (n + m equations), the equilibrium that
 Corollary 2 associates with the actuation coordinates θ_a (unique under condition (22)).
 
-Both use scipy's MINPACK hybrid method (``scipy.optimize.root(method="hybr")``) with a central
-finite-difference Jacobian, then check the residual themselves; failure raises `StaticsError` with the
+Both use the package's damped Newton solver (:func:`collocate.core.newton.damped_newton`) with a central
+finite-difference Jacobian and ``tol`` on the ∞-norm of the residual; failure raises `StaticsError` with the
 residual reached.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
-from scipy.optimize import root
 
+from collocate.core.newton import NewtonError, damped_newton
 from collocate.core.numeric import fd_jacobian
 from collocate.core.system import ModelError, System
 
 Array = np.ndarray
+
+
+#: Newton steps past the tolerance (kept while they decrease the residual): the rods' small stiffnesses
+#: make |q − q_exact| larger than the force residual, and the analytic checks need q to the round-off floor.
+POLISH_STEPS = 3
 
 
 class StaticsError(ModelError):
@@ -36,13 +42,17 @@ class Equilibrium:
     nfev: int
 
 
-def _solve(fun, x0: Array, tol: float, what: str, step: float) -> tuple[Array, float, int]:  # noqa: ANN001
+def _solve(fun: Callable[[Array], Array], x0: Array, tol: float, what: str, step: float) -> tuple[Array, float, int]:
+    """Damped Newton on fun(x) = 0 to ‖fun‖∞ ≤ tol with a central-difference Jacobian (step ``step``·max(1, |x|)).
+
+    Returns the root, its residual ∞-norm and the number of residual evaluations (not counting the FD ones).
+    """
     jac = lambda x: fd_jacobian(fun, x, step * np.maximum(1.0, np.abs(x)))  # noqa: E731 - central differences
-    sol = root(fun, x0, jac=jac, method="hybr", options={"xtol": 1e-13})
-    res = float(np.max(np.abs(fun(sol.x)))) if sol.x.size else 0.0
-    if not np.all(np.isfinite(sol.x)) or res > tol:
-        raise StaticsError(f"{what}: no convergence (residual {res:.3e} > {tol:.1e}; solver: {sol.message})")
-    return sol.x, res, int(sol.nfev)
+    try:
+        sol = damped_newton(fun, jac, x0, tol=tol, polish=POLISH_STEPS, what=what)
+    except NewtonError as exc:
+        raise StaticsError(f"{what}: no convergence (residual {exc.residual:.3e} > {tol:.1e}; {exc.reason}: {exc})") from exc
+    return sol.x, sol.residual, sol.evaluations
 
 
 def _require(system: System) -> None:

@@ -14,8 +14,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from collocate.control.contract import Gains, Schedule
-from collocate.control.certificate import ScheduledTarget, select_gains
+from collocate.control.certificate import select_gains
+from collocate.control.contract import Gains, Schedule, Target
 from collocate.artifacts.schema import Artifact
 from collocate.core.settings import ConfigError, setting
 from collocate.stages.synthesize import require_verified
@@ -100,7 +100,7 @@ def schedule_and_gains(artifact: Artifact) -> tuple[Schedule, Gains]:
         return None if np.all(np.isnan(r)) else r
 
     targets = tuple(
-        ScheduledTarget(
+        Target(
             t_start=float(d["t_start"][i]),
             theta_ad=np.asarray(d["theta_ad"][i], dtype=float),
             theta_ud=np.asarray(d["theta_ud"][i], dtype=float),

@@ -20,7 +20,7 @@ import numpy as np
 
 from collocate.control.contract import Gains
 from collocate.control.laws import controllers
-from collocate.control.certificate import parse_gains
+from collocate.control.gain_spec import parse_gains
 from collocate.sim.metrics import compute_metrics, crossing_times, json_safe
 from collocate.artifacts.schema import Artifact, dump_config
 from collocate.core.settings import ConfigError, choice, setting
@@ -42,12 +42,7 @@ inapplicable = _gains_inapplicable
 def _baseline_gains(cfg: Mapping[str, Any], m: int, primary: Gains) -> Gains:
     """Gains of a baseline controller from its own config (``k_p: auto`` takes the primary's K_P)."""
     spec = parse_gains(cfg, m)
-    K_P = primary.K_P if spec.K_P is None else spec.K_P
-    lam = lambda K: float(np.linalg.eigvalsh(0.5 * (K + K.T))[0])  # noqa: E731
-    return Gains(
-        K_P=K_P, K_D=spec.K_D, K_I=spec.K_I, gamma=spec.gamma,
-        k_P=lam(K_P) if spec.k_P_q is None else spec.k_P_q, k_D=lam(spec.K_D) if spec.k_D_q is None else spec.k_D_q,
-    )
+    return spec.gains(primary.K_P if spec.K_P is None else spec.K_P)
 
 
 def _runs(config: Mapping[str, Any], m: int, primary: Gains) -> list[tuple[str, Mapping[str, Any], Gains]]:

@@ -1,17 +1,44 @@
-"""The potential and the input matrix of a `System` as plain arrays (Sec. IV: the θ-potential starts here).
+"""The potential of a `System` in q and in the coordinates θ = h(q) (Sec. IV, Property 2), as plain arrays.
 
-Small helpers shared by the gain certificate (:mod:`collocate.control.certificate`) and the control laws
-(:mod:`collocate.control.laws`); moved here from the certificate so that the laws need not import it.
+Notation (paper, Property 2 and Sec. VII): θ = h(q) = (θ_a, θ_u), θ_a = g(q) (m components, n_a = min(n, m)
+of them in θ), U_θ(θ) = U(h⁻¹(θ)) the potential in actuation coordinates, S = (I; 0) and
+
+    G(q) := ∂U_θ/∂θ |_{θ = h(q)} = J_h(q)^{-T} ∇U(q)                       (Property 2)
+    ∇²_θ U_θ |_{θ = h(q)} = (∂G/∂q)(q) · J_h(q)^{-1}                         (chain rule: ∂G/∂q = ∇²_θU_θ J_h)
+
+The Hessian is computed at any q (not only equilibria) by central finite differences of G in q, step
+h_k = ε^{1/3}·(domain width of q_k): error ≈ h²|∂³G|/6 + ε|G|/h, i.e. relative ~1e-10 for smooth models
+(:func:`theta_hessian` can return the estimate of :func:`collocate.core.numeric.fd_jacobian_with_error`).
+Its Schur complement U_au U_uu⁻¹ U_ua − U_aa (:func:`schur_matrix`) is the matrix whose sup of λ_max is the
+α of Corollary 2 (:mod:`collocate.control.certificate`).
+
+Everything here works on any :class:`~collocate.core.system.System` with a potential and any object with the
+coordinate methods of :class:`CoordinatesLike`; nothing branches on the kind of model.
 """
 
 from __future__ import annotations
 
+from typing import Any, Protocol
+
 import numpy as np
 
+from collocate.core.numeric import default_fd_step, domain_scale, fd_jacobian, fd_jacobian_with_error
 from collocate.core.settings import ConfigError
 from collocate.core.system import System
 
 Array = np.ndarray
+
+
+class CoordinatesLike(Protocol):
+    """What gain selection needs of the coordinates (Coordinates or SynthesisView)."""
+
+    def y(self, q: Array) -> Array: ...
+
+    def h(self, q: Array) -> Array: ...
+
+    def h_jacobian(self, q: Array) -> Array: ...
+
+    def h_inverse(self, theta: Array, q_guess: Array | None = None, **kw: Any) -> Array: ...
 
 
 def potential_gradient(system: System, q: Array) -> Array:
@@ -31,3 +58,67 @@ def potential_gradient(system: System, q: Array) -> Array:
 def actuation_matrix(system: System, q: Array) -> Array:
     """A(q), shape (n, m)."""
     return np.asarray(system.actuation_matrix(np.asarray(q, dtype=float)), dtype=float).reshape(system.n, system.m)
+
+
+def n_actuated(system: System) -> int:
+    """n_a = min(n, m): number of actuation coordinates inside θ."""
+    return min(system.n, system.m)
+
+
+def theta_gradient(system: System, coords: CoordinatesLike, q: Array) -> Array:
+    """G(q) = ∂U_θ/∂θ at θ = h(q) = J_h(q)^{-T} ∇U(q), shape (n,) (Property 2)."""
+    q = np.asarray(q, dtype=float)
+    return np.linalg.solve(np.asarray(coords.h_jacobian(q), dtype=float).T, potential_gradient(system, q))
+
+
+def theta_hessian(
+    system: System, coords: CoordinatesLike, q: Array, *, with_error: bool = False
+) -> Array | tuple[Array, Array]:
+    """∇²_θ U_θ at θ = h(q), shape (n, n), at any q.
+
+    H = (∂G/∂q) J_h⁻¹ with G of :func:`theta_gradient` differentiated by central differences (step
+    ε^{1/3} × domain width), then symmetrized (the exact Hessian is symmetric; the skew part is FD error).
+
+    Returns
+    -------
+    H : (n, n) array
+    err : (n, n) array, only with ``with_error``
+        Entrywise error estimate of H (Richardson difference plus round-off bound, mapped through J_h⁻¹).
+    """
+    q = np.asarray(q, dtype=float)
+    step = default_fd_step(domain_scale(system.domain))
+    f = lambda x: theta_gradient(system, coords, x)  # noqa: E731
+    if with_error:
+        DG, err = fd_jacobian_with_error(f, q, step)
+    else:
+        DG, err = fd_jacobian(f, q, step), None
+    Jh = np.asarray(coords.h_jacobian(q), dtype=float)
+    H = np.linalg.solve(Jh.T, DG.T).T  # DG J_h⁻¹
+    H = 0.5 * (H + H.T)
+    if not with_error:
+        return H
+    assert err is not None
+    return H, np.abs(err) @ np.abs(np.linalg.inv(Jh))
+
+
+def potential_hessian(system: System, q: Array) -> Array:
+    """∇²U(q) in q coordinates, shape (n, n), by central differences of ∇U (symmetrized)."""
+    step = default_fd_step(domain_scale(system.domain))
+    H = fd_jacobian(lambda x: potential_gradient(system, x), np.asarray(q, dtype=float), step)
+    return 0.5 * (H + H.T)
+
+
+def input_stiffness(system: System, q: Array, u: Array) -> Array:
+    """∂(A(q) u)/∂q = Σ_j ∂a_j/∂q u_j at fixed u, shape (n, n) (central differences)."""
+    u = np.asarray(u, dtype=float)
+    step = default_fd_step(domain_scale(system.domain))
+    return fd_jacobian(lambda x: actuation_matrix(system, x) @ u, np.asarray(q, dtype=float), step)
+
+
+def schur_matrix(H: Array, n_a: int) -> Array:
+    """U_au U_uu⁻¹ U_ua − U_aa of a θ-Hessian H, shape (n_a, n_a) (−U_aa when fully actuated)."""
+    Haa, Hau, Huu = H[:n_a, :n_a], H[:n_a, n_a:], H[n_a:, n_a:]
+    if Huu.size == 0:
+        return -Haa
+    S = Hau @ np.linalg.solve(Huu, Hau.T) - Haa
+    return 0.5 * (S + S.T)
