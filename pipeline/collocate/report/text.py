@@ -16,6 +16,7 @@ import yaml
 
 from collocate.artifacts.schema import Artifact
 from collocate.core.config_files import check_yaml_text, read_yaml_text
+from collocate.core.numeric import lambda_min
 from collocate.models.registry import build_system
 
 JSON_FORMAT_VERSION = 1
@@ -149,7 +150,7 @@ def _gains_lines(d: Mapping[str, Any]) -> list[str]:
     K_P = np.atleast_2d(d["K_P"])
     lines = [
         f"  α = {_fmt(d['alpha'])} (sup of λ_max(U_au U_uu⁻¹ U_ua − U_aa), {d['alpha_source']}); "
-        f"λ_min(K_P) = {_fmt(float(np.linalg.eigvalsh(0.5 * (K_P + K_P.T))[0]))}"
+        f"λ_min(K_P) = {_fmt(lambda_min(K_P))}"
         f"{' (auto)' if d['kp_auto'] else ''}, margin {_fmt(d['kp_margin'])}",
         f"  (22) min eig U_uu = {_fmt(d['cond22_min_eig'])}; (21) min eig D = {_fmt(d['cond21_min_eig'])}",
     ]

@@ -14,6 +14,7 @@ import numpy as np
 from collocate.artifacts.schema import Artifact
 from collocate.artifacts.schema import dump_config
 from collocate.core.expressions import expression_text
+from collocate.core.numeric import lambda_min
 from collocate.core.system import ModelError, System
 from collocate.models.registry import build_system
 
@@ -51,11 +52,11 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     }
     if system.dynamics is not None:
         dyn = system.dynamics(q_ref, np.zeros(system.n))
-        eig = np.linalg.eigvalsh(0.5 * (dyn.M + dyn.M.T))
-        if not np.all(np.isfinite(dyn.M)) or eig[0] <= 0.0:
+        lam = lambda_min(dyn.M)
+        if not np.all(np.isfinite(dyn.M)) or lam <= 0.0:
             raise ModelError(
                 f"system {system.name!r}: the mass matrix at the reference is not positive definite "
-                f"(smallest eigenvalue {eig[0]:.3g})"
+                f"(smallest eigenvalue {lam:.3g})"
             )
         data["at_reference"]["M"] = dyn.M
         data["at_reference"]["bias"] = dyn.bias
