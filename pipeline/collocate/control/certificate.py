@@ -361,14 +361,21 @@ def select_gains(
 ) -> GainReport:
     """Targets, gains and the certificates of Corollary 2.
 
+    The steps, in the order of Cor. 2: parse the gains and the schedule (each target's equilibrium,
+    :func:`~collocate.control.targets.build_schedule`) → α and (22) over samples and targets
+    (:func:`survey_potential`) → the local sup of α (:func:`refine_alpha`, :func:`check_alpha_and_22`) → (21)
+    (:func:`check_damping`) → K_P ≻ αI, ``auto`` = (α + margin) I (:func:`choose_gains`) → the linearized
+    (23)–(25) and γ̄ (:func:`linearized_stability`) → holding inputs (:func:`holding_inputs`) → the
+    quasi-static integral rates of (24) and the rate bound (:func:`integral_rate_report`) → the report.
+
     Parameters
     ----------
     system : System
         With dynamics (M, D, ∇U).
     coords : Coordinates or SynthesisView
-    schedule_cfg : list of steps (see :func:`build_schedule`) or a ready Schedule
+    schedule_cfg : list of steps (see :func:`~collocate.control.targets.build_schedule`) or a ready Schedule
     gains_cfg : mapping
-        Keys of :func:`parse_gains` (``k_p``, ``k_d``, ``k_i``, ``gamma``, ``k_p_q``, ``k_d_q``, ``auto_margin``).
+        Keys of :func:`~collocate.control.gain_spec.parse_gains` (``k_p``, ``k_d``, ``k_i``, ``gamma``, ``k_p_q``, ``k_d_q``, ``auto_margin``).
     samples : int
         Number N of Latin-hypercube samples of ``system.domain`` for (21), (22) and α.
     seed : int

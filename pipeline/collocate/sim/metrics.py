@@ -187,7 +187,7 @@ def target_tips(schedule: Schedule, system: System | None) -> dict[str, Array] |
         return None
     tip = lambda q: np.asarray(tip_pose(np.asarray(q, dtype=float)), dtype=float)[:3, 3]  # noqa: E731
     eq = np.stack([tip(tg.q_d) for tg in schedule.targets])
-    req = np.stack([tip(tg.q_requested) if getattr(tg, "q_requested", None) is not None else np.full(3, np.nan)
+    req = np.stack([tip(tg.q_requested) if tg.q_requested is not None else np.full(3, np.nan)
                     for tg in schedule.targets])
     return {"equilibrium": eq, "requested": req}
 
@@ -263,7 +263,7 @@ def compute_metrics(result: Any, schedule: Schedule, system: System | None = Non
         ref = req = None
         if tip_pose is not None and result.tip is not None:
             ref = np.asarray(tip_pose(np.asarray(tg.q_d, dtype=float)), dtype=float)[:3, 3]
-            q_req = getattr(tg, "q_requested", None)
+            q_req = tg.q_requested
             if q_req is not None:
                 req = np.asarray(tip_pose(np.asarray(q_req, dtype=float)), dtype=float)[:3, 3]
         w = window_metrics(result.t[sel], result.theta_a[sel], tg.theta_ad, result.u[sel],
