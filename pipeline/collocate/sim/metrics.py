@@ -8,7 +8,7 @@ each window, with e(t) = θ_ad − θ_a(t) and the step d = θ_ad − θ_a(t_i) 
     t ≥ t_end_w − 0.1 (t_end_w − t_i) (units of θ_a, e.g. m of tendon).
 ``tip_error_ss`` / ``tip_error_ss_requested``
     The same mean of ‖p_tip(t) − p_tip(q_d)‖₂ (m), q_d the target's equilibrium, resp. the configuration
-    requested by a ``q_d`` step (:attr:`collocate.control.certificate.ScheduledTarget.q_requested`; NaN for other steps).
+    requested by a ``q_d`` step (:attr:`collocate.control.contract.Target.q_requested`; NaN for other steps).
     The paper's "average norm of the steady-state Cartesian error" is the mean of these over the windows
     (``summary``).
 ``settling_time``
@@ -187,7 +187,7 @@ def target_tips(schedule: Schedule, system: System | None) -> dict[str, Array] |
         return None
     tip = lambda q: np.asarray(tip_pose(np.asarray(q, dtype=float)), dtype=float)[:3, 3]  # noqa: E731
     eq = np.stack([tip(tg.q_d) for tg in schedule.targets])
-    req = np.stack([tip(tg.q_requested) if getattr(tg, "q_requested", None) is not None else np.full(3, np.nan)
+    req = np.stack([tip(tg.q_requested) if tg.q_requested is not None else np.full(3, np.nan)
                     for tg in schedule.targets])
     return {"equilibrium": eq, "requested": req}
 
@@ -263,7 +263,7 @@ def compute_metrics(result: Any, schedule: Schedule, system: System | None = Non
         ref = req = None
         if tip_pose is not None and result.tip is not None:
             ref = np.asarray(tip_pose(np.asarray(tg.q_d, dtype=float)), dtype=float)[:3, 3]
-            q_req = getattr(tg, "q_requested", None)
+            q_req = tg.q_requested
             if q_req is not None:
                 req = np.asarray(tip_pose(np.asarray(q_req, dtype=float)), dtype=float)[:3, 3]
         w = window_metrics(result.t[sel], result.theta_a[sel], tg.theta_ad, result.u[sel],
