@@ -10,6 +10,15 @@ rtol 1e-4): median wall time over repeats, steps, nfev, njev, nlu, FD-Jacobian e
 num_jac over the first 0.2 s (scipy's does not finish the 6-s run in 150 s); the steady-state tip error per window next to the paper's figures (5.8e-5 m for the P-satI-D,
 1.2e-2 m for the PD+ in q); the P-satI-D holding the first target for 30 s (its slow integral mode); and the
 top of a cProfile of one run.
+
+Why the simulator's default Jacobian is the hand forward differences (``jacobian: fd``,
+:class:`collocate.sim.closed_loop.ClosedLoop`) rather than scipy's ``num_jac`` (``jacobian: scipy``,
+≈ N evaluations plus retries when it refines steps): both scipy solvers reuse a Jacobian across steps and
+recompute it only when Newton's iteration converges slowly, so ``njev`` ≪ ``steps``. Measured on the
+Section VII soft arm (N = 38): over the first 0.2 s the hand FD needs 14 Jacobians (546 evaluations) and
+374 steps, scipy's num_jac 116 Jacobians and 665 steps (4× the wall time), and with num_jac the 6-s run did
+not finish in 150 s (Newton failures make it recompute ever more often), against 1.5 s with the hand FD
+(70 Jacobians, 2476 steps). The hand FD's Jacobian evaluations are ~30 % of all dynamics calls there.
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import BDF
 
-from collocate.sim import simulation
+from collocate.sim import simulation, solver
 from collocate.control.laws import controllers
 from collocate.theory.coordinates import synthesize
 from collocate.control.certificate import select_gains
@@ -74,13 +74,13 @@ def test_a_failed_segment_is_redone_with_radau_and_reported(monkeypatch: pytest.
     mass, k_d, t_step = 1e-3, 1.0, 0.5
     system, syn, rep = stiff(mass, k_d, t_step)
     ctrl = controllers()["pd_plus"]({}, system, rep.schedule, rep.gains)
-    monkeypatch.setitem(simulation._SOLVERS, "BDF", _FailingBDF)
+    monkeypatch.setitem(solver.SOLVERS, "BDF", _FailingBDF)
     args = (system, ctrl, rep.schedule, "closed_form", syn.y, system.reference, np.zeros(1), 1.5)
     r = simulate(*args, {"method": "BDF", "rtol": 1e-9, "atol": 1e-11}, progress=False)
     assert r.status == "success"
     np.testing.assert_array_equal(r.fallback_times, [t_step])
     assert "forced failure" in r.message and "retried with Radau" in r.message and "0.5–1.5 s" in r.message
-    np.testing.assert_array_equal(r.t, simulation._output_grid(1.5, 0.01))  # the grid, no duplicates
+    np.testing.assert_array_equal(r.t, solver.output_grid(1.5, 0.01))  # the grid, no duplicates
     assert r.q[-1, 0] == pytest.approx(exact(mass, k_d, t_step, 1.5), rel=1e-6)
     failed = simulate(*args, {"method": "BDF", "fallback": None}, progress=False)
     assert failed.status == "failed" and "forced failure" in failed.message and t_step < failed.t_reached < 1.5

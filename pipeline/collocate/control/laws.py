@@ -178,6 +178,14 @@ class PDPlus(_Scheduled):
         u = self.u_ff[i] + self.K_P @ (self.theta_ad[i] - meas.theta_a) - self.K_D @ meas.theta_a_dot
         return self.limits.apply(u), _EMPTY
 
+    def lyapunov(self, meas: Measurement, z: Array, energy: float) -> float:
+        """V = H − u_ffᵀ(θ_a − θ_ad) + ½ θ̃_aᵀK_P θ̃_a (J), θ̃_a = θ_ad − θ_a, with the active target's θ_ad
+        and u_ff: V̇ = −q̇ᵀDq̇ − θ̇_aᵀK_Dθ̇_a ≤ 0 between target steps (Cor. 2; the potential part is
+        :func:`collocate.control.certificate.shaped_potential`); it jumps at target steps."""
+        i = self._i(meas.t)
+        e = self.theta_ad[i] - meas.theta_a
+        return float(energy + self.u_ff[i] @ e + 0.5 * e @ self.K_P @ e)
+
 
 @dataclass(frozen=True)
 class PSatID(_Scheduled):

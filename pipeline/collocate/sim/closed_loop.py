@@ -1,0 +1,186 @@
+"""The closed-loop right-hand side: state layout, one dynamics call, one controller call.
+
+The state is x = (q, q̇, z[, y_o]): configuration, velocity, the controller's integral state z
+(``controller.n_z`` components, e.g. z = ∫ tanh(θ̃_a) of the P-satI-D (24)) and, in the ``online``
+θ_a mode, the actuation coordinates integrated along the motion, ẏ_o = Aᵀ(q) q̇ (as the paper does:
+"y has been computed through numerical integration"), so
+
+    q̇ = q̇,   q̈ = M⁻¹(A u − bias),   ż = controller's ż,   ẏ_o = Aᵀ q̇,   u = controller(meas, z).
+
+Each evaluation makes exactly one ``System.dynamics(q, q̇)`` call (M, bias, A and, for thread-like
+actuators, y) and one controller call.
+
+Jacobian (``jacobian: fd`` of the solver settings): forward differences of the right-hand side, N + 1
+evaluations for N state components, with the exact [0 I 0 0] block of q̇; the (q̇, q̈, ż, ẏ_o) rows come
+from the differences. Step h_j = √ε · max(|x_j|, 1). The measurements behind choosing it over scipy's
+``num_jac`` are in ``benchmarks/bench_closed_loop.py``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, NamedTuple
+
+import numpy as np
+
+from collocate.control.contract import Controller, Measurement
+from collocate.core.system import Dynamics
+
+Array = np.ndarray
+_SQRT_EPS = float(np.sqrt(np.finfo(float).eps))
+
+
+class Stop(Exception):
+    """Raised inside the right-hand side to abort the run (status, message)."""
+
+    def __init__(self, status: str, message: str) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+@dataclass(frozen=True)
+class ThetaA:
+    """How the controller's θ_a is read at a state: the online states, the model's ``Dynamics.y``, or y_fn.
+
+    Attributes
+    ----------
+    m : int
+        Number of actuation coordinates read (the first m of y).
+    source : {"y_fn", "dynamics", "online", "none"}
+        "online": the states x[i_o:]; "dynamics": ``Dynamics.y`` of the same dynamics call; "y_fn":
+        ``y_fn(q)``; "none": no θ_a (an empty vector, for inputs given as a function of (t, q, q̇)).
+    y_fn : callable (n,) -> (≥ m,) or None
+    model_y : bool
+        The online states start at the model's ``Dynamics.y`` (else at y_fn(q0)).
+    """
+
+    m: int
+    source: str
+    y_fn: Callable[[Array], Array] | None = None
+    model_y: bool = False
+
+    def initial(self, q0: Array, dyn0: Dynamics) -> Array:
+        """Initial online states y_o(0) (m,), empty unless the source is "online"."""
+        if self.source != "online":
+            return np.zeros(0)
+        return np.asarray(dyn0.y, dtype=float).reshape(-1)[: self.m] if self.model_y else self.of_q(q0)
+
+    def of_q(self, q: Array) -> Array:
+        """y_fn(q)[:m]."""
+        assert self.y_fn is not None
+        return np.asarray(self.y_fn(q), dtype=float).reshape(-1)[: self.m]
+
+    def read(self, q: Array, dyn: Dynamics, online: Array) -> Array:
+        """θ_a (m,) at q from this evaluation's dynamics or the online states ``online``."""
+        if self.source == "online":
+            return online
+        if self.source == "dynamics" and dyn.y is not None:
+            return np.asarray(dyn.y, dtype=float).reshape(-1)[: self.m]
+        if self.source == "none":
+            return np.zeros(0)
+        return self.of_q(q)
+
+
+class Evaluation(NamedTuple):
+    """Everything one right-hand-side evaluation computed at (t, x).
+
+    Attributes
+    ----------
+    xdot : (N,) array
+    u : (m,) array
+    theta_a : (m,) array
+    A : (n, m) array
+    M : (n, n) array
+    meas : Measurement
+        What the controller saw.
+    """
+
+    xdot: Array
+    u: Array
+    theta_a: Array
+    A: Array
+    M: Array
+    meas: Measurement
+
+
+class ClosedLoop:
+    """ẋ = f(t, x) of the closed loop M q̈ + bias = A u, u = controller(meas, z) (module docstring).
+
+    Parameters
+    ----------
+    dynamics : callable (q, q̇) -> Dynamics
+    controller : Controller
+    n, m : int
+        Coordinates and inputs.
+    theta_a : ThetaA
+        How θ_a is read; with source "online" the state carries m extra components ẏ_o = Aᵀq̇.
+
+    Attributes
+    ----------
+    calls : int
+        Right-hand-side (= dynamics) evaluations so far.
+    jac_fev : int
+        Of those, the ones spent inside :meth:`jacobian`.
+    """
+
+    def __init__(self, dynamics: Callable[[Array, Array], Dynamics], controller: Controller, n: int, m: int,
+                 theta_a: ThetaA) -> None:
+        self.dynamics, self.controller, self.n, self.m, self.theta_a = dynamics, controller, n, m, theta_a
+        self.n_z = int(getattr(controller, "n_z", 0))
+        self.online = theta_a.source == "online"
+        self.i_z, self.i_o = 2 * n, 2 * n + self.n_z
+        self.size = self.i_o + (m if self.online else 0)
+        self.calls = 0
+        self.jac_fev = 0
+
+    def z(self, x: Array) -> Array:
+        """The controller's integral state in x (or in the rows of a (k, N) array)."""
+        return x[..., self.i_z:self.i_o]
+
+    def evaluate(self, t: float, x: Array, t_cap: float = np.inf) -> Evaluation:
+        """(ẋ, u, θ_a, A, M, measurement) at (t, x); the controller sees t clamped below ``t_cap`` (the current
+        segment's end: its left limit there). Raises :class:`Stop` on non-finite values or a singular M."""
+        self.calls += 1
+        n, m = self.n, self.m
+        q, qd, z = x[:n], x[n:2 * n], x[self.i_z:self.i_o]
+        dyn = self.dynamics(q, qd)
+        A = np.asarray(dyn.A, dtype=float).reshape(n, m)
+        theta = self.theta_a.read(q, dyn, x[self.i_o:])
+        thd = A.T @ qd
+        tc = t if t < t_cap else np.nextafter(t_cap, -np.inf)
+        meas = Measurement(tc, q, qd, theta, thd, A)
+        u, zd = self.controller(meas, z)
+        u = np.asarray(u, dtype=float).reshape(m)
+        rhs = A @ u - np.asarray(dyn.bias, dtype=float)
+        if not (np.all(np.isfinite(rhs)) and np.all(np.isfinite(dyn.M)) and np.all(np.isfinite(zd))):
+            raise Stop("nan", f"non-finite dynamics, input or integral rate at t = {t:.6g}")
+        try:
+            qdd = np.linalg.solve(dyn.M, rhs)
+        except np.linalg.LinAlgError as exc:
+            raise Stop("failed", f"singular mass matrix at t = {t:.6g}: {exc}") from None
+        parts = [qd, qdd, np.asarray(zd, dtype=float).reshape(self.n_z)]
+        if self.online:
+            parts.append(thd)
+        return Evaluation(np.concatenate(parts), u, theta, A, np.asarray(dyn.M, dtype=float), meas)
+
+    def rhs(self, t: float, x: Array, t_cap: float = np.inf) -> Array:
+        """ẋ at (t, x)."""
+        return self.evaluate(t, x, t_cap).xdot
+
+    def jacobian(self, t: float, x: Array, t_cap: float = np.inf) -> Array:
+        """∂ẋ/∂x (N, N) by forward differences, with the exact [0 I 0 0] rows of q̇."""
+        N, n = self.size, self.n
+        f0 = self.rhs(t, x, t_cap)
+        J = np.empty((N, N))
+        for j in range(N):
+            h = _SQRT_EPS * max(abs(x[j]), 1.0)
+            xp = x.copy()
+            xp[j] += h
+            J[:, j] = (self.rhs(t, xp, t_cap) - f0) / (xp[j] - x[j])
+        J[:n, :] = 0.0  # d q / dt = q̇: exact block
+        J[:n, n:2 * n] = np.eye(n)
+        self.jac_fev += N + 1
+        return J
+
+
+__all__ = ["ClosedLoop", "Evaluation", "Stop", "ThetaA"]
