@@ -47,7 +47,7 @@ def with_backbone(system: Any) -> Any:
         T[:3, 3] = backbone(q)[-1]
         return T
 
-    return dataclasses.replace(system, extras={"backbone": backbone, "tip_pose": tip_pose})
+    return dataclasses.replace(system, extras={"backbone": backbone}, tip_pose=tip_pose)
 
 
 def digests(paths: list[Path]) -> dict[str, str]:
@@ -63,7 +63,7 @@ def test_plot_runs_writes_png_and_pdf_and_skips_fig8_without_backbone(tmp_path: 
     assert names == sorted(f"{s}.{e}" for s in ("fig6_inputs", "fig7_coordinates_PD_", "fig7_coordinates_P-satI-D",
                                                   "energy") for e in ("png", "pdf"))
     assert len(out["notes"]) == 3 and all("backbone" in n for n in out["notes"][:2])
-    assert out["notes"][2] == "tip_error skipped: system 'double_well' has no extras['tip_pose']"
+    assert out["notes"][2] == "tip_error skipped: system 'double_well' has no tip_pose"
     for p in out["files"]:
         data = p.read_bytes()
         assert len(data) > 5000

@@ -22,7 +22,7 @@ def pose(q: np.ndarray) -> np.ndarray:
     return T
 
 
-SYSTEM = SimpleNamespace(name="toy", extras={"tip_pose": pose})
+SYSTEM = SimpleNamespace(name="toy", extras={}, tip_pose=pose)
 # window 0: equilibrium tip at 0, requested at (10, 0, 0); window 1 the same
 SCHEDULE = Schedule((SimpleNamespace(t_start=0.0, q_d=np.zeros(3), q_requested=np.array([10.0, 0, 0])),
                      SimpleNamespace(t_start=1.0, q_d=np.zeros(3), q_requested=np.array([10.0, 0, 0]))))
@@ -43,7 +43,7 @@ def test_tip_errors_against_both_references() -> None:
     e = tip_errors(A, SCHEDULE, SYSTEM)
     np.testing.assert_allclose(e["equilibrium"], np.abs(A.tip[:, 0]))
     np.testing.assert_allclose(e["requested"], 10.0 - A.tip[:, 0])
-    assert tip_errors(A, SCHEDULE, SimpleNamespace(name="x", extras={})) is None
+    assert tip_errors(A, SCHEDULE, SimpleNamespace(name="x", extras={}, tip_pose=None)) is None
 
 
 def test_crossing_time_is_the_last_time_the_error_falls_below_the_baselines() -> None:
@@ -72,4 +72,4 @@ def test_tip_error_figure_has_both_references_of_every_run_on_a_log_axis() -> No
     assert {ln.get_linestyle() for ln in lines} == {"-", "--"}
     steps = [ln for ln in ax.get_lines() if ln.get_linestyle() == ":"]
     assert [float(ln.get_xdata()[0]) for ln in steps] == [1.0]  # the target step is marked
-    assert figure_tip_error([("a", A)], SCHEDULE, SimpleNamespace(name="x", extras={})) is None
+    assert figure_tip_error([("a", A)], SCHEDULE, SimpleNamespace(name="x", extras={}, tip_pose=None)) is None

@@ -229,7 +229,7 @@ def test_leaving_the_models_validity_stops_the_run() -> None:
     system, syn, report, ctrl = setup(SPRING["name"], [{"t": 0.0, "q_d": [0.9, -0.5]}], SPRING["gains_cfg"],
                                       "p_sati_d", SPRING["domain"])
     limit = 0.85  # q1 rises from π/4 ≈ 0.785 to 0.9
-    guarded = dataclasses.replace(system, extras={"valid": lambda q: bool(q[0] < limit)})
+    guarded = dataclasses.replace(system, valid_state=lambda q: bool(q[0] < limit))
     r = simulate(guarded, ctrl, report.schedule, "closed_form", syn.y, system.reference, np.zeros(2), 2.0,
                  {"rtol": 1e-8, "atol": 1e-10}, progress=False)
     assert r.status == "invalid" and "validity" in r.message

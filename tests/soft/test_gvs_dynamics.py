@@ -96,7 +96,7 @@ def test_integrator_stops_on_nan_and_on_an_invalid_state():
     s = _oscillator()
     tr = integrate(s, lambda t, q, qd: np.array([np.nan if t > 0.5 else 0.0]), [1.0], [0.0], (0, 2))
     assert tr.status == "nan" and tr.t[-1] < 2.0
-    guarded = replace(s, extras={"valid": lambda q: bool(q[0] > 0.0)})  # cos(2t) > 0 until π/4
+    guarded = replace(s, valid_state=lambda q: bool(q[0] > 0.0))  # cos(2t) > 0 until π/4
     tr = integrate(guarded, lambda t, q, qd: np.zeros(1), [1.0], [0.0], (0, 2))
     assert tr.status == "invalid" and 0.3 < tr.t[-1] < np.pi / 4
 

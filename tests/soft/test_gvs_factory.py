@@ -23,10 +23,10 @@ def test_shipped_systems_build(name):
     assert dyn.M.shape == (s.n, s.n) and dyn.A.shape == (s.n, s.m) and dyn.y.shape == (s.m,)
     np.testing.assert_allclose(s.actuation_coordinates(s.reference), 0.0, atol=1e-15)  # y(q*) = 0
     assert np.linalg.eigvalsh(s.dynamics(s.reference, np.zeros(s.n)).M).min() > 0
-    assert s.extras["tip_pose"](q).shape == (4, 4)
+    assert s.tip_pose(q).shape == (4, 4) and "tip_pose" not in s.extras  # a field of the contract
     bb = s.extras["backbone"](q)
     assert bb.shape[1] == 3
-    np.testing.assert_allclose(bb[-1], s.extras["tip_pose"](q)[:3, 3], atol=1e-14)
+    np.testing.assert_allclose(bb[-1], s.tip_pose(q)[:3, 3], atol=1e-14)
 
 
 def test_soft_arm_reads_phi_u_literally_and_keeps_the_bending_first_variant():
@@ -65,7 +65,7 @@ def test_base_pose_and_gravity_are_configurable():
     cfg = rod_cfg({"bend_z": 0})
     cfg["base"] = {"position": [1.0, 2.0, 3.0], "rpy_deg": [0.0, 0.0, 90.0]}
     s = build_system(cfg)
-    np.testing.assert_allclose(s.extras["tip_pose"](np.zeros(1))[:3, 3], [1.0, 2.4, 3.0], atol=1e-15)
+    np.testing.assert_allclose(s.tip_pose(np.zeros(1))[:3, 3], [1.0, 2.4, 3.0], atol=1e-15)
 
 
 def test_piecewise_and_expression_bases():

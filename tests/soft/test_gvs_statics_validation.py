@@ -50,7 +50,7 @@ def test_straight_tendon_gives_section_balance(angle):
     np.testing.assert_allclose(xi[:, 3], 1.0 - T / EA, rtol=0, atol=1e-13)
     np.testing.assert_allclose(xi[:, 4:], 0.0, atol=1e-13)
     # positive tension bends the rod towards its tendon and shortens it (y = L* − L > 0)
-    tip = s.extras["tip_pose"](eq.q)[:3, 3]
+    tip = s.tip_pose(eq.q)[:3, 3]
     assert tip @ dvec > 0.99 * np.linalg.norm(tip[1:]) * d
     assert s.actuation_coordinates(eq.q)[0] > 0
 
@@ -62,14 +62,14 @@ def test_chamber_pressure_bends_away_and_elongates():
     xi = s.extras["rod"]().strain.xi(np.array([0.2]), eq.q)[0]
     np.testing.assert_allclose(xi[2], -P * a * d / EI, rtol=1e-10)  # Σ(ξ − ξ*) = +P a Φ_a
     np.testing.assert_allclose(xi[3], 1 + P * a / EA, rtol=1e-12)
-    assert s.extras["tip_pose"](eq.q)[1, 3] < 0  # away from the chamber at +y
+    assert s.tip_pose(eq.q)[1, 3] < 0  # away from the chamber at +y
     assert s.actuation_coordinates(eq.q)[0] > 0  # volume grows
 
 
 def _tip_deflection(order: int, gauss: int, radius, g: float) -> float:
     s = build_system(rod_cfg({"bend_y": order}, gravity=(0.0, 0.0, -g), gauss=gauss, radius=radius))
     eq = equilibrium(s, np.zeros(0), tol=1e-15)
-    return -float(s.extras["tip_pose"](eq.q)[2, 3])
+    return -float(s.tip_pose(eq.q)[2, 3])
 
 
 def test_cantilever_uniform_matches_euler_bernoulli():

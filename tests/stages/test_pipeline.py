@@ -193,7 +193,7 @@ def test_gains_report_how_far_the_printed_q_d_are_from_equilibria(tmp_path, conf
     res = runner.execute(config(f"system={system}", "gains.samples=8", "gains.refine=0"), "gains", tmp_path)
     art = res[-1].artifact
     d = art.data
-    tip = collocate.open_artifact(res[2].path).system.extras["tip_pose"]
+    tip = collocate.open_artifact(res[2].path).system.tip_pose
     expected = [np.linalg.norm(tip(d["q_requested"][i])[:3, 3] - tip(d["q_d"][i])[:3, 3]) for i in range(3)]
     np.testing.assert_allclose(d["tip_distance"], expected, rtol=1e-12)
     assert np.all(d["tip_distance"] > 1e-3) and np.all(d["equilibrium_residual"] > 1e-3)

@@ -69,7 +69,7 @@ def test_variant_composes_builds_and_changes_only_its_factor(name: str, config) 
     if name == "phi_u_bending_first":
         assert system.coordinates[8] == "s0_bend_y_P0"
     if name == "hanging":
-        np.testing.assert_allclose(system.extras["tip_pose"](system.reference)[:3, 3], [0.0, 0.0, -0.4], atol=1e-12)
+        np.testing.assert_allclose(system.tip_pose(system.reference)[:3, 3], [0.0, 0.0, -0.4], atol=1e-12)
     if name == "windows_30s":
         assert [t["t"] for t in cfg["system"]["experiment"]["targets"]] == [0.0, 30.0, 60.0]
         assert [t["q_d"] for t in cfg["system"]["experiment"]["targets"]] == [

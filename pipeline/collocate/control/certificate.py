@@ -664,8 +664,8 @@ def input_kinds(system: System) -> tuple[tuple[str, ...], tuple[str, ...]]:
 
 
 def tip_distance(system: System, q_a: Array | None, q_b: Array) -> float:
-    """‖p_tip(q_a) − p_tip(q_b)‖₂ (m) when the model has ``extras["tip_pose"]`` and q_a is given, else NaN."""
-    tip = system.extras.get("tip_pose") if system.extras else None
+    """‖p_tip(q_a) − p_tip(q_b)‖₂ (m) when the model has a ``tip_pose`` and q_a is given, else NaN."""
+    tip = system.tip_pose
     if tip is None or q_a is None:
         return float("nan")
     pa = np.asarray(tip(np.asarray(q_a, dtype=float)), dtype=float)[:3, 3]

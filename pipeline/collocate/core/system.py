@@ -111,12 +111,18 @@ class System:
     symbolic : SymbolicModel or None
         Closed forms, for the symbolic paths of check and synthesis.
     extras : mapping of str to callable
-        Optional model-specific outputs (e.g. ``"tip_pose"``: q -> (4, 4), ``"backbone"``:
-        q -> (k, 3)) used by plotting; never needed by controllers or the simulator.
+        Optional model-specific outputs (e.g. ``"backbone"``: q -> (k, 3), ``"rod"``) used by plotting and
+        tests; never needed by controllers, the simulator or the metrics.
     input_bounds : (m, 2) array or None
         Physical limits [u_min, u_max] of each input (units of u, ±inf for no limit), e.g. [0, inf) for
         a tendon, which can only pull; None: every input unbounded. Controllers intersect them with their
-        own ``u_min``/``u_max`` (see :func:`collocate.control.laws.input_limits`).
+        own ``u_min``/``u_max`` (see :func:`collocate.control.laws.shared.input_limits`).
+    tip_pose : callable q -> (4, 4) array, or None
+        Pose of the end effector (homogeneous transform, m) at q, e.g. the tip of a soft rod; read for the
+        simulated tip trajectory, the tip errors and Fig. 8. None: the model has no tip.
+    valid_state : callable q -> bool, or None
+        False where q leaves the model's validity (e.g. a strain map's singular set): the simulator refuses
+        such a q0 and stops a run that reaches one (status ``"invalid"``). None: every q is valid.
     """
 
     name: str
@@ -134,6 +140,8 @@ class System:
     symbolic: SymbolicModel | None = None
     extras: Mapping[str, Callable[..., Any]] = field(default_factory=dict)
     input_bounds: Array | None = None
+    tip_pose: Callable[[Array], Array] | None = None
+    valid_state: Callable[[Array], bool] | None = None
 
     @property
     def n(self) -> int:

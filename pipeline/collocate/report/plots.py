@@ -13,10 +13,10 @@ File names written by :func:`plot_runs` in ``out_dir`` (each as ``.png`` and ``.
   window's first ``window_length`` seconds (Fig. 7, the paper uses 1-s sub-intervals after each step);
 - ``fig8_frames_<label>``: per run, 3-D backbone frames per window, initial and final frame highlighted, the
   target tip as a star (Fig. 8; only for systems with ``extras["backbone"]``, else skipped with a note);
-- ``energy``: H(t) of every run and, for PD+ (23) runs, the Lyapunov function V(t);
+- ``energy``: H(t) of every run and, for runs whose controller has a Lyapunov function (PD+ (23)), V(t);
 - ``tip_error``: the Cartesian tip error of every run on a log axis against both references (the equilibrium
-  with θ_ad solid, the requested q_d dashed), target steps marked (only for systems with
-  ``extras["tip_pose"]``, else skipped with a note).
+  with θ_ad solid, the requested q_d dashed), target steps marked (only for systems with a
+  ``tip_pose``, else skipped with a note).
 
 ``<label>`` is the run label with characters other than letters, digits, ``-`` and ``_`` replaced by ``_``.
 """
@@ -179,7 +179,7 @@ def figure_frames(result: Any, schedule: Schedule, system: System, label: str = 
     backbone = extras.get("backbone")
     if backbone is None:
         return None
-    tip_pose = extras.get("tip_pose")
+    tip_pose = system.tip_pose
     with _style():
         wins = list(_windows(schedule, float(result.t[-1]), window_length))
         T = max(1, len(wins))
@@ -350,7 +350,7 @@ def plot_runs(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: Syste
     files += save_figure(figure_energy(runs), out / "energy")
     tip = figure_tip_error(runs, schedule, system)
     if tip is None:
-        notes.append(f"tip_error skipped: system {system.name!r} has no extras['tip_pose']")
+        notes.append(f"tip_error skipped: system {system.name!r} has no tip_pose")
     else:
         files += save_figure(tip, out / "tip_error")
     return {"files": files, "notes": notes}

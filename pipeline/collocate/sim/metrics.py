@@ -181,8 +181,8 @@ TIP_REFERENCES: tuple[str, ...] = ("equilibrium", "requested")
 
 def target_tips(schedule: Schedule, system: System | None) -> dict[str, Array] | None:
     """Tip positions (T, 3) (m) of each target's equilibrium q_d and requested q_d (NaN rows where a step
-    requested no configuration); None without ``system.extras["tip_pose"]``."""
-    tip_pose = None if system is None or not system.extras else system.extras.get("tip_pose")
+    requested no configuration); None without ``system.tip_pose``."""
+    tip_pose = None if system is None else system.tip_pose
     if tip_pose is None:
         return None
     tip = lambda q: np.asarray(tip_pose(np.asarray(q, dtype=float)), dtype=float)[:3, 3]  # noqa: E731
@@ -239,7 +239,7 @@ def compute_metrics(result: Any, schedule: Schedule, system: System | None = Non
     schedule : Schedule
         The one simulated (targets' q_d, q_requested for the tip references).
     system : System or None
-        For ``extras["tip_pose"]`` at the targets (tip errors NaN without it).
+        For ``tip_pose`` at the targets (tip errors NaN without it).
 
     Returns
     -------
@@ -253,7 +253,7 @@ def compute_metrics(result: Any, schedule: Schedule, system: System | None = Non
         (:func:`saturation_metrics`, when the run records it). Windows the run
         never reached are left out (a partial run has fewer).
     """
-    tip_pose = None if system is None or not system.extras else system.extras.get("tip_pose")
+    tip_pose = None if system is None else system.tip_pose
     out: dict[str, Any] = {"controller": result.controller, "status": result.status, "theta_a_mode": result.theta_a_mode}
     wins: list[dict[str, float]] = []
     for i, tg in enumerate(schedule.targets):

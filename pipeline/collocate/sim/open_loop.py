@@ -32,7 +32,7 @@ class Trajectory:
         Configuration and velocity at ``t``.
     status : str
         ``"success"`` (reached t_end), ``"nan"`` (non-finite state, dynamics or input: stopped at the last
-        finite step), ``"invalid"`` (``System.extras["valid"]`` rejected the state) or ``"failed"``.
+        finite step), ``"invalid"`` (``System.valid_state`` rejected the state) or ``"failed"``.
     message : str
     steps, nfev, njev, nlu : int
         Accepted steps, right-hand-side evaluations by the solver, Jacobian evaluations, LU decompositions.

@@ -170,8 +170,8 @@ def _result(system: System, controller: Controller, schedule: Schedule, loop: Cl
     u_lo, u_hi, sat = _saturation(controller, loop, samples, X)
     Q, QD = X[:, :n], X[:, n:2 * n]
     H, p_in, p_diss = _energies(system, Q, QD, samples)
-    tip_pose = system.extras.get("tip_pose") if system.extras else None
-    tip = None if tip_pose is None else np.stack([np.asarray(tip_pose(q), dtype=float)[:3, 3] for q in Q])
+    tip = None if system.tip_pose is None else np.stack(
+        [np.asarray(system.tip_pose(q), dtype=float)[:3, 3] for q in Q])
     lyap = _lyapunov(controller, loop, samples, X, H)
     post = time.perf_counter() - t0
     return SimResult(
@@ -246,11 +246,10 @@ def simulate(
     theta = _theta_a(theta_a_mode, y_fn, m, q0, dyn0)
     assert system.dynamics is not None  # initial_state refused a system without
     loop = ClosedLoop(system.dynamics, controller, system.n, m, theta)
-    valid = system.extras.get("valid") if system.extras else None
-    x0 = start_state(loop, q0, qdot0, z0, theta.initial(q0, dyn0), valid)
+    x0 = start_state(loop, q0, qdot0, z0, theta.initial(q0, dyn0), system.valid_state)
     start = time.perf_counter()
     run = integrate_segments(loop, x0, _switch_times(schedule, controller, t_end), output_grid(t_end, st.output_dt),
-                             st, valid, progress)
+                             st, system.valid_state, progress)
     wall = time.perf_counter() - start
     return _result(system, controller, schedule, loop, run, theta_a_mode, st, loop.calls, wall)
 

@@ -172,13 +172,13 @@ def gvs_factory(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
         actuation_coordinates=rod.actuation_coordinates,
         symbolic=None,
         extras={
-            "tip_pose": rod.tip_pose,
             "backbone": rod.backbone,
             "poses": rod.poses,
             "actuator_lengths": rod.actuator_lengths,
             "rod": lambda: rod,
         },
         input_bounds=_input_bounds(rod),
+        tip_pose=rod.tip_pose,
     )
 
 
