@@ -102,7 +102,13 @@ class Measurement(NamedTuple):
 
 
 class Controller(Protocol):
-    """u = controller(meas, z) with integral state z of dimension ``n_z`` and ż returned alongside."""
+    """u = controller(meas, z) with integral state z of dimension ``n_z`` and ż returned alongside.
+
+    A law with a Lyapunov function also has ``lyapunov(meas, z, energy) -> float | None``: V at the state the
+    measurement was taken in, given the system's energy H = ½ q̇ᵀMq̇ + U there (J); the simulator reports
+    it along the run (``SimResult.lyapunov``) for any law that has one (e.g. the PD+ (23),
+    :class:`collocate.control.laws.pd_plus.PDPlus`), without knowing which law it is.
+    """
 
     name: str
     n_z: int

@@ -1,0 +1,78 @@
+"""PD+ in configuration space, eq. (25) (the paper's baseline).
+
+Config key besides the common ones (:mod:`collocate.control.laws.shared`):
+
+``reference`` (``pd_plus_q``)
+    ``"requested"`` (default): the configuration a ``q_d`` schedule step asked for
+    (:attr:`collocate.control.certificate.ScheduledTarget.q_requested`, as in the paper's Sec. VII), the equilibrium
+    q_d of the target otherwise; ``"equilibrium"``: always the target's q_d.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from collocate.control.contract import Gains, Measurement, Schedule
+from collocate.control.laws.shared import (EMPTY, InputLimits, Scheduled, frozen, limits_from_config,
+                                           register_controller, starts_of)
+from collocate.core.settings import ConfigError, to_plain
+from collocate.core.system import System
+from collocate.theory.potential import actuation_matrix, potential_gradient
+
+Array = np.ndarray
+
+
+@dataclass(frozen=True)
+class PDPlusQ(Scheduled):
+    """PD+ in configuration space, eq. (25):
+
+        u = −A⁺(q_d) (∂L_q(q_d, 0)/∂q)ᵀ + Aᵀ(q)[k_P(q_d − q) − k_D q̇]
+          =  A⁺(q_d) ∇U(q_d)           + Aᵀ(q)[k_P(q_d − q) − k_D q̇]
+
+    (L = T − U, so ∂L/∂q = −∂U/∂q at rest). A(q) is the measured one; A⁺(q_d)∇U(q_d) is precomputed.
+
+    Attributes
+    ----------
+    q_d : (T, n) array
+    u_ff : (T, m) array
+        A⁺(q_d)∇U(q_d) per target.
+    k_P, k_D : float
+    """
+
+    q_d: Array = field(repr=False)
+    u_ff: Array = field(repr=False)
+    k_P: float
+    k_D: float
+    limits: InputLimits
+    name: str = "pd_plus_q"
+    n_z: int = 0
+    z0: Array = field(repr=False, default_factory=lambda: EMPTY)
+
+    def __call__(self, meas: Measurement, z: Array) -> tuple[Array, Array]:
+        i = self.index(meas.t)
+        u = self.u_ff[i] + meas.A.T @ (self.k_P * (self.q_d[i] - meas.q) - self.k_D * meas.qdot)
+        return self.limits.apply(u), EMPTY
+
+
+@register_controller("pd_plus_q")
+def pd_plus_q(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: Gains) -> PDPlusQ:
+    """q-space PD+ (25); A⁺(q_d)∇U(q_d) once per target."""
+    cfg = to_plain(cfg)
+    ref = str(cfg.get("reference", "requested"))
+    if ref not in ("requested", "equilibrium"):
+        raise ConfigError(f"pd_plus_q: reference must be 'requested' or 'equilibrium', got {ref!r}")
+    qs = []
+    for tg in schedule.targets:
+        q_req = getattr(tg, "q_requested", None)
+        qs.append(np.asarray(q_req if (ref == "requested" and q_req is not None) else tg.q_d, dtype=float))
+    u_ff = [np.linalg.pinv(actuation_matrix(system, q)) @ potential_gradient(system, q) for q in qs]
+    return PDPlusQ(
+        starts=starts_of(schedule), q_d=frozen(np.stack(qs)), u_ff=frozen(np.stack(u_ff)),
+        k_P=float(gains.k_P), k_D=float(gains.k_D), limits=limits_from_config(cfg, system),
+    )
+
+
+__all__ = ["PDPlusQ", "pd_plus_q"]
