@@ -1,21 +1,27 @@
 """Open-loop integration of M(q) q̈ + bias(q, q̇) = A(q) u(t, q, q̇) (eq. (1)) for any `System`.
 
-A thin front end of the one simulator, :func:`collocate.sim.simulation.simulate` (implicit BDF/Radau driven
-step by step, finite-difference Jacobian, stop on NaN or an invalid state): the input function becomes a
-controller without integral state, the schedule a single dummy target. Use it for validation runs and
-benchmarks where the inputs are given as a function rather than by a regulator.
+A thin front end of the simulator's own steps (:mod:`collocate.sim.simulation`): the input function becomes a
+controller without integral state that reads no actuation coordinates, and the closed-loop right-hand side
+(:class:`collocate.sim.closed_loop.ClosedLoop`) is integrated in one segment by the same driver
+(:func:`collocate.sim.segments.integrate_segments`: implicit BDF/Radau step by step, finite-difference
+Jacobian, stop on NaN or an invalid state). No targets, no gains: use it for validation runs and benchmarks
+where the inputs are given as a function rather than by a regulator.
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
-from collocate.control.contract import Measurement, Schedule, Target
-from collocate.sim.simulation import simulate
+from collocate.control.contract import Measurement
 from collocate.core.system import ModelError, System
+from collocate.sim.closed_loop import ClosedLoop, ThetaA
+from collocate.sim.segments import integrate_segments
+from collocate.sim.simulation import initial_state, start_state
+from collocate.sim.solver import checked_horizon, output_grid, solver_settings
 
 Array = np.ndarray
 
@@ -112,14 +118,17 @@ def integrate(
         if te[0] != 0.0 or not np.allclose(np.diff(te), dt, rtol=1e-9, atol=0.0) or not np.isclose(te[-1], t_end):
             raise ModelError("t_eval must be a uniform grid from 0 to t_end")
         output_dt = dt
-    m = system.m
+    st = solver_settings({"method": method, "rtol": rtol, "atol": atol,
+                          "max_step": None if np.isinf(max_step) else max_step,
+                          "output_dt": output_dt or t_end / 100.0})
+    t_end = checked_horizon(t_end, st)
+    q0, qdot0, dyn0 = initial_state(system, q0, qdot0)
+    assert system.dynamics is not None  # initial_state refused a system without
+    loop = ClosedLoop(system.dynamics, _InputFunction(u_fn), system.n, system.m, ThetaA(system.m, "none"))
+    x0 = start_state(loop, q0, qdot0, np.zeros(0), np.zeros(0), system.valid_state)
+    start = time.perf_counter()
+    run = integrate_segments(loop, x0, np.zeros(0), output_grid(t_end, st.output_dt), st, system.valid_state,
+                             progress=False)
     n = system.n
-    target = Target(0.0, np.zeros(m), np.zeros(max(n - m, 0)), np.asarray(q0, dtype=float), np.zeros(m))
-    res = simulate(
-        system, _InputFunction(u_fn), Schedule((target,)), "closed_form", lambda q: np.zeros(m), q0, qdot0, t_end,
-        {"method": method, "rtol": rtol, "atol": atol, "max_step": None if np.isinf(max_step) else max_step,
-         "output_dt": output_dt or t_end / 100.0},
-        progress=False,
-    )
-    return Trajectory(res.t, res.q, res.qdot, res.status, res.message, res.steps, res.nfev, res.njev, res.nlu,
-                      res.jac_fev, res.wall_time)
+    return Trajectory(run.t, run.x[:, :n].copy(), run.x[:, n:2 * n].copy(), run.status, run.message, run.steps,
+                      run.nfev, run.njev, run.nlu, loop.jac_fev, time.perf_counter() - start)
