@@ -75,7 +75,7 @@ def main() -> None:
     for i, tg in enumerate(report.schedule.targets):
         print(f"  target {i} at t = {tg.t_start:.1f} s: equilibrium residual of the requested q_d "
               f"{tg.equilibrium_residual:.3g}, |q_eq - q_req| = {np.linalg.norm(tg.q_d - tg.q_requested):.3g}, "
-              f"tip(q_eq) - tip(q_req) = {np.linalg.norm(system.extras['tip_pose'](tg.q_d)[:3, 3] - system.extras['tip_pose'](tg.q_requested)[:3, 3]):.3g} m")
+              f"tip(q_eq) - tip(q_req) = {np.linalg.norm(system.tip_pose(tg.q_d)[:3, 3] - system.tip_pose(tg.q_requested)[:3, 3]):.3g} m")
     settings = [("BDF fd rtol1e-6", {"method": "BDF", "rtol": 1e-6, "atol": 1e-8, "jacobian": "fd"})]
     if not args.quick:
         settings += [
@@ -127,7 +127,7 @@ def main() -> None:
 
     tg0 = report.schedule.targets[0]
     sched = Schedule((tg0,))
-    tip_d = system.extras["tip_pose"](tg0.q_d)[:3, 3]
+    tip_d = system.tip_pose(tg0.q_d)[:3, 3]
     print("\nP-satI-D holding target 1 for 30 s: ‖θ_a − θ_ad‖ (m) / tip error (m) at t = 1, 2, 5, 10, 30 s;"
           f" spectral abscissa of the linearized (24) there: {report.sati_abscissa[0]:.3g} 1/s")
     for cfg in ({}, {"z0": "feedforward"}):

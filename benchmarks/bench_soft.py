@@ -128,7 +128,7 @@ def bench_simulation(methods: list[str], rtol: float, atol: float, backend: str,
     )
     best = min(float(r[2]) for r in rows)
     print(f"target ≤ 3 s: {'met' if best <= 3 else 'MISSED'}; stretch ≤ 0.7 s: {'met' if best <= 0.7 else 'missed'}")
-    print(f"tip at t = 3 s: {np.round(s.extras['tip_pose'](last.q[-1])[:3, 3], 5).tolist()} m")
+    print(f"tip at t = 3 s: {np.round(s.tip_pose(last.q[-1])[:3, 3], 5).tolist()} m")
     prof = cProfile.Profile()
     prof.enable()
     integrate(s, lambda t, q, qd: u, np.zeros(s.n), np.zeros(s.n), (0.0, 3.0), method=methods[0], rtol=rtol, atol=atol)

@@ -86,7 +86,8 @@ class Measurement(NamedTuple):
     t : float
     q, qdot : (n,) arrays
     theta_a : (m,) array
-        Actuation coordinates θ_a = g(q) (closed form, quadrature or online integral of ẏ = Aᵀq̇).
+        Actuation coordinates θ_a = g(q) (closed form, quadrature or online integral of ẏ = Aᵀq̇); empty in
+        the open-loop front end (:func:`collocate.sim.open_loop.integrate`), whose inputs read none.
     theta_a_dot : (m,) array
         θ̇_a = Aᵀ(q) q̇.
     A : (n, m) array
