@@ -114,7 +114,8 @@ class Measurement(NamedTuple):
     t : float
     q, qdot : (n,) arrays
     theta_a : (m,) array
-        Actuation coordinates θ_a = g(q) (closed form, quadrature or online integral of ẏ = Aᵀq̇).
+        Actuation coordinates θ_a = g(q) (closed form, quadrature or online integral of ẏ = Aᵀq̇); empty in
+        the open-loop front end (:func:`collocate.sim.open_loop.integrate`), whose inputs read none.
     theta_a_dot : (m,) array
         θ̇_a = Aᵀ(q) q̇.
     A : (n, m) array
@@ -130,7 +131,13 @@ class Measurement(NamedTuple):
 
 
 class Controller(Protocol):
-    """u = controller(meas, z) with integral state z of dimension ``n_z`` and ż returned alongside."""
+    """u = controller(meas, z) with integral state z of dimension ``n_z`` and ż returned alongside.
+
+    A law with a Lyapunov function also has ``lyapunov(meas, z, energy) -> float | None``: V at the state the
+    measurement was taken in, given the system's energy H = ½ q̇ᵀMq̇ + U there (J); the simulator reports
+    it along the run (``SimResult.lyapunov``) for any law that has one (e.g. the PD+ (23),
+    :class:`collocate.control.laws.pd_plus.PDPlus`), without knowing which law it is.
+    """
 
     name: str
     n_z: int
