@@ -11,7 +11,7 @@ from scipy.integrate import simpson
 
 from collocate.control.contract import Gains, Measurement, Schedule
 from collocate.control.laws import controllers, register_controller
-from collocate.control.laws.shared import EMPTY, InputLimits, Scheduled, frozen, limits_from_config, starts_of
+from collocate.control.laws.shared import EMPTY, InputLimits, Scheduled, frozen, limits_from_config
 from collocate.core.system import System
 from collocate.sim.simulation import simulate
 from closed_loops import setup
@@ -37,7 +37,7 @@ class Damping(Scheduled):
 
 @register_controller("damping_only")
 def damping_only(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: Gains) -> Damping:
-    return Damping(starts=starts_of(schedule), K_D=frozen(gains.K_D), limits=limits_from_config(cfg, system))
+    return Damping(starts=schedule.starts, K_D=frozen(gains.K_D), limits=limits_from_config(cfg, system))
 
 
 def test_a_law_defined_outside_the_package_is_registered_and_its_lyapunov_function_reported() -> None:
