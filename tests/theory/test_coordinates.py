@@ -15,13 +15,10 @@ import pytest
 import scipy.integrate
 import sympy as sp
 
-from collocate.theory.coordinates import (
-    CoordinateInverseError,
-    NotCollocatedError,
-    compare_printed,
-    staircase_integral,
-    synthesize,
-)
+from collocate.theory.coordinate_maps import CoordinateInverseError
+from collocate.theory.coordinates import NotCollocatedError, synthesize
+from collocate.theory.symbolic_integration import staircase_integral
+from collocate.theory.verification import compare_printed
 from collocate.theory.integrability import check_system, decide_zero_batch
 from collocate.core.numeric import gauss_legendre_01
 from collocate.core.system import System

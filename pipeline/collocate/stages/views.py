@@ -21,7 +21,7 @@ import numpy as np
 import sympy as sp
 import yaml
 
-from collocate.theory.coordinates import Coordinates, lambdify_matrix, lambdify_vector, quadrature_coordinates
+from collocate.theory.coordinate_maps import Coordinates, lambdify_matrix, lambdify_vector, quadrature_coordinates
 from collocate.artifacts.schema import Artifact
 from collocate.artifacts.schema import read_artifact
 from collocate.core.expressions import parse_expression
