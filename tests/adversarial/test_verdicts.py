@@ -16,7 +16,8 @@ from typing import Callable
 import numpy as np
 import pytest
 
-from collocate.theory.integrability import check_system, symmetry_test
+from collocate.theory.fd_symmetry import symmetry_test
+from collocate.theory.integrability import check_system
 from collocate.core.numeric import EPS, fd_jacobian_with_error, fd_step_floor
 from collocate.core.settings import ConfigError
 from collocate.stages.check import check_from_config

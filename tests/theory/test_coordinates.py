@@ -19,7 +19,8 @@ from collocate.theory.coordinate_maps import CoordinateInverseError
 from collocate.theory.coordinates import NotCollocatedError, synthesize
 from collocate.theory.symbolic_integration import staircase_integral
 from collocate.theory.verification import compare_printed
-from collocate.theory.integrability import check_system, decide_zero_batch
+from collocate.theory.integrability import check_system
+from collocate.theory.zero_decision import decide_zero_batch
 from collocate.core.numeric import gauss_legendre_01
 from collocate.core.system import System
 from symbolic_systems import make_system

@@ -8,15 +8,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from collocate.theory.integrability import (
-    check_system,
-    decide_zero_batch,
-    probe_nonzero,
-    rank_report,
-    select_actuated_rows,
-    symmetry_test,
-    trig_polynomial_zero,
-)
+from collocate.theory.fd_symmetry import symmetry_test
+from collocate.theory.integrability import check_system
+from collocate.theory.rank import rank_report, select_actuated_rows
+from collocate.theory.zero_decision import decide_zero_batch, probe_nonzero, trig_polynomial_zero
 from collocate.core.system import System
 from symbolic_systems import make_system
 

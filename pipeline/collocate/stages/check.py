@@ -14,15 +14,9 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
-from collocate.theory.integrability import (
-    CheckResult,
-    ColumnCheck,
-    FailingPair,
-    NumericSymmetryTest,
-    RankReport,
-    check_system,
-    rank_report,
-)
+from collocate.theory.fd_symmetry import NumericSymmetryTest
+from collocate.theory.integrability import CheckResult, ColumnCheck, FailingPair, check_system
+from collocate.theory.rank import RankReport, rank_report
 from collocate.artifacts.schema import Artifact
 from collocate.core.numeric import validate_fd_step
 from collocate.core.settings import ConfigError, choice, setting

@@ -23,7 +23,8 @@ from collocate.core.numeric import call_within_budget, default_fd_step, fd_jacob
 from collocate.core.system import SymbolicModel, System
 from collocate.theory.coordinate_maps import Coordinates
 from collocate.theory.potential import actuation_matrix
-from collocate.theory.integrability import FD_SAFETY, decide_zero_batch
+from collocate.theory.fd_symmetry import FD_SAFETY
+from collocate.theory.zero_decision import decide_zero_batch
 
 Array = np.ndarray
 
