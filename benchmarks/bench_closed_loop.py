@@ -45,7 +45,7 @@ def setup() -> tuple:
     system = build_system(OmegaConf.to_container(OmegaConf.load(CONF / "system" / "soft_arm.yaml"), resolve=True))
     syn = synthesize(system, check_system(system))
     steps = [{"t": 2.0 * i, "q_d": list(q)} for i, q in enumerate(Q_D)]
-    report = select_gains(system, syn, steps, GAINS, samples=16, refine=0)
+    report = select_gains(system, syn.coords, steps, GAINS, samples=16, refine=0)
     return system, syn, report
 
 
@@ -107,7 +107,7 @@ def main() -> None:
     print("\nJacobian by hand FD (exact q̇ block) vs scipy's num_jac, P-satI-D, first 0.2 s:")
     for jac in ("fd", "scipy"):
         ctrl = controllers()["p_sati_d"]({}, system, report.schedule, report.gains)
-        r = simulate(system, ctrl, report.schedule, "model", syn.y, system.reference, np.zeros(system.n), 0.2,
+        r = simulate(system, ctrl, report.schedule, "model", syn.coords.y, system.reference, np.zeros(system.n), 0.2,
                      {**settings[0][1], "jacobian": jac}, progress=False)
         print(f"  {jac:6s} wall {r.wall_time:.2f} s, steps {r.steps}, nfev {r.nfev}, njev {r.njev}, nlu {r.nlu}, "
               f"FD-Jacobian evaluations {r.jac_fev}")
@@ -123,7 +123,7 @@ def main() -> None:
           f" spectral abscissa of the linearized (24) there: {report.sati_abscissa[0]:.3g} 1/s")
     for cfg in ({}, {"z0": "feedforward"}):
         ctrl = controllers()["p_sati_d"](cfg, system, sched, report.gains)
-        r = simulate(system, ctrl, sched, "model", syn.y, system.reference, np.zeros(system.n), 30.0,
+        r = simulate(system, ctrl, sched, "model", syn.coords.y, system.reference, np.zeros(system.n), 30.0,
                      {**settings[0][1], "output_dt": 0.05}, progress=False)
         e = np.linalg.norm(r.theta_a - r.theta_a_target, axis=1)
         et = np.linalg.norm(r.tip - tip_d, axis=1)

@@ -28,7 +28,8 @@ from collocate.cli.errors import SweepJobFailed
 from collocate.report.text import inspect_dict, inspect_text, printable, system_table
 from collocate.stages import ORDER, runner
 from collocate.stages.runner import export_status
-from collocate.stages.synthesize import NotCollocated, NotVerified
+from collocate.stages.synthesize import NotVerified
+from collocate.theory.coordinates import NotCollocatedError
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE, EXIT_NOT_COLLOCATED, EXIT_NOT_CERTIFIED, EXIT_NOT_VERIFIED = 0, 1, 2, 3, 4, 5
 #: Exit code of each verdict of :func:`collocate.report.text.outcome`.
@@ -109,7 +110,7 @@ def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: boo
         if multirun:
             raise
         raise StageExit(EXIT_FAILURE) from None
-    except NotCollocated as exc:
+    except NotCollocatedError as exc:
         _echo(f"error: {printable(exc)}", err=True)
         if multirun:
             return

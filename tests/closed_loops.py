@@ -31,8 +31,9 @@ ONE_DOF: dict[str, Any] = {
 
 @lru_cache(maxsize=None)
 def load(name: str) -> tuple[System, Any]:
+    """(System, Coordinates) of a shipped system: checked and synthesized with the default settings."""
     system = build_system(OmegaConf.to_container(OmegaConf.load(SYSTEM_DIR / f"{name}.yaml"), resolve=True))
-    return system, synthesize(system, check_system(system))
+    return system, synthesize(system, check_system(system)).coords
 
 
 def setup(name: str, steps: list[dict], gains_cfg: dict, controller: str, domain: Array | None = None,

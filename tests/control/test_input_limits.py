@@ -28,7 +28,7 @@ Array = np.ndarray
 def one_dof(bounds: tuple | None = None) -> tuple[System, Any]:
     cfg = dict(ONE_DOF) if bounds is None else {**ONE_DOF, "input_bounds": [list(bounds)]}
     system = build_system(cfg)
-    return system, synthesize(system, check_system(system))
+    return system, synthesize(system, check_system(system)).coords
 
 
 def run(system: System, syn: Any, steps: list[dict], ctrl_name: str, ctrl_cfg: dict, gains_cfg: dict,

@@ -26,7 +26,7 @@ def stiff(mass: float, k_d: float, t_step: float) -> tuple[Any, Any, Any]:
     (1e11-1e12 s⁻¹, like the soft arm's strain modes with 1000× gains) and a step 0 → 1 at ``t_step``."""
     cfg = {**ONE_DOF, "parameters": {"k": K, "c": C, "mm": mass}, "mass_matrix": [["mm"]]}
     system = build_system(cfg)
-    syn = synthesize(system, check_system(system))
+    syn = synthesize(system, check_system(system)).coords
     rep = select_gains(system, syn, [{"t": 0.0, "theta_a": [0.0]}, {"t": t_step, "theta_a": [1.0]}],
                        {"k_p": K_P, "k_d": k_d}, samples=8)
     return system, syn, rep

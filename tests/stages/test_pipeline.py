@@ -10,6 +10,10 @@ import collocate
 from collocate.stages import runner
 from collocate.artifacts import schema
 from collocate.artifacts.schema import ArtifactError
+from collocate.core.numeric import domain_scale
+from collocate.theory.coordinate_maps import Coordinates
+from collocate.theory.coordinates import NotCollocatedError, synthesize
+from collocate.theory.integrability import check_system
 
 EXAMPLES = ["spring_mechanism", "tendon_finger", "cartesian_forces", "pcc", "double_well"]
 
@@ -128,7 +132,7 @@ def test_gains_artifact_round_trips_schedule_and_gains(tmp_path, config):
     res = runner.execute(cfg, "gains", tmp_path)
     schedule, gains = schedule_and_gains(res[-1].artifact)
     view = collocate.open_artifact(res[2].path)
-    direct = select_gains(view.system, view.coordinates, targets_config(cfg), cfg["controller"], samples=32, seed=0)
+    direct = select_gains(view.system, view, targets_config(cfg), cfg["controller"], samples=32, seed=0)
     assert len(schedule.targets) == 2
     for a, b in zip(schedule.targets, direct.schedule.targets):
         assert a.t_start == b.t_start and a.kind == b.kind
@@ -212,3 +216,30 @@ def test_gains_report_how_far_the_printed_q_d_are_from_equilibria(tmp_path, conf
     assert d["rate_bound"] == pytest.approx(0.8) and np.all(d["tendon_stiffness"] > 0)
     assert np.all(d["integral_rates"] <= d["rate_bound"]) and "WINDOW TOO SHORT" in text
     np.testing.assert_allclose(np.asarray(d["integral_rates"])[:, 0], -np.asarray(d["sati_abscissa"]), rtol=0.02)
+
+
+def test_synthesis_view_is_the_one_coordinates_object(tmp_path, config):
+    """open_artifact returns the Coordinates that the synthesis builds (build_coordinates): the same class,
+    the same scaling (domain widths, 1 where a width is 0) and the same maps, not a second rebuild."""
+    res = runner.execute(config("system=cartesian_forces", "synthesize.samples=4"), "synthesize", tmp_path)
+    view = collocate.open_artifact(res[-1].path)
+    assert isinstance(view, Coordinates) and type(view).h is Coordinates.h  # inherited, not delegated
+    assert view.artifact.data["theta_u_source"] == "complementary" and view.system.name == "cartesian_forces"
+    syn = synthesize(view.system, check_system(view.system, samples=8), samples=1)
+    np.testing.assert_array_equal(view.scale, syn.coords.scale)
+    np.testing.assert_array_equal(view.scale, domain_scale(view.system.domain))
+    np.testing.assert_array_equal(view.reference, syn.coords.reference)
+    lo, hi = view.system.domain.T
+    q = lo + (hi - lo) * np.random.default_rng(11).uniform(0.2, 0.8, size=(5, view.system.n))
+    np.testing.assert_allclose(view.h(q), syn.coords.h(q), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(view.h_jacobian(q), syn.coords.h_jacobian(q), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(view.h_inverse(view.h(q), q + 1e-3), q, rtol=0, atol=1e-10)
+
+
+def test_not_collocated_is_one_error_in_theory_and_stage(tmp_path, config):
+    """Ex. 2: the stage and the theory refuse the satellite with the same NotCollocatedError (exit 3)."""
+    with pytest.raises(NotCollocatedError, match=r"column\(s\) 2 of A violate eq. \(4\)"):
+        runner.execute(config("system=satellite", "check.samples=8"), "synthesize", tmp_path)
+    system = collocate.open_artifact(tmp_path / "model.h5").system
+    with pytest.raises(NotCollocatedError, match=r"columns \[2\] of A"):
+        synthesize(system, check_system(system, samples=8))

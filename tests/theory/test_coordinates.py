@@ -132,7 +132,7 @@ def test_tendon_printed_g_and_A_o_theta() -> None:
     assert syn.power_invariance_residual < 1e-12
     # h is affine here: h⁻¹ is exact from any guess
     qs = np.array([[0.1], [0.7], [1.4]])
-    np.testing.assert_allclose(syn.h_inverse(syn.h(qs)), qs, atol=1e-13)
+    np.testing.assert_allclose(syn.coords.h_inverse(syn.coords.h(qs)), qs, atol=1e-13)
 
 
 def test_tendon_with_first_column_as_A_a() -> None:
@@ -145,7 +145,7 @@ def test_tendon_with_first_column_as_A_a() -> None:
     # det J_h = A_1 vanishes at the singular configuration q = −2 atan(a/b) of Ex. 4
     assert any(sp.simplify(z.rhs + 2 * sp.atan(a / b)) == 0 for z in syn.det_J_h_zeros)
     qs = np.array([[0.2], [1.1]])
-    np.testing.assert_allclose(syn.h_inverse(syn.h(qs)), qs, atol=1e-12)
+    np.testing.assert_allclose(syn.coords.h_inverse(syn.coords.h(qs)), qs, atol=1e-12)
 
 
 # ------------------------------------------------------------------------------ Ex. 5
@@ -194,7 +194,7 @@ def test_pcc_with_paper_theta_u() -> None:
     assert np.isfinite(syn.max_condition) and syn.min_abs_det > 0.0
     Q = syn.samples[:4]
     guess = Q + 1e-2 * np.array([1.0, 0.1, 1e-3] * 2)
-    np.testing.assert_allclose(syn.h_inverse(syn.h(Q), guess), Q, atol=1e-10)
+    np.testing.assert_allclose(syn.coords.h_inverse(syn.coords.h(Q), guess), Q, atol=1e-10)
 
 
 def printed_eq17(q: Sequence[sp.Symbol], fixed: bool) -> sp.Matrix:
@@ -253,7 +253,7 @@ def test_pcc_complementary_theta_u(bodies: int) -> None:
     A_a = s.symbolic.A[list(chk.actuated_rows), :]
     assert sp.simplify(syn.det_J_h ** 2 - A_a.det() ** 2) == 0
     Q = syn.samples[:3]
-    np.testing.assert_allclose(syn.h_inverse(syn.h(Q), Q + 1e-3), Q, atol=1e-10)
+    np.testing.assert_allclose(syn.coords.h_inverse(syn.coords.h(Q), Q + 1e-3), Q, atol=1e-10)
 
 
 # ------------------------------------------------------------------------------ both paths
@@ -268,11 +268,11 @@ def test_symbolic_and_quadrature_agree(factory) -> None:  # noqa: ANN001
     assert sym_syn.method == "symbolic" and num_syn.method == "quadrature"
     assert num_syn.verified and num_syn.y_expressions is None
     Q = sym_syn.samples
-    y_s, y_n = sym_syn.y(Q), num_syn.y(Q)
+    y_s, y_n = sym_syn.coords.y(Q), num_syn.coords.y(Q)
     scale = np.max(np.abs(y_s)) + 1.0
     np.testing.assert_allclose(y_n, y_s, rtol=0, atol=1e-12 * scale)
-    np.testing.assert_allclose(num_syn.h(Q), sym_syn.h(Q), rtol=0, atol=1e-12 * scale)
-    np.testing.assert_allclose(num_syn.h_jacobian(Q), sym_syn.h_jacobian(Q), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(num_syn.coords.h(Q), sym_syn.coords.h(Q), rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(num_syn.coords.h_jacobian(Q), sym_syn.coords.h_jacobian(Q), rtol=0, atol=1e-12)
 
 
 def test_symbolic_timeout_falls_back_to_quadrature() -> None:
@@ -301,13 +301,13 @@ def test_batched_shapes_and_errors() -> None:
     s = spring()
     syn = synthesize(s, check_system(s))
     Q = syn.samples[:6].reshape(2, 3, 2)
-    assert syn.y(Q).shape == (2, 3, 2) and syn.h(Q).shape == (2, 3, 2)
-    assert syn.y_jacobian(Q).shape == (2, 3, 2, 2) and syn.h_jacobian(Q).shape == (2, 3, 2, 2)
-    np.testing.assert_allclose(syn.y_jacobian(Q)[1, 2], s.actuation_matrix(Q[1, 2]).T, atol=1e-14)
+    assert syn.coords.y(Q).shape == (2, 3, 2) and syn.coords.h(Q).shape == (2, 3, 2)
+    assert syn.coords.y_jacobian(Q).shape == (2, 3, 2, 2) and syn.coords.h_jacobian(Q).shape == (2, 3, 2, 2)
+    np.testing.assert_allclose(syn.coords.y_jacobian(Q)[1, 2], s.actuation_matrix(Q[1, 2]).T, atol=1e-14)
     with pytest.raises(ValueError):
-        syn.y(np.zeros(3))
+        syn.coords.y(np.zeros(3))
     with pytest.raises(CoordinateInverseError):
-        syn.h_inverse(np.array([10.0, 10.0]))  # |y1| ≤ l1 = 0.5: outside the image of h
+        syn.coords.h_inverse(np.array([10.0, 10.0]))  # |y1| ≤ l1 = 0.5: outside the image of h
 
 
 # ------------------------------------------------------------------------------ no closed form
@@ -351,7 +351,7 @@ def test_no_closed_form_end_to_end_path_independence() -> None:
     q_star = s.reference
     rng = np.random.default_rng(11)
     for q in rng.uniform(s.domain[:, 0], s.domain[:, 1], size=(4, 3)):
-        g = syn.y(q)
+        g = syn.coords.y(q)
         # (1) the potentials themselves, by adaptive quadrature
         np.testing.assert_allclose(g, _phi(q) - _phi(q_star), rtol=0, atol=1e-11)
         # (2) path independence: the staircase path q* → (q1, q2*, q3*) → (q1, q2, q3*) → q
@@ -367,7 +367,7 @@ def test_no_closed_form_end_to_end_path_independence() -> None:
             corner[k] = q[k]
         np.testing.assert_allclose(g, total, rtol=0, atol=1e-11)
     Q = syn.samples[:3]
-    np.testing.assert_allclose(syn.h_inverse(syn.h(Q), Q + 1e-3), Q, atol=1e-10)
+    np.testing.assert_allclose(syn.coords.h_inverse(syn.coords.h(Q), Q + 1e-3), Q, atol=1e-10)
 
 
 def test_model_coordinates_are_used_and_verified() -> None:
@@ -385,7 +385,7 @@ def test_model_coordinates_are_used_and_verified() -> None:
     quad = synthesize(s, chk, method="numeric")
     assert quad.method == "quadrature"
     Q = syn.samples
-    np.testing.assert_allclose(syn.y(Q) - syn.g_at_reference, quad.y(Q), atol=1e-12)
+    np.testing.assert_allclose(syn.coords.y(Q) - syn.g_at_reference, quad.coords.y(Q), atol=1e-12)
 
 
 def test_closed_form_is_derived_and_compared_with_the_models_own_y() -> None:

@@ -64,7 +64,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     samples = setting(config, "gains.samples", int, 256, maximum=MAX_SAMPLES)
     if samples < 1:  # α would be the sup over the targets alone: a vacuous certificate
         raise ConfigError(f"gains.samples: the certificate needs at least 1 domain sample, got {samples}")
-    view = SynthesisView(inputs["synthesize"])
+    view = SynthesisView.from_artifact(inputs["synthesize"])
     system = view.system
     domain = setting(config, "gains.domain", lambda v: np.asarray(v, dtype=float).reshape(system.n, 2), None)
     tol = setting(config, "gains.settle_tolerance", float, 1e-4)
@@ -72,7 +72,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
         raise ConfigError(f"gains.settle_tolerance: must be > 0 (units of theta_a), got {tol!r}")
     report = select_gains(
         system,
-        view.coordinates,
+        view,
         targets_config(config),
         config.get("controller") or {},
         samples=samples,

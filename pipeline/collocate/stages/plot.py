@@ -22,7 +22,7 @@ from collocate.core.settings import setting
 from collocate.sim.simulation import SimResult
 from collocate.stages.gains import schedule_and_gains
 from collocate.stages.simulate import inapplicable as _simulate_inapplicable
-from collocate.stages.views import SynthesisView
+from collocate.stages.views import system_of
 
 NEEDS: tuple[str, ...] = ("synthesize", "gains", "simulate")
 SECTIONS: tuple[str, ...] = ("plot",)
@@ -40,7 +40,7 @@ def sim_results(artifact: Artifact) -> list[tuple[str, SimResult]]:
 
 def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     """Render the figures; return the ``plot`` artifact holding their bytes (writes nothing it keeps)."""
-    system = SynthesisView(inputs["synthesize"]).system
+    system = system_of(inputs["synthesize"])
     schedule, _ = schedule_and_gains(inputs["gains"])
     experiment = (config.get("system") or {}).get("experiment") or {}
     units = {**DEFAULT_UNITS, **(experiment.get("units") or {}), **setting(config, "plot.units", dict, {})}

@@ -80,7 +80,7 @@ def _theta_a_mode(config: Mapping[str, Any], method: str) -> str:
 def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     """Simulate the controller(s) on the model; return the ``simulate`` artifact (writes nothing)."""
     require_verified(inputs["synthesize"], "simulate")
-    view = SynthesisView(inputs["synthesize"])
+    view = SynthesisView.from_artifact(inputs["synthesize"])
     system = view.system
     schedule, gains = schedule_and_gains(inputs["gains"])
     experiment = (config.get("system") or {}).get("experiment") or {}

@@ -15,7 +15,7 @@ import numpy as np
 import sympy as sp
 import yaml
 
-from collocate.theory.coordinates import Synthesis, synthesize
+from collocate.theory.coordinates import NotCollocatedError, Synthesis, synthesize
 from collocate.artifacts.schema import Artifact
 from collocate.artifacts.schema import dump_config
 from collocate.core.expressions import expression_text, parse_expression, symbol
@@ -28,9 +28,6 @@ NEEDS: tuple[str, ...] = ("model", "check")
 SECTIONS: tuple[str, ...] = ("synthesize",)
 METHODS = ("auto", "symbolic", "numeric")
 
-
-class NotCollocated(RuntimeError):
-    """Synthesis asked of a system that is not collocated (exit status 3)."""
 
 #: Bounds of the settings (an oversize value is a clear configuration error, not a MemoryError).
 MAX_SAMPLES = 10_000  # verification samples
@@ -119,7 +116,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
 
     Raises
     ------
-    NotCollocated
+    NotCollocatedError
         The check artifact says the system is not collocated (names the failing columns).
     """
     model, check_art = inputs["model"], inputs["check"]
@@ -127,7 +124,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     check = decode(check_art.data, model.system)
     if not check.collocated:
         failing = ", ".join(str(i + 1) for i in check.failing_columns)
-        raise NotCollocated(
+        raise NotCollocatedError(
             f"{system.name} is not collocated: column(s) {failing or '—'} of A violate eq. (4); "
             "no actuation coordinates exist (Thm 1/2). See `collocate check` for the failing pairs."
         )

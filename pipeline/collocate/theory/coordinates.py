@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 import sympy as sp
@@ -157,26 +157,6 @@ class Synthesis:
     seconds: float
     timings: tuple[tuple[str, float], ...]
     coords: Coordinates = field(repr=False)
-
-    def y(self, q: Array) -> Array:
-        """g(q), shape (..., n_y)."""
-        return self.coords.y(q)
-
-    def y_jacobian(self, q: Array) -> Array:
-        """J_g(q), shape (..., n_y, n)."""
-        return self.coords.y_jacobian(q)
-
-    def h(self, q: Array) -> Array:
-        """θ = h(q), shape (..., n)."""
-        return self.coords.h(q)
-
-    def h_jacobian(self, q: Array) -> Array:
-        """J_h(q), shape (..., n, n)."""
-        return self.coords.h_jacobian(q)
-
-    def h_inverse(self, theta: Array, q_guess: Array | None = None, **kw: Any) -> Array:
-        """q = h⁻¹(θ), see :meth:`Coordinates.h_inverse`."""
-        return self.coords.h_inverse(theta, q_guess, **kw)
 
 
 # --------------------------------------------------------------------------------------------------
