@@ -7,7 +7,8 @@ Given a collocated system (:func:`collocate.theory.integrability.check_system`):
 2. :func:`choose_theta_u`: none (Thm. 1, Cor. 1), the complementary coordinates q_u of eq. (11) or user
    expressions (Thm. 2);
 3. :func:`integrate_y`: y = g(q) with J_g = Aᵀ (eq. (3)), g(q*) = 0, in closed form
-   (:mod:`collocate.theory.symbolic_integration`), else the model's own y, else by quadrature;
+   (:mod:`collocate.theory.symbolic_integration`, J_g = Aᵀ then proven by :func:`prove_y`), else the
+   model's own y, else by quadrature;
 4. :func:`collocate.theory.coordinate_maps.build_coordinates`: the numeric maps g, h and h⁻¹;
 5. :func:`exact_theta`: in closed form, the power invariance J_hᵀ (I; 0) = A, det J_h and its zeros,
    A_o,θ = A_a⁻¹ A_o of eq. (8);
@@ -277,6 +278,27 @@ def integrate_y(system: System, part: Partition, method: str, timeout: float) ->
     return "quadrature", None, [f"symbolic integration {why}; using Gauss-Legendre quadrature"]
 
 
+def prove_y(system: System, part: Partition, y_expressions: Sequence[sp.Expr] | None, timeout: float,
+            seed: int) -> tuple[bool | None, tuple[sp.Expr, ...] | None, list[str]]:
+    """J_g = Aᵀ proven exactly for a closed-form g (eq. (3)), and g tidied; (None, None, []) without one.
+
+    Returns
+    -------
+    jacobian_exact : bool or None
+    y_expressions : tuple of sympy.Expr or None
+        g with common factors pulled out.
+    notes : list of str
+    """
+    if y_expressions is None:
+        return None, None, []
+    sym = system.symbolic
+    assert sym is not None
+    proven, note = prove_jacobian(sym, y_expressions, part.y_columns, system.domain, timeout, seed)
+    # Tidy the (expanded) closed form by pulling out common factors: cheap, unlike simplify, which
+    # costs ~0.6 s on Ex. 5 for a cosmetic gain. The proof above is of the untidied form.
+    return proven, tuple(sp.factor_terms(e) for e in y_expressions), [note] if note else []
+
+
 def _simplify_list(exprs: Sequence[sp.Expr]) -> list[sp.Expr]:
     return [sp.simplify(e) for e in exprs]
 
@@ -389,14 +411,8 @@ def synthesize(
     chosen, y_exprs, notes = integrate_y(system, part, method, symbolic_timeout)
     timings = [("integrate", time.perf_counter() - t0)]
     t0 = time.perf_counter()
-    jacobian_exact: bool | None = None
-    if y_exprs is not None:
-        assert sym is not None
-        jacobian_exact, note = prove_jacobian(sym, y_exprs, part.y_columns, system.domain, symbolic_timeout, seed)
-        notes += [note] if note else []
-        # Tidy the (expanded) closed form by pulling out common factors: cheap, unlike simplify,
-        # which costs ~0.6 s on Ex. 5 for a cosmetic gain.
-        y_exprs = tuple(sp.factor_terms(e) for e in y_exprs)
+    jacobian_exact, y_exprs, why = prove_y(system, part, y_exprs, symbolic_timeout, seed)
+    notes += why
     coords = build_coordinates(
         system, chosen, part.y_columns, part.n_a, q=q, parameters=params, y_expressions=y_exprs,
         quadrature_nodes=quadrature_nodes,
@@ -444,6 +460,7 @@ __all__ = [
     "exact_theta",
     "integrate_y",
     "partition",
+    "prove_y",
     "require_collocated",
     "synthesize",
 ]
