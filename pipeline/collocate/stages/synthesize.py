@@ -28,7 +28,6 @@ NEEDS: tuple[str, ...] = ("model", "check")
 SECTIONS: tuple[str, ...] = ("synthesize",)
 METHODS = ("auto", "symbolic", "numeric")
 
-
 #: Bounds of the settings (an oversize value is a clear configuration error, not a MemoryError).
 MAX_SAMPLES = 10_000  # verification samples
 MAX_NODES = 1_000  # Gauss-Legendre nodes of the homotopy integral
