@@ -3,23 +3,16 @@ and plot tests (moved here from test_simulation.py so that tests do not import e
 
 from __future__ import annotations
 
-from functools import lru_cache
-from importlib.resources import files
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-from omegaconf import OmegaConf
 
 from collocate.control.certificate import select_gains
 from collocate.control.laws import controllers
 from collocate.core.system import System
-from collocate.models.registry import build_system
-from collocate.theory.coordinates import synthesize
-from collocate.theory.integrability import check_system
+from shipped_systems import synthesized
 
 Array = np.ndarray
-SYSTEM_DIR = Path(str(files("collocate.conf"))) / "system"
 
 # One mass on a spring, force input: M = 1 kg, k = 1 N/m, c = 0.5 N s/m, A = 1, so y = q and u_ff = k θ_ad.
 ONE_DOF: dict[str, Any] = {
@@ -29,15 +22,10 @@ ONE_DOF: dict[str, Any] = {
 }
 
 
-@lru_cache(maxsize=None)
-def load(name: str) -> tuple[System, Any]:
-    system = build_system(OmegaConf.to_container(OmegaConf.load(SYSTEM_DIR / f"{name}.yaml"), resolve=True))
-    return system, synthesize(system, check_system(system))
-
-
 def setup(name: str, steps: list[dict], gains_cfg: dict, controller: str, domain: Array | None = None,
           cfg: dict | None = None) -> tuple[System, Any, Any, Any]:
-    system, syn = load(name)
+    """The shipped system ``name``, its synthesis, the gains certified for ``steps`` and the controller."""
+    system, syn = synthesized(name)
     report = select_gains(system, syn, steps, gains_cfg, samples=32, domain=domain)
     ctrl = controllers()[controller](cfg or {}, system, report.schedule, report.gains)
     return system, syn, report, ctrl

@@ -3,14 +3,9 @@
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 from cli_runner import collocate
-
 
 
 def test_check_exit_codes(tmp_path):

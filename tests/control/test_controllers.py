@@ -15,7 +15,7 @@ from collocate.control.contract import Gains, Measurement, Schedule
 from collocate.control.laws import controllers
 from collocate.core.numeric import fd_jacobian
 from collocate.core.system import System
-from certified_systems import load, par
+from shipped_systems import synthesized
 
 Array = np.ndarray
 
@@ -69,7 +69,7 @@ CASES = [
 
 @pytest.mark.parametrize("name,step,guess", CASES, ids=[c[0] for c in CASES])
 def test_linearization_matches_fd_of_nonlinear_closed_loop(name: str, step: dict, guess: list | None) -> None:
-    system, syn = load(name)
+    system, syn = synthesized(name)
     n, m = system.n, system.m
     tg = G.make_target(system, syn.coords, step, None if guess is None else np.array(guess))
     sched = Schedule((tg,))
@@ -99,7 +99,7 @@ def test_linearization_matches_fd_of_nonlinear_closed_loop(name: str, step: dict
 
 
 def test_double_well_low_gain_converges_to_wrong_equilibrium() -> None:
-    system, syn = load("double_well")
+    system, syn = synthesized("double_well")
     sched_cfg = [{"t": 0.0, "theta_a": [0.5]}]
     results = {}
     for kp in (0.5, 8.0):
@@ -134,7 +134,7 @@ def test_pd_plus_lyapunov_never_increases(name: str, step: dict, q0: list, kp: f
     Tolerance: with rtol = 1e-10, atol = 1e-12 (DOP853) the balance holds to ~3e-10 (measured); asserted
     to 1e-8 |V(0) − V(T)|, and successive V may rise by at most that much.
     """
-    system, syn = load(name)
+    system, syn = synthesized(name)
     n = system.n
     tg = G.make_target(system, syn.coords, step)
     g = gains(system.m, kp=kp, kd=0.5)
@@ -170,7 +170,7 @@ def test_pd_plus_lyapunov_never_increases(name: str, step: dict, q0: list, kp: f
     ("spring_mass_2dof", {"t": 0.0, "theta_a": [0.2]}, [0.0, 0.0], gains(1, kp=5.0, kd=2.0, ki=3.0, gamma=1.0)),
 ], ids=["double_well", "spring_mechanism", "spring_mass_2dof"])
 def test_p_sati_d_integral_converges_to_feedforward(name: str, step: dict, q0: list, g: Gains) -> None:
-    system, syn = load(name)
+    system, syn = synthesized(name)
     n, m = system.n, system.m
     tg = G.make_target(system, syn.coords, step)
     assert np.max(np.abs(tg.u_ff)) > 0.1  # a potential to compensate
@@ -195,7 +195,7 @@ def test_p_sati_d_integral_converges_to_feedforward(name: str, step: dict, q0: l
 
 
 def _two_targets() -> tuple[System, Any, Schedule]:
-    system, syn = load("cartesian_forces")
+    system, syn = synthesized("cartesian_forces")
     sched = G.build_schedule(system, syn.coords, [
         {"t": 0.0, "u": [2.0, 15.0], "q_guess": [0.5, 0.9, 0.6]},
         {"t": 1.5, "q_d": [0.6, 0.8, 0.5]},
@@ -300,7 +300,7 @@ def test_omegaconf_configs_are_accepted() -> None:
     """The lead passes hydra (OmegaConf) groups: schedule, gains and controller configs as DictConfig."""
     from omegaconf import OmegaConf
 
-    system, syn = load("spring_mass_2dof")
+    system, syn = synthesized("spring_mass_2dof")
     cfg = OmegaConf.create({
         "schedule": [{"t": 0.0, "theta_a": [0.2]}, {"t": 1.0, "q_d": [0.1, "1/4"]}],
         "controller": {"name": "p_sati_d", "k_p": 5.0, "k_d": 1.0, "k_i": [2.0], "gamma": 1.0,
@@ -317,7 +317,7 @@ def test_omegaconf_configs_are_accepted() -> None:
 def test_p_sati_d_integral_error_decays_at_the_quasi_static_rate() -> None:
     """Issue 8, item 4: on a linear system without gravity (u_ff = κ θ_ad small, so the error stays small and
     tanh linear), once the mechanical transient is over θ̃_a(t) ∝ exp(−λ t) with λ = k_I/(γ(k_P + κ))."""
-    system, syn = load("spring_mass_2dof", k1=2.0, c1=3.0, c2=2.0, gs=0.0)
+    system, syn = synthesized("spring_mass_2dof", {"k1": 2.0, "c1": 3.0, "c2": 2.0, "gs": 0.0})
     g = gains(1, kp=5.0, kd=2.0, ki=0.03, gamma=1.0)
     tg = G.make_target(system, syn.coords, {"t": 0.0, "theta_a": [0.01]})
     assert 0 < tg.u_ff[0] < 0.01

@@ -2,22 +2,13 @@
 
 from __future__ import annotations
 
-from functools import lru_cache
-from importlib.resources import files
-from pathlib import Path
-from typing import Any
-
 import numpy as np
 import pytest
 import sympy as sp
-from omegaconf import OmegaConf
 
 import collocate.control.certificate as G
-from collocate.theory.coordinates import synthesize
-from collocate.theory.integrability import check_system
 from collocate.core.system import System
-from collocate.models.registry import build_system
-from certified_systems import load, par
+from shipped_systems import par, synthesized
 
 
 def spring_mass_closed_form(system: System) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -38,7 +29,7 @@ def spring_mass_closed_form(system: System) -> tuple[np.ndarray, np.ndarray, np.
 
 
 def test_spring_mass_coordinates_are_the_hand_computed_ones() -> None:
-    system, syn = load("spring_mass_2dof")
+    system, syn = synthesized("spring_mass_2dof")
     _, _, _, _, a, J_h = spring_mass_closed_form(system)
     assert syn.actuation == "under" and syn.unactuated_rows == (1,)
     rng = np.random.default_rng(0)
@@ -48,7 +39,7 @@ def test_spring_mass_coordinates_are_the_hand_computed_ones() -> None:
 
 
 def test_spring_mass_theta_hessian_and_alpha_analytic() -> None:
-    system, syn = load("spring_mass_2dof")
+    system, syn = synthesized("spring_mass_2dof")
     _, _, K, f, a, J_h = spring_mass_closed_form(system)
     Jinv = np.linalg.inv(J_h)
     H_exact = Jinv.T @ K @ Jinv  # U_θ(θ) = U(J_h⁻¹θ): constant Hessian
@@ -75,7 +66,7 @@ def test_spring_mass_theta_hessian_and_alpha_analytic() -> None:
 
 def test_spring_mass_targets_hand_computed() -> None:
     """θ_ad, u and q_d steps against the linear statics K q + f = a u, aᵀq = θ_ad."""
-    system, syn = load("spring_mass_2dof")
+    system, syn = synthesized("spring_mass_2dof")
     _, _, K, f, a, _ = spring_mass_closed_form(system)
     Kinv = np.linalg.inv(K)
     theta_ad = 0.2
@@ -138,7 +129,7 @@ def _same_spectrum(x: np.ndarray, y: np.ndarray, tol: float) -> None:
 
 
 def test_spring_mass_linearized_eigenvalues_hand_computed() -> None:
-    system, syn = load("spring_mass_2dof")
+    system, syn = synthesized("spring_mass_2dof")
     M, D, K, _, a, _ = spring_mass_closed_form(system)
     tg = G.make_target(system, syn.coords, {"t": 0.0, "theta_a": [0.2]})
     lin = G.linearize(system, tg.q_d, tg.u_ff)
@@ -160,7 +151,7 @@ def test_spring_mass_linearized_eigenvalues_hand_computed() -> None:
 def test_spring_mass_gamma_bar_against_routh_hurwitz() -> None:
     """γ̄ by scan + bisection equals k_I / κ̄, κ̄ the stability limit of κ = k_I/γ from the Hurwitz
     determinants of the exact characteristic polynomial (sympy, rational parameters)."""
-    system, syn = load("spring_mass_2dof")
+    system, syn = synthesized("spring_mass_2dof")
     p = {k: sp.nsimplify(v, rational=True) for k, v in par(system).items()}
     kp, kd, ki, gamma = sp.Rational(3), sp.Rational(7, 10), sp.Rational(40), 1.0
     lam, kap = sp.symbols("lambda kappa")
@@ -220,7 +211,7 @@ def _exact_theta_hessian(system: System, h_exprs: list[sp.Expr]):
 
 def test_theta_hessian_fd_matches_exact_chain_rule_cartesian_forces() -> None:
     """Underactuated, nonlinear g (model y) and gravity: FD Hessian at non-equilibrium q vs exact."""
-    system, syn = load("cartesian_forces")
+    system, syn = synthesized("cartesian_forces")
     y = list(system.symbolic.y)
     u_rows = syn.unactuated_rows
     h = [*y, *(system.symbolic.q[k] for k in u_rows)]
@@ -241,7 +232,7 @@ def test_theta_hessian_fd_matches_exact_chain_rule_cartesian_forces() -> None:
 
 def test_theta_hessian_fd_matches_exact_chain_rule_spring_mechanism() -> None:
     """Fully actuated, θ = g(q) with nonlinear closed form (symbolic synthesis), M(q), gravity."""
-    system, syn = load("spring_mechanism")
+    system, syn = synthesized("spring_mechanism")
     H_exact = _exact_theta_hessian(system, list(syn.theta_expressions))
     for q in ([0.9, -0.5], [0.4, 0.3], [2.0, -2.5], [-1.0, 0.7]):
         q = np.array(q)
@@ -252,7 +243,7 @@ def test_theta_hessian_fd_matches_exact_chain_rule_spring_mechanism() -> None:
 
 def test_stiffness_at_equilibrium_equals_pulled_back_theta_hessian() -> None:
     """At an equilibrium (G = (u_ff, 0)): ∇²U − Σ_j u_ff,j ∇²g_j = J_hᵀ ∇²_θU_θ J_h (two FD routes)."""
-    system, syn = load("cartesian_forces")
+    system, syn = synthesized("cartesian_forces")
     tg = G.make_target(system, syn.coords, {"t": 0.0, "u": [2.0, 15.0]}, q_guess=np.array([0.5, 0.9, 0.6]))
     np.testing.assert_allclose(tg.u_ff, [2.0, 15.0], rtol=1e-8)  # J_h^{-T} A = (I; 0)
     np.testing.assert_allclose(G.theta_gradient(system, syn.coords, tg.q_d)[2:], 0.0, atol=1e-8)
@@ -268,7 +259,7 @@ def test_stiffness_at_equilibrium_equals_pulled_back_theta_hessian() -> None:
 
 
 def test_double_well_alpha_is_k2_and_low_kp_is_flagged() -> None:
-    system, syn = load("double_well")
+    system, syn = synthesized("double_well")
     k2 = par(system)["k2"]
     sched = [{"t": 0.0, "theta_a": [0.5]}, {"t": 2.0, "theta_a": [0.3]}]
     low = G.select_gains(system, syn.coords, sched, {"k_p": 0.5, "k_d": 1.0}, samples=64, seed=2)
@@ -293,7 +284,7 @@ def test_double_well_alpha_is_k2_and_low_kp_is_flagged() -> None:
 
 
 def test_auto_kp_rule() -> None:
-    system, syn = load("double_well")
+    system, syn = synthesized("double_well")
     rep = G.select_gains(system, syn.coords, [{"t": 0.0, "theta_a": [0.5]}], {"k_p": "auto", "k_d": 1.0}, samples=32)
     assert rep.kp_auto
     expected = max(rep.alpha, 0) + 0.5 * max(abs(rep.alpha), rep.stiffness_scale)
@@ -305,7 +296,7 @@ def test_auto_kp_rule() -> None:
 
 
 def test_condition_22_and_21_violations_are_reported() -> None:
-    system, syn = load("double_well", kc=-1.0, c2=0.0)
+    system, syn = synthesized("double_well", {"kc": -1.0, "c2": 0.0})
     rep = G.select_gains(system, syn.coords, [{"t": 0.0, "theta_a": [0.0]}], {"k_p": 8.0, "k_d": 1.0},
                          samples=16, refine=0)
     assert rep.cond22_min_eig == pytest.approx(-1.0, rel=1e-8)
@@ -331,7 +322,7 @@ def test_gain_config_parsing() -> None:
 
 
 def test_schedule_config_errors() -> None:
-    system, syn = load("spring_mass_2dof")
+    system, syn = synthesized("spring_mass_2dof")
     with pytest.raises(ValueError, match="first step must start at t = 0"):
         G.build_schedule(system, syn.coords, [{"t": 1.0, "theta_a": [0.1]}])
     with pytest.raises(ValueError, match="exactly one of"):
@@ -342,7 +333,7 @@ def test_schedule_config_errors() -> None:
 
 def test_sati_certificate_consistent_with_abscissa() -> None:
     """Report of the P-satI-D certificate: γ̄ per target consistent with the abscissa at the configured γ."""
-    system, syn = load("double_well")
+    system, syn = synthesized("double_well")
     rep = G.select_gains(system, syn.coords, [{"t": 0.0, "theta_a": [0.3]}],
                          {"k_p": 8.0, "k_d": 2.0, "k_i": 8.0, "gamma": 1.0}, samples=32)
     assert "numerical certificate" in rep.certificate
@@ -357,7 +348,7 @@ def test_sati_certificate_consistent_with_abscissa() -> None:
 def test_soft_rod_targets_round_trip() -> None:
     """GVS soft rod (pcc_soft, model y): the u step and the θ step of its θ_ad give the same equilibrium
     and holding input (two different solves: statics in q, and the (q, u) statics with g(q) = θ_ad)."""
-    system, syn = load("pcc_soft")
+    system, syn = synthesized("pcc_soft")
     u = np.array([0.6, 0.35, 0.1])
     by_u = G.make_target(system, syn.coords, {"t": 0.0, "u": u.tolist()})
     by_theta = G.make_target(system, syn.coords, {"t": 0.0, "theta_a": by_u.theta_ad.tolist()})
@@ -371,7 +362,7 @@ def test_soft_rod_targets_round_trip() -> None:
 
 
 def test_report_as_dict_is_flat_and_complete() -> None:
-    system, syn = load("spring_mass_2dof")
+    system, syn = synthesized("spring_mass_2dof")
     rep = G.select_gains(system, syn.coords, [{"t": 0.0, "theta_a": [0.2]}, {"t": 1.0, "q_d": [0.1, 0.3]},
                                              {"t": 2.0, "u": [1.0]}], {"k_p": 5.0, "k_d": 1.0, "k_i": 2.0},
                          samples=8, refine=0)
@@ -394,7 +385,7 @@ def test_report_as_dict_is_flat_and_complete() -> None:
 def test_integral_rates_closed_form_bound_and_spectral_abscissa(k1: float) -> None:
     """λ = k_I/(γ(k_P + κ)), κ = 1/(aᵀK⁻¹a) by hand; the bound k_I/(γ k_P) holds iff κ ≥ 0; and the slowest
     eigenvalue of the linearized (24) tends to −λ as the integral becomes slow next to the mechanics."""
-    system, syn = load("spring_mass_2dof", k1=k1, c1=3.0, c2=2.0)
+    system, syn = synthesized("spring_mass_2dof", {"k1": k1, "c1": 3.0, "c2": 2.0})
     _, _, K, _, a, _ = spring_mass_closed_form(system)
     kappa = 1.0 / (a @ np.linalg.solve(K, a))
     tg = G.make_target(system, syn.coords, {"t": 0.0, "theta_a": [0.2]})
@@ -415,7 +406,7 @@ def test_integral_rates_closed_form_bound_and_spectral_abscissa(k1: float) -> No
 
 
 def test_gains_report_stores_rates_settling_times_and_windows() -> None:
-    system, syn = load("spring_mass_2dof", k1=2.0, c1=3.0, c2=2.0)
+    system, syn = synthesized("spring_mass_2dof", {"k1": 2.0, "c1": 3.0, "c2": 2.0})
     steps = [{"t": 0.0, "theta_a": [0.2]}, {"t": 3.0, "theta_a": [0.25]}]
     cfg = {"k_p": 5.0, "k_d": 2.0, "k_i": 0.1, "gamma": 1.0}
     rep = G.select_gains(system, syn.coords, steps, cfg, samples=8, refine=0, settle_tolerance=1e-3, horizon=1000.0)

@@ -18,7 +18,7 @@ from collocate.sim.simulation import simulate
 from collocate.core.system import ModelError, System
 from collocate.models.registry import build_system
 from closed_loops import ONE_DOF
-from closed_loops import load as load_shipped
+from shipped_systems import load
 
 Array = np.ndarray
 
@@ -42,10 +42,10 @@ def run(system: System, syn: Any, steps: list[dict], ctrl_name: str, ctrl_cfg: d
 
 
 def test_soft_models_carry_the_actuators_physical_bounds() -> None:
-    arm, _ = load_shipped("soft_arm")
+    arm = load("soft_arm")
     assert arm.input_bounds.shape == (8, 2)
     np.testing.assert_array_equal(arm.input_bounds, [[0.0, np.inf]] * 8)  # tendons only pull
-    rod, _ = load_shipped("fluidic_rod")
+    rod = load("fluidic_rod")
     np.testing.assert_array_equal(rod.input_bounds, [[-np.inf, np.inf]] * rod.m)  # chambers: unbounded
     custom = build_system({**ONE_DOF, "input_bounds": [[None, 2.5]]})
     np.testing.assert_array_equal(custom.input_bounds, [[-np.inf, 2.5]])

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import copy
-from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
@@ -16,8 +15,8 @@ from collocate.core.expressions import expression_text, parse_expression, symbol
 from collocate.core.system import ModelError, System
 from collocate.models.registry import build_system, factories
 from collocate.models.builtin import pcc_actuation_matrix, pcc_tendon_lengths
+from shipped_systems import SYSTEM_DIR, load, par, system_config
 
-SYSTEM_DIR = Path(str(files("collocate.conf"))) / "system"
 SHIPPED = {
     "satellite": (2, 2),
     "spring_mechanism": (2, 2),
@@ -28,17 +27,6 @@ SHIPPED = {
     "no_closed_form": (2, 1),
     "spring_mass_2dof": (2, 1),
 }
-
-
-def load(name: str, **overrides: Any) -> System:
-    cfg = OmegaConf.load(SYSTEM_DIR / f"{name}.yaml")
-    for key, value in overrides.items():
-        cfg[key] = value
-    return build_system(cfg)
-
-
-def param(system: System, name: str) -> float:
-    return {str(k): v for k, v in system.symbolic.parameters.items()}[name]
 
 
 def substituted(system: System, expr: sp.Basic) -> sp.Basic:
@@ -68,7 +56,7 @@ def test_every_shipped_file_is_tested() -> None:
     """Each file of conf/system/ is tested: the analytic ones here (SHIPPED, by shapes and closed forms),
     the GVS ones (``factory: gvs``) by tests/soft/, which must build them by name; and nothing is listed
     here without a file."""
-    files = {p.stem: OmegaConf.load(p).get("factory", "yaml") for p in SYSTEM_DIR.glob("*.yaml")}
+    files = {p.stem: system_config(p.stem).get("factory", "yaml") for p in SYSTEM_DIR.glob("*.yaml")}
     assert set(files) >= set(SHIPPED)
     soft_tests = "".join(p.read_text() for p in (Path(__file__).resolve().parents[1] / "soft").glob("test_*.py"))
     untested = {n for n, f in files.items() if (f != "gvs" and n not in SHIPPED) or (f == "gvs" and f'"{n}"' not in soft_tests)}
@@ -141,9 +129,9 @@ def test_satellite_matches_example_2() -> None:
     assert system.symbolic.U == -mu * mass / r
     # Circular orbit at the reference radius: centrifugal balance c_r = −m r φ̇² against ∂U/∂r = μ m/r².
     r0 = system.reference[0]
-    omega = np.sqrt(param(system, "mu") / r0**3)
+    omega = np.sqrt(par(system)["mu"] / r0**3)
     bias = system.dynamics(system.reference, np.array([0.0, omega])).bias
-    assert abs(bias[0]) < 1e-12 * param(system, "m") * r0 * omega**2
+    assert abs(bias[0]) < 1e-12 * par(system)["m"] * r0 * omega**2
     assert abs(2 * np.pi / omega / 86164.1 - 1) < 1e-3  # one sidereal day: geostationary
 
 
@@ -184,7 +172,7 @@ def test_tendon_finger_matches_example_4() -> None:
     g = sp.Matrix([-2 * sp.sqrt(a**2 + b_**2) * sp.cos(sp.atan(a / b_) + q / 2), -R * q])  # as printed
     assert is_zero(jacobian(g, (q,)) - A.T)
     # Column 1 vanishes at q = −2 atan(a/b), outside the q > 0 domain.
-    q_sing = -2 * np.arctan(param(system, "a") / param(system, "b"))
+    q_sing = -2 * np.arctan(par(system)["a"] / par(system)["b"])
     assert abs(system.actuation_matrix(np.array([q_sing]))[0, 0]) < 1e-15
     assert q_sing < system.domain[0, 0] and system.domain[0, 0] > 0
     grid = np.linspace(*system.domain[0], 200)
@@ -218,8 +206,8 @@ def test_cartesian_forces_columns_are_gradients_of_d_dot_p() -> None:
 def test_cartesian_forces_kinetic_energy_from_point_velocities() -> None:
     """½ q̇ᵀ M q̇ equals Σ ½ m_k |v_ck|² + ½ (m_k l_k²/12) ω_k² with v_ck from differences of the joint points."""
     system = load("cartesian_forces")
-    masses = [param(system, k) for k in ("m1", "m2", "m3")]
-    lengths = [param(system, k) for k in ("l1", "l2", "l3")]
+    masses = [par(system)[k] for k in ("m1", "m2", "m3")]
+    lengths = [par(system)[k] for k in ("l1", "l2", "l3")]
     rng = np.random.default_rng(4)
     for qv in samples(system, 5, 9):
         qd = rng.normal(size=3)
@@ -235,8 +223,8 @@ def test_cartesian_forces_kinetic_energy_from_point_velocities() -> None:
 def test_cartesian_forces_gravity_is_minus_the_weight_work() -> None:
     """∂U/∂q = −Σ_k J_ck ᵀ m_k g (0, −1): checked numerically from the joint points."""
     system = load("cartesian_forces")
-    masses = [param(system, k) for k in ("m1", "m2", "m3")]
-    grav = param(system, "g")
+    masses = [par(system)[k] for k in ("m1", "m2", "m3")]
+    grav = par(system)["g"]
     for qv in samples(system, 3, 5):
         def centres(qq: np.ndarray) -> np.ndarray:
             pts = system.extras["points"](qq)
@@ -344,7 +332,7 @@ def test_double_well_equilibria_and_gain_bound() -> None:
     x1, x2 = system.symbolic.q
     U = system.symbolic.U
     k2, k4 = symbol("k2"), symbol("k4")
-    well = np.sqrt(param(system, "k2") / param(system, "k4"))
+    well = np.sqrt(par(system)["k2"] / par(system)["k4"])
     assert well == 0.5
     for e in (0.0, well, -well):
         np.testing.assert_allclose(system.potential_gradient(np.array([e, e])), 0.0, atol=1e-14)
@@ -510,7 +498,7 @@ def test_builtin_factories_refuse_bad_configs() -> None:
         ("cartesian_forces", {"gravity": 1.0}, "unknown key(s) ['gravity']"),
     ]
     for name, changes, message in cases:
-        cfg = OmegaConf.to_container(OmegaConf.load(SYSTEM_DIR / f"{name}.yaml"))
+        cfg = system_config(name)
         cfg.update(changes)
         with pytest.raises(ModelError) as info:
             build_system(cfg)
@@ -518,7 +506,7 @@ def test_builtin_factories_refuse_bad_configs() -> None:
 
 
 def test_pcc_reference_per_body_and_single_body() -> None:
-    cfg = OmegaConf.to_container(OmegaConf.load(SYSTEM_DIR / "pcc.yaml"))
+    cfg = system_config("pcc")
     cfg["reference"] = {"kappa": [1.0, 3.0], "phi": [0.1, 0.2], "delta_L": 0.0}
     system = build_system(cfg)
     assert system.coordinates == ("kappa_1", "phi_1", "delta_L_1", "kappa_2", "phi_2", "delta_L_2")

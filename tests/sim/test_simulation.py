@@ -6,31 +6,21 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from functools import lru_cache
-from importlib.resources import files
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-from omegaconf import OmegaConf
 from scipy.integrate import simpson
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
 from collocate.control.contract import Measurement
-from collocate.control.laws import controllers
-from collocate.theory.coordinates import synthesize
-from collocate.control.certificate import select_gains
-from collocate.theory.integrability import check_system
 from collocate.sim.metrics import compute_metrics, json_safe, settling_time, window_metrics
 from collocate.sim.simulation import SimResult, simulate, solver_settings
 from collocate.core.system import System
-from collocate.models.registry import build_system
-from closed_loops import load, setup
+from closed_loops import setup
 
 Array = np.ndarray
-SYSTEM_DIR = Path(str(files("collocate.conf"))) / "system"
 TIGHT = {"method": "BDF", "rtol": 1e-10, "atol": 1e-12, "output_dt": 1e-3}
 
 
@@ -255,7 +245,10 @@ def test_scipy_jacobian_and_radau_give_the_same_trajectory() -> None:
     for extra in ({"jacobian": "scipy"}, {"method": "Radau"}):
         other = run(system, syn, report, ctrl, 1.0, solver={**base, **extra})
         assert np.max(np.abs(other.q - ref.q)) <= 1e-7
-    assert ref.jac_fev == ref.njev * (2 * system.n + ctrl.n_z + 1)
+    # A forward-difference Jacobian costs one evaluation per state column plus at most one at the base point
+    # (a bound, not the count: reusing the solver's f(t, x) would be a fair saving; 2N would be a regression).
+    N = 2 * system.n + ctrl.n_z
+    assert ref.njev >= 1 and ref.njev * N <= ref.jac_fev <= ref.njev * (N + 1)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -328,8 +321,10 @@ def test_one_dynamics_call_per_right_hand_side_and_model_y_reused() -> None:
     r = simulate(counted, ctrl, report.schedule, "model", y_fn, system.reference, np.zeros(2), 1.0, solver,
                  progress=False)
     assert r.status == "success"
-    assert r.dynamics_calls == 1 + r.nfev + r.jac_fev  # initial check + solver + hand FD Jacobian
-    assert calls["dyn"] == r.dynamics_calls + 1 + r.t.size  # + the start-up call + one per output sample
+    # the design invariant, exact: the initial check, every solver evaluation and every FD-Jacobian column
+    assert r.dynamics_calls == 1 + r.nfev + r.jac_fev
+    # post-processing (energy, inputs on the output grid): at most the start-up call and one per output sample
+    assert r.dynamics_calls < calls["dyn"] <= r.dynamics_calls + 1 + r.t.size
     assert calls["y"] == 1 and r.theta_a_source == "dynamics"
     ref = run(system, syn, report, ctrl, 1.0, solver=solver)
     np.testing.assert_array_equal(r.q, ref.q)

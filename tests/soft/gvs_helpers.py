@@ -2,21 +2,15 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-import yaml
 
 from collocate.soft.factory import build_rod
 from collocate.models.registry import build_system
-
-CONF = Path(__file__).resolve().parents[2] / "conf"
-
-
-def load_conf(group: str, name: str) -> dict[str, Any]:
-    return yaml.safe_load((CONF / group / f"{name}.yaml").read_text())
+from shipped_systems import CONF, load
+from shipped_systems import group_config as load_conf
 
 
 def rod_cfg(
@@ -51,12 +45,12 @@ def tendon(distance: float, angle: float, span=None, kind: str = "tendon", **ext
 
 @pytest.fixture(scope="session")
 def soft_arm():
-    return build_system(load_conf("system", "soft_arm"))
+    return load("soft_arm")
 
 
 @pytest.fixture(scope="session")
 def pcc_soft():
-    return build_system(load_conf("system", "pcc_soft"))
+    return load("pcc_soft")
 
 
 def random_q(system, rng: np.random.Generator, frac: float = 0.5) -> np.ndarray:
@@ -65,4 +59,4 @@ def random_q(system, rng: np.random.Generator, frac: float = 0.5) -> np.ndarray:
     return mid + frac * half * rng.uniform(-1, 1, size=system.n)
 
 
-__all__ = ["load_conf", "rod_cfg", "tendon", "random_q", "build_rod", "build_system"]
+__all__ = ["CONF", "load_conf", "rod_cfg", "tendon", "random_q", "build_rod", "build_system"]

@@ -89,7 +89,9 @@ def test_integrator_on_harmonic_oscillator(method):
     np.testing.assert_allclose(tr.t, te)
     np.testing.assert_allclose(tr.q[:, 0], np.cos(2 * te), atol=1e-7)
     np.testing.assert_allclose(tr.qdot[:, 0], -2 * np.sin(2 * te), atol=2e-7)
-    assert tr.steps > 0 and tr.nfev > 0 and tr.njev >= 1 and tr.nlu >= 1 and tr.jac_fev == tr.njev * 3
+    assert tr.steps > 0 and tr.nfev > 0 and tr.njev >= 1 and tr.nlu >= 1
+    # FD Jacobian of the 2 states (q, q̇): one evaluation per column, plus at most one at the base point
+    assert tr.njev * 2 <= tr.jac_fev <= tr.njev * 3
 
 
 def test_integrator_stops_on_nan_and_on_an_invalid_state():

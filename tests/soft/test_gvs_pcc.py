@@ -3,6 +3,7 @@
 import numpy as np
 import sympy as sp
 from gvs_helpers import random_q
+from shipped_systems import load
 
 q1, q2, q3, q4, q5, q6, d = sp.symbols("q1:7 d")
 c2, s2, c5, s5 = sp.cos(q2), sp.sin(q2), sp.cos(q5), sp.sin(q5)
@@ -69,13 +70,7 @@ def test_cross_check_with_analytic_pcc_system(pcc_soft):
     """Two independent computations: the GVS quadrature of pcc_soft vs the foundation's symbolic eq. (15)
     (``system=pcc``, A only). Ours has u = tension (A = −∂L/∂q) and κ_i = bending angle; theirs is eq. (15)
     as printed, so A_gvs = −A_pcc coordinate by coordinate."""
-    import yaml
-    from gvs_helpers import CONF, build_system
-
-    cfg = yaml.safe_load((CONF / "system" / "pcc.yaml").read_text())
-    cfg["bodies"] = 2
-    cfg["parameters"] = {"d": 0.008}
-    analytic = build_system(cfg)
+    analytic = load("pcc", {"d": 0.008}, bodies=2)
     assert analytic.coordinates == ("kappa_1", "phi_1", "delta_L_1", "kappa_2", "phi_2", "delta_L_2")
     rng = np.random.default_rng(21)
     for _ in range(10):

@@ -25,50 +25,11 @@ from collocate.theory.coordinates import (
 from collocate.theory.integrability import check_system, decide_zero_batch
 from collocate.core.numeric import gauss_legendre_01
 from collocate.core.system import System
-from symbolic_systems import make_system
+from symbolic_systems import R, a, b, d, l1, l2, pcc, q, q1, q2, satellite, spring_mechanism, tendon_finger
 
 
-q1, q2, q3 = sp.symbols("q1 q2 q3")
-l1, l2 = sp.symbols("l1 l2", positive=True)
-a, b, R = sp.symbols("a b R", positive=True)
-d = sp.Symbol("d", positive=True)
-qt = sp.Symbol("q")
+q3 = sp.Symbol("q3")
 r3 = sp.sqrt(3)
-
-
-def spring() -> System:
-    A = sp.Matrix([[-l1 * sp.sin(q1), l1 * sp.cos(q1) + l2 * sp.cos(q1 + q2)], [0, l2 * sp.cos(q1 + q2)]])
-    return make_system("spring_mechanism", (q1, q2), A, {l1: 0.5, l2: 0.4}, [[0.1, 3.0], [-1.0, 1.0]], [1.0, 0.2])
-
-
-def tendon() -> System:
-    A = sp.Matrix([[sp.sqrt(a**2 + b**2) * sp.sin(sp.atan(a / b) + qt / 2), -R]])
-    return make_system("tendon_finger", (qt,), A, {a: 0.01, b: 0.02, R: 0.015}, [[0.0, 1.5]], [0.3])
-
-
-def satellite() -> System:
-    r, phi = sp.symbols("r phi")
-    return make_system("satellite", (r, phi), sp.Matrix([[1, 0], [0, r]]), {},
-                       [[6.6e6, 5.0e7], [-3.1416, 3.1416]], [4.2164e7, 0.0])
-
-
-def pcc_symbols(bodies: int) -> tuple[sp.Symbol, ...]:
-    return sp.symbols(" ".join(f"kappa{i} phi{i} dL{i}" for i in range(1, bodies + 1)))
-
-
-def pcc(bodies: int = 2) -> System:
-    q = pcc_symbols(bodies)
-    rows = []
-    for i in range(bodies):
-        k, p = q[3 * i], q[3 * i + 1]
-        c, s = sp.cos(p), sp.sin(p)
-        rows += [
-            [-d * c, d * (c / 2 - r3 / 2 * s), d * (c / 2 + r3 / 2 * s)],
-            [d * k * s, -d * k * (s / 2 + r3 / 2 * c), -d * k * (s / 2 - r3 / 2 * c)],
-            [1, 1, 1],
-        ]
-    return make_system(f"pcc{bodies}", q, sp.Matrix(rows), {d: 0.01},
-                       [[-20.0, 20.0], [-np.pi, np.pi], [-0.02, 0.02]] * bodies, [2.0, 0.3, 0.0] * bodies)
 
 
 def exact_zero(M: sp.Matrix) -> bool:
@@ -85,7 +46,7 @@ def jacobian_is_AT(system: System, syn) -> bool:  # noqa: ANN001
 
 
 def test_spring_g_exact_and_vanishing_at_reference() -> None:
-    s = spring()
+    s = spring_mechanism()
     syn = synthesize(s, check_system(s))
     assert syn.method == "symbolic" and syn.actuation == "fully" and syn.verified
     assert syn.jacobian_exact and syn.power_invariance_exact
@@ -105,7 +66,7 @@ def test_spring_g_exact_and_vanishing_at_reference() -> None:
 def test_spring_printed_y_is_correct() -> None:
     # Ex. 3 prints y = (l1 c1, l1 s1 + l2 s12): ∂y1/∂q = (−l1 s1, 0) = A_1ᵀ and
     # ∂y2/∂q = (l1 c1 + l2 c12, l2 c12) = A_2ᵀ, so it is right (up to the constant of g(q*) = 0).
-    s = spring()
+    s = spring_mechanism()
     printed = [l1 * sp.cos(q1), l1 * sp.sin(q1) + l2 * sp.sin(q1 + q2)]
     chk = compare_printed(s, printed)
     assert chk.matches and chk.mismatches == ()
@@ -119,17 +80,17 @@ def test_spring_printed_y_is_correct() -> None:
 
 
 def test_tendon_printed_g_and_A_o_theta() -> None:
-    s = tendon()
+    s = tendon_finger()
     chk = check_system(s)
-    printed = [-2 * sp.sqrt(a**2 + b**2) * sp.cos(sp.atan(a / b) + qt / 2), -R * qt]
+    printed = [-2 * sp.sqrt(a**2 + b**2) * sp.cos(sp.atan(a / b) + q / 2), -R * q]
     assert compare_printed(s, printed).matches  # Ex. 4's y is right
     syn = synthesize(s, chk)
     assert syn.actuation == "over" and syn.verified and syn.jacobian_exact
     # the check chose A_a = column 2 (−R): θ = −R (q − q*), and y keeps both integrable columns
     assert syn.y_columns == (1, 0) and syn.theta_columns == (1,)
-    assert sp.simplify(syn.theta_expressions[0] - (-R * (qt - sp.Rational(3, 10)))) == 0
+    assert sp.simplify(syn.theta_expressions[0] - (-R * (q - sp.Rational(3, 10)))) == 0
     # eq. (8): A_{o,θ} = A_a⁻¹ A_o
-    expected = -sp.sqrt(a**2 + b**2) * sp.sin(sp.atan(a / b) + qt / 2) / R
+    expected = -sp.sqrt(a**2 + b**2) * sp.sin(sp.atan(a / b) + q / 2) / R
     assert sp.simplify(syn.A_o_theta[0, 0] - expected) == 0
     assert syn.power_invariance_residual < 1e-12
     # h is affine here: h⁻¹ is exact from any guess
@@ -138,11 +99,11 @@ def test_tendon_printed_g_and_A_o_theta() -> None:
 
 
 def test_tendon_with_first_column_as_A_a() -> None:
-    s = tendon()
+    s = tendon_finger()
     chk = dataclasses.replace(check_system(s), selected_columns=(0,), other_columns=(1,))
     syn = synthesize(s, chk)
     assert syn.y_columns == (0, 1) and syn.verified
-    expected = -R / (sp.sqrt(a**2 + b**2) * sp.sin(sp.atan(a / b) + qt / 2))
+    expected = -R / (sp.sqrt(a**2 + b**2) * sp.sin(sp.atan(a / b) + q / 2))
     assert sp.simplify(syn.A_o_theta[0, 0] - expected) == 0
     # det J_h = A_1 vanishes at the singular configuration q = −2 atan(a/b) of Ex. 4
     assert any(sp.simplify(z.rhs + 2 * sp.atan(a / b)) == 0 for z in syn.det_J_h_zeros)
@@ -261,7 +222,7 @@ def test_pcc_complementary_theta_u(bodies: int) -> None:
 # ------------------------------------------------------------------------------ both paths
 
 
-@pytest.mark.parametrize("factory", [spring, tendon, pcc], ids=["spring", "tendon", "pcc"])
+@pytest.mark.parametrize("factory", [spring_mechanism, tendon_finger, pcc], ids=["spring", "tendon", "pcc"])
 def test_symbolic_and_quadrature_agree(factory) -> None:  # noqa: ANN001
     s = factory()
     chk = check_system(s)
@@ -278,7 +239,7 @@ def test_symbolic_and_quadrature_agree(factory) -> None:  # noqa: ANN001
 
 
 def test_symbolic_timeout_falls_back_to_quadrature() -> None:
-    s = spring()
+    s = spring_mechanism()
     syn = synthesize(s, check_system(s), symbolic_timeout=0.0)
     assert syn.method == "quadrature" and syn.verified
     assert any("quadrature" in note for note in syn.notes)
@@ -300,7 +261,7 @@ def test_staircase_integral_general_potential() -> None:
 
 
 def test_batched_shapes_and_errors() -> None:
-    s = spring()
+    s = spring_mechanism()
     syn = synthesize(s, check_system(s))
     Q = syn.samples[:6].reshape(2, 3, 2)
     assert syn.y(Q).shape == (2, 3, 2) and syn.h(Q).shape == (2, 3, 2)

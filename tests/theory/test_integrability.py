@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Sequence
-
 import numpy as np
 import pytest
 import sympy as sp
@@ -17,55 +15,7 @@ from collocate.theory.integrability import (
     symmetry_test,
     trig_polynomial_zero,
 )
-from collocate.core.system import System
-from symbolic_systems import make_system
-
-
-r, phi = sp.symbols("r phi")
-q1, q2 = sp.symbols("q1 q2")
-l1, l2 = sp.symbols("l1 l2", positive=True)
-a, b, R = sp.symbols("a b R", positive=True)
-d = sp.Symbol("d", positive=True)
-
-
-def satellite(symbolic: bool = True) -> System:
-    """Ex. 2: A = [[1, 0], [0, q1]]."""
-    return make_system("satellite", (r, phi), sp.Matrix([[1, 0], [0, r]]), {},
-                       [[6.6e6, 5.0e7], [-3.1416, 3.1416]], [4.2164e7, 0.0], symbolic)
-
-
-def spring() -> System:
-    """Ex. 3."""
-    A = sp.Matrix([[-l1 * sp.sin(q1), l1 * sp.cos(q1) + l2 * sp.cos(q1 + q2)], [0, l2 * sp.cos(q1 + q2)]])
-    return make_system("spring_mechanism", (q1, q2), A, {l1: 0.5, l2: 0.4}, [[0.1, 3.0], [-1.0, 1.0]], [1.0, 0.2])
-
-
-def tendon() -> System:
-    """Ex. 4 (q > 0 branch)."""
-    q = sp.Symbol("q")
-    A = sp.Matrix([[sp.sqrt(a**2 + b**2) * sp.sin(sp.atan(a / b) + q / 2), -R]])
-    return make_system("tendon_finger", (q,), A, {a: 0.01, b: 0.02, R: 0.015}, [[0.0, 1.5]], [0.3])
-
-
-def pcc_matrix(q: Sequence[sp.Symbol]) -> sp.Matrix:
-    """Eq. (15), body by body (q = (κ_i, φ_i, δL_i) per body)."""
-    r3 = sp.sqrt(3)
-    rows = []
-    for i in range(len(q) // 3):
-        k, p = q[3 * i], q[3 * i + 1]
-        c, s = sp.cos(p), sp.sin(p)
-        rows += [
-            [-d * c, d * (c / 2 - r3 / 2 * s), d * (c / 2 + r3 / 2 * s)],
-            [d * k * s, -d * k * (s / 2 + r3 / 2 * c), -d * k * (s / 2 - r3 / 2 * c)],
-            [1, 1, 1],
-        ]
-    return sp.Matrix(rows)
-
-
-def pcc(bodies: int = 2) -> System:
-    q = sp.symbols(" ".join(f"kappa{i} phi{i} dL{i}" for i in range(1, bodies + 1)))
-    return make_system(f"pcc{bodies}", q, pcc_matrix(q), {d: 0.01},
-                       [[-20.0, 20.0], [-np.pi, np.pi], [-0.02, 0.02]] * bodies, [2.0, 0.3, 0.0] * bodies)
+from symbolic_systems import make_system, pcc, phi, q1, q2, r, satellite, spring_mechanism, tendon_finger
 
 
 # ------------------------------------------------------------------------------ paper examples
@@ -101,7 +51,7 @@ def test_satellite_numeric_only_finds_the_same_pair() -> None:
 
 
 def test_spring_mechanism_collocated_and_rank_drops() -> None:
-    res = check_system(spring())
+    res = check_system(spring_mechanism())
     assert res.actuation == "fully" and res.collocated
     assert all(c.integrable and c.decided_by == "symbolic" and c.symbolic_status == "zero" for c in res.columns)
     # numeric confirmation of the symbolic zeros, with a reported residual
@@ -111,16 +61,16 @@ def test_spring_mechanism_collocated_and_rank_drops() -> None:
     assert res.full_rank_reference and res.rank.reference_rank == 2 and not res.rank.deficient
     # Ex. 3: det A = −l1 l2 s1 c12, so the rank drops on q1 ∈ {0, π} and q1 + q2 = ±π/2
     sing = np.array([[0.0, 0.3], [np.pi, -0.2], [0.4, np.pi / 2 - 0.4], [1.0, -np.pi / 2 - 1.0]])
-    rep = rank_report(spring(), sing)
+    rep = rank_report(spring_mechanism(), sing)
     np.testing.assert_array_equal(rep.ranks, [1, 1, 1, 1])
     assert rep.deficient == (0, 1, 2, 3)
     assert rep.min_scaled_ratio < 1e-12
-    regular = rank_report(spring(), np.array([[1.0, 0.2], [2.0, -0.5]]))
+    regular = rank_report(spring_mechanism(), np.array([[1.0, 0.2], [2.0, -0.5]]))
     np.testing.assert_array_equal(regular.ranks, [2, 2])
 
 
 def test_tendon_finger_overactuated_cor1() -> None:
-    res = check_system(tendon())
+    res = check_system(tendon_finger())
     assert res.actuation == "over" and res.collocated
     assert res.integrable_columns == (0, 1)
     # A_1 vanishes at q = −2 atan(a/b) and varies, A_2 = −R never does: the greedy choice by the worst
@@ -243,7 +193,7 @@ def test_row_selection_by_pivoted_qr() -> None:
 
 
 def test_check_is_deterministic() -> None:
-    r1, r2 = check_system(spring(), seed=5), check_system(spring(), seed=5)
+    r1, r2 = check_system(spring_mechanism(), seed=5), check_system(spring_mechanism(), seed=5)
     np.testing.assert_array_equal(r1.rank.samples, r2.rank.samples)
     assert r1.columns[1].numeric.worst_ratio == r2.columns[1].numeric.worst_ratio
 
