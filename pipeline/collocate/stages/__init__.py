@@ -4,7 +4,8 @@
 upstream stages to their artifacts; ``run`` writes nothing (the runner does) and is deterministic.
 Each module also declares ``NEEDS`` (upstream stages), ``SECTIONS`` (config sections its result depends
 on, beyond those of its inputs) and, optionally, ``inapplicable(config, inputs) -> str | None`` (why the
-stage does not apply to this system, e.g. no dynamics) and ``exports(artifact) -> {file name: bytes}`` (files
+stage does not apply to this system, e.g. no dynamics, judged from its own ``NEEDS`` only: the runner
+passes it nothing else) and ``exports(artifact) -> {file name: bytes}`` (files
 written beside the artifact, e.g. ``metrics.json``; a pure function of the artifact, so the runner can
 rewrite an export that differs from it).
 """

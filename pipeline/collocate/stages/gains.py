@@ -18,6 +18,7 @@ from collocate.control.contract import Gains, Schedule
 from collocate.control.certificate import ScheduledTarget, select_gains
 from collocate.artifacts.schema import Artifact
 from collocate.core.settings import ConfigError, setting
+from collocate.stages.model import without_dynamics
 from collocate.stages.synthesize import require_verified
 from collocate.stages.views import SynthesisView
 from collocate.artifacts.schema import dump_config
@@ -44,9 +45,10 @@ def targets_config(config: Mapping[str, Any]) -> list[Any]:
 
 
 def inapplicable(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> str | None:
-    """Gains need dynamics (M, ∇U, D) and a target schedule."""
-    if not inputs["model"].data["has_dynamics"]:
-        return "the model defines only A(q) (no mass matrix or potential)"
+    """Gains need dynamics (M, ∇U, D: from the ``model`` input) and a target schedule."""
+    missing = without_dynamics(inputs["model"])
+    if missing:
+        return missing
     if config.get("targets") is None and not ((config.get("system") or {}).get("experiment") or {}).get("targets"):
         return "no targets (set `targets` or the system's experiment.targets)"
     return None

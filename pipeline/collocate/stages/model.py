@@ -26,6 +26,13 @@ def system_from_config(config: Mapping[str, Any]) -> System:
     return build_system(config["system"], config.get("actuation"))
 
 
+def without_dynamics(model: Artifact) -> str | None:
+    """Why a stage that needs M, ∇U and D cannot use this model (it defines only A(q)), or None."""
+    if not model.data["has_dynamics"]:
+        return "the model defines only A(q) (no mass matrix or potential)"
+    return None
+
+
 def _matrix_text(matrix: Any) -> list[str]:
     return [expression_text(e) for e in matrix]
 

@@ -21,14 +21,11 @@ from collocate.artifacts.schema import dump_config
 from collocate.core.settings import setting
 from collocate.sim.simulation import SimResult
 from collocate.stages.gains import schedule_and_gains
-from collocate.stages.simulate import inapplicable as _simulate_inapplicable
 from collocate.stages.views import SynthesisView
 
 NEEDS: tuple[str, ...] = ("synthesize", "gains", "simulate")
 SECTIONS: tuple[str, ...] = ("plot",)
 DEFAULT_UNITS = {"theta": "m", "q": "model units", "u": "N"}
-
-inapplicable = _simulate_inapplicable
 
 
 def sim_results(artifact: Artifact) -> list[tuple[str, SimResult]]:

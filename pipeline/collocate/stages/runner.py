@@ -242,7 +242,9 @@ def _execute_locked(
     inputs: dict[str, schema.Artifact] = {}
     for stage in ORDER[: ORDER.index(target) + 1]:
         module = stage_module(stage)
-        why_not = module.inapplicable(config, inputs) if hasattr(module, "inapplicable") else None
+        # a stage judges only the inputs it declares (every earlier stage applied, so they exist)
+        needed = {name: inputs[name] for name in module.NEEDS}
+        why_not = module.inapplicable(config, needed) if hasattr(module, "inapplicable") else None
         if why_not:
             if every:
                 break
@@ -253,7 +255,6 @@ def _execute_locked(
         art = None if rerun else _current(path, stage, system, config, code)
         recomputed = art is None
         if art is None:
-            needed = {name: inputs[name] for name in module.NEEDS}
             produced = module.run(config, needed)
             produced = schema.Artifact(
                 stage=produced.stage,

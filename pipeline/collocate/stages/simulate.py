@@ -25,8 +25,8 @@ from collocate.sim.metrics import compute_metrics, crossing_times, json_safe
 from collocate.artifacts.schema import Artifact, dump_config
 from collocate.core.settings import ConfigError, choice, setting
 from collocate.sim.simulation import SimResult, simulate
-from collocate.stages.gains import inapplicable as _gains_inapplicable
 from collocate.stages.gains import schedule_and_gains
+from collocate.stages.model import without_dynamics
 from collocate.stages.synthesize import require_verified
 from collocate.stages.views import SynthesisView
 
@@ -36,7 +36,11 @@ THETA_A = ("auto", "closed_form", "quadrature", "model", "online")
 _NOT_STORED = {"wall_time", "postprocess_time"}  # machine-dependent: printed, not written
 PROGRESS_ENV = "COLLOCATE_PROGRESS"  # "0": no progress bar (set by the CLI under multirun)
 
-inapplicable = _gains_inapplicable
+
+
+def inapplicable(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> str | None:
+    """The closed loop needs dynamics (M, ∇U, D) from the ``model`` input; its targets are the gains'."""
+    return without_dynamics(inputs["model"])
 
 
 def _baseline_gains(cfg: Mapping[str, Any], m: int, primary: Gains) -> Gains:
