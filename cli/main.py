@@ -27,6 +27,7 @@ from collocate.core.system import ModelError
 from collocate.cli.errors import SweepJobFailed
 from collocate.report.text import inspect_dict, inspect_text, printable, system_table
 from collocate.stages import ORDER, runner
+from collocate.stages.config_keys import override_problem
 from collocate.stages.runner import export_status
 from collocate.stages.synthesize import NotCollocated, NotVerified
 
@@ -204,10 +205,32 @@ def _check_config_dirs(dirs: list[Path]) -> None:
             raise SystemExit(EXIT_USAGE) from None
 
 
+def _check_override_keys(overrides: tuple[str, ...]) -> None:
+    """Refuse (exit 2, one line naming the allowed keys) a command-line key that names no stage setting
+    (``check.sampels=8``), before hydra, whose struct check would refuse it in six lines. Arguments hydra's
+    override grammar does not parse (flags and their values) are left to hydra; keys added to the composed
+    config otherwise (``+check.x=1``, files) are refused after composition by the runner."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    parser = OverridesParser.create()
+    for arg in overrides:
+        if arg.startswith("-"):
+            continue
+        try:
+            override = parser.parse_override(arg)
+        except Exception:  # noqa: BLE001 - not an override (a flag's value): hydra's to judge
+            continue
+        problem = None if override.package is not None else override_problem(override.key_or_group)
+        if problem:
+            _echo(f"error: {printable(problem)}", err=True)
+            raise SystemExit(EXIT_USAGE)
+
+
 def _hydra_main(stage: str, overrides: tuple[str, ...]) -> None:
     import hydra
 
     _check_config_dirs(_config_dirs(overrides))
+    _check_override_keys(overrides)
 
     main = hydra.main(config_path="pkg://collocate.conf", config_name="config", version_base="1.3")(_task(stage))
     argv = sys.argv

@@ -23,8 +23,8 @@ def test_check_exit_codes(tmp_path):
     "args, message",
     [
         (["check", "system=no_such_system"], "Could not find 'system/no_such_system'"),
-        (["check", "check.samples=abc"], "check.samples: expected int"),
-        (["check", "check.method=magic"], "check.method: 'magic' is not one of"),
+        (["check", "system=double_well", "check.samples=abc"], "check.samples: expected int"),
+        (["check", "system=double_well", "check.method=magic"], "check.method: 'magic' is not one of"),
         (["check", "system=satellite", 'system.actuation_matrix=[["1","0"],["0","r.__class__"]]'],
          "pkg://collocate.conf/system/satellite.yaml: actuation_matrix[1][1]: attribute access"),
     ],
@@ -38,8 +38,42 @@ def test_usage_errors_exit_2_in_one_or_two_lines(tmp_path, args, message):
 
 
 def test_debug_flag_shows_traceback(tmp_path):
-    res = collocate("--debug", "check", "check.method=magic", cwd=tmp_path)
+    res = collocate("--debug", "check", "system=double_well", "check.method=magic", cwd=tmp_path)
     assert res.returncode != 0 and "Traceback" in res.stderr
+
+
+@pytest.mark.parametrize(
+    "args, allowed",
+    [
+        (["check", "check.sampels=8"], "check takes fd_step, method, samples, seed, symbolic_timeout"),
+        (["simulate", "simulation.solver.rtl=1e-3"], "simulation.solver takes atol, fallback, first_step, jacobian,"),
+        (["gains", "controller.k_pp=1"], "controller takes anti_windup, anti_windup_band, auto_margin,"),
+        (["check", "+check.sampels=8"], "check takes fd_step, method, samples, seed, symbolic_timeout"),  # after composition
+        (["run", "-m", "check.sampels=8,16"], "check takes fd_step, method, samples, seed, symbolic_timeout"),
+    ],
+    ids=["key", "nested", "controller", "added", "sweep"],
+)
+def test_a_typo_in_a_stage_setting_fails_at_once_in_one_line(tmp_path, args, allowed):
+    """The default system is the 15-DOF soft arm: the typo is refused before its model is built."""
+    res = collocate(*args, cwd=tmp_path)
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "unknown key" in lines[0] and allowed in lines[0], res.stderr
+    assert not (tmp_path / "outputs").exists()
+
+
+def test_a_typo_in_a_params_file_fails_before_the_model(tmp_path, config):
+    import yaml
+
+    cfg = config()
+    cfg.pop("hydra", None)
+    cfg["check"]["sampels"] = 8
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+    res = collocate("check", "--params", "params.yaml", cwd=tmp_path)
+    assert res.returncode == 2 and res.stderr.strip() == (
+        "error: check.sampels: unknown key (did you mean 'samples'?); check takes fd_step, method, samples, seed, "
+        "symbolic_timeout"), res.stderr
+    assert not (tmp_path / "outputs").exists()
 
 
 def test_user_config_dir_and_malicious_expression(tmp_path):

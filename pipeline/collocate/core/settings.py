@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Any, Callable, Mapping, TypeVar
+import difflib
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable, Mapping, TypeVar
 
 import numpy as np
 
@@ -59,6 +61,78 @@ def choice(config: Mapping[str, Any], path: str, options: tuple[str, ...], defau
     if value not in options:
         raise ConfigError(f"{path}: {value!r} is not one of {', '.join(options)}")
     return value
+
+
+@dataclass(frozen=True)
+class Key:
+    """One key a config section may hold, described as the stage that reads it converts it.
+
+    Attributes
+    ----------
+    kind : callable or None
+        The conversion the stage applies with :func:`setting` (int, float, bool, dict...); None when the
+        stage parses the value itself (vectors of n numbers, expressions), so only the name is checked.
+    options : tuple of str
+        The allowed strings of a :func:`choice` (empty: not a choice).
+    keys : mapping or None
+        The keys of a nested section (``simulation.solver``).
+    """
+
+    kind: Callable[[Any], Any] | None = None
+    options: tuple[str, ...] = ()
+    keys: Mapping[str, "Key"] | None = None
+
+
+def unknown_key(path: str, key: str, allowed: Iterable[str]) -> str:
+    """One line refusing ``path.key``: the allowed keys of ``path``, and the nearest one when it is a typo."""
+    names = sorted(map(str, allowed))
+    near = difflib.get_close_matches(str(key), names, n=1)
+    hint = f" (did you mean {near[0]!r}?)" if near else ""
+    return f"{path}.{key}: unknown key{hint}; {path} takes {', '.join(names)}"
+
+
+def key_problem(path: str, spec: Mapping[str, Key]) -> str | None:
+    """Why the dotted ``path`` (``section.key[.key...]``) names no key of the section ``spec`` describes, or
+    None when it does (or reaches into a value the stage parses itself, e.g. ``plot.units.theta``)."""
+    where, _, rest = path.partition(".")
+    current: Mapping[str, Key] | None = spec
+    for part in rest.split(".") if rest else ():
+        if current is None:
+            return None
+        if part not in current:
+            return unknown_key(where, part, current)
+        current, where = current[part].keys, f"{where}.{part}"
+    return None
+
+
+def check_keys(config: Mapping[str, Any], path: str, spec: Mapping[str, Key]) -> None:
+    """Refuse a section of ``config`` (dotted ``path``) with a key ``spec`` does not describe, or with a value
+    of the wrong kind, with the message the stage reading it would give (a typo fails before any model is
+    built, not after minutes of work, and a key nobody reads is never silently ignored).
+
+    Raises
+    ------
+    ConfigError
+        One line: ``section.key: unknown key; section takes a, b, c`` or the conversion's message.
+    """
+    node: Any = config
+    for part in path.split("."):
+        if not isinstance(node, Mapping) or node.get(part) is None:
+            return
+        node = node[part]
+    if not isinstance(node, Mapping):
+        raise ConfigError(f"{path}: expected a mapping of {', '.join(sorted(spec))}, got {node!r}")
+    for key in node:
+        if key not in spec:
+            raise ConfigError(unknown_key(path, key, spec))
+    for key, described in spec.items():
+        full = f"{path}.{key}"
+        if described.keys is not None:
+            check_keys(config, full, described.keys)
+        elif described.options:
+            choice(config, full, described.options, described.options[0])
+        elif described.kind is not None:
+            setting(config, full, described.kind, None)
 
 
 def to_plain(cfg: Any) -> Any:

@@ -32,6 +32,7 @@ from collocate.artifacts import schema
 from collocate.core.config_files import folder_name_problem
 from collocate.core.settings import ConfigError
 from collocate.stages import ORDER, stage_module
+from collocate.stages.config_keys import check_config
 
 
 LOCK_NAME = ".collocate.lock"
@@ -221,12 +222,15 @@ def execute(
     Raises
     ------
     ConfigError
-        ``target`` (or a stage before it) does not apply to the system, and ``every`` is False.
+        A stage or controller section holds a key no stage reads (checked first, before any model is built:
+        :func:`~collocate.stages.config_keys.check_config`), or ``target`` (or a stage before it) does not
+        apply to the system, and ``every`` is False.
     schema.ArtifactError
         An upstream artifact is refused (stale, tampered with, corrupt, unsafe).
     schema.StorageError
         A write failed, or the folder stayed busy for ``lock_timeout`` seconds.
     """
+    check_config(config)
     with folder_lock(output_dir, lock_timeout):
         schema.remove_stale_temps(output_dir)
         return _execute_locked(config, target, output_dir, force, every)
