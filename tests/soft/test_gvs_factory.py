@@ -6,7 +6,7 @@ import pytest
 from gvs_helpers import CONF, build_system, load_conf, rod_cfg
 
 from collocate.soft.bases import BasisContext, build_blocks
-from collocate.soft.expressions import expression_function, parse_expression
+from collocate.soft.abscissa import expression_function, parse_expression
 from collocate.soft.factory import build_segments
 from collocate.core.system import ModelError
 

@@ -50,7 +50,8 @@ def default_fd_step(scale: Array | float) -> Array:
 
 #: Smallest step of a central difference, in units of ε · max(|x_k|, scale_k): below ~ε |x_k| the
 #: perturbed coordinate x_k ± h rounds back to x_k and every difference is exactly zero, and until
-#: ~1e3 ε |x_k| the difference carries fewer than three significant digits (issue 7, item 1).
+#: ~1e3 ε |x_k| the difference carries fewer than three significant digits (a zero difference would read
+#: as a symmetric Jacobian, i.e. as integrable).
 FD_STEP_FLOOR = 1e3
 
 
@@ -290,7 +291,7 @@ class BudgetExceeded(RuntimeError):
     """A sympy step ran past its wall-clock budget.
 
     Whether a step finishes in time depends on the machine's load, so the outcome of a budget is never
-    stored (byte-identical reruns, issue 7 item 8): what is attempted is decided deterministically
+    stored (reruns must be byte-identical under any load): what is attempted is decided deterministically
     beforehand (a budget of 0 s, or a size limit on the expression), and a step that still runs out
     of time is an error naming the step and the setting that raises its budget.
     """

@@ -55,7 +55,7 @@ def quadratic_form_matrix(form: sp.Expr, qdot: Sequence[sp.Symbol], what: str, w
     qdot = tuple(qdot)
     n = len(qdot)
     # Decided on the structure, without expanding: sp.expand((x1 + x2 + 2)**100 * x1_dot**2) alone
-    # takes minutes (issue 7, item 3). A polynomial of degree ≤ 2 in q̇ equals its second-order Taylor
+    # takes minutes, so a short hostile expression would hang the model stage. A polynomial of degree ≤ 2 in q̇ equals its second-order Taylor
     # polynomial at q̇ = 0, so form is ½ q̇ᵀ K q̇ iff it is polynomial in q̇, its Hessian K is free of q̇
     # and its value and gradient at q̇ = 0 vanish.
     if form == 0:

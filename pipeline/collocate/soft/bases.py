@@ -26,7 +26,7 @@ from typing import Any, Callable, Mapping, Protocol, Sequence
 import numpy as np
 from numpy.polynomial import legendre as npleg
 
-from collocate.soft.expressions import expression_function
+from collocate.soft.abscissa import expression_function
 from collocate.soft.geometry import MODES, XI_STAR, Segment, section_field
 from collocate.soft.routing import Actuator, wrench_and_length
 from collocate.core.registry import Registry

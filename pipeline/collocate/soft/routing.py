@@ -25,7 +25,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from collocate.soft.expressions import expression_function
+from collocate.soft.abscissa import expression_function
 from collocate.soft.lie import skew
 from collocate.core.registry import Registry
 from collocate.core.system import ModelError
