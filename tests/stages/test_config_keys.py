@@ -11,7 +11,7 @@ import pytest
 
 from collocate.core.settings import ConfigError
 from collocate.stages import runner
-from collocate.stages.config_keys import SECTION_KEYS, check_config, controller_keys, override_problem
+from collocate.stages.config_keys import SECTION_KEYS, SOLVER_KEYS, check_config, controller_keys, override_problem
 
 CONF = Path(str(files("collocate.conf")))
 
@@ -28,6 +28,23 @@ def _options(group: str) -> list[str]:
 )
 def test_every_shipped_composition_passes(config, overrides) -> None:
     check_config(config(*overrides))
+
+
+def test_solver_keys_are_the_simulators_settings() -> None:
+    from dataclasses import fields
+
+    from collocate.sim.simulation import SolverSettings
+
+    assert set(SOLVER_KEYS) == {f.name for f in fields(SolverSettings)}
+
+
+def test_the_command_line_does_not_load_the_simulator_to_check_keys() -> None:
+    """Checking keys is part of every command's start-up: it must not import the simulator (scipy's integrators)."""
+    import subprocess
+    import sys
+
+    code = "import sys, collocate.stages.config_keys; print('collocate.sim.simulation' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120).stdout.strip() == "False"
 
 
 def test_every_key_of_the_root_config_is_described(config) -> None:

@@ -14,15 +14,18 @@ builders (each factory names its unknown keys), ``targets`` by the schedule pars
 
 from __future__ import annotations
 
-from dataclasses import fields
 from importlib.resources import files
 from pathlib import Path
 from typing import Any, Mapping
 
 from collocate.core.config_files import load_config_file
 from collocate.core.settings import ConfigError, Key, check_keys, key_problem, unknown_key
-from collocate.sim.simulation import SolverSettings
-from collocate.stages import check, simulate, synthesize
+from collocate.stages import check, synthesize
+
+#: The keys of ``simulation.solver``: the fields of ``collocate.sim.simulation.SolverSettings``, which parses
+#: them (written out so that every command does not import the simulator and scipy's integrators at start-up,
+#: ≈ 0.3 s; a test keeps the two equal).
+SOLVER_KEYS: tuple[str, ...] = ("method", "rtol", "atol", "max_step", "output_dt", "jacobian", "first_step", "fallback")
 
 #: The stage sections: every key a stage reads, with the conversion it applies.
 SECTION_KEYS: Mapping[str, Mapping[str, Key]] = {
@@ -39,10 +42,10 @@ SECTION_KEYS: Mapping[str, Mapping[str, Key]] = {
         "settle_tolerance": Key(float),
     },
     "simulation": {
-        "t_end": Key(float), "q0": Key(), "qdot0": Key(), "theta_a": Key(str, simulate.THETA_A),
-        "compare": Key(bool),
+        # theta_a's choices are checked by the simulate stage (importing it here would load the simulator)
+        "t_end": Key(float), "q0": Key(), "qdot0": Key(), "theta_a": Key(str), "compare": Key(bool),
         # the simulator parses its solver settings itself (one place for their meaning): names only
-        "solver": Key(dict, keys={f.name: Key() for f in fields(SolverSettings)}),
+        "solver": Key(dict, keys={name: Key() for name in SOLVER_KEYS}),
     },
     "plot": {"window_length": Key(float), "units": Key(dict)},
 }
