@@ -23,15 +23,13 @@ import yaml
 from collocate.stages import runner
 from collocate.artifacts import schema
 from collocate.artifacts.schema import Artifact, ArtifactError, StorageError
+from cli_runner import collocate
 
 BIN = Path(sys.executable).parent
 FAST = ("system=double_well", "controller=pd_plus", "controller.k_d=1.0", "gains.samples=16",
         "simulation.t_end=4", "simulation.compare=false")
 
 
-def collocate(*args: str, cwd: Path, preexec_fn=None, timeout: float = 120) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([str(BIN / "collocate"), *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=timeout, preexec_fn=preexec_fn)
 
 
 def _toy(stage: str = "check", **data) -> Artifact:
@@ -72,11 +70,11 @@ def test_digest_is_deterministic_and_covers_config(tmp_path):
 def test_flipped_collocated_does_not_let_synthesize_or_gains_run(tmp_path):
     """Satellite (Ex. 2) is not collocated; setting check.h5's `collocated` to True with h5py must not
     let any later stage run: exit 2 and a message naming the stage to rerun."""
-    assert collocate("check", "system=satellite", cwd=tmp_path).returncode == 3
+    assert collocate("check", "system=satellite", cwd=tmp_path, timeout=120).returncode == 3
     with h5py.File(tmp_path / "outputs/satellite/check.h5", "r+") as fh:
         fh["data/collocated"].write_direct(np.array(True))
     for stage in ("synthesize", "gains"):
-        res = collocate(stage, "system=satellite", cwd=tmp_path)
+        res = collocate(stage, "system=satellite", cwd=tmp_path, timeout=120)
         assert res.returncode == 2, res.stdout + res.stderr
         assert res.stderr.strip().splitlines() == [
             f"error: outputs/satellite/check.h5: digest mismatch: the file was modified after collocate wrote it; "
@@ -133,7 +131,7 @@ def test_inspect_json_does_not_print_an_external_dataset(tmp_path):
     path = schema.write_artifact(_toy(), tmp_path / "check.h5")
     with h5py.File(path, "r+") as fh:
         _add_external_dataset(fh, secret)
-    res = collocate("inspect", str(path), "--json", cwd=tmp_path)
+    res = collocate("inspect", str(path), "--json", cwd=tmp_path, timeout=120)
     assert res.returncode == 2 and "CANARY" not in res.stdout + res.stderr
     assert "outside the file" in res.stderr and len(res.stderr.strip().splitlines()) == 1
 
@@ -313,7 +311,7 @@ def test_metrics_json_carries_the_digest_and_is_rewritten_after_a_kill(tmp_path,
     metrics.write_bytes(previous)
     sim = schema.read_artifact(out / "simulate.h5")
     assert runner.export_status(sim) == {"metrics.json": "stale"}
-    res = collocate("inspect", str(out / "simulate.h5"), cwd=tmp_path)
+    res = collocate("inspect", str(out / "simulate.h5"), cwd=tmp_path, timeout=120)
     assert res.returncode == 0 and f"warning: {metrics} is stale" in res.stderr
     # The next stage that uses simulate.h5 (here plot, which reuses it) makes the pair consistent again.
     results = runner.execute(config(*FAST, "simulation.t_end=3"), "plot", out)
@@ -346,10 +344,10 @@ def test_write_past_the_file_size_limit_is_one_error_and_leaves_nothing(tmp_path
     """`ulimit -f 8` (8 KiB): check.h5 (≈ 30 KB) cannot be written. Exit 1, one line, the previous
     check.h5 intact, no temporary left; twice, since the crash used to happen in half the runs."""
     out = tmp_path / "outputs/double_well"
-    assert collocate("check", "system=double_well", cwd=tmp_path).returncode == 0
+    assert collocate("check", "system=double_well", cwd=tmp_path, timeout=120).returncode == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     for _ in range(2):
-        res = collocate("check", "system=double_well", "check.samples=32", cwd=tmp_path,
+        res = collocate("check", "system=double_well", "check.samples=32", cwd=tmp_path, timeout=120,
                         preexec_fn=_limit_file_size(8 * 1024))
         assert res.returncode == 1, res.stdout + res.stderr
         lines = res.stderr.strip().splitlines()

@@ -17,6 +17,7 @@ import pytest
 
 from collocate.core.system import ModelError
 from collocate.models.registry import build_system
+from cli_runner import collocate
 
 CANARY = "CANARY_collocate"
 
@@ -89,13 +90,6 @@ domain: {x1: [-1, 1], x2: [-1, 1]}
 """
 
 
-def run(*args: str, cwd: Path, timeout: float = 60) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "MPLBACKEND": "Agg", "COLLOCATE_PROGRESS": "0"}
-    env.pop("HYDRA_FULL_ERROR", None)
-    return subprocess.run([sys.executable, "-m", "collocate", *args], cwd=cwd, capture_output=True, text=True,
-                          env=env, timeout=timeout)
-
-
 def conf_dir(root: Path, files: dict[str, str | bytes]) -> Path:
     """A ``--config-dir`` with ``system/<name>.yaml`` files."""
     (root / "conf" / "system").mkdir(parents=True, exist_ok=True)
@@ -163,7 +157,7 @@ def test_plain_files_still_load() -> None:
 def test_systems_lists_good_files_and_one_line_per_bad_file_fast(tmp_path: Path) -> None:
     conf = conf_dir(tmp_path, {"good": GOOD, "bomb": bomb(9), "env": GOOD.replace("two carts", "${oc.env:HOME}"),
                                "ctl": GOOD.replace("name: good", 'name: "x\\nFAKE: COLLOCATED \\e[31m"')})
-    res = run("systems", "--config-dir", str(conf), cwd=tmp_path, timeout=30)  # the bomb took > 120 s
+    res = collocate("systems", "--config-dir", str(conf), cwd=tmp_path, timeout=30)  # the bomb took > 120 s
     assert res.returncode == 0, res.stderr
     lines = res.stdout.splitlines()
     assert any(line.startswith("good ") and "two carts, one force" in line for line in lines)
@@ -191,7 +185,7 @@ def test_stage_refuses_a_bad_file_before_hydra_reads_it(tmp_path: Path, bad: str
     import re
 
     conf = conf_dir(tmp_path, {"good": GOOD, "bomb": bad})
-    res = run("model", "--config-dir", str(conf), "system=bomb", cwd=tmp_path, timeout=30)
+    res = collocate("model", "--config-dir", str(conf), "system=bomb", cwd=tmp_path, timeout=30)
     assert res.returncode == 2, res.stdout + res.stderr
     assert re.search(message, res.stderr) and len(res.stderr.strip().splitlines()) <= 2, res.stderr
     assert "Traceback" not in res.stderr and not (tmp_path / CANARY).exists()
@@ -200,7 +194,7 @@ def test_stage_refuses_a_bad_file_before_hydra_reads_it(tmp_path: Path, bad: str
 
 def test_interpolation_from_an_override_is_refused(tmp_path: Path) -> None:
     conf = conf_dir(tmp_path, {"good": GOOD})
-    res = run("model", "--config-dir", str(conf), "system=good", "system.description=${oc.env:HOME}", cwd=tmp_path)
+    res = collocate("model", "--config-dir", str(conf), "system=good", "system.description=${oc.env:HOME}", cwd=tmp_path, timeout=60)
     assert res.returncode == 2 and "system.description: interpolation" in res.stderr, res.stderr
     assert not (tmp_path / "outputs").exists()
 
@@ -244,14 +238,14 @@ def test_cli_writes_nothing_outside_outputs(tmp_path: Path, name: str) -> None:
     work.mkdir(parents=True)
     conf = conf_dir(work, {"good": GOOD.replace("name: good", f'name: "{name}"')})
     before = sorted(p for p in tmp_path.rglob("*"))
-    res = run("model", "--config-dir", str(conf), "system=good", cwd=work)
+    res = collocate("model", "--config-dir", str(conf), "system=good", cwd=work, timeout=60)
     assert res.returncode == 2 and "name" in res.stderr and "Traceback" not in res.stderr, res.stderr
     assert sorted(p for p in tmp_path.rglob("*") if "__pycache__" not in p.parts) == before
 
 
 def test_explicit_output_dir_is_honoured(tmp_path: Path) -> None:
     conf = conf_dir(tmp_path, {"good": GOOD})
-    res = run("model", "--config-dir", str(conf), "system=good", f"output_dir={tmp_path / 'mine'}", cwd=tmp_path)
+    res = collocate("model", "--config-dir", str(conf), "system=good", f"output_dir={tmp_path / 'mine'}", cwd=tmp_path, timeout=60)
     assert res.returncode == 0, res.stderr
     assert (tmp_path / "mine" / "model.h5").is_file()
 
@@ -285,7 +279,7 @@ def test_inspect_escapes_a_forged_system_name(tmp_path: Path) -> None:
     art = Artifact(stage="model", system="x\nFAKE: COLLOCATED\x1b[0m", config="",
                    data={"n": 1, "m": 1, "has_closed_form": True, "has_dynamics": False, "coordinates": ["q"]})
     path = write_artifact(art, tmp_path / "model.h5")
-    res = run("inspect", str(path), cwd=tmp_path)
+    res = collocate("inspect", str(path), cwd=tmp_path, timeout=60)
     assert res.returncode == 0, res.stderr
     assert not any(line.startswith("FAKE") for line in res.stdout.splitlines()) and "\x1b" not in res.stdout
     assert "x\\nFAKE: COLLOCATED\\x1b[0m" in res.stdout
@@ -311,7 +305,7 @@ def test_inspect_escapes_a_forged_system_name(tmp_path: Path) -> None:
          "no-name", "dotdot-name"],
 )
 def test_configuration_errors_exit_2_in_one_line(tmp_path: Path, args: tuple[str, ...], message: str) -> None:
-    res = run(*args, cwd=tmp_path, timeout=120)
+    res = collocate(*args, cwd=tmp_path, timeout=120)
     assert res.returncode == 2, res.stdout + res.stderr
     assert message in res.stderr and "Traceback" not in res.stderr, res.stderr
     assert len(res.stderr.strip().splitlines()) <= 2, res.stderr
@@ -319,7 +313,7 @@ def test_configuration_errors_exit_2_in_one_line(tmp_path: Path, args: tuple[str
 
 def test_a_failed_sweep_job_is_a_clean_error_and_the_others_run(tmp_path: Path) -> None:
     conf = conf_dir(tmp_path, {"good": GOOD, "nocoords": GOOD.replace("coordinates: [x1, x2]\n", "")})
-    res = run("model", "--config-dir", str(conf), "-m", "system=nocoords,good", cwd=tmp_path)
+    res = collocate("model", "--config-dir", str(conf), "-m", "system=nocoords,good", cwd=tmp_path, timeout=60)
     assert res.returncode != 0 and "Traceback" not in res.stderr, res.stderr
     assert "'coordinates' is required" in res.stderr and "a sweep job failed" in res.stderr
     assert (tmp_path / "outputs/multirun/system=good/model.h5").is_file()
@@ -341,7 +335,7 @@ def test_inspect_and_sweep_report_on_malformed_files_are_clean_errors(tmp_path: 
     write_artifact(art, tmp_path / "sweep2" / "job=1" / "simulate.h5")
     for args in (("inspect", "junk.h5"), ("inspect", "sweep2/job=1/simulate.h5"), ("sweep-report", "sweep"),
                  ("sweep-report", "sweep2")):
-        res = run(*args, cwd=tmp_path)
+        res = collocate(*args, cwd=tmp_path, timeout=60)
         assert res.returncode == 2 and "Traceback" not in res.stderr, (args, res.stderr)
         assert len(res.stderr.strip().splitlines()) == 1 and res.stderr.startswith("error: "), (args, res.stderr)
 
@@ -352,7 +346,7 @@ def test_two_copies_of_a_system_file_give_identical_artifacts(tmp_path: Path) ->
     digests = []
     for folder in ("first/place", "second"):
         conf = conf_dir(tmp_path / folder, {"good": GOOD})
-        res = run("check", "--config-dir", str(conf), "system=good", cwd=tmp_path / folder)
+        res = collocate("check", "--config-dir", str(conf), "system=good", cwd=tmp_path / folder, timeout=60)
         assert res.returncode == 0, res.stderr
         digests.append([(tmp_path / folder / "outputs/good" / f"{s}.h5").read_bytes() for s in ("model", "check")])
         assert str(tmp_path).encode() not in digests[-1][0] + digests[-1][1]
@@ -361,7 +355,7 @@ def test_two_copies_of_a_system_file_give_identical_artifacts(tmp_path: Path) ->
 
 def test_source_stays_in_error_messages(tmp_path: Path) -> None:
     conf = conf_dir(tmp_path, {"good": GOOD.replace('"k*x1**2/2 + x2**2/2"', '"k*x1**2/2 + zz"')})
-    res = run("model", "--config-dir", str(conf), "system=good", cwd=tmp_path)
+    res = collocate("model", "--config-dir", str(conf), "system=good", cwd=tmp_path, timeout=60)
     assert res.returncode == 2 and "good.yaml: potential_energy" in res.stderr, res.stderr
 
 
@@ -376,7 +370,7 @@ def test_source_stays_in_error_messages(tmp_path: Path) -> None:
 )
 def test_params_file_is_checked_like_a_config_file(tmp_path: Path, text: str, message: str) -> None:
     (tmp_path / "params.yaml").write_text(text)
-    res = run("model", "--params", "params.yaml", cwd=tmp_path, timeout=30)
+    res = collocate("model", "--params", "params.yaml", cwd=tmp_path, timeout=30)
     assert res.returncode == 2 and message in res.stderr and "Traceback" not in res.stderr, res.stderr
 
 
@@ -384,5 +378,5 @@ def test_actuation_files_are_data_too(tmp_path: Path) -> None:
     conf = conf_dir(tmp_path, {"good": GOOD})
     (conf / "actuation").mkdir()
     (conf / "actuation" / "mine.yaml").write_text("name: mine\nactuators: ${oc.env:HOME}\n")
-    res = run("model", "--config-dir", str(conf), "system=good", cwd=tmp_path, timeout=30)
+    res = collocate("model", "--config-dir", str(conf), "system=good", cwd=tmp_path, timeout=30)
     assert res.returncode == 2 and "mine.yaml:2:12: interpolation" in res.stderr, res.stderr

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+from cli_runner import collocate
 
 # ------------------------------------------------------------------------------ item 7: orphaned workers
 
@@ -79,8 +80,6 @@ def test_worker_has_its_own_cpu_limit():
 
 # ------------------------------------------------------------------------------ item 3: the model stage never hangs
 
-EXE = [sys.executable, "-m", "collocate"]
-
 _HOSTILE = """\
 name: {name}
 description: hostile model
@@ -100,11 +99,6 @@ def user_system(tmp: Path, name: str = "hostile", T: str = "x1_dot**2/2 + x2_dot
     conf.mkdir(parents=True, exist_ok=True)
     (conf / f"{name}.yaml").write_text(_HOSTILE.format(name=name, T=T, U=U, A=A, lo=lo, hi=hi, ref=ref))
     return tmp / "conf"
-
-
-def collocate(*args: str, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "MPLBACKEND": "Agg"}
-    return subprocess.run([*EXE, *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=timeout)
 
 
 def test_fifty_character_kinetic_energy_does_not_hang_the_model_stage(tmp_path):
@@ -174,7 +168,7 @@ def test_hostile_model_is_one_clear_line_naming_the_field(change, message):
 
 def test_cli_division_by_zero_exits_2_in_one_line(tmp_path):
     conf = user_system(tmp_path, A="x1/0")
-    res = collocate("check", "--config-dir", str(conf), "system=hostile", cwd=tmp_path)
+    res = collocate("check", "--config-dir", str(conf), "system=hostile", cwd=tmp_path, timeout=120)
     assert res.returncode == 2, (res.stdout, res.stderr)
     assert "actuation_matrix[0][0]: is infinite or undefined" in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1 and "KeyError" not in res.stderr

@@ -21,13 +21,8 @@ from collocate.core.numeric import EPS, fd_jacobian_with_error, fd_step_floor
 from collocate.core.settings import ConfigError
 from collocate.stages.check import check_from_config
 from collocate.core.system import System
+from cli_runner import EXE, collocate
 
-EXE = [sys.executable, "-m", "collocate"]
-
-
-def collocate(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "MPLBACKEND": "Agg"}
-    return subprocess.run([*EXE, *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=600)
 
 
 def numeric_system(A: Callable[[np.ndarray], np.ndarray], domain: list[list[float]], m: int) -> System:
