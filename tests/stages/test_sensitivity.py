@@ -11,7 +11,6 @@ import pytest
 
 from collocate.artifacts.schema import dump_config
 from collocate.control.laws import input_limits, physical_bounds
-from collocate.stages import runner
 from collocate.models.registry import build_system
 
 VARIANTS = sorted(p.stem for p in (Path(str(files("collocate.conf"))) / "sensitivity").glob("*.yaml"))

@@ -32,6 +32,7 @@ from collocate.artifacts import schema
 from collocate.core.config_files import folder_name_problem
 from collocate.core.settings import ConfigError
 from collocate.stages import ORDER, stage_module
+from collocate.stages.config_keys import check_config
 
 
 LOCK_NAME = ".collocate.lock"
@@ -221,12 +222,15 @@ def execute(
     Raises
     ------
     ConfigError
-        ``target`` (or a stage before it) does not apply to the system, and ``every`` is False.
+        A stage or controller section holds a key no stage reads (checked first, before any model is built:
+        :func:`~collocate.stages.config_keys.check_config`), or ``target`` (or a stage before it) does not
+        apply to the system, and ``every`` is False.
     schema.ArtifactError
         An upstream artifact is refused (stale, tampered with, corrupt, unsafe).
     schema.StorageError
         A write failed, or the folder stayed busy for ``lock_timeout`` seconds.
     """
+    check_config(config)
     with folder_lock(output_dir, lock_timeout):
         schema.remove_stale_temps(output_dir)
         return _execute_locked(config, target, output_dir, force, every)
@@ -242,7 +246,9 @@ def _execute_locked(
     inputs: dict[str, schema.Artifact] = {}
     for stage in ORDER[: ORDER.index(target) + 1]:
         module = stage_module(stage)
-        why_not = module.inapplicable(config, inputs) if hasattr(module, "inapplicable") else None
+        # a stage judges only the inputs it declares (every earlier stage applied, so they exist)
+        needed = {name: inputs[name] for name in module.NEEDS}
+        why_not = module.inapplicable(config, needed) if hasattr(module, "inapplicable") else None
         if why_not:
             if every:
                 break
@@ -253,7 +259,6 @@ def _execute_locked(
         art = None if rerun else _current(path, stage, system, config, code)
         recomputed = art is None
         if art is None:
-            needed = {name: inputs[name] for name in module.NEEDS}
             produced = module.run(config, needed)
             produced = schema.Artifact(
                 stage=produced.stage,
