@@ -17,6 +17,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import sympy as sp
 
+from collocate.core.newton import NewtonError, damped_newton
 from collocate.core.numeric import domain_scale, gauss_legendre_01
 from collocate.core.system import System
 from collocate.theory.potential import actuation_matrix
@@ -107,39 +108,26 @@ class Coordinates:
         return _batched(self._Jh1, q, self.n)
 
     def _inverse1(self, theta: Array, q0: Array, tol: float, max_iter: int) -> Array:
-        q = np.array(q0, dtype=float)
-        r = self._h1(q) - theta
-        for _ in range(max_iter):
-            J = self._Jh1(q)
-            # Componentwise tolerance in θ's own units: how much θ_i changes across the domain.
-            theta_scale = np.abs(J) @ self.scale
-            if np.all(np.abs(r) <= tol * (np.abs(theta) + theta_scale)):
-                return q
-            try:
-                dq = np.linalg.solve(J, -r)
-            except np.linalg.LinAlgError as exc:
-                raise CoordinateInverseError(
-                    f"J_h is singular at q = {q.tolist()} while inverting h for θ = {theta.tolist()}; "
-                    "start from another q_guess"
-                ) from exc
-            norm0 = np.linalg.norm(r)
-            alpha = 1.0
-            while True:  # backtracking line search on ‖h(q) − θ‖ (Armijo with c = 1e-4)
-                q_new = q + alpha * dq
-                r_new = self._h1(q_new) - theta
-                if np.all(np.isfinite(r_new)) and np.linalg.norm(r_new) <= (1.0 - 1e-4 * alpha) * norm0:
-                    break
-                alpha *= 0.5
-                if alpha < 1e-10:
-                    raise CoordinateInverseError(
-                        f"Newton line search stalled at q = {q.tolist()} with |h(q) - θ| = {norm0:.3e} "
-                        f"(θ = {theta.tolist()}); θ may lie outside the image of h near q_guess"
-                    )
-            q, r = q_new, r_new
-        raise CoordinateInverseError(
-            f"Newton did not converge in {max_iter} iterations for θ = {theta.tolist()}: "
-            f"|h(q) - θ| = {np.linalg.norm(r):.3e} at q = {q.tolist()}"
-        )
+        """Damped Newton on h₁(q) − θ (the project's one solver, :func:`collocate.core.newton.damped_newton`)
+        with the analytic J_h and a componentwise tolerance in θ's own units: tol·(|θ_i| + how much θ_i
+        changes across the domain)."""
+        what = f"inverting h for θ = {theta.tolist()}"
+        try:
+            return damped_newton(
+                lambda q: self._h1(q) - theta, self._Jh1, q0,
+                tol=lambda q, J: tol * (np.abs(theta) + np.abs(J) @ self.scale),
+                max_iter=max_iter, singular="raise", what=what,
+            ).x
+        except NewtonError as exc:
+            hints = {
+                "singular": "J_h is singular there; start from another q_guess",
+                "stalled": "the line search stalled; θ may lie outside the image of h near q_guess",
+                "max_iter": f"no convergence in {max_iter} iterations",
+            }
+            raise CoordinateInverseError(
+                f"{what}: {hints.get(exc.reason, exc.reason)} (q = {np.asarray(exc.x).tolist()}, "
+                f"|h(q) - θ| = {exc.residual:.3e})"
+            ) from exc
 
     def h_inverse(self, theta: Array, q_guess: Array | None = None, *, tol: float = 1e-12, max_iter: int = 50) -> Array:
         """q = h⁻¹(θ) by Newton's method with the analytic J_h and a backtracking line search.
