@@ -36,6 +36,8 @@ from omegaconf import OmegaConf
 from collocate.control.laws import controllers
 from collocate.theory.coordinates import synthesize
 from collocate.control.certificate import select_gains
+from collocate.control.gain_spec import parse_gains
+from collocate.control.targets import StepSpec
 from collocate.theory.integrability import check_system
 from collocate.sim.metrics import compute_metrics  # noqa: E402
 from collocate.sim.simulation import simulate
@@ -53,8 +55,8 @@ T_END = 6.0
 def setup() -> tuple:
     system = build_system(OmegaConf.to_container(OmegaConf.load(CONF / "system" / "soft_arm.yaml"), resolve=True))
     syn = synthesize(system, check_system(system))
-    steps = [{"t": 2.0 * i, "q_d": list(q)} for i, q in enumerate(Q_D)]
-    report = select_gains(system, syn.coords, steps, GAINS, samples=16, refine=0)
+    steps = [StepSpec(t=2.0 * i, kind="q_d", value=np.array(q)) for i, q in enumerate(Q_D)]
+    report = select_gains(system, syn.coords, steps, parse_gains(GAINS, system.m), samples=16, refine=0)
     return system, syn, report
 
 

@@ -10,15 +10,14 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-import collocate.control.certificate as G
 import collocate.control.linearization as L
 import collocate.control.lyapunov as LY
-import collocate.control.targets as TG
 import collocate.theory.potential as POT
 from collocate.control.contract import Gains, Measurement, Schedule
 from collocate.control.laws import controllers
 from collocate.core.numeric import fd_jacobian
 from collocate.core.system import System
+import closed_loops as CL
 from shipped_systems import synthesized
 
 Array = np.ndarray
@@ -75,7 +74,7 @@ CASES = [
 def test_linearization_matches_fd_of_nonlinear_closed_loop(name: str, step: dict, guess: list | None) -> None:
     system, syn = synthesized(name)
     n, m = system.n, system.m
-    tg = TG.make_target(system, syn.coords, step, None if guess is None else np.array(guess))
+    tg = CL.target(system, syn.coords, step, None if guess is None else np.array(guess))
     sched = Schedule((tg,))
     lin = L.linearize(system, tg.q_d, tg.u_ff)
     scale = np.concatenate([np.ptp(system.domain, axis=1), np.ones(n), np.ones(m)])
@@ -107,7 +106,7 @@ def test_double_well_low_gain_converges_to_wrong_equilibrium() -> None:
     sched_cfg = [{"t": 0.0, "theta_a": [0.5]}]
     results = {}
     for kp in (0.5, 8.0):
-        rep = G.select_gains(system, syn.coords, sched_cfg, {"k_p": kp, "k_d": 1.0}, samples=32)
+        rep = CL.certify(system, syn.coords, sched_cfg, {"k_p": kp, "k_d": 1.0}, samples=32)
         assert any("K_P > alpha I violated" in v for v in rep.violations) == (kp < 4.0)
         ctrl = build("pd_plus", {}, system, rep.schedule, rep.gains)
         x0 = np.array([-0.5, -0.5, 0.0, 0.0])  # at rest in the other well
@@ -140,7 +139,7 @@ def test_pd_plus_lyapunov_never_increases(name: str, step: dict, q0: list, kp: f
     """
     system, syn = synthesized(name)
     n = system.n
-    tg = TG.make_target(system, syn.coords, step)
+    tg = CL.target(system, syn.coords, step)
     g = gains(system.m, kp=kp, kd=0.5)
     ctrl = build("pd_plus", {}, system, Schedule((tg,)), g)
     x0 = np.concatenate([q0, np.zeros(n), [0.0]])
@@ -176,7 +175,7 @@ def test_pd_plus_lyapunov_never_increases(name: str, step: dict, q0: list, kp: f
 def test_p_sati_d_integral_converges_to_feedforward(name: str, step: dict, q0: list, g: Gains) -> None:
     system, syn = synthesized(name)
     n, m = system.n, system.m
-    tg = TG.make_target(system, syn.coords, step)
+    tg = CL.target(system, syn.coords, step)
     assert np.max(np.abs(tg.u_ff)) > 0.1  # a potential to compensate
     lin = L.linearize(system, tg.q_d, tg.u_ff)
     assert L.spectral_abscissa(L.closed_loop_matrix(lin, g.K_P, g.K_D, g.K_I, g.gamma)) < 0
@@ -200,7 +199,7 @@ def test_p_sati_d_integral_converges_to_feedforward(name: str, step: dict, q0: l
 
 def _two_targets() -> tuple[System, Any, Schedule]:
     system, syn = synthesized("cartesian_forces")
-    sched = TG.build_schedule(system, syn.coords, [
+    sched = CL.schedule(system, syn.coords, [
         {"t": 0.0, "u": [2.0, 15.0], "q_guess": [0.5, 0.9, 0.6]},
         {"t": 1.5, "q_d": [0.6, 0.8, 0.5]},
     ])
@@ -310,7 +309,7 @@ def test_omegaconf_configs_are_accepted() -> None:
         "controller": {"name": "p_sati_d", "k_p": 5.0, "k_d": 1.0, "k_i": [2.0], "gamma": 1.0,
                        "u_min": [-10.0], "u_max": 10.0, "z0": [0.5]},
     })
-    rep = G.select_gains(system, syn.coords, cfg.schedule, cfg.controller, samples=8, refine=0)
+    rep = CL.certify(system, syn.coords, cfg.schedule, cfg.controller, samples=8, refine=0)
     np.testing.assert_array_equal(rep.schedule.targets[1].q_requested, [0.1, 0.25])
     ctrl = build("p_sati_d", cfg.controller, system, rep.schedule, rep.gains)
     np.testing.assert_array_equal(ctrl.z0, [0.5])
@@ -323,7 +322,7 @@ def test_p_sati_d_integral_error_decays_at_the_quasi_static_rate() -> None:
     tanh linear), once the mechanical transient is over θ̃_a(t) ∝ exp(−λ t) with λ = k_I/(γ(k_P + κ))."""
     system, syn = synthesized("spring_mass_2dof", {"k1": 2.0, "c1": 3.0, "c2": 2.0, "gs": 0.0})
     g = gains(1, kp=5.0, kd=2.0, ki=0.03, gamma=1.0)
-    tg = TG.make_target(system, syn.coords, {"t": 0.0, "theta_a": [0.01]})
+    tg = CL.target(system, syn.coords, {"t": 0.0, "theta_a": [0.01]})
     assert 0 < tg.u_ff[0] < 0.01
     lam = L.integral_rates(L.linearize(system, tg.q_d, tg.u_ff), g.K_P, g.K_I, g.gamma)[0][0]
     ctrl = build("p_sati_d", {}, system, Schedule((tg,)), g)

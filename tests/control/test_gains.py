@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import sympy as sp
@@ -12,6 +14,7 @@ import collocate.control.linearization as L
 import collocate.control.targets as TG
 import collocate.theory.potential as POT
 from collocate.core.system import System
+import closed_loops as CL
 from shipped_systems import par, synthesized
 
 
@@ -60,7 +63,7 @@ def test_spring_mass_theta_hessian_and_alpha_analytic() -> None:
     alpha_exact = -1.0 / (a @ np.linalg.solve(K, a))
     assert alpha_exact == pytest.approx(1.0 / 1.1, rel=1e-12)
     assert POT.schur_matrix(H_exact, 1)[0, 0] == pytest.approx(alpha_exact, rel=1e-12)
-    rep = G.select_gains(system, syn.coords, [{"t": 0.0, "theta_a": [0.2]}], {"k_p": 5.0, "k_d": 1.0}, samples=32)
+    rep = CL.certify(system, syn.coords, [{"t": 0.0, "theta_a": [0.2]}], {"k_p": 5.0, "k_d": 1.0}, samples=32)
     assert rep.alpha == pytest.approx(alpha_exact, rel=1e-8)
     assert rep.kp_margin == pytest.approx(5.0 - alpha_exact, rel=1e-8)
     assert rep.cond22_min_eig == pytest.approx(22.0, rel=1e-8)  # U_uu
@@ -76,7 +79,7 @@ def test_spring_mass_targets_hand_computed() -> None:
     theta_ad = 0.2
     u_exact = (theta_ad + a @ Kinv @ f) / (a @ Kinv @ a)
     q_exact = Kinv @ (a * u_exact - f)
-    sched = TG.build_schedule(system, syn.coords, [
+    sched = CL.schedule(system, syn.coords, [
         {"t": 2.0, "q_d": [0.1, 0.3]},
         {"t": 0.0, "theta_a": [theta_ad]},
         {"t": 1.0, "u": [1.0]},
@@ -106,7 +109,7 @@ def test_spring_mass_targets_hand_computed() -> None:
     assert tg2.equilibrium_residual == pytest.approx(np.linalg.norm(r) / ref, rel=1e-8)
     assert tg2.equilibrium_residual > 1e-2
     # a q_d that is an equilibrium is kept and has zero residual
-    tg3 = TG.make_target(system, syn.coords, {"t": 0.0, "q_d": q1.tolist()})
+    tg3 = CL.target(system, syn.coords, {"t": 0.0, "q_d": q1.tolist()})
     np.testing.assert_allclose(tg3.q_d, q1, atol=1e-12)
     assert tg3.equilibrium_residual < 1e-12
 
@@ -135,7 +138,7 @@ def _same_spectrum(x: np.ndarray, y: np.ndarray, tol: float) -> None:
 def test_spring_mass_linearized_eigenvalues_hand_computed() -> None:
     system, syn = synthesized("spring_mass_2dof")
     M, D, K, _, a, _ = spring_mass_closed_form(system)
-    tg = TG.make_target(system, syn.coords, {"t": 0.0, "theta_a": [0.2]})
+    tg = CL.target(system, syn.coords, {"t": 0.0, "theta_a": [0.2]})
     lin = L.linearize(system, tg.q_d, tg.u_ff)
     np.testing.assert_allclose(lin.K_U, K, atol=1e-8)  # constant A: no Σ ∂a_j/∂q u_j term
     np.testing.assert_allclose(lin.M, M)
@@ -177,7 +180,7 @@ def test_spring_mass_gamma_bar_against_routh_hurwitz() -> None:
     crit = sorted(float(r) for mnr in minors for r in sp.Poly(mnr, kap).real_roots() if r > 0)
     assert all(float(mnr.subs(kap, crit[0] / 2)) > 0 for mnr in minors)  # stable just below
     kappa_bar = crit[0]
-    tg = TG.make_target(system, syn.coords, {"t": 0.0, "theta_a": [0.2]})
+    tg = CL.target(system, syn.coords, {"t": 0.0, "theta_a": [0.2]})
     lin = L.linearize(system, tg.q_d, tg.u_ff)
     gbar, grid = L.gamma_bar(lin, np.array([[3.0]]), np.array([[0.7]]), np.array([[40.0]]), gamma)
     assert gbar == pytest.approx(40.0 / kappa_bar, rel=1e-6)
@@ -248,7 +251,7 @@ def test_theta_hessian_fd_matches_exact_chain_rule_spring_mechanism() -> None:
 def test_stiffness_at_equilibrium_equals_pulled_back_theta_hessian() -> None:
     """At an equilibrium (G = (u_ff, 0)): ∇²U − Σ_j u_ff,j ∇²g_j = J_hᵀ ∇²_θU_θ J_h (two FD routes)."""
     system, syn = synthesized("cartesian_forces")
-    tg = TG.make_target(system, syn.coords, {"t": 0.0, "u": [2.0, 15.0]}, q_guess=np.array([0.5, 0.9, 0.6]))
+    tg = CL.target(system, syn.coords, {"t": 0.0, "u": [2.0, 15.0]}, q_guess=np.array([0.5, 0.9, 0.6]))
     np.testing.assert_allclose(tg.u_ff, [2.0, 15.0], rtol=1e-8)  # J_h^{-T} A = (I; 0)
     np.testing.assert_allclose(POT.theta_gradient(system, syn.coords, tg.q_d)[2:], 0.0, atol=1e-8)
     lin = L.linearize(system, tg.q_d, tg.u_ff)
@@ -266,14 +269,14 @@ def test_double_well_alpha_is_k2_and_low_kp_is_flagged() -> None:
     system, syn = synthesized("double_well")
     k2 = par(system)["k2"]
     sched = [{"t": 0.0, "theta_a": [0.5]}, {"t": 2.0, "theta_a": [0.3]}]
-    low = G.select_gains(system, syn.coords, sched, {"k_p": 0.5, "k_d": 1.0}, samples=64, seed=2)
+    low = CL.certify(system, syn.coords, sched, {"k_p": 0.5, "k_d": 1.0}, samples=64, seed=2)
     # sup_x1 (k2 − 3 k4 x1²) = k2 at x1 = 0; refined from the best sample (FD Hessian error ~1e-9)
     assert low.alpha == pytest.approx(k2, abs=1e-6)
     assert abs(low.alpha_argmax[0]) < 1e-3
     assert low.alpha <= k2 + 1e-7  # never above the true sup
     assert any("K_P > alpha I violated" in v for v in low.violations)
     assert low.kp_margin == pytest.approx(0.5 - k2, abs=1e-6)
-    ok = G.select_gains(system, syn.coords, sched, {"k_p": 8.0, "k_d": 1.0}, samples=64, seed=2)
+    ok = CL.certify(system, syn.coords, sched, {"k_p": 8.0, "k_d": 1.0}, samples=64, seed=2)
     assert not any("K_P" in v for v in ok.violations) and ok.kp_margin > 3.9
     # targets: wells are natural equilibria (u_ff = 0); θ_ad = 0.3 needs u_ff = k4 x³ − k2 x
     t0, t1 = ok.schedule.targets
@@ -289,7 +292,7 @@ def test_double_well_alpha_is_k2_and_low_kp_is_flagged() -> None:
 
 def test_auto_kp_rule() -> None:
     system, syn = synthesized("double_well")
-    rep = G.select_gains(system, syn.coords, [{"t": 0.0, "theta_a": [0.5]}], {"k_p": "auto", "k_d": 1.0}, samples=32)
+    rep = CL.certify(system, syn.coords, [{"t": 0.0, "theta_a": [0.5]}], {"k_p": "auto", "k_d": 1.0}, samples=32)
     assert rep.kp_auto
     expected = max(rep.alpha, 0) + 0.5 * max(abs(rep.alpha), rep.stiffness_scale)
     np.testing.assert_allclose(rep.gains.K_P, expected * np.eye(1))
@@ -301,7 +304,7 @@ def test_auto_kp_rule() -> None:
 
 def test_condition_22_and_21_violations_are_reported() -> None:
     system, syn = synthesized("double_well", {"kc": -1.0, "c2": 0.0})
-    rep = G.select_gains(system, syn.coords, [{"t": 0.0, "theta_a": [0.0]}], {"k_p": 8.0, "k_d": 1.0},
+    rep = CL.certify(system, syn.coords, [{"t": 0.0, "theta_a": [0.0]}], {"k_p": 8.0, "k_d": 1.0},
                          samples=16, refine=0)
     assert rep.cond22_min_eig == pytest.approx(-1.0, rel=1e-8)
     assert rep.cond21_min_eig == pytest.approx(0.0, abs=1e-15)
@@ -327,18 +330,51 @@ def test_gain_config_parsing() -> None:
 
 def test_schedule_config_errors() -> None:
     system, syn = synthesized("spring_mass_2dof")
+    n, m = system.n, system.m
     with pytest.raises(ValueError, match="first step must start at t = 0"):
-        TG.build_schedule(system, syn.coords, [{"t": 1.0, "theta_a": [0.1]}])
+        TG.parse_steps([{"t": 1.0, "theta_a": [0.1]}], n, m)
     with pytest.raises(ValueError, match="exactly one of"):
-        TG.build_schedule(system, syn.coords, [{"t": 0.0, "theta_a": [0.1], "u": [1.0]}])
+        TG.parse_steps([{"t": 0.0, "theta_a": [0.1], "u": [1.0]}], n, m)
     with pytest.raises(ValueError, match="list of 2 numbers"):
-        TG.build_schedule(system, syn.coords, [{"t": 0.0, "q_d": [0.1]}])
+        TG.parse_steps([{"t": 0.0, "q_d": [0.1]}], n, m)
+
+
+def test_steps_are_parsed_once_into_frozen_step_specs() -> None:
+    """Issue 9: the config is parsed at the edge (parse_steps, parse_gains); the numerics take typed values."""
+    system, syn = synthesized("cartesian_forces")
+    n, m = system.n, system.m
+    steps = TG.parse_steps([{"t": 1.5, "q_d": [0.6, "4/5", 0.5]},
+                            {"t": 0, "u": [2.0, 15.0], "q_guess": [0.5, 0.9, 0.6], "note": "ignored"}], n, m)
+    assert [(s.t, s.kind) for s in steps] == [(0.0, "u"), (1.5, "q_d")]  # sorted by t
+    np.testing.assert_array_equal(steps[0].value, [2.0, 15.0])
+    np.testing.assert_array_equal(steps[0].q_guess, [0.5, 0.9, 0.6])
+    np.testing.assert_array_equal(steps[1].value, [0.6, 0.8, 0.5])
+    assert steps[1].q_guess is None
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        steps[0].t = 2.0  # type: ignore[misc]
+    with pytest.raises(ValueError, match="read-only"):
+        steps[0].value[0] = 1.0
+    with pytest.raises(ValueError, match="kind must be one of"):
+        TG.StepSpec(t=0.0, kind="x_d", value=np.zeros(2))  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="needs 2 numbers"):  # a hand-built step of the wrong size
+        TG.make_target(system, syn.coords, TG.StepSpec(t=0.0, kind="u", value=np.zeros(3)))
+    # the typed steps give the targets of the config steps (same q_guess, same solves)
+    by_spec = TG.build_schedule(system, syn.coords, steps)
+    by_cfg = CL.schedule(system, syn.coords, [{"t": 0.0, "u": [2.0, 15.0], "q_guess": [0.5, 0.9, 0.6]},
+                                              {"t": 1.5, "q_d": [0.6, 0.8, 0.5]}])
+    for a, b in zip(by_spec.targets, by_cfg.targets):
+        np.testing.assert_array_equal(a.q_d, b.q_d)
+    # the numerics refuse raw config
+    with pytest.raises(TypeError, match="StepSpec"):
+        TG.make_target(system, syn.coords, {"t": 0.0, "u": [2.0, 15.0]})  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="GainSpec"):
+        G.select_gains(system, syn.coords, steps, {"k_p": 5.0, "k_d": 1.0}, samples=4)  # type: ignore[arg-type]
 
 
 def test_sati_certificate_consistent_with_abscissa() -> None:
     """Report of the P-satI-D certificate: γ̄ per target consistent with the abscissa at the configured γ."""
     system, syn = synthesized("double_well")
-    rep = G.select_gains(system, syn.coords, [{"t": 0.0, "theta_a": [0.3]}],
+    rep = CL.certify(system, syn.coords, [{"t": 0.0, "theta_a": [0.3]}],
                          {"k_p": 8.0, "k_d": 2.0, "k_i": 8.0, "gamma": 1.0}, samples=32)
     assert "numerical certificate" in rep.certificate
     gb = rep.gamma_bar[0]
@@ -354,8 +390,8 @@ def test_soft_rod_targets_round_trip() -> None:
     and holding input (two different solves: statics in q, and the (q, u) statics with g(q) = θ_ad)."""
     system, syn = synthesized("pcc_soft")
     u = np.array([0.6, 0.35, 0.1])
-    by_u = TG.make_target(system, syn.coords, {"t": 0.0, "u": u.tolist()})
-    by_theta = TG.make_target(system, syn.coords, {"t": 0.0, "theta_a": by_u.theta_ad.tolist()})
+    by_u = CL.target(system, syn.coords, {"t": 0.0, "u": u.tolist()})
+    by_theta = CL.target(system, syn.coords, {"t": 0.0, "theta_a": by_u.theta_ad.tolist()})
     assert np.max(np.abs(by_theta.q_d - by_u.q_d) / np.ptp(system.domain, axis=1)) <= 1e-8
     np.testing.assert_allclose(by_theta.u_ff, u, rtol=1e-7)
     # [∂U_θ/∂θ]_a = u and [∂U_θ/∂θ]_u = 0 at the equilibrium (Property 2 with J_h^{-T} A = (I; 0))
@@ -367,7 +403,7 @@ def test_soft_rod_targets_round_trip() -> None:
 
 def test_report_as_dict_is_flat_and_complete() -> None:
     system, syn = synthesized("spring_mass_2dof")
-    rep = G.select_gains(system, syn.coords, [{"t": 0.0, "theta_a": [0.2]}, {"t": 1.0, "q_d": [0.1, 0.3]},
+    rep = CL.certify(system, syn.coords, [{"t": 0.0, "theta_a": [0.2]}, {"t": 1.0, "q_d": [0.1, 0.3]},
                                              {"t": 2.0, "u": [1.0]}], {"k_p": 5.0, "k_d": 1.0, "k_i": 2.0},
                          samples=8, refine=0)
     d = rep.as_dict()
@@ -392,7 +428,7 @@ def test_integral_rates_closed_form_bound_and_spectral_abscissa(k1: float) -> No
     system, syn = synthesized("spring_mass_2dof", {"k1": k1, "c1": 3.0, "c2": 2.0})
     _, _, K, _, a, _ = spring_mass_closed_form(system)
     kappa = 1.0 / (a @ np.linalg.solve(K, a))
-    tg = TG.make_target(system, syn.coords, {"t": 0.0, "theta_a": [0.2]})
+    tg = CL.target(system, syn.coords, {"t": 0.0, "theta_a": [0.2]})
     lin = L.linearize(system, tg.q_d, tg.u_ff)
     k_P, k_D, gamma = 5.0, 2.0, 0.7
     rel = []
@@ -413,7 +449,7 @@ def test_gains_report_stores_rates_settling_times_and_windows() -> None:
     system, syn = synthesized("spring_mass_2dof", {"k1": 2.0, "c1": 3.0, "c2": 2.0})
     steps = [{"t": 0.0, "theta_a": [0.2]}, {"t": 3.0, "theta_a": [0.25]}]
     cfg = {"k_p": 5.0, "k_d": 2.0, "k_i": 0.1, "gamma": 1.0}
-    rep = G.select_gains(system, syn.coords, steps, cfg, samples=8, refine=0, settle_tolerance=1e-3, horizon=1000.0)
+    rep = CL.certify(system, syn.coords, steps, cfg, samples=8, refine=0, settle_tolerance=1e-3, horizon=1000.0)
     lam = np.array([r[0] for r in rep.integral_rates])
     np.testing.assert_allclose(rep.initial_error, [0.2, 0.05], rtol=1e-12)
     np.testing.assert_allclose(rep.window, [3.0, 997.0])

@@ -11,13 +11,12 @@ import pytest
 
 from collocate.control.laws import controllers
 from collocate.theory.coordinates import synthesize
-from collocate.control.certificate import select_gains
 from collocate.theory.integrability import check_system
 from collocate.sim.metrics import compute_metrics, saturation_metrics
 from collocate.sim.simulation import simulate
 from collocate.core.system import ModelError, System
 from collocate.models.registry import build_system
-from closed_loops import ONE_DOF
+from closed_loops import ONE_DOF, certify
 from shipped_systems import load
 
 Array = np.ndarray
@@ -33,7 +32,7 @@ def one_dof(bounds: tuple | None = None) -> tuple[System, Any]:
 
 def run(system: System, syn: Any, steps: list[dict], ctrl_name: str, ctrl_cfg: dict, gains_cfg: dict,
         t_end: float) -> Any:
-    report = select_gains(system, syn, steps, gains_cfg, samples=8)
+    report = certify(system, syn, steps, gains_cfg, samples=8)
     ctrl = controllers()[ctrl_name](ctrl_cfg, system, report.schedule, report.gains)
     res = simulate(system, ctrl, report.schedule, "closed_form", syn.y, system.reference, np.zeros(system.n),
                    t_end, {"rtol": 1e-9, "atol": 1e-11, "output_dt": 0.01}, progress=False)

@@ -12,11 +12,10 @@ from scipy.integrate import BDF
 from collocate.sim import simulation, solver
 from collocate.control.laws import controllers
 from collocate.theory.coordinates import synthesize
-from collocate.control.certificate import select_gains
 from collocate.theory.integrability import check_system
 from collocate.sim.simulation import simulate
 from collocate.models.registry import build_system
-from closed_loops import ONE_DOF
+from closed_loops import ONE_DOF, certify
 
 K, C, K_P = 1.0, 0.5, 10.0
 
@@ -27,8 +26,8 @@ def stiff(mass: float, k_d: float, t_step: float) -> tuple[Any, Any, Any]:
     cfg = {**ONE_DOF, "parameters": {"k": K, "c": C, "mm": mass}, "mass_matrix": [["mm"]]}
     system = build_system(cfg)
     syn = synthesize(system, check_system(system)).coords
-    rep = select_gains(system, syn, [{"t": 0.0, "theta_a": [0.0]}, {"t": t_step, "theta_a": [1.0]}],
-                       {"k_p": K_P, "k_d": k_d}, samples=8)
+    rep = certify(system, syn, [{"t": 0.0, "theta_a": [0.0]}, {"t": t_step, "theta_a": [1.0]}],
+                  {"k_p": K_P, "k_d": k_d}, samples=8)
     return system, syn, rep
 
 

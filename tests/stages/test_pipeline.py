@@ -126,13 +126,17 @@ def test_pcc_rank_loss_at_the_straight_configuration_is_reported(tmp_path, confi
 
 def test_gains_artifact_round_trips_schedule_and_gains(tmp_path, config):
     from collocate.control.certificate import select_gains
+    from collocate.control.gain_spec import parse_gains
+    from collocate.control.targets import parse_steps
     from collocate.stages.gains import schedule_and_gains, targets_config
 
     cfg = config("system=double_well", "controller=pd_plus", "controller.k_d=1.0", "gains.samples=32")
     res = runner.execute(cfg, "gains", tmp_path)
     schedule, gains = schedule_and_gains(res[-1].artifact)
     view = collocate.open_artifact(res[2].path)
-    direct = select_gains(view.system, view, targets_config(cfg), cfg["controller"], samples=32, seed=0)
+    n, m = view.system.n, view.system.m
+    direct = select_gains(view.system, view, parse_steps(targets_config(cfg), n, m), parse_gains(cfg["controller"], m),
+                          samples=32, seed=0)
     assert len(schedule.targets) == 2
     for a, b in zip(schedule.targets, direct.schedule.targets):
         assert a.t_start == b.t_start and a.kind == b.kind

@@ -15,20 +15,23 @@ abscissa and the smallest γ making it negative, a numerical, local certificate
 :func:`select_gains` reads like Cor. 2: schedule and the targets' equilibria (:mod:`collocate.control.targets`)
 → α and (22) over samples and targets (the θ-Hessian of :mod:`collocate.theory.potential`) → its local
 refinement → (21) → K_P (``auto`` = (α + margin) I, :mod:`collocate.control.gain_spec`) → the linearized
-(23)–(25) and γ̄ → holding inputs → the quasi-static integral rates of (24) → :class:`GainReport`.
+(23)–(25) and γ̄ → holding inputs → the quasi-static integral rates of (24) → :class:`GainReport`. It takes
+typed values built at the edge (the ``gains`` stage): :class:`~collocate.control.targets.StepSpec` s from
+:func:`~collocate.control.targets.parse_steps` and a :class:`~collocate.control.gain_spec.GainSpec` from
+:func:`~collocate.control.gain_spec.parse_gains`, never a config mapping.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Any, Mapping, Sequence
+from typing import Sequence
 
 import numpy as np
 import scipy.optimize
 
 from collocate.control.contract import Gains, Schedule
 from collocate.control.gain_report import GainReport
-from collocate.control.gain_spec import GainSpec, auto_kp, parse_gains
+from collocate.control.gain_spec import GainSpec, auto_kp
 from collocate.control.linearization import (
     GAMMA_SCAN_DECADES,
     Linearization,
@@ -41,7 +44,7 @@ from collocate.control.linearization import (
     settle_time,
     spectral_abscissa,
 )
-from collocate.control.targets import build_schedule, input_kinds, tip_distance
+from collocate.control.targets import StepSpec, build_schedule, input_kinds, tip_distance
 from collocate.core.numeric import domain_scale, lambda_max, lambda_min, sample_box
 from collocate.core.system import System
 from collocate.theory.equilibria import range_residual
@@ -349,8 +352,9 @@ def _local_max_alpha(system: System, coords: CoordinatesLike, box: Array, q0: Ar
 def select_gains(
     system: System,
     coords: CoordinatesLike,
-    schedule_cfg: Sequence[Mapping[str, Any]] | Schedule,
-    gains_cfg: Mapping[str, Any],
+    steps: Sequence[StepSpec] | Schedule,
+    spec: GainSpec,
+    *,
     samples: int = 256,
     seed: int = 0,
     refine: int | None = None,
@@ -361,7 +365,7 @@ def select_gains(
 ) -> GainReport:
     """Targets, gains and the certificates of Corollary 2.
 
-    The steps, in the order of Cor. 2: parse the gains and the schedule (each target's equilibrium,
+    The steps, in the order of Cor. 2: the schedule (each target's equilibrium,
     :func:`~collocate.control.targets.build_schedule`) → α and (22) over samples and targets
     (:func:`survey_potential`) → the local sup of α (:func:`refine_alpha`, :func:`check_alpha_and_22`) → (21)
     (:func:`check_damping`) → K_P ≻ αI, ``auto`` = (α + margin) I (:func:`choose_gains`) → the linearized
@@ -373,9 +377,10 @@ def select_gains(
     system : System
         With dynamics (M, D, ∇U).
     coords : Coordinates or SynthesisView
-    schedule_cfg : list of steps (see :func:`~collocate.control.targets.build_schedule`) or a ready Schedule
-    gains_cfg : mapping
-        Keys of :func:`~collocate.control.gain_spec.parse_gains` (``k_p``, ``k_d``, ``k_i``, ``gamma``, ``k_p_q``, ``k_d_q``, ``auto_margin``).
+    steps : sequence of StepSpec or Schedule
+        The parsed schedule steps (:func:`~collocate.control.targets.parse_steps`, at the edge) or a ready Schedule.
+    spec : GainSpec
+        The parsed gains (:func:`~collocate.control.gain_spec.parse_gains`, at the edge); ``K_P`` None is ``auto``.
     samples : int
         Number N of Latin-hypercube samples of ``system.domain`` for (21), (22) and α.
     seed : int
@@ -397,8 +402,9 @@ def select_gains(
     -------
     GainReport
     """
-    spec = parse_gains(gains_cfg, system.m)
-    schedule = schedule_cfg if isinstance(schedule_cfg, Schedule) else build_schedule(system, coords, schedule_cfg)
+    if not isinstance(spec, GainSpec):  # config text is parsed at the edge (parse_gains), never here
+        raise TypeError(f"select_gains: expected a GainSpec (see parse_gains), got {type(spec).__name__}")
+    schedule = steps if isinstance(steps, Schedule) else build_schedule(system, coords, steps)
     found = Findings(notes=(OVERACTUATED_NOTE,) if system.m > system.n else ())
     box = np.asarray(system.domain if domain is None else domain, dtype=float)
     Q = sample_box(box, samples, seed=seed, method="lhs")

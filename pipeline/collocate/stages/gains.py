@@ -3,7 +3,8 @@
 Rebuilds the model and its coordinates from the upstream artifacts, builds the target schedule
 (``targets``: steps given as θ_a, inputs u or a configuration q_d; default the system's own
 ``experiment.targets``), and runs :func:`collocate.control.certificate.select_gains` with the gains of the selected
-``controller`` group. The artifact stores the schedule and gains (the simulator reads them back with
+``controller`` group (both parsed here, :func:`~collocate.control.targets.parse_steps` and
+:func:`~collocate.control.gain_spec.parse_gains`). The artifact stores the schedule and gains (the simulator reads them back with
 :func:`schedule_and_gains`), α and where it is attained, the margins, conditions (21)/(22), the
 linearized spectral abscissae and γ̄, and the violated conditions.
 """
@@ -16,6 +17,8 @@ import numpy as np
 
 from collocate.control.certificate import select_gains
 from collocate.control.contract import Gains, Schedule, Target
+from collocate.control.gain_spec import parse_gains
+from collocate.control.targets import parse_steps
 from collocate.artifacts.schema import Artifact
 from collocate.core.settings import ConfigError, setting
 from collocate.stages.model import without_dynamics
@@ -72,11 +75,12 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     tol = setting(config, "gains.settle_tolerance", float, 1e-4)
     if not tol > 0:
         raise ConfigError(f"gains.settle_tolerance: must be > 0 (units of theta_a), got {tol!r}")
+    # the config is parsed here, at the edge: the certificate sees typed steps and gains only
     report = select_gains(
         system,
         view,
-        targets_config(config),
-        config.get("controller") or {},
+        parse_steps(targets_config(config), system.n, system.m),
+        parse_gains(config.get("controller") or {}, system.m),
         samples=samples,
         seed=setting(config, "gains.seed", int, 0),
         refine=setting(config, "gains.refine", int, None),
