@@ -34,6 +34,7 @@ import sympy as sp
 
 from collocate.core.expressions import ExpressionError, name_problem, parse_expression, parse_number, symbol
 from collocate.models.lagrangian import (
+    LagrangianTerms,
     check_mass_matrix,
     derive_terms,
     mass_matrix_from_kinetic_energy,
@@ -239,9 +240,178 @@ def check_actuation_at_reference(system: System, where: str) -> None:
         raise ModelError(f"{where}: actuation_matrix is not finite at the reference q* = {system.reference}")
 
 
+@dataclasses.dataclass(frozen=True)
+class _Symbols:
+    """The symbols of a YAML system: q, q̇ and the parameters, with the names each field may use.
+
+    Attributes
+    ----------
+    coordinates : list of str
+        The n coordinate names, in order.
+    q, qdot : tuple of sympy.Symbol
+        Coordinates and velocities (``<coordinate>_dot``), length n each.
+    values : mapping
+        Parameter symbol → its value.
+    names_q : mapping
+        Name → symbol for expressions in q (A, M, U, D, y, θ_u): coordinates and parameters.
+    names_qdot : mapping
+        ``names_q`` plus the velocities, for ``kinetic_energy`` and ``dissipation``.
+    """
+
+    coordinates: list[str]
+    q: tuple[sp.Symbol, ...]
+    qdot: tuple[sp.Symbol, ...]
+    values: Mapping[sp.Symbol, float]
+    names_q: Mapping[str, sp.Symbol]
+    names_qdot: Mapping[str, sp.Symbol]
+
+
+def _checked_config(system_cfg: Mapping[str, Any]) -> tuple[Mapping[str, Any], str]:
+    """Step 1: the plain config and its origin label, once keys, ``name`` and the required keys are there.
+
+    Raises
+    ------
+    ModelError
+        Not a mapping, unknown keys, no ``name``, or ``coordinates`` / ``actuation_matrix`` / ``domain``
+        missing.
+    """
+    cfg = to_plain(system_cfg)
+    if not isinstance(cfg, Mapping):
+        raise ModelError(f"system config must be a mapping, got {type(cfg).__name__}")
+    where = config_origin(cfg)
+    unknown = sorted(k for k in cfg if k not in YAML_KEYS and not str(k).startswith("_"))
+    if unknown:
+        raise ModelError(f"{where}: unknown key(s) {unknown}; allowed: {', '.join(sorted(YAML_KEYS))}")
+    name = cfg.get("name")
+    if not name or not isinstance(name, str):
+        raise ModelError(f"{where}: 'name' is required")
+    for key in ("coordinates", "actuation_matrix", "domain"):
+        if cfg.get(key) is None:
+            raise ModelError(f"{where}: {key!r} is required")
+    return cfg, where
+
+
+def _symbols(cfg: Mapping[str, Any], where: str) -> _Symbols:
+    """Step 2: names and parameters → the symbols of q, q̇ and the parameters with their values.
+
+    Raises
+    ------
+    ModelError
+        Coordinates not a non-empty list, parameters not a mapping, invalid / reserved / colliding
+        names, a parameter value that is not a finite number.
+    """
+    coordinates = cfg["coordinates"]
+    if isinstance(coordinates, str) or not isinstance(coordinates, (list, tuple)) or not coordinates:
+        raise ModelError(f"{where}: coordinates must be a non-empty list of names")
+    coordinates = list(coordinates)
+    raw_params = cfg.get("parameters") or {}
+    if not isinstance(raw_params, Mapping):
+        raise ModelError(f"{where}: parameters must map names to numbers")
+    _names(coordinates, list(raw_params), where)
+    q = tuple(symbol(c) for c in coordinates)
+    qdot = tuple(symbol(f"{c}_dot") for c in coordinates)
+    params = {p: symbol(p) for p in raw_params}
+    values = {params[p]: _number(v, f"{where}: parameters.{p}") for p, v in raw_params.items()}
+    names_q = {**dict(zip(coordinates, q)), **params}
+    names_qdot = {**names_q, **{s.name: s for s in qdot}}
+    return _Symbols(coordinates, q, qdot, values, names_q, names_qdot)
+
+
+def _inertia(cfg: Mapping[str, Any], sym: _Symbols, where: str) -> sp.Matrix | None:
+    """Step 3b: M(q) (n, n) from ``kinetic_energy`` (eq. (1): T = ½ q̇ᵀ M q̇) or ``mass_matrix``; None if neither."""
+    n = len(sym.q)
+    if cfg.get("kinetic_energy") is not None and cfg.get("mass_matrix") is not None:
+        raise ModelError(f"{where}: give either kinetic_energy or mass_matrix, not both")
+    if cfg.get("kinetic_energy") is not None:
+        T = _expr(cfg["kinetic_energy"], sym.names_qdot, f"{where}: kinetic_energy")
+        return within_model_budget(mass_matrix_from_kinetic_energy, (T, sym.qdot, f"{where}: kinetic_energy"),
+                                   f"{where}: kinetic_energy")
+    if cfg.get("mass_matrix") is not None:
+        return _matrix(cfg["mass_matrix"], (n, n), sym.names_q, f"{where}: mass_matrix")
+    return None
+
+
+def _rayleigh(cfg: Mapping[str, Any], sym: _Symbols, where: str) -> sp.Expr | None:
+    """Step 3d: the Rayleigh function F(q, q̇) from ``dissipation`` or ½ q̇ᵀ D q̇ from ``damping_matrix``; None if neither."""
+    n = len(sym.q)
+    if cfg.get("dissipation") is not None and cfg.get("damping_matrix") is not None:
+        raise ModelError(f"{where}: give either dissipation or damping_matrix, not both")
+    if cfg.get("dissipation") is not None:
+        return _expr(cfg["dissipation"], sym.names_qdot, f"{where}: dissipation")
+    if cfg.get("damping_matrix") is not None:
+        D = _matrix(cfg["damping_matrix"], (n, n), sym.names_q, f"{where}: damping_matrix")
+        if not (D - D.T).is_zero_matrix:
+            raise ModelError(f"{where}: damping_matrix must be symmetric")
+        qd = sp.Matrix(sym.qdot)
+        return (qd.T * D * qd)[0, 0] / 2  # not expanded: quadratic_form_matrix needs no expansion
+    return None
+
+
+def _symbolic_model(cfg: Mapping[str, Any], sym: _Symbols, where: str) -> SymbolicModel:
+    """Step 3: A(q) (n, m), then M, U and F parsed, in this order (the first bad field is reported).
+
+    Raises
+    ------
+    ModelError
+        A malformed expression or shape, both of a pair given (kinetic_energy / mass_matrix,
+        dissipation / damping_matrix), an asymmetric damping matrix, M beyond the model budget.
+    """
+    A = _matrix(cfg["actuation_matrix"], (len(sym.q), None), sym.names_q, f"{where}: actuation_matrix")
+    M = _inertia(cfg, sym, where)
+    U = None
+    if cfg.get("potential_energy") is not None:
+        U = _expr(cfg["potential_energy"], sym.names_q, f"{where}: potential_energy")
+    F = _rayleigh(cfg, sym, where)
+    return SymbolicModel(q=sym.q, qdot=sym.qdot, parameters=sym.values, A=A, M=M, U=U, F=F)
+
+
+def _known_coordinates(
+    cfg: Mapping[str, Any], sym: _Symbols, m: int, where: str
+) -> tuple[sp.Matrix | None, sp.Matrix | None]:
+    """Step 4: the optional y = g(q) (m,) and θ_u (n − m,) of Thm. 2, as columns, or None each.
+
+    Raises
+    ------
+    ModelError
+        Wrong lengths, malformed expressions, or ``theta_u`` given for a fully actuated system (m ≥ n).
+    """
+    n = len(sym.q)
+    y = None
+    if cfg.get("actuation_coordinates") is not None:
+        y = _column(cfg["actuation_coordinates"], m, sym.names_q, f"{where}: actuation_coordinates", "m (inputs)")
+    theta_u = None
+    if cfg.get("theta_u") is not None:
+        if m >= n:
+            raise ModelError(f"{where}: theta_u is only meaningful for underactuated systems (m < n); here m = {m}, n = {n}")
+        theta_u = _column(cfg["theta_u"], n - m, sym.names_q, f"{where}: theta_u", "n − m")
+    return y, theta_u
+
+
+def _derived_terms(cfg: Mapping[str, Any], model: SymbolicModel, where: str) -> LagrangianTerms:
+    """Step 6: Coriolis forces, ∂U/∂q and D — differentiations that can blow up — under the model budget.
+
+    A timeout names the energy fields the file gives, so the message points at what to simplify.
+    """
+    fields = [f for f in ("kinetic_energy", "mass_matrix", "potential_energy", "dissipation", "damping_matrix")
+              if cfg.get(f) is not None]
+    return within_model_budget(derive_terms, (model, where), f"{where}: {' / '.join(fields) or 'model'}")
+
+
+def _checked_at_reference(system: System, where: str) -> System:
+    """Step 8: ``system`` once A, ∂U/∂q, D are finite and M is symmetric positive definite at q*."""
+    check_actuation_at_reference(system, where)
+    check_forces_at_reference(system, where)
+    check_mass_matrix(system, where)
+    return system
+
+
 @register("yaml")
 def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] | None = None) -> System:
     """Build the :class:`System` of a YAML-described analytic model (see the module docstring).
+
+    A short pipeline of named steps, each raising on its own fields, in the order the fields are
+    reported: config keys → names and parameters (symbols) → A, M, U, F parsed → y and θ_u → domain
+    and reference → derived terms under the budget → System (with input bounds) → checks at q*.
 
     Parameters
     ----------
@@ -259,99 +429,27 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
         Unknown keys, malformed expressions, shapes, names, domain or reference, or a mass matrix that
         is not symmetric positive definite at the reference; messages name file and field.
     """
-    cfg = to_plain(system_cfg)
-    if not isinstance(cfg, Mapping):
-        raise ModelError(f"system config must be a mapping, got {type(cfg).__name__}")
-    where = config_origin(cfg)
-    unknown = sorted(k for k in cfg if k not in YAML_KEYS and not str(k).startswith("_"))
-    if unknown:
-        raise ModelError(f"{where}: unknown key(s) {unknown}; allowed: {', '.join(sorted(YAML_KEYS))}")
-    name = cfg.get("name")
-    if not name or not isinstance(name, str):
-        raise ModelError(f"{where}: 'name' is required")
-    for key in ("coordinates", "actuation_matrix", "domain"):
-        if cfg.get(key) is None:
-            raise ModelError(f"{where}: {key!r} is required")
-
-    coordinates = cfg["coordinates"]
-    if isinstance(coordinates, str) or not isinstance(coordinates, (list, tuple)) or not coordinates:
-        raise ModelError(f"{where}: coordinates must be a non-empty list of names")
-    coordinates = list(coordinates)
-    raw_params = cfg.get("parameters") or {}
-    if not isinstance(raw_params, Mapping):
-        raise ModelError(f"{where}: parameters must map names to numbers")
-    _names(coordinates, list(raw_params), where)
-    n = len(coordinates)
-
-    q = tuple(symbol(c) for c in coordinates)
-    qdot = tuple(symbol(f"{c}_dot") for c in coordinates)
-    params = {p: symbol(p) for p in raw_params}
-    values = {params[p]: _number(v, f"{where}: parameters.{p}") for p, v in raw_params.items()}
-    names_q = {**dict(zip(coordinates, q)), **params}
-    names_qdot = {**names_q, **{s.name: s for s in qdot}}
-
-    A = _matrix(cfg["actuation_matrix"], (n, None), names_q, f"{where}: actuation_matrix")
-    m = A.shape[1]
-
-    if cfg.get("kinetic_energy") is not None and cfg.get("mass_matrix") is not None:
-        raise ModelError(f"{where}: give either kinetic_energy or mass_matrix, not both")
-    M = None
-    if cfg.get("kinetic_energy") is not None:
-        T = _expr(cfg["kinetic_energy"], names_qdot, f"{where}: kinetic_energy")
-        M = within_model_budget(mass_matrix_from_kinetic_energy, (T, qdot, f"{where}: kinetic_energy"),
-                                f"{where}: kinetic_energy")
-    elif cfg.get("mass_matrix") is not None:
-        M = _matrix(cfg["mass_matrix"], (n, n), names_q, f"{where}: mass_matrix")
-
-    U = None
-    if cfg.get("potential_energy") is not None:
-        U = _expr(cfg["potential_energy"], names_q, f"{where}: potential_energy")
-
-    if cfg.get("dissipation") is not None and cfg.get("damping_matrix") is not None:
-        raise ModelError(f"{where}: give either dissipation or damping_matrix, not both")
-    F = None
-    if cfg.get("dissipation") is not None:
-        F = _expr(cfg["dissipation"], names_qdot, f"{where}: dissipation")
-    elif cfg.get("damping_matrix") is not None:
-        D = _matrix(cfg["damping_matrix"], (n, n), names_q, f"{where}: damping_matrix")
-        if not (D - D.T).is_zero_matrix:
-            raise ModelError(f"{where}: damping_matrix must be symmetric")
-        qd = sp.Matrix(qdot)
-        F = (qd.T * D * qd)[0, 0] / 2  # not expanded: quadratic_form_matrix needs no expansion
-
-    y = None
-    if cfg.get("actuation_coordinates") is not None:
-        y = _column(cfg["actuation_coordinates"], m, names_q, f"{where}: actuation_coordinates", "m (inputs)")
-    theta_u = None
-    if cfg.get("theta_u") is not None:
-        if m >= n:
-            raise ModelError(f"{where}: theta_u is only meaningful for underactuated systems (m < n); here m = {m}, n = {n}")
-        theta_u = _column(cfg["theta_u"], n - m, names_q, f"{where}: theta_u", "n − m")
-
-    domain, reference = parse_bounds(cfg["domain"], cfg.get("reference"), coordinates, where)
-    model = SymbolicModel(q=q, qdot=qdot, parameters=values, A=A, M=M, U=U, F=F)
-    # Coriolis forces, ∂U/∂q and D: differentiations that can blow up, under the model budget.
-    fields = [f for f in ("kinetic_energy", "mass_matrix", "potential_energy", "dissipation", "damping_matrix")
-              if cfg.get(f) is not None]
-    terms = within_model_budget(derive_terms, (model, where), f"{where}: {' / '.join(fields) or 'model'}")
+    cfg, where = _checked_config(system_cfg)
+    sym = _symbols(cfg, where)
+    model = _symbolic_model(cfg, sym, where)
+    m = model.A.shape[1]
+    y, theta_u = _known_coordinates(cfg, sym, m, where)
+    domain, reference = parse_bounds(cfg["domain"], cfg.get("reference"), sym.coordinates, where)
     system = system_from_model(
         model,
-        name=name,
+        name=cfg["name"],
         description=str(cfg.get("description") or ""),
-        coordinates=coordinates,
+        coordinates=sym.coordinates,
         domain=domain,
         reference=reference,
         actuation_coordinates=y,
         theta_u=theta_u,
         where=where,
-        terms=terms,
+        terms=_derived_terms(cfg, model, where),
     )
     if cfg.get("input_bounds") is not None:
         system = dataclasses.replace(system, input_bounds=parse_input_bounds(cfg["input_bounds"], m, where))
-    check_actuation_at_reference(system, where)
-    check_forces_at_reference(system, where)
-    check_mass_matrix(system, where)
-    return system
+    return _checked_at_reference(system, where)
 
 
 def _column(items: Any, length: int, names: Mapping[str, sp.Symbol], where: str, what: str) -> sp.Matrix:
