@@ -97,6 +97,66 @@ def planar_chain_points(
     return phi, joints
 
 
+def _rod_energies(
+    q: Sequence[sp.Symbol],
+    qdot: Sequence[sp.Symbol],
+    lengths: Sequence[sp.Expr],
+    masses: Sequence[sp.Expr],
+    g: sp.Expr,
+    joints: Sequence[sp.Matrix],
+) -> tuple[sp.Expr, sp.Expr]:
+    """Kinetic and potential energy T, U (J) of three uniform rods, centres of mass at mid-link.
+
+    The centre of link k moves with v_k = Σ_i a_i φ̇_i (−sin φ_i, cos φ_i), a_i = l_i (i < k) or l_k/2
+    (i = k), so |v_k|² = Σ_ij a_i a_j cos(φ_i − φ_j) φ̇_i φ̇_j: written this way M comes out compact (no
+    sin² + cos² left for a slow trigsimp). Each rod adds (m_k l_k²/12) φ̇_k²/2 about its centre and
+    m_k g y_ck to U (gravity along −y).
+    """
+    phidot = [sum(qdot[: i + 1]) for i in range(3)]
+    T = sp.Integer(0)
+    U = sp.Integer(0)
+    for k in range(3):
+        arm = [lengths[i] for i in range(k)] + [lengths[k] / 2]
+        v2 = sum(
+            arm[i] * arm[j] * sp.cos(sum(q[min(i, j) + 1 : max(i, j) + 1])) * phidot[i] * phidot[j]
+            for i in range(k + 1)
+            for j in range(k + 1)
+        )
+        T += masses[k] * v2 / 2 + masses[k] * lengths[k] ** 2 / 24 * phidot[k] ** 2
+        U += masses[k] * g * (joints[k][1] + joints[k + 1][1]) / 2
+    return T, U
+
+
+def _cartesian_force(
+    force: Any,
+    q: Sequence[sp.Symbol],
+    phi: Sequence[sp.Expr],
+    joints: Sequence[sp.Matrix],
+    lengths: Sequence[sp.Expr],
+    fw: str,
+) -> tuple[sp.Matrix, sp.Expr]:
+    """Column A_i = J_{p_i}ᵀ d_i (n, 1) and coordinate g_i = d_iᵀ p_i of one force ``{link, at, direction}``.
+
+    Raises
+    ------
+    ModelError
+        Not such a mapping, link not 1–3, ``at`` outside [0, 1], or a value that is not a real number;
+        ``fw`` (file: forces[i]) names the force.
+    """
+    if not isinstance(force, Mapping) or set(force) - {"link", "at", "direction"}:
+        raise ModelError(f"{fw}: expected a mapping with keys link, at, direction")
+    link = force.get("link")
+    if not isinstance(link, int) or isinstance(link, bool) or not 1 <= link <= 3:
+        raise ModelError(f"{fw}.link must be 1, 2 or 3, got {link!r}")
+    at = _exact(force.get("at", 1), f"{fw}.at")
+    if not 0 <= at <= 1:
+        raise ModelError(f"{fw}.at must lie in [0, 1] (fraction of the link length), got {at}")
+    alpha = _exact(force.get("direction", 0), f"{fw}.direction")
+    d = sp.Matrix([sp.cos(alpha), sp.sin(alpha)])
+    point = joints[link - 1] + at * lengths[link - 1] * sp.Matrix([sp.cos(phi[link - 1]), sp.sin(phi[link - 1])])
+    return point.jacobian(q).T * d, (d.T * point)[0, 0]
+
+
 @register("cartesian_forces")
 def cartesian_forces(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] | None = None) -> System:
     """Example 1: planar three-link arm (n = 3) under m constant-direction Cartesian forces.
@@ -122,45 +182,14 @@ def cartesian_forces(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, 
     lengths = [p["l1"], p["l2"], p["l3"]]
     masses = [p["m1"], p["m2"], p["m3"]]
     phi, joints = planar_chain_points(q, lengths)
-
-    # Kinetic and potential energy of the three rods (centres of mass at mid-link). The centre of link k
-    # moves with v_k = Σ_i a_i φ̇_i (−sin φ_i, cos φ_i), a_i = l_i (i < k) or l_k/2 (i = k), so
-    # |v_k|² = Σ_ij a_i a_j cos(φ_i − φ_j) φ̇_i φ̇_j: written this way M comes out compact (no sin² + cos²
-    # left for a slow trigsimp).
-    phidot = [sum(qdot[: i + 1]) for i in range(3)]
-    T = sp.Integer(0)
-    U = sp.Integer(0)
-    for k in range(3):
-        arm = [lengths[i] for i in range(k)] + [lengths[k] / 2]
-        v2 = sum(
-            arm[i] * arm[j] * sp.cos(sum(q[min(i, j) + 1 : max(i, j) + 1])) * phidot[i] * phidot[j]
-            for i in range(k + 1)
-            for j in range(k + 1)
-        )
-        T += masses[k] * v2 / 2 + masses[k] * lengths[k] ** 2 / 24 * phidot[k] ** 2
-        U += masses[k] * p["g"] * (joints[k][1] + joints[k + 1][1]) / 2
+    T, U = _rod_energies(q, qdot, lengths, masses, p["g"], joints)
     M = mass_matrix_from_kinetic_energy(T, qdot, f"{where}: kinetic energy").applyfunc(sp.expand)
-
     forces = cfg.get("forces")
     forces = list(CARTESIAN_FORCES) if forces is None else forces
     if not isinstance(forces, (list, tuple)) or not forces:
         raise ModelError(f"{where}: forces must be a non-empty list of {{link, at, direction}} (m = 0 is not a system)")
-    columns, y = [], []
-    for i, force in enumerate(forces):
-        fw = f"{where}: forces[{i}]"
-        if not isinstance(force, Mapping) or set(force) - {"link", "at", "direction"}:
-            raise ModelError(f"{fw}: expected a mapping with keys link, at, direction")
-        link = force.get("link")
-        if not isinstance(link, int) or isinstance(link, bool) or not 1 <= link <= 3:
-            raise ModelError(f"{fw}.link must be 1, 2 or 3, got {link!r}")
-        at = _exact(force.get("at", 1), f"{fw}.at")
-        if not 0 <= at <= 1:
-            raise ModelError(f"{fw}.at must lie in [0, 1] (fraction of the link length), got {at}")
-        alpha = _exact(force.get("direction", 0), f"{fw}.direction")
-        d = sp.Matrix([sp.cos(alpha), sp.sin(alpha)])
-        point = joints[link - 1] + at * lengths[link - 1] * sp.Matrix([sp.cos(phi[link - 1]), sp.sin(phi[link - 1])])
-        columns.append(point.jacobian(q).T * d)  # A_i = J_{p_i}^T d_i
-        y.append((d.T * point)[0, 0])  # g_i = d_i^T p_i
+    columns, y = zip(*(_cartesian_force(force, q, phi, joints, lengths, f"{where}: forces[{i}]")
+                       for i, force in enumerate(forces)))
     A = sp.Matrix.hstack(*columns)
 
     domain, reference = parse_bounds(cfg.get("domain"), cfg.get("reference"), coordinates, where)
@@ -175,7 +204,7 @@ def cartesian_forces(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, 
         coordinates=coordinates,
         domain=domain,
         reference=reference,
-        actuation_coordinates=sp.Matrix(y),
+        actuation_coordinates=sp.Matrix(list(y)),
         extras={"points": _points(q, joints, values)},
         where=where,
     )

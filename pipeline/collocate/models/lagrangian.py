@@ -274,6 +274,50 @@ def lambdify_q(expr: Any, model: SymbolicModel, shape: tuple[int, ...]) -> Calla
     return _Vector(fn, shape)
 
 
+def _with_known_coordinates(
+    model: SymbolicModel, actuation_coordinates: sp.Matrix | None, theta_u: sp.Matrix | None
+) -> SymbolicModel:
+    """``model`` with y = g(q) as an (m, 1) and θ_u (Thm. 2) as an (n − m, 1) column when given."""
+    n, m = model.A.shape
+    if actuation_coordinates is not None:
+        model = replace(model, y=sp.Matrix(actuation_coordinates).reshape(m, 1))
+    if theta_u is not None:
+        model = replace(model, theta_u=sp.Matrix(theta_u).reshape(n - m, 1))
+    return model
+
+
+def _dynamics_function(
+    model: SymbolicModel, terms: LagrangianTerms, y_fn: Callable[[Array], Array] | None
+) -> _DynamicsFn | None:
+    """(q, q̇) -> M, bias = c + ∂U/∂q + D q̇ and A of eq. (1), one lambdified call; None without M."""
+    if terms.M is None:
+        return None
+    n, m = model.A.shape
+    q, qdot = tuple(model.q), tuple(model.qdot)
+    bias = terms.c + terms.dU + terms.D * sp.Matrix(qdot)
+    fn = sp.lambdify(q + qdot, [_numeric(e, model) for e in (terms.M, bias, terms.A)], modules="numpy", cse=True)
+    return _DynamicsFn(fn, n, m, y_fn)
+
+
+def _energy_functions(
+    model: SymbolicModel, terms: LagrangianTerms
+) -> tuple[_Scalar | None, Callable[[Array], Array] | None, Callable[[Array], Array] | None]:
+    """U(q), ∂U/∂q (n,) and D(q) (n, n) as numeric functions.
+
+    A model with M (one that can be simulated) has all three, zero when U or F is not given; a model
+    of A only has those it gives.
+    """
+    n = len(model.q)
+    potential = potential_gradient = damping = None
+    if model.U is not None or terms.M is not None:
+        U = sp.Integer(0) if model.U is None else model.U
+        potential = _Scalar(sp.lambdify(tuple(model.q), _numeric(U, model), modules="numpy", cse=True))
+        potential_gradient = lambdify_q(terms.dU, model, (n,))
+    if model.F is not None or terms.M is not None:
+        damping = lambdify_q(terms.D, model, (n, n))
+    return potential, potential_gradient, damping
+
+
 def system_from_model(
     model: SymbolicModel,
     *,
@@ -324,28 +368,9 @@ def system_from_model(
     if terms is None:
         terms = derive_terms(model, where)
     n, m = model.A.shape
-    q, qdot = tuple(model.q), tuple(model.qdot)
-    A_fn = lambdify_q(model.A, model, (n, m))
-    y_fn = None
-    if actuation_coordinates is not None:
-        model = replace(model, y=sp.Matrix(actuation_coordinates).reshape(m, 1))
-        y_fn = lambdify_q(model.y, model, (m,))
-    if theta_u is not None:
-        model = replace(model, theta_u=sp.Matrix(theta_u).reshape(n - m, 1))
-    dynamics = None
-    if terms.M is not None:
-        bias = terms.c + terms.dU + terms.D * sp.Matrix(qdot)
-        fn = sp.lambdify(
-            q + qdot, [_numeric(e, model) for e in (terms.M, bias, terms.A)], modules="numpy", cse=True
-        )
-        dynamics = _DynamicsFn(fn, n, m, y_fn)
-    potential = potential_gradient = damping = None
-    if model.U is not None or terms.M is not None:
-        U = sp.Integer(0) if model.U is None else model.U
-        potential = _Scalar(sp.lambdify(q, _numeric(U, model), modules="numpy", cse=True))
-        potential_gradient = lambdify_q(terms.dU, model, (n,))
-    if model.F is not None or terms.M is not None:
-        damping = lambdify_q(terms.D, model, (n, n))
+    model = _with_known_coordinates(model, actuation_coordinates, theta_u)
+    y_fn = None if actuation_coordinates is None else lambdify_q(model.y, model, (m,))
+    potential, potential_gradient, damping = _energy_functions(model, terms)
     return System(
         name=name,
         description=description,
@@ -353,8 +378,8 @@ def system_from_model(
         n_inputs=m,
         domain=np.asarray(domain, dtype=float).reshape(n, 2),
         reference=np.asarray(reference, dtype=float).reshape(n),
-        actuation_matrix=A_fn,
-        dynamics=dynamics,
+        actuation_matrix=lambdify_q(model.A, model, (n, m)),
+        dynamics=_dynamics_function(model, terms, y_fn),
         potential=potential,
         potential_gradient=potential_gradient,
         damping_matrix=damping,
