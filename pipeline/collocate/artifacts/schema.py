@@ -24,7 +24,8 @@ Reading (:func:`read_artifact`, used by every stage, ``inspect`` and ``sweep-rep
 once into memory (bounded by ``MAX_ARTIFACT_BYTES``), its SHA-256 is taken of exactly those bytes and it
 is parsed from them. Only hard links, plain (non-external, non-virtual) datasets of numbers or UTF-8
 text with the built-in filters, and at most ``MAX_ARTIFACT_BYTES`` of decoded data are accepted, all
-checked before any dataset is read; then the stored ``digest`` must match the payload read.
+checked before any dataset is read (:mod:`collocate.artifacts.reader`, re-exported here:
+``ArtifactError``, ``MAX_ARTIFACT_BYTES``); then the stored ``digest`` must match the payload read.
 
 Schema version 2 (was 1): adds the root attribute ``digest``.
 """
@@ -41,12 +42,20 @@ import tempfile
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator, Mapping
+from typing import Any, Mapping
 
 import h5py
 import numpy as np
 import yaml
 
+from collocate.artifacts.reader import (
+    MAX_ARTIFACT_BYTES,
+    ArtifactError,
+    checked_items,
+    open_hdf5,
+    read_bounded,
+    read_tree,
+)
 from collocate.core.version import __version__
 
 SCHEMA_NAME = "collocate-artifact"
@@ -54,20 +63,8 @@ SCHEMA_VERSION = 2
 #: The pipeline's stages, in order: the kinds of artifact (collocate.stages re-exports it as ``ORDER``).
 STAGES: tuple[str, ...] = ("model", "check", "synthesize", "gains", "simulate", "plot")
 TMP_MARK = ".tmp-"  # temporary files are ".<name>.tmp-XXXXXXXX" (cleaned by remove_stale_temps)
-# Bound on an artifact's file size and on the decoded size of its datasets (shape × itemsize, summed):
-# far above any artifact the pipeline writes (the Sec. VII plot.h5 is a few MB), far below a
-# decompression bomb (600 M one-byte elements of zeros, gzip'ed to a few hundred KB).
-MAX_ARTIFACT_BYTES = 512 * 2**20
-MAX_DEPTH = 32  # nesting of groups in ``data`` (the pipeline writes ≤ 5); a hard-link cycle ends here
-# HDF5's built-in filters; anything else would make HDF5 look for a plugin library to load.
-_FILTERS_OK = frozenset({h5py.h5z.FILTER_DEFLATE, h5py.h5z.FILTER_SHUFFLE, h5py.h5z.FILTER_FLETCHER32})
 
 _STR = h5py.string_dtype(encoding="utf-8")
-
-
-class ArtifactError(RuntimeError):
-    """An artifact is missing, of another schema/version/system, stale, tampered with, corrupt or
-    unsafe to read. The message says which and what to do (exit 2)."""
 
 
 class StorageError(RuntimeError):
@@ -198,59 +195,6 @@ def _write_tree(group: h5py.Group, tree: Mapping[str, Any], where: str) -> None:
             if arr.dtype == object or arr.dtype.kind in "US":
                 raise TypeError(f"artifact value {where}/{name} of type {type(value).__name__} cannot be stored")
             group.create_dataset(name, data=arr)
-
-
-def _checked_items(group: h5py.Group, where: str, budget: list[int]) -> Iterator[tuple[str, Any]]:
-    """The members of ``group``, each checked before it is touched: hard links only, no external or
-    virtual storage, no plugin filters, numbers or UTF-8 text only, decoded size within ``budget``.
-
-    ``budget`` is a one-element list holding the bytes still allowed (shared by the whole file).
-    Raises ValueError (the caller turns it into an :class:`ArtifactError` naming the file).
-    """
-    for name in group:
-        link = group.get(name, getlink=True)
-        if not isinstance(link, h5py.HardLink):
-            # Soft and external links can point anywhere (another file, /etc/passwd): never followed.
-            raise ValueError(f"{where}/{name} is a {type(link).__name__}, not stored in the file")
-        item = group[name]
-        if isinstance(item, h5py.Dataset):
-            plist = item.id.get_create_plist()
-            if plist.get_external_count() > 0 or item.is_virtual:
-                raise ValueError(f"{where}/{name} keeps its data outside the file (external/virtual dataset)")
-            for i in range(plist.get_nfilters()):
-                if plist.get_filter(i)[0] not in _FILTERS_OK:
-                    raise ValueError(f"{where}/{name} uses a filter that is not built into HDF5")
-            is_text = h5py.check_string_dtype(item.dtype) is not None
-            if not is_text and item.dtype.kind not in "biufc":
-                raise ValueError(f"{where}/{name} has dtype {item.dtype}, not numbers or text")
-            size = int(item.size) * int(item.dtype.itemsize)
-            budget[0] -= size
-            if budget[0] < 0:
-                raise ValueError(
-                    f"{where}/{name} would decode to {size} bytes: the artifact exceeds the bound of "
-                    f"{MAX_ARTIFACT_BYTES} bytes"
-                )
-        elif not isinstance(item, h5py.Group):
-            raise ValueError(f"{where}/{name} is a {type(item).__name__}, not a group or dataset")
-        yield name, item
-
-
-def _read_tree(group: h5py.Group, where: str, budget: list[int], depth: int = 0) -> dict[str, Any]:
-    if depth > MAX_DEPTH:
-        raise ValueError(f"{where} is nested deeper than {MAX_DEPTH} groups (a hard-link cycle?)")
-    out: dict[str, Any] = {}
-    for name, item in _checked_items(group, where, budget):
-        if isinstance(item, h5py.Group):
-            out[name] = _read_tree(item, f"{where}/{name}", budget, depth + 1)
-        elif h5py.check_string_dtype(item.dtype) is not None:
-            if item.attrs.get("kind") == "str-list":
-                out[name] = [str(s) for s in item.asstr()[()]]
-            else:
-                out[name] = str(item.asstr()[()])
-        else:
-            value = item[()]
-            out[name] = value.item() if isinstance(value, np.generic) else value
-    return out
 
 
 def _hash_tree(digest: Any, tree: Mapping[str, Any]) -> None:
@@ -405,7 +349,7 @@ def artifact_bytes(artifact: Artifact) -> bytes:
         # The digest is taken of the payload as HDF5 returns it, exactly what a reader will hash.
         fh.attrs["digest"] = payload_digest(
             artifact.stage, artifact.system, artifact.config, artifact.inputs,
-            _read_tree(fh["data"], "data", [MAX_ARTIFACT_BYTES * 4]),
+            read_tree(fh["data"], "data", [MAX_ARTIFACT_BYTES * 4]),
             artifact.package_version, artifact.git_revision, artifact.schema_version, artifact.code_version,
         )
     return buf.getvalue()
@@ -424,12 +368,58 @@ def _rerun(stage: str | None) -> str:
     return f"rerun `collocate {stage}`" if stage in STAGES else "rerun the stage that wrote it"
 
 
+def _checked_header(attrs: h5py.AttributeManager, p: Path, rerun: str) -> int:
+    """The schema version of a file whose root attributes name this schema, this version and a digest."""
+    if attrs.get("schema") != SCHEMA_NAME:
+        raise ArtifactError(f"{p}: not a collocate artifact (schema {attrs.get('schema')!r})")
+    version = int(attrs.get("schema_version", -1))
+    if version != SCHEMA_VERSION:
+        raise ArtifactError(f"{p}: schema version {version}, this collocate reads version {SCHEMA_VERSION}; {rerun}")
+    if not isinstance(attrs.get("digest"), str):
+        raise ArtifactError(f"{p}: no payload digest; {rerun}")
+    return version
+
+
+def _parts(fh: h5py.File, p: Path, rerun: str) -> tuple[dict[str, str], int, str, dict[str, str], dict[str, Any]]:
+    """Header attributes, schema version, config text, input hashes and payload of an open file.
+
+    Every member is checked (:func:`~collocate.artifacts.reader.checked_items`) before it is read, under
+    one budget of :data:`MAX_ARTIFACT_BYTES` decoded bytes for the whole file.
+    """
+    attrs = fh.attrs
+    version = _checked_header(attrs, p, rerun)
+    budget = [MAX_ARTIFACT_BYTES]
+    top = dict(checked_items(fh, "", budget))
+    if not {"config", "inputs", "data"} <= set(top) or not isinstance(top["data"], h5py.Group):
+        raise ArtifactError(f"{p}: incomplete artifact (no config, inputs or data); {rerun}")
+    head = {k: str(attrs[k]) for k in ("stage", "system", "package_version", "git_revision", "digest")}
+    head["code_version"] = str(attrs.get("code_version", ""))
+    config = str(top["config"].asstr()[()])
+    inputs = {k: str(v) for k, v in top["inputs"].attrs.items()}
+    return head, version, config, inputs, read_tree(top["data"], "/data", budget)
+
+
+def _read_parts(blob: bytes, p: Path, rerun: str) -> tuple[dict[str, str], int, str, dict[str, str], dict[str, Any]]:
+    """:func:`_parts` of the HDF5 file in ``blob``; an unsafe or undecodable file is one ArtifactError."""
+    fh = open_hdf5(blob, p, rerun)
+    try:
+        with fh:
+            return _parts(fh, p, rerun)
+    except ArtifactError:
+        raise
+    except (ValueError, TypeError, KeyError, OSError, RuntimeError) as exc:
+        # Unsafe structure (ValueError from checked_items) or a file HDF5 cannot decode.
+        raise ArtifactError(f"{p}: refused: {exc}; delete it or {rerun}") from None
+
+
 def read_artifact(path: str | os.PathLike[str], stage: str | None = None, system: str | None = None) -> Artifact:
     """Read an artifact, checking that it is safe to read, of this schema and version, untampered
     (digest), and (optionally) of the expected stage and system.
 
     The file is read once; ``Artifact.sha256`` is the SHA-256 of exactly those bytes (what downstream
-    artifacts record as their input), and the artifact is parsed from them.
+    artifacts record as their input), and the artifact is parsed from them. Steps: bounded bytes
+    (:func:`~collocate.artifacts.reader.read_bounded`) → header and checked members (:func:`_read_parts`)
+    → digest recomputed (:func:`payload_digest`) → stage and system.
 
     Raises
     ------
@@ -439,60 +429,16 @@ def read_artifact(path: str | os.PathLike[str], stage: str | None = None, system
         mismatch, another stage or system. One line, naming the file and the stage to rerun.
     """
     p = Path(path)
-    expected = stage if stage is not None else (p.stem if p.stem in STAGES else None)
-    if not p.is_file():
-        raise ArtifactError(f"{p}: no such artifact (run the stage that writes it first)")
-    try:
-        with open(p, "rb") as fh_raw:
-            size = os.fstat(fh_raw.fileno()).st_size
-            if size > MAX_ARTIFACT_BYTES:
-                raise ArtifactError(f"{p}: {size} bytes, above the bound of {MAX_ARTIFACT_BYTES}; delete it or {_rerun(expected)}")
-            blob = fh_raw.read(MAX_ARTIFACT_BYTES + 1)
-        if len(blob) > MAX_ARTIFACT_BYTES:  # it grew after fstat
-            raise ArtifactError(f"{p}: above the bound of {MAX_ARTIFACT_BYTES} bytes; delete it or {_rerun(expected)}")
-    except OSError as exc:
-        raise ArtifactError(f"{p}: cannot be read ({os.strerror(exc.errno) if exc.errno else exc})") from None
+    rerun = _rerun(stage if stage is not None else (p.stem if p.stem in STAGES else None))
+    blob = read_bounded(p, rerun)
     sha = hashlib.sha256(blob).hexdigest()
-    try:
-        fh = h5py.File(io.BytesIO(blob), "r")
-    except OSError:
-        raise ArtifactError(
-            f"{p}: corrupt (truncated?), not a readable HDF5 file; delete it or {_rerun(expected)}"
-        ) from None
-    try:
-        with fh:
-            attrs = fh.attrs
-            if attrs.get("schema") != SCHEMA_NAME:
-                raise ArtifactError(f"{p}: not a collocate artifact (schema {attrs.get('schema')!r})")
-            version = int(attrs.get("schema_version", -1))
-            if version != SCHEMA_VERSION:
-                raise ArtifactError(
-                    f"{p}: schema version {version}, this collocate reads version {SCHEMA_VERSION}; {_rerun(expected)}"
-                )
-            if not isinstance(attrs.get("digest"), str):
-                raise ArtifactError(f"{p}: no payload digest; {_rerun(expected)}")
-            budget = [MAX_ARTIFACT_BYTES]
-            top = dict(_checked_items(fh, "", budget))
-            if not {"config", "inputs", "data"} <= set(top) or not isinstance(top["data"], h5py.Group):
-                raise ArtifactError(f"{p}: incomplete artifact (no config, inputs or data); {_rerun(expected)}")
-            head = {k: str(attrs[k]) for k in ("stage", "system", "package_version", "git_revision", "digest")}
-            head["code_version"] = str(attrs.get("code_version", ""))
-            config = str(top["config"].asstr()[()])
-            inputs = {k: str(v) for k, v in top["inputs"].attrs.items()}
-            data = _read_tree(top["data"], "/data", budget)
-    except ArtifactError:
-        raise
-    except (ValueError, TypeError, KeyError, OSError, RuntimeError) as exc:
-        # Unsafe structure (ValueError from _checked_items) or a file HDF5 cannot decode.
-        raise ArtifactError(f"{p}: refused: {exc}; delete it or {_rerun(expected)}") from None
+    head, version, config, inputs, data = _read_parts(blob, p, rerun)
     recomputed = payload_digest(
         head["stage"], head["system"], config, inputs, data, head["package_version"], head["git_revision"], version,
         head["code_version"],
     )
     if recomputed != head["digest"]:
-        raise ArtifactError(
-            f"{p}: digest mismatch: the file was modified after collocate wrote it; {_rerun(expected)}"
-        )
+        raise ArtifactError(f"{p}: digest mismatch: the file was modified after collocate wrote it; {rerun}")
     art = Artifact(
         stage=head["stage"], system=head["system"], config=config, data=data, inputs=inputs,
         package_version=head["package_version"], git_revision=head["git_revision"],
