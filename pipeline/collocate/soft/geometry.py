@@ -15,6 +15,7 @@ Circular section of radius R(X) (linear taper per segment): ``A = πR²``, ``I =
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 
@@ -97,3 +98,65 @@ def section_field(segments: tuple[Segment, ...], X: np.ndarray, what: str) -> np
         if np.any(sel):
             out[sel] = getattr(seg, what)(X[sel])
     return out
+
+
+def gauss_grid(
+    segments: tuple[Segment, ...], breakpoints: Iterable[float], L: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Nodes of the rod's discretization: element ends and Gauss–Legendre points between them.
+
+    Elements end at the segment ends and at the strain basis' ``breakpoints`` inside (0, L) (ends closer
+    than 1e-12 L merged); each element carries its segment's ``gauss_points``.
+
+    Returns
+    -------
+    X : (N,) array
+        Nodes (m), increasing from 0 to L: each element's start, its Gauss points, …, then L.
+    gauss_idx : (G,) int array
+        Indices of the Gauss points in ``X``.
+    weights : (G,) array
+        Their quadrature weights (m): ∫ f dX ≈ Σ weights f(X[gauss_idx]).
+    """
+    brk = {0.0, L} | {s.end for s in segments}
+    brk |= {float(b) for b in breakpoints if 0.0 < b < L}
+    edges = np.array(sorted(brk))
+    edges = edges[np.concatenate([[True], np.diff(edges) > 1e-12 * L])]
+    nodes, gauss_idx, weights = [0.0], [], []
+    for a, b in zip(edges[:-1], edges[1:]):
+        seg = segments[int(segment_of(segments, np.array([(a + b) / 2]))[0])]
+        x, w = np.polynomial.legendre.leggauss(seg.gauss_points)
+        for xi_, wi in zip(x, w):
+            nodes.append(a + (b - a) * (xi_ + 1) / 2)
+            gauss_idx.append(len(nodes) - 1)
+            weights.append(wi * (b - a) / 2)
+        nodes.append(b)
+    return np.array(nodes), np.array(gauss_idx), np.array(weights)
+
+
+def span_quadrature(
+    segments: tuple[Segment, ...], actuators: Sequence[Any], L: float, points: int | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Gauss–Legendre points of each actuator's span, the span cut at the segment ends it crosses.
+
+    Each actuator gives ``span`` (X_0, X_1) and ``weight(X)`` (1 for tendons, the area for chambers);
+    ``points`` per piece, default the segment's ``gauss_points``; at least one actuator.
+
+    Returns
+    -------
+    X, w, idx : (P,) arrays
+        Points (m), weights (m, × ``weight``) and the index of the actuator each belongs to, actuator by
+        actuator and piece by piece.
+    """
+    Xs, ws, idx = [], [], []
+    seg_edges = sorted({0.0, L} | {s.end for s in segments})
+    for i, act in enumerate(actuators):
+        a0, a1 = act.span
+        cuts = sorted({a0, a1} | {e for e in seg_edges if a0 < e < a1})
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            seg = segments[int(segment_of(segments, np.array([(a + b) / 2]))[0])]
+            x, w = np.polynomial.legendre.leggauss(points or seg.gauss_points)
+            Xp = a + (b - a) * (x + 1) / 2
+            Xs.append(Xp)
+            ws.append(w * (b - a) / 2 * act.weight(Xp))
+            idx.append(np.full(x.size, i))
+    return np.concatenate(Xs), np.concatenate(ws), np.concatenate(idx)

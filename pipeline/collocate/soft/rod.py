@@ -48,7 +48,7 @@ from typing import Sequence
 import numpy as np
 
 from collocate.soft.bases import StrainMap
-from collocate.soft.geometry import XI_STAR, Segment, section_field, segment_of
+from collocate.soft.geometry import XI_STAR, Segment, gauss_grid, section_field, span_quadrature
 from collocate.soft.lie import Ad, Ad_inv, ad, ad_vec, coad_vec, exp_se3, skew, tangent_apply, tangent_se3
 from collocate.soft.routing import wrench_and_length
 from collocate.core.system import Dynamics, ModelError
@@ -187,26 +187,13 @@ class Rod:
 
     # ------------------------------------------------------------------ discretization
     def _build_grid(self) -> None:
-        brk = {0.0, self.L} | {s.end for s in self.segments}
-        brk |= {float(b) for b in self.strain.breakpoints if 0.0 < b < self.L}
-        edges = np.array(sorted(brk))
-        edges = edges[np.concatenate([[True], np.diff(edges) > 1e-12 * self.L])]
-        nodes, gauss_idx, weights = [0.0], [], []
-        for a, b in zip(edges[:-1], edges[1:]):
-            seg = self.segments[int(segment_of(self.segments, np.array([(a + b) / 2]))[0])]
-            x, w = np.polynomial.legendre.leggauss(seg.gauss_points)
-            for xi_, wi in zip(x, w):
-                nodes.append(a + (b - a) * (xi_ + 1) / 2)
-                gauss_idx.append(len(nodes) - 1)
-                weights.append(wi * (b - a) / 2)
-            nodes.append(b)
-        X = np.array(nodes)
+        X, gauss_idx, weights = gauss_grid(self.segments, self.strain.breakpoints, self.L)
         self.X_nodes = _frozen(X)
         self.h = _frozen(np.diff(X))
         self.Z = _frozen(X[:-1, None] + self.h[:, None] * _ZANNA[None, :])  # (I, 2)
-        self.gauss_idx = _frozen(np.array(gauss_idx))
+        self.gauss_idx = _frozen(gauss_idx)
         self.X_gauss = _frozen(X[self.gauss_idx])
-        self.w = _frozen(np.array(weights))
+        self.w = _frozen(weights)
         Xg = self.X_gauss
         self.sigma = _frozen(section_field(self.segments, Xg, "stiffness"))
         self.Ms = _frozen(section_field(self.segments, Xg, "inertia"))
@@ -224,25 +211,12 @@ class Rod:
             self.xi_star = _frozen(np.asarray(self.strain.xi_star, dtype=float))  # type: ignore[attr-defined]
 
     def _build_actuation(self, points: int | None) -> None:
-        Xs, ws, idx = [], [], []
-        seg_edges = sorted({0.0, self.L} | {s.end for s in self.segments})
-        for i, act in enumerate(self.actuators):
-            a0, a1 = act.span
-            cuts = sorted({a0, a1} | {e for e in seg_edges if a0 < e < a1})
-            for a, b in zip(cuts[:-1], cuts[1:]):
-                seg = self.segments[int(segment_of(self.segments, np.array([(a + b) / 2]))[0])]
-                x, w = np.polynomial.legendre.leggauss(points or seg.gauss_points)
-                Xp = a + (b - a) * (x + 1) / 2
-                Xs.append(Xp)
-                ws.append(w * (b - a) / 2 * act.weight(Xp))
-                idx.append(np.full(x.size, i))
         if not self.actuators:
             return
-        Xa = np.concatenate(Xs)
+        Xa, wa, idx_a = span_quadrature(self.segments, self.actuators, self.L, points)
         self.X_act = _frozen(Xa)
-        idx_a = np.concatenate(idx)
         W = np.zeros((self.m, Xa.size))
-        W[idx_a, np.arange(Xa.size)] = np.concatenate(ws)
+        W[idx_a, np.arange(Xa.size)] = wa
         self.W_act = _frozen(W)  # (m, P): quadrature weights (× area for chambers)
         self.sign_act = _frozen(np.array([a.sign for a in self.actuators]))
         d = np.empty((Xa.size, 3))
