@@ -9,7 +9,7 @@ import h5py
 import numpy as np
 import pytest
 
-from collocate.artifacts import schema
+from collocate.artifacts import reader, schema
 from collocate.artifacts.schema import Artifact, ArtifactError
 
 
@@ -144,3 +144,9 @@ def test_code_version_is_the_package_version_and_the_installed_sources_digest():
 
     version, digest = schema.code_version().rsplit("+", 1)
     assert version == collocate.__version__ and digest == schema.source_digest(Path(collocate.__file__).parent)
+
+
+def test_schema_reexports_the_reader_error_and_bound():
+    """Importers of schema keep working: one ArtifactError class, one bound, wherever imported from."""
+    assert schema.ArtifactError is reader.ArtifactError
+    assert schema.MAX_ARTIFACT_BYTES == reader.MAX_ARTIFACT_BYTES
