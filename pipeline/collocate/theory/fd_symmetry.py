@@ -125,6 +125,36 @@ def actuation_jacobians(system: System, samples: Array, fd_step: Array | float |
     return J_all, err_all, step
 
 
+def _undecided_reason(
+    J: Array, err: Array, samples: Array, values: Array | None, finite: bool, worst: float,
+    tol: Array, jmax: Array, upper: Array,
+) -> str:
+    """Why the finite differences of one column decide nothing about eq. (4), or "" when they do.
+
+    Undecided: non-finite A or differences; differences all exactly zero although A varies (the step
+    does not resolve A); or a pass whose tolerance ``tol`` (N, n, n) exceeds
+    ``UNDECIDED_TOL_FRACTION`` × the largest derivative (``jmax``, (N,)) at every sample for a pair of
+    the upper triangle ``upper`` (n, n).
+    """
+    N = J.shape[0]
+    if not finite:
+        bad = int(np.flatnonzero(~(np.isfinite(J) & np.isfinite(err)).reshape(N, -1).all(axis=1))[0])
+        return f"A or its differences are not finite near q = {np.asarray(samples[bad]).tolist()}"
+    if values is not None and not np.any(J) and np.ptp(np.asarray(values, float), axis=0).max() > 0.0:
+        return "every difference is exactly zero although A varies between samples (step too small for A)"
+    if worst <= 1.0:
+        # Passing is only evidence when the tolerance could have caught an asymmetry of the size of
+        # the column's derivatives: a pair whose tolerance exceeds it at every sample tested nothing.
+        jscale = float(jmax.max())
+        if jscale > 0.0:
+            insensitive = np.all(tol >= UNDECIDED_TOL_FRACTION * jscale, axis=0) & upper  # (n, n)
+            if np.any(insensitive):
+                a, b = (int(v) for v in np.argwhere(insensitive)[0])
+                return (f"the finite-difference tolerance of pair ({a}, {b}) exceeds "
+                        f"{UNDECIDED_TOL_FRACTION:g} × the largest derivative {jscale:.3g} at every sample")
+    return ""
+
+
 def symmetry_test(
     J: Array,
     err: Array,
@@ -174,22 +204,7 @@ def symmetry_test(
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.where(jmax > 0.0, R_up.reshape(N, -1).max(axis=1) / jmax, 0.0)
     worst = float(ratio[s, j, k])
-    reason = ""
-    if not finite:
-        bad = int(np.flatnonzero(~(np.isfinite(J) & np.isfinite(err)).reshape(N, -1).all(axis=1))[0])
-        reason = f"A or its differences are not finite near q = {np.asarray(samples[bad]).tolist()}"
-    elif values is not None and not np.any(J) and np.ptp(np.asarray(values, float), axis=0).max() > 0.0:
-        reason = "every difference is exactly zero although A varies between samples (step too small for A)"
-    elif worst <= 1.0:
-        # Passing is only evidence when the tolerance could have caught an asymmetry of the size of
-        # the column's derivatives: a pair whose tolerance exceeds it at every sample tested nothing.
-        jscale = float(jmax.max())
-        if jscale > 0.0:
-            insensitive = np.all(tol >= UNDECIDED_TOL_FRACTION * jscale, axis=0) & upper  # (n, n)
-            if np.any(insensitive):
-                a, b = (int(v) for v in np.argwhere(insensitive)[0])
-                reason = (f"the finite-difference tolerance of pair ({a}, {b}) exceeds "
-                          f"{UNDECIDED_TOL_FRACTION:g} × the largest derivative {jscale:.3g} at every sample")
+    reason = _undecided_reason(J, err, samples, values, finite, worst, tol, jmax, upper)
     decisive = not reason
     return NumericSymmetryTest(
         samples=N,
