@@ -7,6 +7,10 @@ command (model + check + synthesize, interpreter start-up and imports included).
 slowest functions of one in-process run (cProfile), i.e. what dominates.
 
 Usage: python benchmarks/bench_pipeline.py [--repeat 3] [--systems a,b,...] [--no-cli]
+
+Why the symbolic synthesis integrates along the coordinate axes (measured once, sympy 1.14): the radial
+homotopy path gave Piecewise results for Ex. 3 column 1 (0.5 s), an unevaluated Integral after 4.1 s for
+Ex. 3 column 2, and 2.3 s + 0.5 s of simplification for Ex. 5; the staircase path takes 0.1–0.3 s for all.
 """
 
 from __future__ import annotations

@@ -4,10 +4,9 @@ Exact line integral of the 1-form A_iᵀ dq from q* along the coordinate-axis (s
 g_i(q) = Σ_k ∫_{q*_k}^{q_k} r_ik(t) dt with r_ik = A_ki − ∂/∂q_k (terms so far) and the coordinates
 before k set to q* (exact, because r_ik does not depend on them when eq. (4) holds). Every piece is a
 one-dimensional antiderivative, which sympy finds quickly. The radial homotopy path
-∫₀¹ A(q* + s(q − q*))ᵀ (q − q*) ds gives the same g (path independence) but sympy handles it badly:
-(measured, sympy 1.14) removable singularities such as (sin q₂ − sin q₂*)/(q₂ − q₂*) and Piecewise results
-for q_k = q*_k (Ex. 3, column 1: 0.5 s), an unevaluated Integral after 4.1 s (Ex. 3, column 2), 2.3 s +
-0.5 s of simplification for Ex. 5; the staircase path takes 0.1–0.3 s for all of them. The quadrature source of
+∫₀¹ A(q* + s(q − q*))ᵀ (q − q*) ds gives the same g (path independence) but sympy handles it badly
+(removable singularities such as (sin q₂ − sin q₂*)/(q₂ − q₂*), Piecewise results, unevaluated integrals;
+timings in ``benchmarks/bench_pipeline.py``). The quadrature source of
 :mod:`collocate.theory.coordinate_maps` does use the radial formula, so the symbolic/numeric agreement
 tests are also a path-independence check. :func:`integrate_columns` runs in a worker under the
 synthesis' time budget.
