@@ -7,6 +7,8 @@ never depends on whether the model is rigid, symbolic or a soft rod.
 
 from __future__ import annotations
 
+import bisect
+
 from dataclasses import dataclass
 from typing import NamedTuple, Protocol, Sequence
 
@@ -60,8 +62,9 @@ def active_index(starts: Sequence[float] | Array, t: float | Array) -> int | Arr
     The step i with starts[i] ≤ t < starts[i + 1] (a step is active from its own start on); 0 before the
     first start. A scalar t gives an int, an array of times an int array of the same shape.
     """
-    idx = np.maximum(0, np.searchsorted(np.asarray(starts, dtype=float), t, side="right") - 1)
-    return int(idx) if np.ndim(idx) == 0 else idx
+    if np.ndim(t) == 0:  # the controllers' right-hand side path: bisect, no array round trip
+        return max(0, bisect.bisect_right(starts, float(t)) - 1)
+    return np.maximum(0, np.searchsorted(np.asarray(starts, dtype=float), t, side="right") - 1)
 
 
 @dataclass(frozen=True)
