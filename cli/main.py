@@ -301,7 +301,7 @@ def cli(debug: bool) -> None:
 
     Stage commands take hydra overrides, e.g. `collocate check system=satellite`,
     `collocate check -m system=satellite,spring_mechanism`, `collocate run --cfg job`,
-    `collocate check --config-dir ./my_conf system=my_robot`. Use `collocate COMMAND --help` for hydra's help.
+    `collocate check --config-dir examples system=cartpole`. Use `collocate COMMAND --help` for hydra's help.
     """
     if debug:
         os.environ[_DEBUG_ENV] = "1"
