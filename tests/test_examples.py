@@ -7,6 +7,7 @@ folder) and its artifacts are read back: honest verdicts (collocated, verified, 
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -55,3 +56,5 @@ def test_example_runs_through_every_stage_with_sensible_gains(tmp_path: Path, sy
         assert np.all(q >= domain[:, 0]) and np.all(q <= domain[:, 1]), label
     assert "fig6_inputs.png" in arts["plot"].data["names"]
     assert "[simulate]" in res.stdout and "success" in res.stdout
+    # the tables carry the experiment's units (θ_a in m, u in N: experiment.units of the system file)
+    assert "|θ̃_a| per window (m)" in res.stdout and re.search(r"holding inputs: u1 \S+ N\b", res.stdout)

@@ -36,6 +36,8 @@ from collocate.sim.metrics import tip_errors
 from collocate.core.system import System
 
 Array = np.ndarray
+#: A unit for every coordinate of a group (one string), or one per coordinate (:mod:`collocate.report.units`).
+UnitSpec = str | Sequence[str]
 
 #: rcParams used for every figure (8-pt text: legible at column width).
 STYLE: dict[str, Any] = {
@@ -87,20 +89,39 @@ def _windows(schedule: Schedule, t_end: float, window_length: float | None) -> I
             yield i, t0, t1
 
 
+def _per_line(units: UnitSpec, k: int) -> tuple[str, ...]:
+    """``units`` as one string per line (a single string applies to all k)."""
+    return (units,) * k if isinstance(units, str) else tuple(str(u) for u in units)
+
+
+def _axis_label(symbol: str, units: tuple[str, ...]) -> str:
+    """``symbol (unit)`` when the group has one unit; with mixed units each line's legend entry names its
+    own, so the axis says so."""
+    distinct = set(units)
+    return f"{symbol} ({units[0]})" if len(distinct) == 1 else f"{symbol} (see legend)"
+
+
+def _line_labels(names: Sequence[str], units: tuple[str, ...]) -> list[str]:
+    """Legend entries: the names alone when the units agree (the axis carries the unit), else ``name (unit)``."""
+    if len(set(units)) <= 1:
+        return list(names)
+    return [f"{name} ({unit})" for name, unit in zip(names, units)]
+
+
 # --------------------------------------------------------------------------------------------------
 # Fig. 6: inputs
 # --------------------------------------------------------------------------------------------------
 
 
 def figure_inputs(runs: Sequence[tuple[str, Any]], input_names: Sequence[str] | None = None,
-                  u_unit: str = "N") -> Figure:
+                  u_unit: UnitSpec = "N") -> Figure:
     """Fig. 6: u(t) of each run (one panel per run, shared time axis), 7 in wide.
 
     Parameters
     ----------
     runs : sequence of (label, SimResult)
     input_names : names of the m inputs (default u_1 … u_m)
-    u_unit : unit of the inputs for the axis label
+    u_unit : unit of the inputs for the axis label, or one per input (mixed units go into the legend)
     """
     with _style():
         k = len(runs)
@@ -108,12 +129,14 @@ def figure_inputs(runs: Sequence[tuple[str, Any]], input_names: Sequence[str] | 
         axes = fig.subplots(k, 1, sharex=True, squeeze=False)[:, 0]
         for ax, (label, r) in zip(axes, runs):
             m = r.u.shape[1]
-            names = list(input_names) if input_names is not None else [f"$u_{{{j + 1}}}$" for j in range(m)]
+            units = _per_line(u_unit, m)
+            names = _line_labels(list(input_names) if input_names is not None
+                                 else [f"$u_{{{j + 1}}}$" for j in range(m)], units)
             for j, c in enumerate(_colors(m)):
                 ax.plot(r.t, r.u[:, j], color=c, label=names[j])
             for ts in r.target_times[1:]:
                 ax.axvline(ts, color="0.5", lw=0.6, ls=":")
-            ax.set_ylabel(f"$u$ ({u_unit})")
+            ax.set_ylabel(_axis_label("$u$", units))
             ax.set_title(label)
         axes[-1].set_xlabel("time (s)")
         axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.12), ncol=min(8, runs[0][1].u.shape[1]),
@@ -129,10 +152,13 @@ def figure_inputs(runs: Sequence[tuple[str, Any]], input_names: Sequence[str] | 
 
 
 def figure_coordinates(result: Any, schedule: Schedule, label: str = "", window_length: float | None = 1.0,
-                       theta_unit: str = "m", q_unit: str = "model units") -> Figure:
+                       theta_unit: UnitSpec = "m", q_unit: UnitSpec = "model units",
+                       q_names: Sequence[str] | None = None) -> Figure:
     """Fig. 7: θ_a (targets θ_ad dashed) and q (equilibrium q_d dashed) in each target window, 7 in wide.
 
     Columns are target windows [t_i, t_i + window_length] (the whole window if None); rows θ_a and q.
+    ``theta_unit`` / ``q_unit``: one unit per row, or one per coordinate; mixed units label each line in a
+    legend (names ``q_names``, default q_1 … q_n) and the axis says so.
     """
     with _style():
         wins = list(_windows(schedule, float(result.t[-1]), window_length))
@@ -141,24 +167,32 @@ def figure_coordinates(result: Any, schedule: Schedule, label: str = "", window_
         axes = fig.subplots(2, T, squeeze=False)
         m, n = result.theta_a.shape[1], result.q.shape[1]
         cm_, cq = _colors(m), _colors(n)
+        th_units, q_units = _per_line(theta_unit, m), _per_line(q_unit, n)
+        mixed = {0: len(set(th_units)) > 1, 1: len(set(q_units)) > 1}
+        th_names = _line_labels([rf"$\theta_{{a,{j + 1}}}$" for j in range(m)], th_units)
+        q_labels = _line_labels(list(q_names) if q_names is not None else [f"$q_{{{j + 1}}}$" for j in range(n)],
+                                q_units)
         for c, (i, t0, t1) in enumerate(wins):
             sel = (result.t >= t0 - 1e-12) & (result.t <= t1 + 1e-12)
             tt = result.t[sel]
             tg = schedule.targets[i]
             ax = axes[0, c]
             for j in range(m):
-                ax.plot(tt, result.theta_a[sel, j], color=cm_[j])
+                ax.plot(tt, result.theta_a[sel, j], color=cm_[j], label=th_names[j] if mixed[0] else None)
                 ax.axhline(float(np.asarray(tg.theta_ad)[j]), color=cm_[j], ls="--", lw=0.8)
             ax.set_title(f"target {i + 1}: {t0:g}–{t1:g} s")
             ax = axes[1, c]
             for j in range(n):
-                ax.plot(tt, result.q[sel, j], color=cq[j])
+                ax.plot(tt, result.q[sel, j], color=cq[j], label=q_labels[j] if mixed[1] else None)
                 ax.axhline(float(np.asarray(tg.q_d)[j]), color=cq[j], ls="--", lw=0.6)
             for a in axes[:, c]:
                 a.set_xlim(t0, t1)
             axes[1, c].set_xlabel("time (s)")
-        axes[0, 0].set_ylabel(rf"$\theta_a$ ({theta_unit})")
-        axes[1, 0].set_ylabel(f"$q$ ({q_unit})")
+        axes[0, 0].set_ylabel(_axis_label(r"$\theta_a$", th_units))
+        axes[1, 0].set_ylabel(_axis_label("$q$", q_units))
+        for row, is_mixed in mixed.items():
+            if is_mixed:
+                axes[row, 0].legend(loc="best", handlelength=1.2)
         if label:
             fig.suptitle(label)
         fig.subplots_adjust(left=0.1, right=0.98, bottom=0.11, top=0.88 if label else 0.93, wspace=0.3, hspace=0.3)
@@ -326,9 +360,11 @@ def figure_sweep(rows: Sequence[Mapping[str, Any]], x: str, y: str, group: str =
 
 
 def plot_runs(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: System, out_dir: str | Path, *,
-              window_length: float | None = 1.0, theta_unit: str = "m", q_unit: str = "model units",
-              u_unit: str = "N") -> dict[str, Any]:
+              window_length: float | None = 1.0, theta_unit: UnitSpec = "m", q_unit: UnitSpec = "model units",
+              u_unit: UnitSpec = "N") -> dict[str, Any]:
     """Write every figure of the module docstring for ``runs`` (label, SimResult) into ``out_dir``.
+
+    Units are one string per group or one per coordinate (:class:`collocate.report.units.Units`).
 
     Returns
     -------
@@ -340,7 +376,8 @@ def plot_runs(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: Syste
     notes: list[str] = []
     files += save_figure(figure_inputs(runs, u_unit=u_unit), out / "fig6_inputs")
     for label, r in runs:
-        files += save_figure(figure_coordinates(r, schedule, label, window_length, theta_unit, q_unit),
+        files += save_figure(figure_coordinates(r, schedule, label, window_length, theta_unit, q_unit,
+                                                system.coordinates),
                              out / f"fig7_coordinates_{_safe(label)}")
         fig8 = figure_frames(r, schedule, system, label)
         if fig8 is None:

@@ -17,7 +17,9 @@ import yaml
 from collocate.artifacts.schema import Artifact
 from collocate.core.config_files import check_yaml_text, read_yaml_text
 from collocate.core.numeric import lambda_min
+from collocate.core.settings import ConfigError
 from collocate.models.registry import build_system
+from collocate.report.units import config_input_units, unit_text
 
 JSON_FORMAT_VERSION = 1
 
@@ -146,7 +148,16 @@ def _model_lines(d: Mapping[str, Any]) -> list[str]:
     return [f"  n = {d['n']}, m = {d['m']} ({kind}, {dyn}); q = ({', '.join(d['coordinates'])})"]
 
 
-def _gains_lines(d: Mapping[str, Any]) -> list[str]:
+def _input_units(config: Mapping[str, Any], m: int) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(θ_a units, u units) of the tables (:mod:`collocate.report.units`); blank when the config's units are
+    malformed (the plot stage refuses them with the reason: a summary never fails)."""
+    try:
+        return config_input_units(config, m)
+    except ConfigError:
+        return ("",) * m, ("",) * m
+
+
+def _gains_lines(d: Mapping[str, Any], config: Mapping[str, Any]) -> list[str]:
     K_P = np.atleast_2d(d["K_P"])
     lines = [
         f"  α = {_fmt(d['alpha'])} (sup of λ_max(U_au U_uu⁻¹ U_ua − U_aa), {d['alpha_source']}); "
@@ -161,15 +172,16 @@ def _gains_lines(d: Mapping[str, Any]) -> list[str]:
             f"{_fmt(np.atleast_1d(d['sati_abscissa'])[i])}, PD+ {_fmt(np.atleast_1d(d['pd_plus_abscissa'])[i])}, "
             f"PD+ in q {_fmt(np.atleast_1d(d['pd_plus_q_abscissa'])[i])}; γ̄ = {_fmt(gb[i])} (γ = {_fmt(d['gamma'])})"
         )
-        lines.extend(_target_lines(d, i))
+        lines.extend(_target_lines(d, i, _input_units(config, K_P.shape[0])[1]))
     lines.append(f"  {d['certificate']}")
     for v in d.get("violations", []):
         lines.append(f"  WARNING: {v}")
     return lines
 
 
-def _target_lines(d: Mapping[str, Any], i: int) -> list[str]:
-    """Per target: is the requested q_d an equilibrium, the holding inputs, the quasi-static integral rates."""
+def _target_lines(d: Mapping[str, Any], i: int, u_units: tuple[str, ...]) -> list[str]:
+    """Per target: is the requested q_d an equilibrium, the holding inputs (in ``u_units``, one per input), the
+    quasi-static integral rates."""
     out = []
     kinds = list(d.get("input_kinds") or [])
     names = list(d.get("input_names") or [])
@@ -179,7 +191,7 @@ def _target_lines(d: Mapping[str, Any], i: int) -> list[str]:
         where = f"; its tip is {_fmt(tip)} m from the equilibrium's" if np.isfinite(tip) else ""
         out.append(f"    q_d: equilibrium residual {_fmt(np.atleast_1d(d['equilibrium_residual'])[i])}{where}")
     if names:
-        held = ", ".join(f"{n} {_fmt(v)}" for n, v in zip(names, u))
+        held = ", ".join(f"{n} {_fmt(v)}{' ' + unit if unit else ''}" for n, v, unit in zip(names, u, u_units))
         neg = [n for n, k, v in zip(names, kinds, u) if k == "tendon" and v < 0]
         flag = f"  NEGATIVE tendon tension(s): {', '.join(neg)} (a tendon only pulls)" if neg else ""
         out.append(f"    holding inputs: {held}{flag}")
@@ -202,10 +214,13 @@ def _simulate_lines(d: Mapping[str, Any], config: Mapping[str, Any]) -> list[str
     import json
 
     paper = (((config.get("system") or {}).get("experiment") or {}).get("paper_tip_error") or {})
+    first = d["runs"][d["labels"][0]] if d["labels"] else {}
+    theta_units = _input_units(config, int(np.shape(first.get("theta_a", np.zeros((0, 0))))[-1]))[0]
+    theta_head = f"|θ̃_a| per window ({unit_text(theta_units)})" if any(theta_units) else "|θ̃_a| per window"
     lines = [f"  θ_a from: {d['theta_a_mode']}; {d['t_end']:g} s simulated; steady-state means over the last "
              "10 % of each window; tip error against eq(θ_ad) = the equilibrium with the target's θ_ad, and "
              "against q_d = the configuration the step asked for"]
-    head = (f"  {'controller':<12} {'status':<8} {'steps':>6} {'nfev':>6} {'njev':>5}  {'|θ̃_a| per window':<32} "
+    head = (f"  {'controller':<12} {'status':<8} {'steps':>6} {'nfev':>6} {'njev':>5}  {theta_head:<32} "
             f"{'tip vs eq(θ_ad) per window':<32} {'mean':<8} {'tip vs q_d per window':<32} {'mean':<8} paper")
     lines.append(head)
     fmt = lambda v: "—" if v is None else _fmt(v)  # noqa: E731
@@ -263,7 +278,7 @@ def summary(artifact: Artifact, path: Path) -> str:
     if fn is None:
         return head
     data = _printable_tree(artifact.data)
-    if artifact.stage == "simulate":
+    if artifact.stage in ("gains", "simulate"):
         return "\n".join([head, *fn(data, _printable_tree(yaml.safe_load(artifact.config) or {}))])
     return "\n".join([head, *fn(data)])
 

@@ -3,7 +3,8 @@
 Renders every figure of :func:`collocate.report.plots.plot_runs` (PNG and PDF, timestamp-free) for all runs of
 the simulate artifact and stores the files' bytes in ``plot.h5``; they are exported as
 ``figures/<name>.png|pdf`` beside it. Units of the axes: ``plot.units`` (default: the system's
-``experiment.units``, else tendon units m / N).
+``experiment.units``, else tendon units m / N), each group one unit or one per coordinate
+(:func:`collocate.report.units.config_units`).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from collocate.report.plots import plot_runs
+from collocate.report.units import config_units
 from collocate.artifacts.schema import Artifact
 from collocate.artifacts.schema import dump_config
 from collocate.core.settings import setting
@@ -25,7 +27,6 @@ from collocate.stages.views import system_of
 
 NEEDS: tuple[str, ...] = ("synthesize", "gains", "simulate")
 SECTIONS: tuple[str, ...] = ("plot",)
-DEFAULT_UNITS = {"theta": "m", "q": "model units", "u": "N"}
 
 
 def sim_results(artifact: Artifact) -> list[tuple[str, SimResult]]:
@@ -39,13 +40,12 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     """Render the figures; return the ``plot`` artifact holding their bytes (writes nothing it keeps)."""
     system = system_of(inputs["synthesize"])
     schedule, _ = schedule_and_gains(inputs["gains"])
-    experiment = (config.get("system") or {}).get("experiment") or {}
-    units = {**DEFAULT_UNITS, **(experiment.get("units") or {}), **setting(config, "plot.units", dict, {})}
+    units = config_units(config, system.coordinates, system.m)
     with tempfile.TemporaryDirectory() as tmp:
         out = plot_runs(
             sim_results(inputs["simulate"]), schedule, system, tmp,
             window_length=setting(config, "plot.window_length", float, 1.0),
-            theta_unit=str(units["theta"]), q_unit=str(units["q"]), u_unit=str(units["u"]),
+            theta_unit=units.theta, q_unit=units.q, u_unit=units.u,
         )
         figures = {Path(p).name: np.frombuffer(Path(p).read_bytes(), dtype=np.uint8) for p in out["files"]}
     data = {"figures": figures, "names": sorted(figures), "notes": list(out["notes"]) or None}
