@@ -466,6 +466,13 @@ def test_malformed_yaml_system_is_refused_with_a_clear_message(changes: dict[str
         assert text.startswith("conf/system/toy.yaml")  # names the file
 
 
+def test_the_unknown_key_error_lists_experiment_among_the_allowed_keys() -> None:
+    # a system file may hold an `experiment:` block (targets, t_end, units) beside the model's keys
+    with pytest.raises(ModelError, match=r"unknown key\(s\) \['experimnet'\]; allowed: .*\bexperiment\b"):
+        build_system(toy(experimnet={"t_end": 1.0}))
+    build_system(toy(experiment={"t_end": 1.0}))  # and it is accepted
+
+
 def test_error_messages_fall_back_to_the_system_name() -> None:
     with pytest.raises(ModelError, match=r"^system 'toy': reference x = 2.0"):
         build_system(toy(source=None, reference={"x": 2.0, "th": 0.0}))

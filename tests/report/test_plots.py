@@ -63,6 +63,7 @@ def test_plot_runs_writes_png_and_pdf_and_skips_fig8_without_backbone(tmp_path: 
     assert names == sorted(f"{s}.{e}" for s in ("fig6_inputs", "fig7_coordinates_PD_", "fig7_coordinates_P-satI-D",
                                                   "energy") for e in ("png", "pdf"))
     assert len(out["notes"]) == 3 and all("backbone" in n for n in out["notes"][:2])
+    assert "extras" not in out["notes"][0] and "has no backbone curve to draw" in out["notes"][0]  # no internal name
     assert out["notes"][2] == "tip_error skipped: system 'double_well' has no tip_pose"
     for p in out["files"]:
         data = p.read_bytes()

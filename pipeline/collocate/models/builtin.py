@@ -19,7 +19,7 @@ import sympy as sp
 from collocate.core.expressions import ExpressionError, parse_expression, symbol
 from collocate.models.lagrangian import check_mass_matrix, mass_matrix_from_kinetic_energy, system_from_model
 from collocate.core.system import ModelError, SymbolicModel, System
-from collocate.models.registry import register
+from collocate.models.registry import NOT_MODEL_KEYS, register
 from collocate.models.yaml_system import check_actuation_at_reference, config_origin, parse_bounds
 from collocate.core.settings import to_plain
 
@@ -38,7 +38,7 @@ def _exact(text: Any, where: str) -> sp.Expr:
 def _check_keys(cfg: Mapping[str, Any], allowed: set[str], where: str) -> None:
     unknown = sorted(k for k in cfg if k not in allowed and not str(k).startswith("_"))
     if unknown:
-        raise ModelError(f"{where}: unknown key(s) {unknown}; allowed: {', '.join(sorted(allowed))}")
+        raise ModelError(f"{where}: unknown key(s) {unknown}; allowed: {', '.join(sorted(set(allowed) | NOT_MODEL_KEYS))}")
 
 
 def _parameters(

@@ -43,7 +43,7 @@ from collocate.models.lagrangian import (
 )
 from collocate.core.settings import to_plain
 from collocate.core.system import ModelError, SymbolicModel, System, parse_input_bounds
-from collocate.models.registry import register
+from collocate.models.registry import NOT_MODEL_KEYS, register
 
 #: Keys a YAML system may have (others are rejected, to catch typos such as ``potential``).
 YAML_KEYS: frozenset[str] = frozenset(
@@ -281,7 +281,7 @@ def _checked_config(system_cfg: Mapping[str, Any]) -> tuple[Mapping[str, Any], s
     where = config_origin(cfg)
     unknown = sorted(k for k in cfg if k not in YAML_KEYS and not str(k).startswith("_"))
     if unknown:
-        raise ModelError(f"{where}: unknown key(s) {unknown}; allowed: {', '.join(sorted(YAML_KEYS))}")
+        raise ModelError(f"{where}: unknown key(s) {unknown}; allowed: {', '.join(sorted(YAML_KEYS | NOT_MODEL_KEYS))}")
     name = cfg.get("name")
     if not name or not isinstance(name, str):
         raise ModelError(f"{where}: 'name' is required")

@@ -381,7 +381,8 @@ def plot_runs(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: Syste
                              out / f"fig7_coordinates_{_safe(label)}")
         fig8 = figure_frames(r, schedule, system, label)
         if fig8 is None:
-            notes.append(f"fig8 skipped for {label!r}: system {system.name!r} has no extras['backbone']")
+            notes.append(f"fig8 skipped for {label!r}: system {system.name!r} has no backbone curve to draw (Fig. 8 "
+                         "shows the robot's shape, e.g. a soft rod's centre line)")
         else:
             files += save_figure(fig8, out / f"fig8_frames_{_safe(label)}")
     files += save_figure(figure_energy(runs), out / "energy")
