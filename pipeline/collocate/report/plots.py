@@ -80,6 +80,11 @@ def _colors(k: int) -> list[Any]:
 
 
 def _windows(schedule: Schedule, t_end: float, window_length: float | None) -> Iterator[tuple[int, float, float]]:
+    """(target index, start, end) of each target's window; a schedule without targets (an open loop on its own
+    inputs) is one window over the whole run, index −1 (no step to zoom in after)."""
+    if not schedule.targets:
+        yield -1, 0.0, t_end
+        return
     starts = [float(tg.t_start) for tg in schedule.targets]
     for i, t0 in enumerate(starts):
         t1 = starts[i + 1] if i + 1 < len(starts) else t_end
@@ -106,6 +111,11 @@ def _line_labels(names: Sequence[str], units: tuple[str, ...]) -> list[str]:
     if len(set(units)) <= 1:
         return list(names)
     return [f"{name} ({unit})" for name, unit in zip(names, units)]
+
+
+def _window_title(i: int, t0: float, t1: float) -> str:
+    """``target i: t0–t1 s``, or ``no targets: ...`` for the one window of a run without them."""
+    return f"target {i + 1}: {t0:g}–{t1:g} s" if i >= 0 else f"no targets: {t0:g}–{t1:g} s"
 
 
 # --------------------------------------------------------------------------------------------------
@@ -175,16 +185,18 @@ def figure_coordinates(result: Any, schedule: Schedule, label: str = "", window_
         for c, (i, t0, t1) in enumerate(wins):
             sel = (result.t >= t0 - 1e-12) & (result.t <= t1 + 1e-12)
             tt = result.t[sel]
-            tg = schedule.targets[i]
+            tg = schedule.targets[i] if i >= 0 else None
             ax = axes[0, c]
             for j in range(m):
                 ax.plot(tt, result.theta_a[sel, j], color=cm_[j], label=th_names[j] if mixed[0] else None)
-                ax.axhline(float(np.asarray(tg.theta_ad)[j]), color=cm_[j], ls="--", lw=0.8)
-            ax.set_title(f"target {i + 1}: {t0:g}–{t1:g} s")
+                if tg is not None:
+                    ax.axhline(float(np.asarray(tg.theta_ad)[j]), color=cm_[j], ls="--", lw=0.8)
+            ax.set_title(_window_title(i, t0, t1))
             ax = axes[1, c]
             for j in range(n):
                 ax.plot(tt, result.q[sel, j], color=cq[j], label=q_labels[j] if mixed[1] else None)
-                ax.axhline(float(np.asarray(tg.q_d)[j]), color=cq[j], ls="--", lw=0.6)
+                if tg is not None:
+                    ax.axhline(float(np.asarray(tg.q_d)[j]), color=cq[j], ls="--", lw=0.6)
             for a in axes[:, c]:
                 a.set_xlim(t0, t1)
             axes[1, c].set_xlabel("time (s)")
@@ -230,10 +242,10 @@ def figure_frames(result: Any, schedule: Schedule, system: System, label: str = 
                 color = "tab:blue" if first else ("tab:red" if last else "0.6")
                 ax.plot(B[:, 0], B[:, 1], B[:, 2], color=color, lw=1.4 if (first or last) else 0.7,
                         label=("initial" if first else "final") if (first or last) else None)
-            if tip_pose is not None:
+            if tip_pose is not None and i >= 0:
                 p_d = np.asarray(tip_pose(np.asarray(schedule.targets[i].q_d, dtype=float)), dtype=float)[:3, 3]
                 ax.scatter([p_d[0]], [p_d[1]], [p_d[2]], marker="*", s=40, color="k", label="target tip", depthshade=False)
-            ax.set_title(f"target {i + 1}: {t0:g}–{t1:g} s")
+            ax.set_title(_window_title(i, t0, t1))
             ax.set_xlabel("x (m)", labelpad=-6)
             ax.set_ylabel("y (m)", labelpad=-6)
             ax.set_zlabel("z (m)", labelpad=-6)
@@ -388,7 +400,8 @@ def plot_runs(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: Syste
     files += save_figure(figure_energy(runs), out / "energy")
     tip = figure_tip_error(runs, schedule, system)
     if tip is None:
-        notes.append(f"tip_error skipped: system {system.name!r} has no tip_pose")
+        why = "has no tip_pose" if system.tip_pose is None else "runs without targets (open loop on its own inputs)"
+        notes.append(f"tip_error skipped: system {system.name!r} {why}")
     else:
         files += save_figure(tip, out / "tip_error")
     return {"files": files, "notes": notes}

@@ -229,9 +229,10 @@ def _simulate_lines(d: Mapping[str, Any], config: Mapping[str, Any]) -> list[str
         r = d["runs"][label]
         met = json.loads(r["metrics_json"])
         wins = [met[k] for k in sorted(met) if k.startswith("window_")]
-        th = ", ".join(fmt(w["theta_error_ss"]) for w in wins)
-        tip = ", ".join(fmt(w["tip_error_ss"]) for w in wins)
-        req = ", ".join(fmt(w.get("tip_error_ss_requested")) for w in wins)
+        # a run without targets (an open loop on its own inputs) has no windows: "—"
+        th = ", ".join(fmt(w["theta_error_ss"]) for w in wins) or "—"
+        tip = ", ".join(fmt(w["tip_error_ss"]) for w in wins) or "—"
+        req = ", ".join(fmt(w.get("tip_error_ss_requested")) for w in wins) or "—"
         sm = met["summary"]
         body.append(
             f"  {label:<12} {r['status']:<8} {r['steps']:>6} {r['nfev']:>6} {r['njev']:>5}  {th:<32} {tip:<32} "
@@ -247,7 +248,7 @@ def _simulate_lines(d: Mapping[str, Any], config: Mapping[str, Any]) -> list[str
             eq, req = (", ".join(fmt(cr[w][ref]) for w in sorted(cr)) for ref in ("equilibrium", "requested"))
             extra.append(f"  {label} tip error below {base}'s from (s after each step; — = not by the window's "
                          f"end): vs eq(θ_ad) {eq}; vs q_d {req}")
-    return lines + body + extra
+    return lines + body + extra + [f"  note: {note}" for note in d.get("notes") or []]
 
 
 def _saturation_lines(label: str, sat: Mapping[str, Any] | None) -> list[str]:

@@ -183,7 +183,7 @@ def target_tips(schedule: Schedule, system: System | None) -> dict[str, Array] |
     """Tip positions (T, 3) (m) of each target's equilibrium q_d and requested q_d (NaN rows where a step
     requested no configuration); None without ``system.tip_pose``."""
     tip_pose = None if system is None else system.tip_pose
-    if tip_pose is None:
+    if tip_pose is None or not schedule.targets:
         return None
     tip = lambda q: np.asarray(tip_pose(np.asarray(q, dtype=float)), dtype=float)[:3, 3]  # noqa: E731
     eq = np.stack([tip(tg.q_d) for tg in schedule.targets])
@@ -194,7 +194,7 @@ def target_tips(schedule: Schedule, system: System | None) -> dict[str, Array] |
 
 def tip_errors(result: Any, schedule: Schedule, system: System | None) -> dict[str, Array] | None:
     """‖p_tip(t) − p_ref(target active at t)‖₂ (k,) (m) for each reference of :data:`TIP_REFERENCES`
-    (NaN where the reference is undefined); None when the run or the model has no tip."""
+    (NaN where the reference is undefined); None when the run or the model has no tip, or there are no targets."""
     tips = target_tips(schedule, system)
     if tips is None or getattr(result, "tip", None) is None:
         return None
@@ -247,8 +247,8 @@ def compute_metrics(result: Any, schedule: Schedule, system: System | None = Non
         JSON-ready (Python floats/ints/str; undefined values, NaN in :func:`window_metrics`, are None):
         ``{"controller", "status", "theta_a_mode", "window_0": {...}, ..., "summary": {...}, "solver": {...}}``;
         window entries have the keys of :data:`WINDOW_KEYS`; ``summary`` has ``theta_error_ss_mean``,
-        ``tip_error_ss_mean``, ``tip_error_ss_requested_mean`` (means over the windows), ``u_peak`` and
-        ``t_reached``; ``solver`` has ``wall_time``, ``steps``, ``nfev``, ``njev``, ``nlu``, ``jac_fev``,
+        ``tip_error_ss_mean``, ``tip_error_ss_requested_mean`` (means over the windows), ``u_peak`` (over the
+        windows; over the whole run when the schedule has no targets, which gives no windows) and ``t_reached``; ``solver`` has ``wall_time``, ``steps``, ``nfev``, ``njev``, ``nlu``, ``jac_fev``,
         ``restarts``, ``fallback_times`` (segments redone by the fallback solver); ``saturation``
         (:func:`saturation_metrics`, when the run records it). Windows the run
         never reached are left out (a partial run has fewer).
@@ -279,7 +279,8 @@ def compute_metrics(result: Any, schedule: Schedule, system: System | None = Non
         "theta_error_ss_mean": mean("theta_error_ss"),
         "tip_error_ss_mean": mean("tip_error_ss"),
         "tip_error_ss_requested_mean": mean("tip_error_ss_requested"),
-        "u_peak": float(max((w["u_peak"] for w in wins), default=math.nan)),
+        # without targets (an open loop on its own inputs) there are no windows: the peak of the whole run
+        "u_peak": float(max((w["u_peak"] for w in wins), default=math.nan if schedule.targets else _peak(result.u))),
         "t_reached": float(result.t_reached),
     }
     sat = getattr(result, "saturated", None)
@@ -290,6 +291,12 @@ def compute_metrics(result: Any, schedule: Schedule, system: System | None = Non
     fb = getattr(result, "fallback_times", None)
     out["solver"]["fallback_times"] = [] if fb is None else [float(v) for v in np.atleast_1d(fb)]
     return json_safe(out)
+
+
+def _peak(u: Array) -> float:
+    """max |u| over a run (NaN when it has no finite sample)."""
+    finite = np.abs(np.asarray(u, dtype=float))[np.isfinite(u)]
+    return float(finite.max()) if finite.size else math.nan
 
 
 def json_safe(obj: Any) -> Any:

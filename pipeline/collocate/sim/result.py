@@ -32,9 +32,10 @@ class SimResult:
         Actuation coordinates the controller used (closed form / quadrature / model's y, or the online
         integral of ẏ = Aᵀq̇), units of y.
     theta_a_target : (k, m) array
-        θ_ad of the target active at each sample.
+        θ_ad of the target active at each sample (NaN when the schedule has no targets).
     target_index : (k,) int array
-        Index of the active target (right-continuous: at a step time the new target).
+        Index of the active target (right-continuous: at a step time the new target); −1 when the schedule
+        has no targets (an open loop on its own inputs).
     u : (k, m) array
         Inputs (N for tendons), recomputed from the stored states by the controller.
     u_lower, u_upper : (m,) arrays or None

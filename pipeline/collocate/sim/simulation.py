@@ -163,8 +163,12 @@ def _result(system: System, controller: Controller, schedule: Schedule, loop: Cl
     t0 = time.perf_counter()
     n, m = system.n, system.m
     T, X = run.t, run.x
-    tidx = active_index(schedule.starts, T)
-    theta_ad_all = np.stack([np.asarray(tg.theta_ad, dtype=float).reshape(-1)[:m] for tg in schedule.targets])
+    if schedule.targets:
+        tidx = active_index(schedule.starts, T)
+        theta_ad_all = np.stack([np.asarray(tg.theta_ad, dtype=float).reshape(-1)[:m] for tg in schedule.targets])
+        theta_target = theta_ad_all[tidx]
+    else:  # a law on its own inputs (open loop): no target is ever active
+        tidx, theta_target = np.full(T.size, -1), np.full((T.size, m), np.nan)
     samples = _resample(loop, T, X)
     u_lo, u_hi, sat = _saturation(controller, loop, samples, X)
     Q, QD = X[:, :n], X[:, n:2 * n]
@@ -175,7 +179,7 @@ def _result(system: System, controller: Controller, schedule: Schedule, loop: Cl
     post = time.perf_counter() - t0
     return SimResult(
         t=T, q=Q.copy(), qdot=QD.copy(), z=loop.z(X).copy(), theta_a=samples.theta_a,
-        theta_a_target=theta_ad_all[tidx], target_index=tidx.astype(np.int64), u=samples.u, u_lower=u_lo,
+        theta_a_target=theta_target, target_index=tidx.astype(np.int64), u=samples.u, u_lower=u_lo,
         u_upper=u_hi, saturated=sat, tip=tip, energy=H, lyapunov=lyap, input_power=p_in, dissipated_power=p_diss,
         target_times=np.asarray(schedule.starts, dtype=float), segment_times=run.segment_times, fallback_times=run.fallback_times,
         t_reached=run.t_reached, status=run.status, message=run.message,
@@ -210,7 +214,8 @@ def simulate(
         ``u, ż = controller(Measurement, z)``; initial z is ``controller.z0`` (0 when absent); its
         ``lyapunov(meas, z, energy)``, when it has one, gives the result's ``lyapunov``.
     schedule : Schedule
-        Its targets' start times are the restart times; θ_ad of the active target is reported.
+        Its targets' start times are the restart times; θ_ad of the active target is reported. Empty for a
+        controller that reads no targets (an open loop on its own inputs): θ_a targets NaN, target index −1.
     theta_a_mode : {"closed_form", "quadrature", "model", "online"}
         How θ_a is obtained: ``y_fn(q)[:m]`` for "closed_form" and "quadrature"; for "model" the model's
         own y from the same dynamics call (``Dynamics.y``) when it agrees with ``y_fn`` at q0 (same columns

@@ -16,6 +16,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from collocate.control.contract import Schedule
 from collocate.report.plots import plot_runs
 from collocate.report.units import config_units
 from collocate.artifacts.schema import Artifact
@@ -23,10 +24,17 @@ from collocate.artifacts.schema import dump_config
 from collocate.core.settings import setting
 from collocate.sim.simulation import SimResult
 from collocate.stages.gains import schedule_and_gains
+from collocate.stages.simulate import needs_gains
 from collocate.stages.views import system_of
 
 NEEDS: tuple[str, ...] = ("synthesize", "gains", "simulate")
 SECTIONS: tuple[str, ...] = ("plot",)
+
+
+def needs(config: Mapping[str, Any]) -> tuple[str, ...]:
+    """``NEEDS``, without ``gains`` when the simulated controller ran without one (an open loop on its own
+    inputs: :func:`collocate.stages.simulate.needs_gains`)."""
+    return NEEDS if needs_gains(config) else tuple(name for name in NEEDS if name != "gains")
 
 
 def sim_results(artifact: Artifact) -> list[tuple[str, SimResult]]:
@@ -39,7 +47,7 @@ def sim_results(artifact: Artifact) -> list[tuple[str, SimResult]]:
 def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     """Render the figures; return the ``plot`` artifact holding their bytes (writes nothing it keeps)."""
     system = system_of(inputs["synthesize"])
-    schedule, _ = schedule_and_gains(inputs["gains"])
+    schedule = schedule_and_gains(inputs["gains"])[0] if "gains" in inputs else Schedule(())
     units = config_units(config, system.coordinates, system.m)
     with tempfile.TemporaryDirectory() as tmp:
         out = plot_runs(

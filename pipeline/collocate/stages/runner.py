@@ -31,7 +31,7 @@ import yaml
 from collocate.artifacts import schema
 from collocate.core.config_files import folder_name_problem
 from collocate.core.settings import ConfigError
-from collocate.stages import ORDER, stage_module
+from collocate.stages import ORDER, required_stages, stage_module, stage_needs
 from collocate.stages.config_keys import check_config
 
 
@@ -182,7 +182,7 @@ def _current(path: Path, stage: str, system: str, config: Mapping[str, Any], cod
         return None
     art = schema.read_artifact(path, stage=stage, system=system)
     upstream = {}
-    for name in stage_module(stage).NEEDS:
+    for name in stage_needs(stage, config):
         up = artifact_path(path.parent, name)
         if up.is_file():
             upstream[name] = schema.read_artifact(up, stage=name, system=system)
@@ -201,7 +201,8 @@ def execute(
     config: Mapping[str, Any], target: str, output_dir: Path, force: bool = False, every: bool = False,
     lock_timeout: float = LOCK_TIMEOUT,
 ) -> list[StageResult]:
-    """Bring every stage up to ``target`` up to date in ``output_dir`` and return their results.
+    """Bring ``target`` and every stage it needs under ``config`` (:func:`collocate.stages.required_stages`)
+    up to date in ``output_dir`` and return their results, in pipeline order.
 
     Parameters
     ----------
@@ -244,10 +245,11 @@ def _execute_locked(
     code = schema.code_version()
     results: list[StageResult] = []
     inputs: dict[str, schema.Artifact] = {}
-    for stage in ORDER[: ORDER.index(target) + 1]:
+    # only what the target needs under this config (an open loop on its own inputs needs no gains stage)
+    for stage in required_stages(config, target):
         module = stage_module(stage)
         # a stage judges only the inputs it declares (every earlier stage applied, so they exist)
-        needed = {name: inputs[name] for name in module.NEEDS}
+        needed = {name: inputs[name] for name in stage_needs(stage, config)}
         why_not = module.inapplicable(config, needed) if hasattr(module, "inapplicable") else None
         if why_not:
             if every:
@@ -255,7 +257,7 @@ def _execute_locked(
             raise ConfigError(f"stage {stage!r} does not apply to system {system!r}: {why_not}")
         path = artifact_path(output_dir, stage)
         # An input recomputed in this run makes this stage out of date (not stale: we changed it).
-        rerun = force or stage == target or any(r.recomputed for r in results if r.stage in module.NEEDS)
+        rerun = force or stage == target or any(r.recomputed for r in results if r.stage in needed)
         art = None if rerun else _current(path, stage, system, config, code)
         recomputed = art is None
         if art is None:

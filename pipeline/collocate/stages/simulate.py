@@ -6,20 +6,28 @@ Simulates the selected ``controller`` and, when ``simulation.compare`` is true, 
 (t, q, q̇, θ_a, θ_a targets, u, integral state, tip, energy, Lyapunov function, solver statistics, status)
 and their metrics, the selected controller's with the time its tip error falls below each baseline's
 (``crossing``, :func:`collocate.sim.metrics.crossing_times`); ``metrics.json`` (dvc metrics) is exported beside it.
-Wall-clock times are printed, never stored (reruns give byte-identical files).
+
+An open loop on its own inputs (``controller=open_loop`` with ``u`` or ``steps``) reads no targets and no gains:
+:func:`needs` leaves the ``gains`` stage out (it is not run), the run has an empty schedule, and the baselines,
+which regulate to targets, are not simulated (a note says so).
+
+Per run, one line on stderr gives the integration's wall time and step counts; wall-clock times are printed,
+never stored (reruns give byte-identical files).
 """
 
 from __future__ import annotations
 
 import json
 import os
+import sys
 from dataclasses import fields
 from typing import Any, Mapping
 
 import numpy as np
 
-from collocate.control.contract import Gains
+from collocate.control.contract import Gains, Schedule
 from collocate.control.laws import controllers
+from collocate.control.laws.open_loop import has_own_inputs
 from collocate.control.gain_spec import parse_gains
 from collocate.sim.metrics import compute_metrics, crossing_times, json_safe
 from collocate.artifacts.schema import Artifact, dump_config
@@ -38,6 +46,18 @@ PROGRESS_ENV = "COLLOCATE_PROGRESS"  # "0": no progress bar (set by the CLI unde
 
 
 
+def needs_gains(config: Mapping[str, Any]) -> bool:
+    """Whether the selected controller reads targets and certified gains: every law but an open loop on its own
+    inputs (``controller=open_loop`` with ``u`` or ``steps``)."""
+    ctrl = config.get("controller") or {}
+    return not (str(ctrl.get("name")) == "open_loop" and has_own_inputs(ctrl))
+
+
+def needs(config: Mapping[str, Any]) -> tuple[str, ...]:
+    """``NEEDS``, without ``gains`` when the controller needs no certificate (:func:`needs_gains`)."""
+    return NEEDS if needs_gains(config) else tuple(name for name in NEEDS if name != "gains")
+
+
 def inapplicable(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> str | None:
     """The closed loop needs dynamics (M, ∇U, D) from the ``model`` input; its targets are the gains'."""
     return without_dynamics(inputs["model"])
@@ -49,10 +69,13 @@ def _baseline_gains(cfg: Mapping[str, Any], m: int, primary: Gains) -> Gains:
     return spec.gains(primary.K_P if spec.K_P is None else spec.K_P)
 
 
-def _runs(config: Mapping[str, Any], m: int, primary: Gains) -> list[tuple[str, Mapping[str, Any], Gains]]:
+def _runs(config: Mapping[str, Any], m: int, primary: Gains | None
+          ) -> list[tuple[str, Mapping[str, Any], Gains | None]]:
+    """(label, controller config, gains) of the selected controller and, with gains (a certified schedule),
+    of every baseline."""
     ctrl = config.get("controller") or {}
-    runs = [(str(ctrl.get("name", "controller")), ctrl, primary)]
-    if setting(config, "simulation.compare", bool, True):
+    runs: list[tuple[str, Mapping[str, Any], Gains | None]] = [(str(ctrl.get("name", "controller")), ctrl, primary)]
+    if primary is not None and setting(config, "simulation.compare", bool, True):
         for label, cfg in sorted((config.get("baselines") or {}).items()):
             if cfg and str(label) != runs[0][0]:
                 runs.append((str(label), cfg, _baseline_gains(cfg, m, primary)))
@@ -81,7 +104,8 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     require_verified(inputs["synthesize"], "simulate")
     view = SynthesisView.from_artifact(inputs["synthesize"])
     system = view.system
-    schedule, gains = schedule_and_gains(inputs["gains"])
+    # an open loop on its own inputs runs without the gains stage: no targets, no gains
+    schedule, gains = schedule_and_gains(inputs["gains"]) if "gains" in inputs else (Schedule(()), None)
     experiment = (config.get("system") or {}).get("experiment") or {}
     t_end = setting(config, "simulation.t_end", float, None)
     if t_end is None:  # (0 is not None: simulate() refuses it rather than running the experiment's horizon)
@@ -106,9 +130,13 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
                        setting(config, "simulation.solver", dict, {}), progress=progress)
         met = compute_metrics(res, schedule, system)
         met.get("solver", {}).pop("wall_time", None)
+        _print_timing(label, res)
         data["labels"].append(label)
         results[label], metrics[label] = res, met
     # when the selected controller's tip error falls below each baseline's (per window and reference)
+    if gains is None and setting(config, "simulation.compare", bool, True) and config.get("baselines"):
+        data["notes"] = [f"baselines not simulated ({', '.join(sorted(map(str, config['baselines'])))}): the open "
+                         "loop runs on its own inputs, without targets or certified gains, which they regulate to"]
     primary = data["labels"][0]
     crossing = {b: crossing_times(results[primary], results[b], schedule, system) for b in data["labels"][1:]}
     if any(c is not None for c in crossing.values()):
@@ -117,6 +145,13 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
         data["runs"][label] = {**_encode(results[label]),
                                "metrics_json": json.dumps(json_safe(metrics[label]), sort_keys=True)}
     return Artifact(stage="simulate", system=system.name, config=dump_config(config), data=data)
+
+
+def _print_timing(label: str, res: SimResult) -> None:
+    """One line on stderr: the integration's wall time (printed, never stored) and its step counts."""
+    print(f"simulate {label}: {res.t_reached:g} s simulated in {res.wall_time:.2f} s wall, {res.steps} steps, "
+          f"{res.nfev} f-evals, {res.njev} Jacobians, {res.nlu} LU decompositions ({res.status})",
+          file=sys.stderr, flush=True)
 
 
 def exports(artifact: Artifact) -> dict[str, bytes]:

@@ -4,7 +4,8 @@ Config keys besides the common ones (:mod:`collocate.control.laws.shared`):
 
 ``u``, ``steps`` (``open_loop``)
     Constant inputs ``u: [...]`` (m numbers), or a schedule ``steps: [{t: 0.0, u: [...]}, ...]``;
-    neither: the feedforward u_ff of each target of the schedule.
+    neither: the feedforward u_ff of each target of the schedule. With ``u`` or ``steps`` the law reads
+    no target and no gain (:func:`has_own_inputs`), so the pipeline runs it without targets or certificate.
 """
 
 from __future__ import annotations
@@ -42,9 +43,15 @@ class OpenLoop(Scheduled):
         return self.limits.apply(self.u[self.index(meas.t)].copy()), EMPTY
 
 
+def has_own_inputs(cfg: Mapping[str, Any]) -> bool:
+    """An open-loop config with its own inputs (``u`` or ``steps``): it needs no schedule and no gains."""
+    return cfg.get("u") is not None or cfg.get("steps") is not None
+
+
 @register_controller("open_loop")
-def open_loop(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: Gains) -> OpenLoop:
-    """Open loop: ``u`` constant, ``steps`` scheduled, or the schedule's feedforward."""
+def open_loop(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: Gains | None) -> OpenLoop:
+    """Open loop: ``u`` constant, ``steps`` scheduled, or the schedule's feedforward (``gains`` unused: None
+    when the pipeline ran no certificate)."""
     cfg = to_plain(cfg)
     m = system.m
     if cfg.get("u") is not None and cfg.get("steps") is not None:
@@ -57,9 +64,11 @@ def open_loop(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains:
             raise ConfigError("open_loop.steps: the first step must start at t = 0")
         starts = tuple(float(s["t"]) for s in steps)
         U = np.stack([config_vector(s["u"], m, f"open_loop.steps t = {s['t']}: u") for s in steps])
+    elif not schedule.targets:
+        raise ConfigError("open_loop: no inputs: give u or steps (or targets, whose holding inputs it then applies)")
     else:
         starts, U = schedule.starts, stacked(schedule, "u_ff")
     return OpenLoop(starts=starts, u=frozen(U), limits=limits_from_config(cfg, system))
 
 
-__all__ = ["OpenLoop", "open_loop"]
+__all__ = ["OpenLoop", "has_own_inputs", "open_loop"]

@@ -33,7 +33,9 @@ from collocate.core.system import System
 
 Array = np.ndarray
 
-ControllerFactory = Callable[[Mapping[str, Any], System, Schedule, Gains], Controller]
+#: ``factory(cfg, system, schedule, gains)``; ``gains`` is None (and the schedule may be empty) only for a law
+#: that reads neither, e.g. an open loop on its own inputs, which the pipeline runs without a certificate.
+ControllerFactory = Callable[[Mapping[str, Any], System, Schedule, Gains | None], Controller]
 _CONTROLLERS: Registry[ControllerFactory] = Registry("controller")
 #: Decorator registering a controller factory ``factory(cfg, system, schedule, gains)`` under a name.
 register_controller = _CONTROLLERS.register
