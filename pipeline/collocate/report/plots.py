@@ -36,6 +36,8 @@ from collocate.sim.metrics import tip_errors
 from collocate.core.system import System
 
 Array = np.ndarray
+#: A unit for every coordinate of a group (one string), or one per coordinate (:mod:`collocate.report.units`).
+UnitSpec = str | Sequence[str]
 
 #: rcParams used for every figure (8-pt text: legible at column width).
 STYLE: dict[str, Any] = {
@@ -78,6 +80,11 @@ def _colors(k: int) -> list[Any]:
 
 
 def _windows(schedule: Schedule, t_end: float, window_length: float | None) -> Iterator[tuple[int, float, float]]:
+    """(target index, start, end) of each target's window; a schedule without targets (an open loop on its own
+    inputs) is one window over the whole run, index −1 (no step to zoom in after)."""
+    if not schedule.targets:
+        yield -1, 0.0, t_end
+        return
     starts = [float(tg.t_start) for tg in schedule.targets]
     for i, t0 in enumerate(starts):
         t1 = starts[i + 1] if i + 1 < len(starts) else t_end
@@ -87,20 +94,44 @@ def _windows(schedule: Schedule, t_end: float, window_length: float | None) -> I
             yield i, t0, t1
 
 
+def _per_line(units: UnitSpec, k: int) -> tuple[str, ...]:
+    """``units`` as one string per line (a single string applies to all k)."""
+    return (units,) * k if isinstance(units, str) else tuple(str(u) for u in units)
+
+
+def _axis_label(symbol: str, units: tuple[str, ...]) -> str:
+    """``symbol (unit)`` when the group has one unit; with mixed units each line's legend entry names its
+    own, so the axis says so."""
+    distinct = set(units)
+    return f"{symbol} ({units[0]})" if len(distinct) == 1 else f"{symbol} (see legend)"
+
+
+def _line_labels(names: Sequence[str], units: tuple[str, ...]) -> list[str]:
+    """Legend entries: the names alone when the units agree (the axis carries the unit), else ``name (unit)``."""
+    if len(set(units)) <= 1:
+        return list(names)
+    return [f"{name} ({unit})" for name, unit in zip(names, units)]
+
+
+def _window_title(i: int, t0: float, t1: float) -> str:
+    """``target i: t0–t1 s``, or ``no targets: ...`` for the one window of a run without them."""
+    return f"target {i + 1}: {t0:g}–{t1:g} s" if i >= 0 else f"no targets: {t0:g}–{t1:g} s"
+
+
 # --------------------------------------------------------------------------------------------------
 # Fig. 6: inputs
 # --------------------------------------------------------------------------------------------------
 
 
 def figure_inputs(runs: Sequence[tuple[str, Any]], input_names: Sequence[str] | None = None,
-                  u_unit: str = "N") -> Figure:
+                  u_unit: UnitSpec = "N") -> Figure:
     """Fig. 6: u(t) of each run (one panel per run, shared time axis), 7 in wide.
 
     Parameters
     ----------
     runs : sequence of (label, SimResult)
     input_names : names of the m inputs (default u_1 … u_m)
-    u_unit : unit of the inputs for the axis label
+    u_unit : unit of the inputs for the axis label, or one per input (mixed units go into the legend)
     """
     with _style():
         k = len(runs)
@@ -108,12 +139,14 @@ def figure_inputs(runs: Sequence[tuple[str, Any]], input_names: Sequence[str] | 
         axes = fig.subplots(k, 1, sharex=True, squeeze=False)[:, 0]
         for ax, (label, r) in zip(axes, runs):
             m = r.u.shape[1]
-            names = list(input_names) if input_names is not None else [f"$u_{{{j + 1}}}$" for j in range(m)]
+            units = _per_line(u_unit, m)
+            names = _line_labels(list(input_names) if input_names is not None
+                                 else [f"$u_{{{j + 1}}}$" for j in range(m)], units)
             for j, c in enumerate(_colors(m)):
                 ax.plot(r.t, r.u[:, j], color=c, label=names[j])
             for ts in r.target_times[1:]:
                 ax.axvline(ts, color="0.5", lw=0.6, ls=":")
-            ax.set_ylabel(f"$u$ ({u_unit})")
+            ax.set_ylabel(_axis_label("$u$", units))
             ax.set_title(label)
         axes[-1].set_xlabel("time (s)")
         axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.12), ncol=min(8, runs[0][1].u.shape[1]),
@@ -129,10 +162,13 @@ def figure_inputs(runs: Sequence[tuple[str, Any]], input_names: Sequence[str] | 
 
 
 def figure_coordinates(result: Any, schedule: Schedule, label: str = "", window_length: float | None = 1.0,
-                       theta_unit: str = "m", q_unit: str = "model units") -> Figure:
+                       theta_unit: UnitSpec = "m", q_unit: UnitSpec = "model units",
+                       q_names: Sequence[str] | None = None) -> Figure:
     """Fig. 7: θ_a (targets θ_ad dashed) and q (equilibrium q_d dashed) in each target window, 7 in wide.
 
     Columns are target windows [t_i, t_i + window_length] (the whole window if None); rows θ_a and q.
+    ``theta_unit`` / ``q_unit``: one unit per row, or one per coordinate; mixed units label each line in a
+    legend (names ``q_names``, default q_1 … q_n) and the axis says so.
     """
     with _style():
         wins = list(_windows(schedule, float(result.t[-1]), window_length))
@@ -141,24 +177,34 @@ def figure_coordinates(result: Any, schedule: Schedule, label: str = "", window_
         axes = fig.subplots(2, T, squeeze=False)
         m, n = result.theta_a.shape[1], result.q.shape[1]
         cm_, cq = _colors(m), _colors(n)
+        th_units, q_units = _per_line(theta_unit, m), _per_line(q_unit, n)
+        mixed = {0: len(set(th_units)) > 1, 1: len(set(q_units)) > 1}
+        th_names = _line_labels([rf"$\theta_{{a,{j + 1}}}$" for j in range(m)], th_units)
+        q_labels = _line_labels(list(q_names) if q_names is not None else [f"$q_{{{j + 1}}}$" for j in range(n)],
+                                q_units)
         for c, (i, t0, t1) in enumerate(wins):
             sel = (result.t >= t0 - 1e-12) & (result.t <= t1 + 1e-12)
             tt = result.t[sel]
-            tg = schedule.targets[i]
+            tg = schedule.targets[i] if i >= 0 else None
             ax = axes[0, c]
             for j in range(m):
-                ax.plot(tt, result.theta_a[sel, j], color=cm_[j])
-                ax.axhline(float(np.asarray(tg.theta_ad)[j]), color=cm_[j], ls="--", lw=0.8)
-            ax.set_title(f"target {i + 1}: {t0:g}–{t1:g} s")
+                ax.plot(tt, result.theta_a[sel, j], color=cm_[j], label=th_names[j] if mixed[0] else None)
+                if tg is not None:
+                    ax.axhline(float(np.asarray(tg.theta_ad)[j]), color=cm_[j], ls="--", lw=0.8)
+            ax.set_title(_window_title(i, t0, t1))
             ax = axes[1, c]
             for j in range(n):
-                ax.plot(tt, result.q[sel, j], color=cq[j])
-                ax.axhline(float(np.asarray(tg.q_d)[j]), color=cq[j], ls="--", lw=0.6)
+                ax.plot(tt, result.q[sel, j], color=cq[j], label=q_labels[j] if mixed[1] else None)
+                if tg is not None:
+                    ax.axhline(float(np.asarray(tg.q_d)[j]), color=cq[j], ls="--", lw=0.6)
             for a in axes[:, c]:
                 a.set_xlim(t0, t1)
             axes[1, c].set_xlabel("time (s)")
-        axes[0, 0].set_ylabel(rf"$\theta_a$ ({theta_unit})")
-        axes[1, 0].set_ylabel(f"$q$ ({q_unit})")
+        axes[0, 0].set_ylabel(_axis_label(r"$\theta_a$", th_units))
+        axes[1, 0].set_ylabel(_axis_label("$q$", q_units))
+        for row, is_mixed in mixed.items():
+            if is_mixed:
+                axes[row, 0].legend(loc="best", handlelength=1.2)
         if label:
             fig.suptitle(label)
         fig.subplots_adjust(left=0.1, right=0.98, bottom=0.11, top=0.88 if label else 0.93, wspace=0.3, hspace=0.3)
@@ -196,10 +242,10 @@ def figure_frames(result: Any, schedule: Schedule, system: System, label: str = 
                 color = "tab:blue" if first else ("tab:red" if last else "0.6")
                 ax.plot(B[:, 0], B[:, 1], B[:, 2], color=color, lw=1.4 if (first or last) else 0.7,
                         label=("initial" if first else "final") if (first or last) else None)
-            if tip_pose is not None:
+            if tip_pose is not None and i >= 0:
                 p_d = np.asarray(tip_pose(np.asarray(schedule.targets[i].q_d, dtype=float)), dtype=float)[:3, 3]
                 ax.scatter([p_d[0]], [p_d[1]], [p_d[2]], marker="*", s=40, color="k", label="target tip", depthshade=False)
-            ax.set_title(f"target {i + 1}: {t0:g}–{t1:g} s")
+            ax.set_title(_window_title(i, t0, t1))
             ax.set_xlabel("x (m)", labelpad=-6)
             ax.set_ylabel("y (m)", labelpad=-6)
             ax.set_zlabel("z (m)", labelpad=-6)
@@ -326,9 +372,11 @@ def figure_sweep(rows: Sequence[Mapping[str, Any]], x: str, y: str, group: str =
 
 
 def plot_runs(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: System, out_dir: str | Path, *,
-              window_length: float | None = 1.0, theta_unit: str = "m", q_unit: str = "model units",
-              u_unit: str = "N") -> dict[str, Any]:
+              window_length: float | None = 1.0, theta_unit: UnitSpec = "m", q_unit: UnitSpec = "model units",
+              u_unit: UnitSpec = "N") -> dict[str, Any]:
     """Write every figure of the module docstring for ``runs`` (label, SimResult) into ``out_dir``.
+
+    Units are one string per group or one per coordinate (:class:`collocate.report.units.Units`).
 
     Returns
     -------
@@ -340,17 +388,20 @@ def plot_runs(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: Syste
     notes: list[str] = []
     files += save_figure(figure_inputs(runs, u_unit=u_unit), out / "fig6_inputs")
     for label, r in runs:
-        files += save_figure(figure_coordinates(r, schedule, label, window_length, theta_unit, q_unit),
+        files += save_figure(figure_coordinates(r, schedule, label, window_length, theta_unit, q_unit,
+                                                system.coordinates),
                              out / f"fig7_coordinates_{_safe(label)}")
         fig8 = figure_frames(r, schedule, system, label)
         if fig8 is None:
-            notes.append(f"fig8 skipped for {label!r}: system {system.name!r} has no extras['backbone']")
+            notes.append(f"fig8 skipped for {label!r}: system {system.name!r} has no backbone curve to draw (Fig. 8 "
+                         "shows the robot's shape, e.g. a soft rod's centre line)")
         else:
             files += save_figure(fig8, out / f"fig8_frames_{_safe(label)}")
     files += save_figure(figure_energy(runs), out / "energy")
     tip = figure_tip_error(runs, schedule, system)
     if tip is None:
-        notes.append(f"tip_error skipped: system {system.name!r} has no tip_pose")
+        why = "has no tip_pose" if system.tip_pose is None else "runs without targets (open loop on its own inputs)"
+        notes.append(f"tip_error skipped: system {system.name!r} {why}")
     else:
         files += save_figure(tip, out / "tip_error")
     return {"files": files, "notes": notes}
