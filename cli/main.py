@@ -19,6 +19,7 @@ from typing import Any, Callable
 import click
 
 import collocate.report.text as report
+from collocate.artifacts.cache import ArtifactCache
 from collocate.artifacts.schema import ArtifactError, StorageError, read_artifact, write_bytes_atomic
 from collocate.core.config_files import check_config_dir, load_config_file, reject_interpolations
 from collocate.core.expressions import ExpressionError
@@ -103,7 +104,8 @@ def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: boo
         elif out is None:
             out = runner.output_folder(config, Path("outputs"))
         every = stage == "run"
-        results = runner.execute(config, ORDER[-1] if every else stage, out, force=every, every=every)
+        cache = runner.cache_from_config(config, Path("outputs"))
+        results = runner.execute(config, ORDER[-1] if every else stage, out, force=every, every=every, cache=cache)
     except StorageError as exc:  # a failed write or a busy folder: one line, nothing left behind
         if os.environ.get(_DEBUG_ENV):
             raise
@@ -350,6 +352,50 @@ def inspect_cmd(path: str, as_json: bool) -> None:
                 err=True,
             )
     _echo(text)
+
+
+@cli.group("cache")
+def cache_group() -> None:
+    """The shared artifact cache (default outputs/.cache): sweep jobs and later runs reuse model, check,
+    synthesize (and any upstream stage) computed with the same settings and code."""
+
+
+_CACHE_DIR_OPTION = click.option("--cache-dir", type=click.Path(file_okay=False), default=None,
+                                 help="The cache folder (default: outputs/.cache, as the `cache_dir` setting).")
+
+
+def _cache_at(cache_dir: str | None) -> ArtifactCache:
+    return ArtifactCache(Path(cache_dir) if cache_dir else Path("outputs") / ".cache")
+
+
+@cache_group.command("info")
+@_CACHE_DIR_OPTION
+def cache_info_cmd(cache_dir: str | None) -> None:
+    """Entries and size per stage."""
+    cache = _cache_at(cache_dir)
+    usage = cache.usage()
+    lines = [f"cache {printable(cache.root)}", f"{'stage':<12} {'entries':>8} {'size':>12}"]
+    lines += [f"{u.stage:<12} {u.entries:>8} {_size(u.size):>12}" for u in usage]
+    lines.append(f"{'total':<12} {sum(u.entries for u in usage):>8} {_size(sum(u.size for u in usage)):>12}")
+    _echo("\n".join(lines))
+
+
+@cache_group.command("clear")
+@_CACHE_DIR_OPTION
+def cache_clear_cmd(cache_dir: str | None) -> None:
+    """Remove every entry (an entry another run is computing right now is left to it)."""
+    cache = _cache_at(cache_dir)
+    removed, busy = cache.clear()
+    _echo(f"removed {removed} entries from {printable(cache.root)}" + (f"; {busy} busy, left" if busy else ""))
+
+
+def _size(n: int) -> str:
+    """Bytes in binary units (``12.3 MiB``)."""
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if n < 1024 or unit == "GiB":
+            return f"{n} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024  # type: ignore[assignment]
+    return f"{n} B"
 
 
 @cli.command("sweep-report")

@@ -10,6 +10,10 @@ defaults:
 
 # Where stage artifacts go; null means outputs/<system.name> (multirun: the job's own folder).
 output_dir: null
+# The content-addressed artifact cache shared by sweep jobs and later runs (`collocate cache info|clear`):
+# a stage computed with the same settings, inputs and code is copied from it instead of recomputed.
+cache: true
+cache_dir: null           # null = outputs/.cache
 
 check:
   method: auto            # auto | symbolic | numeric

@@ -13,75 +13,31 @@ from the first read to the last write, so concurrent runs in one folder take tur
 Under the lock, temporaries a killed run left behind are removed, and the files a stage exports beside
 its artifact (``metrics.json``, figures) are rewritten from the artifact whenever they differ from it
 (e.g. after a kill between the artifact's and the export's replacement).
+
+An artifact that must be produced is first looked up in the content-addressed artifact cache
+(:mod:`collocate.artifacts.cache`, ``outputs/.cache``; settings ``cache`` and ``cache_dir``), holding
+that entry's lock, and stored there when computed: the jobs of a sweep and later runs with the same
+upstream settings share model, check and synthesize. The target stage, and every stage under ``force``
+(``collocate run``), are computed (and stored), never looked up. An artifact stores the config sections
+it depends on (:func:`config_sections`), not the whole config, so that its bytes are a function of its
+cache key.
 """
 
 from __future__ import annotations
 
-import contextlib
-import fcntl
-import os
-import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterator, Mapping
+from typing import Any, Mapping
 
 import yaml
 
 from collocate.artifacts import schema
+from collocate.artifacts.cache import ArtifactCache, cache_key
+from collocate.artifacts.locking import LOCK_NAME, LOCK_TIMEOUT, folder_lock
 from collocate.core.config_files import folder_name_problem
-from collocate.core.settings import ConfigError
+from collocate.core.settings import ConfigError, setting
 from collocate.stages import ORDER, stage_module
 from collocate.stages.config_keys import check_config
-
-
-LOCK_NAME = ".collocate.lock"
-LOCK_TIMEOUT = 600.0  # seconds a run waits for another one in the same folder before failing "busy"
-_LOCK_POLL = 0.05  # seconds between attempts (flock has no timeout of its own)
-
-
-@contextlib.contextmanager
-def folder_lock(
-    folder: Path, timeout: float = LOCK_TIMEOUT, notify: Callable[[str], None] | None = None
-) -> Iterator[None]:
-    """Hold an exclusive ``fcntl.flock`` on ``<folder>/.collocate.lock`` for the ``with`` block.
-
-    The kernel releases the lock when the process dies (kill -9 included), so a stale lock file never
-    blocks anyone. When another process holds it, ``notify`` (default: one line on stderr) is called
-    once with "waiting for ...", and the lock is retried until ``timeout`` seconds have passed.
-
-    Raises
-    ------
-    schema.StorageError
-        Still busy after ``timeout`` seconds, or the lock file cannot be created.
-    """
-    lock_path = folder / LOCK_NAME
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW, 0o666)
-    except OSError as exc:
-        raise schema.StorageError(f"{lock_path}: cannot create the folder lock ({os.strerror(exc.errno or 0)})") from None
-    try:
-        deadline = time.monotonic() + timeout
-        told = False
-        while True:
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                break
-            except BlockingIOError:
-                if not told:
-                    message = f"waiting for {folder}: another collocate run holds {lock_path}"
-                    (notify or (lambda m: print(m, file=sys.stderr, flush=True)))(message)
-                    told = True
-                if time.monotonic() >= deadline:
-                    raise schema.StorageError(
-                        f"{folder}: busy, another collocate run has held {lock_path} for {timeout:g} s; "
-                        "try again when it has finished"
-                    ) from None
-                time.sleep(_LOCK_POLL)
-        yield
-    finally:
-        os.close(fd)  # closing the descriptor releases the lock
 
 
 def sync_exports(module: Any, art: schema.Artifact, output_dir: Path) -> list[str]:
@@ -111,12 +67,15 @@ def export_status(art: schema.Artifact) -> dict[str, str]:
 
 @dataclass(frozen=True)
 class StageResult:
-    """One stage's outcome: its artifact, where it lies, and whether it was recomputed."""
+    """One stage's outcome: its artifact, where it lies, whether it was (re)produced in this run
+    (``recomputed``: computed, or copied from the artifact cache, ``cached``) rather than reused as it
+    lay in the folder."""
 
     stage: str
     artifact: schema.Artifact
     path: Path
     recomputed: bool
+    cached: bool = False
 
 
 def config_sections(config: Mapping[str, Any], stage: str) -> dict[str, Any]:
@@ -126,6 +85,21 @@ def config_sections(config: Mapping[str, Any], stage: str) -> dict[str, Any]:
         keys.extend(stage_module(name).SECTIONS)
     config = schema.stored_config(config)
     return {k: config.get(k) for k in keys}
+
+
+def cache_from_config(config: Mapping[str, Any], root: Path) -> ArtifactCache | None:
+    """The artifact cache the top-level settings select: ``cache`` (default true) and ``cache_dir``
+    (default ``<root>/.cache``, ``root`` the output root, ``outputs/``); None when ``cache`` is false."""
+    if not setting(config, "cache", _strict_bool, True):
+        return None
+    return ArtifactCache(Path(setting(config, "cache_dir", str, str(root / ".cache"))))
+
+
+def _strict_bool(value: Any) -> bool:
+    """A YAML boolean (``bool("false")`` would be True)."""
+    if not isinstance(value, bool):
+        raise TypeError(value)
+    return value
 
 
 def default_folder(config: Mapping[str, Any]) -> str:
@@ -199,7 +173,7 @@ def _current(path: Path, stage: str, system: str, config: Mapping[str, Any], cod
 
 def execute(
     config: Mapping[str, Any], target: str, output_dir: Path, force: bool = False, every: bool = False,
-    lock_timeout: float = LOCK_TIMEOUT,
+    lock_timeout: float = LOCK_TIMEOUT, cache: ArtifactCache | None = None,
 ) -> list[StageResult]:
     """Bring every stage up to ``target`` up to date in ``output_dir`` and return their results.
 
@@ -218,6 +192,9 @@ def execute(
         (e.g. gains for a model with A(q) only) instead of refusing.
     lock_timeout : float
         Seconds to wait for another run holding ``output_dir``'s lock (see :func:`folder_lock`).
+    cache : ArtifactCache or None
+        Where a stage that must be produced is looked up before it is computed (not ``target``, nor
+        anything with ``force``: those are computed, and stored) and stored after; None: no cache.
 
     Raises
     ------
@@ -233,15 +210,54 @@ def execute(
     check_config(config)
     with folder_lock(output_dir, lock_timeout):
         schema.remove_stale_temps(output_dir)
-        return _execute_locked(config, target, output_dir, force, every)
+        return _execute_locked(config, target, output_dir, force, every, cache)
+
+
+def _produce(
+    stage: str, module: Any, config: Mapping[str, Any], needed: Mapping[str, schema.Artifact], path: Path,
+    provenance: tuple[str, str], cache: ArtifactCache | None, lookup: bool,
+) -> bool:
+    """Write the artifact of ``module``'s stage to ``path``: from the cache when ``lookup`` and it holds
+    the entry, else computed (and stored in the cache). Return whether it came from the cache.
+
+    The stored config is the sections the stage depends on (:func:`config_sections`), so that the
+    artifact is a function of its cache key and jobs that differ only downstream share it.
+    """
+    code, git = provenance
+    text = schema.dump_config(config_sections(config, stage))
+    # the hash of the bytes each input was parsed from (not a re-read of its path)
+    hashes = {name: a.sha256 for name, a in needed.items() if a.sha256}
+
+    def compute() -> bytes:
+        produced = module.run(config, needed)
+        return schema.artifact_bytes(schema.Artifact(
+            stage=produced.stage, system=produced.system, config=text, data=produced.data, inputs=hashes,
+            package_version=schema.package_version(), git_revision=git, code_version=code,
+        ))
+
+    if cache is None:
+        schema.write_bytes_atomic(compute(), path)
+        return False
+    key = cache_key(stage, text, hashes, code, git)
+    with cache.locked(stage, key):
+        blob = cache.get(stage, key) if lookup else None
+        hit = blob is not None
+        if blob is None:
+            blob = compute()
+        # the run's own file first: its write failing is the error the user must see
+        schema.write_bytes_atomic(blob, path)
+        if not hit:
+            cache.put(stage, key, blob)
+    return hit
 
 
 def _execute_locked(
-    config: Mapping[str, Any], target: str, output_dir: Path, force: bool, every: bool
+    config: Mapping[str, Any], target: str, output_dir: Path, force: bool, every: bool,
+    cache: ArtifactCache | None,
 ) -> list[StageResult]:
     """:func:`execute`, with the folder lock held."""
     system = str(config["system"]["name"])
-    code = schema.code_version()
+    code, git = schema.code_version(), schema.git_revision()
     results: list[StageResult] = []
     inputs: dict[str, schema.Artifact] = {}
     for stage in ORDER[: ORDER.index(target) + 1]:
@@ -257,23 +273,12 @@ def _execute_locked(
         # An input recomputed in this run makes this stage out of date (not stale: we changed it).
         rerun = force or stage == target or any(r.recomputed for r in results if r.stage in module.NEEDS)
         art = None if rerun else _current(path, stage, system, config, code)
-        recomputed = art is None
+        recomputed, cached = art is None, False
         if art is None:
-            produced = module.run(config, needed)
-            produced = schema.Artifact(
-                stage=produced.stage,
-                system=produced.system,
-                config=produced.config,
-                data=produced.data,
-                # the hash of the bytes each input was parsed from (not a re-read of its path)
-                inputs={name: a.sha256 for name, a in needed.items() if a.sha256},
-                package_version=schema.package_version(),
-                git_revision=schema.git_revision(),
-                code_version=code,
-            )
-            schema.write_artifact(produced, path)
+            lookup = not (force or stage == target)  # what the user asked to recompute is computed
+            cached = _produce(stage, module, config, needed, path, (code, git), cache, lookup)
             art = schema.read_artifact(path, stage=stage, system=system)
         sync_exports(module, art, output_dir)
         inputs[stage] = art
-        results.append(StageResult(stage, art, path, recomputed))
+        results.append(StageResult(stage, art, path, recomputed, cached))
     return results
