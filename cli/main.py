@@ -5,273 +5,47 @@ so every hydra feature works: overrides (``system=satellite``), ``-m`` sweeps, l
 ``--config-dir DIR``. Exit codes: 0 success (for ``check``: collocated), 3 not collocated (or
 undecided), 2 usage or configuration error, 1 any other failure, 4 (``gains --strict``) gain conditions
 violated, 5 synthesis not verified (``synthesize``, and ``gains``/``simulate`` refusing its coordinates).
+
+Start-up: this module imports click and nothing heavy. What a command needs is loaded when it runs,
+through :data:`_MODULES` and :func:`_load` — the one place where collocate defers imports (issue 12:
+`--help`, `systems` and `inspect` stay well under a second, without hydra, scipy, the simulator or
+matplotlib; a stage command loads :mod:`collocate.cli.stage_commands`, which imports hydra and the runner
+at its top). Every module named there lies below the cli, so no import cycle hides behind it.
 """
 
 from __future__ import annotations
 
+import importlib
 import json
-import os
 import signal
 import sys
+import os
 from pathlib import Path
-from typing import Any, Callable
+from types import ModuleType
+from typing import Any
 
 import click
 
-import collocate.report.text as report
-from collocate.artifacts.cache import ArtifactCache
-from collocate.artifacts.schema import ArtifactError, StorageError, read_artifact, write_bytes_atomic
-from collocate.core.config_files import check_config_dir, load_config_file, reject_interpolations
-from collocate.core.expressions import ExpressionError
-from collocate.core.settings import ConfigError
-from collocate.core.system import ModelError
-from collocate.cli.errors import SweepJobFailed
-from collocate.report.text import inspect_dict, inspect_text, printable, system_table
-from collocate.stages import ORDER, runner
-from collocate.stages.config_keys import override_problem
-from collocate.stages.runner import export_status
-from collocate.stages.synthesize import NotVerified
-from collocate.theory.coordinates import NotCollocatedError
+from collocate.cli.common import DEBUG_ENV, EXIT_USAGE, EXIT_FAILURE, echo as _echo
 
-EXIT_OK, EXIT_FAILURE, EXIT_USAGE, EXIT_NOT_COLLOCATED, EXIT_NOT_CERTIFIED, EXIT_NOT_VERIFIED = 0, 1, 2, 3, 4, 5
-#: Exit code of each verdict of :func:`collocate.report.text.outcome`.
-EXIT_OF_OUTCOME = {
-    "ok": EXIT_OK,
-    "not_collocated": EXIT_NOT_COLLOCATED,
-    "not_verified": EXIT_NOT_VERIFIED,
-    "not_certified": EXIT_NOT_CERTIFIED,
-    "failed": EXIT_FAILURE,
+#: The modules the commands load when they run (see the module docstring), by short name.
+_MODULES: dict[str, str] = {
+    "stage_commands": "collocate.cli.stage_commands",  # hydra, the runner, the theory's errors
+    "runner": "collocate.stages.runner",  # export_status for `inspect` of simulate.h5 / plot.h5
+    "schema": "collocate.artifacts.schema",  # h5py
+    "cache": "collocate.artifacts.cache",
+    "text": "collocate.report.text",  # systems (builds every model: sympy, the GVS engine), inspect
+    "sweep": "collocate.report.sweep",
+    "plots": "collocate.report.plots",  # matplotlib (≈ 0.3 s)
 }
-_DEBUG_ENV = "COLLOCATE_DEBUG"  # set by --debug; read by the task in this and in launcher processes
-_STRICT_ENV = "COLLOCATE_STRICT"  # set by --strict (stage commands)
+
+#: Stages whose modules define ``exports`` (files written beside the artifact); a test keeps it in step.
+EXPORTING: frozenset[str] = frozenset({"simulate", "plot"})
 
 
-def _echo(message: str, err: bool = False) -> None:
-    """``click.echo`` that survives a closed pipe (``collocate check ... | head -1``).
-
-    The reader has gone: the rest of the output is dropped (stdout pointed at /dev/null, so neither
-    this nor the interpreter's final flush raises again) and the command keeps its own exit status.
-    """
-    try:
-        click.echo(message, err=err)
-    except BrokenPipeError:
-        stream = sys.stderr if err else sys.stdout
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        try:
-            os.dup2(devnull, stream.fileno())
-        finally:
-            os.close(devnull)
-
-
-class StageExit(SystemExit):
-    """Raised by a task to end a single run with a code; hydra lets SystemExit through untouched."""
-
-
-
-def _user_errors() -> tuple[type[BaseException], ...]:
-    from omegaconf.errors import OmegaConfBaseException
-
-    return (ModelError, ArtifactError, ConfigError, OmegaConfBaseException, ExpressionError)
-
-
-def _system_source(hydra_cfg: Any) -> str | None:
-    """Which file the selected ``system`` option came from, for error messages.
-
-    Package configs are named ``pkg://collocate.conf/system/<name>.yaml`` (location-independent, so
-    artifacts stay byte-identical across clones); a user's ``--config-dir`` file by its path.
-    """
-    choice = hydra_cfg.runtime.choices.get("system")
-    if not choice:
-        return None
-    for src in hydra_cfg.runtime.config_sources:
-        if src.schema == "file":
-            candidate = Path(str(src.path)) / "system" / f"{choice}.yaml"
-            if candidate.is_file():
-                return str(candidate)
-        elif src.schema == "pkg" and src.path == "collocate.conf":
-            from importlib.resources import files
-
-            if files("collocate.conf").joinpath("system", f"{choice}.yaml").is_file():
-                return f"pkg://collocate.conf/system/{choice}.yaml"
-    return None
-
-
-def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: bool) -> None:
-    """Run the pipeline up to ``stage`` on a resolved config, print the summaries, end with the exit code."""
-    try:
-        if config.get("output_dir"):
-            out = Path(str(config["output_dir"]))
-        elif out is None:
-            out = runner.output_folder(config, Path("outputs"))
-        every = stage == "run"
-        cache = runner.cache_from_config(config, Path("outputs"))
-        results = runner.execute(config, ORDER[-1] if every else stage, out, force=every, every=every, cache=cache)
-    except StorageError as exc:  # a failed write or a busy folder: one line, nothing left behind
-        if os.environ.get(_DEBUG_ENV):
-            raise
-        click.echo(f"error: {exc}", err=True)
-        if multirun:
-            raise
-        raise StageExit(EXIT_FAILURE) from None
-    except NotCollocatedError as exc:
-        _echo(f"error: {printable(exc)}", err=True)
-        if multirun:
-            return
-        raise StageExit(EXIT_NOT_COLLOCATED) from None
-    except NotVerified as exc:
-        click.echo(f"error: {exc}", err=True)
-        if multirun:
-            return
-        raise StageExit(EXIT_NOT_VERIFIED) from None
-    except _user_errors() as exc:
-        if os.environ.get(_DEBUG_ENV):
-            raise
-        _echo(f"error: {printable(exc)}", err=True)
-        if multirun:
-            raise SweepJobFailed(EXIT_USAGE) from None
-        raise StageExit(EXIT_USAGE) from None
-    except Exception as exc:  # noqa: BLE001 - one clear line; traceback with --debug
-        if os.environ.get(_DEBUG_ENV):
-            raise
-        _echo(f"error: {type(exc).__name__}: {printable(exc)} (rerun with --debug for the traceback)", err=True)
-        if multirun:
-            raise SweepJobFailed(EXIT_FAILURE) from None
-        raise StageExit(EXIT_FAILURE) from None
-    for res in results:
-        if res.recomputed or stage in (res.stage, "run"):
-            _echo(report.summary(res.artifact, res.path))
-    code = EXIT_OF_OUTCOME[report.outcome(results[-1].artifact, strict=bool(os.environ.get(_STRICT_ENV)))]
-    if code and not multirun:
-        raise StageExit(code)
-
-
-def _task(stage: str) -> Callable[[Any], None]:
-    """The hydra task function running the pipeline up to ``stage``."""
-
-    def task(cfg: Any) -> None:
-        from hydra.core.hydra_config import HydraConfig
-        from hydra.types import RunMode
-        from omegaconf import DictConfig, OmegaConf
-
-        hc = HydraConfig.get()
-        multirun = hc.mode == RunMode.MULTIRUN
-        if multirun:  # no progress bars interleaved from sweep jobs
-            os.environ["COLLOCATE_PROGRESS"] = "0"
-
-        try:
-            # System configs are data: an interpolation (${oc.env:HOME}, ${now:...}) would put the
-            # environment or the clock into artifacts, wherever it came from (file, override).
-            for section in ("system", "actuation"):
-                if isinstance(cfg.get(section), DictConfig):
-                    reject_interpolations(OmegaConf.to_container(cfg[section], resolve=False), section)
-            config = OmegaConf.to_container(cfg, resolve=True)
-        except _user_errors() as exc:
-            _echo(f"error: {printable(exc)}", err=True)
-            if multirun:
-
-                raise SweepJobFailed(EXIT_USAGE) from None
-            raise StageExit(EXIT_USAGE) from None
-        assert isinstance(config, dict)
-        source = _system_source(hc)
-        if source and isinstance(config.get("system"), dict):
-            config["system"].setdefault("source", source)
-        _execute(stage, config, Path(hc.runtime.output_dir) if multirun else None, multirun)
-
-    task.__name__ = f"collocate_{stage}"
-    task.__qualname__ = task.__name__
-    return task
-
-
-def _config_dirs(overrides: tuple[str, ...]) -> list[Path]:
-    """The user config directories named by hydra's ``--config-dir DIR`` / ``-cd DIR`` (or ``=DIR``)."""
-    dirs: list[Path] = []
-    for i, arg in enumerate(overrides):
-        for flag in ("--config-dir", "-cd"):
-            if arg == flag and i + 1 < len(overrides):
-                dirs.append(Path(overrides[i + 1]))
-            elif arg.startswith(flag + "="):
-                dirs.append(Path(arg[len(flag) + 1:]))
-    return dirs
-
-
-def _check_config_dirs(dirs: list[Path]) -> None:
-    """Refuse (exit 2, one line) a user config directory with a malformed or unsafe YAML file, before
-    hydra reads any of it (alias bombs, interpolations and tags in system files, YAML errors)."""
-
-    for config_dir in dirs:
-        if not config_dir.is_dir():
-            continue  # hydra reports a missing directory itself
-        try:
-            check_config_dir(config_dir)
-        except ConfigError as exc:
-            _echo(f"error: {printable(exc)}", err=True)
-            raise SystemExit(EXIT_USAGE) from None
-
-
-def _check_override_keys(overrides: tuple[str, ...]) -> None:
-    """Refuse (exit 2, one line naming the allowed keys) a command-line key that names no stage setting
-    (``check.sampels=8``), before hydra, whose struct check would refuse it in six lines. Arguments hydra's
-    override grammar does not parse (flags and their values) are left to hydra; keys added to the composed
-    config otherwise (``+check.x=1``, files) are refused after composition by the runner."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-
-    parser = OverridesParser.create()
-    for arg in overrides:
-        if arg.startswith("-"):
-            continue
-        try:
-            override = parser.parse_override(arg)
-        except Exception:  # noqa: BLE001 - not an override (a flag's value): hydra's to judge
-            continue
-        problem = None if override.package is not None else override_problem(override.key_or_group)
-        if problem:
-            _echo(f"error: {printable(problem)}", err=True)
-            raise SystemExit(EXIT_USAGE)
-
-
-def _hydra_main(stage: str, overrides: tuple[str, ...]) -> None:
-    import hydra
-
-    _check_config_dirs(_config_dirs(overrides))
-    _check_override_keys(overrides)
-
-    main = hydra.main(config_path="pkg://collocate.conf", config_name="config", version_base="1.3")(_task(stage))
-    argv = sys.argv
-    sys.argv = [f"collocate {stage}", *overrides]
-    try:
-        main()
-    except StageExit:
-        raise
-    except SystemExit as exc:
-        # hydra exits 1 on errors it reports itself before the task runs: bad override, unknown config.
-        raise SystemExit(EXIT_USAGE if exc.code == 1 else exc.code) from None
-    finally:
-        sys.argv = argv
-
-
-def _params_main(stage: str, args: tuple[str, ...]) -> None:
-    """``collocate STAGE --params FILE``: run on a config composed beforehand, without hydra.
-
-    dvc's hydra composition (``dvc exp run -S key=value``) composes ``conf/`` into ``params.yaml``;
-    the dvc stages read it this way so that every ``-S`` override reaches the program.
-    """
-    i = args.index("--params")
-    if i + 1 >= len(args) or len(args) != 2:
-        _echo("error: --params takes one file and no other overrides (edit the file instead)", err=True)
-        raise SystemExit(EXIT_USAGE)
-
-    path = Path(args[i + 1])
-    try:
-        config = load_config_file(path, data=False)
-        if not isinstance(config, dict) or "system" not in config:
-            raise ConfigError(f"--params {path}: not a composed collocate config (no `system` section)")
-        for section in ("system", "actuation"):
-            reject_interpolations(config.get(section), f"--params {path}: {section}")
-    except ConfigError as exc:
-        _echo(f"error: {printable(exc)}", err=True)
-        raise SystemExit(EXIT_USAGE) from None
-    config.pop("hydra", None)
-    _execute(stage, config, None, multirun=False)
+def _load(name: str) -> ModuleType:
+    """The module ``_MODULES[name]``, imported on first use."""
+    return importlib.import_module(_MODULES[name])
 
 
 _HYDRA_CMD = dict(
@@ -284,13 +58,7 @@ def _stage_command(stage: str, help_text: str) -> click.Command:
     @click.command(stage, help=help_text, **_HYDRA_CMD)  # type: ignore[arg-type]
     @click.argument("overrides", nargs=-1, type=click.UNPROCESSED)
     def command(overrides: tuple[str, ...]) -> None:
-        if "--strict" in overrides:  # ours, not hydra's: violated gain conditions exit 4
-            os.environ[_STRICT_ENV] = "1"
-            overrides = tuple(o for o in overrides if o != "--strict")
-        if "--params" in overrides:  # ours: a config composed beforehand (dvc's params.yaml)
-            _params_main(stage, overrides)
-        else:
-            _hydra_main(stage, overrides)
+        _load("stage_commands").run_stage(stage, overrides)
 
     return command
 
@@ -306,7 +74,7 @@ def cli(debug: bool) -> None:
     `collocate check --config-dir ./my_conf system=my_robot`. Use `collocate COMMAND --help` for hydra's help.
     """
     if debug:
-        os.environ[_DEBUG_ENV] = "1"
+        os.environ[DEBUG_ENV] = "1"
         os.environ["HYDRA_FULL_ERROR"] = "1"
 
 
@@ -326,7 +94,7 @@ for _stage, _help in (
 @click.option("--config-dir", type=click.Path(exists=True, file_okay=False), default=None, help="Extra system configs.")
 def systems_cmd(config_dir: str | None) -> None:
     """List the available systems: name, n, m and one line of description."""
-    _echo(system_table(Path(config_dir) if config_dir else None))
+    _echo(_load("text").system_table(Path(config_dir) if config_dir else None))
 
 
 @cli.command("inspect")
@@ -334,20 +102,24 @@ def systems_cmd(config_dir: str | None) -> None:
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output (stable, documented in the README).")
 def inspect_cmd(path: str, as_json: bool) -> None:
     """Summarize an artifact: stage, system, verdicts, expressions, residuals, provenance."""
+    schema, text_mod = _load("schema"), _load("text")
+    printable = text_mod.printable
     try:
-        art = read_artifact(path)
-        text = json.dumps(inspect_dict(art), indent=2, sort_keys=True) if as_json else inspect_text(art)
-    except ArtifactError as exc:
+        art = schema.read_artifact(path)
+        text = json.dumps(text_mod.inspect_dict(art), indent=2, sort_keys=True) if as_json else text_mod.inspect_text(art)
+    except schema.ArtifactError as exc:
         _echo(f"error: {printable(exc)}", err=True)
         sys.exit(EXIT_USAGE)
     except (AttributeError, KeyError, IndexError, TypeError, ValueError) as exc:  # a readable file of a layout we do not know
         _echo(f"error: {printable(path)}: not a collocate artifact of a known layout "
               f"({type(exc).__name__}: {printable(exc)}); rerun the stage that writes it", err=True)
         sys.exit(EXIT_USAGE)
-    for name, status in export_status(art).items():
-        if status != "current":  # e.g. a kill between the artifact's and metrics.json's replacement
+    # only the stages that export files beside their artifact need the runner (and the stage module)
+    status = _load("runner").export_status(art) if art.stage in EXPORTING else {}
+    for name, state in status.items():
+        if state != "current":  # e.g. a kill between the artifact's and metrics.json's replacement
             _echo(
-                f"warning: {printable(Path(path).parent / name)} is {status}: it does not match {printable(path)}; "
+                f"warning: {printable(Path(path).parent / name)} is {state}: it does not match {printable(path)}; "
                 f"`collocate {art.stage}` (or any later stage) rewrites it",
                 err=True,
             )
@@ -364,8 +136,9 @@ _CACHE_DIR_OPTION = click.option("--cache-dir", type=click.Path(file_okay=False)
                                  help="The cache folder (default: outputs/.cache, as the `cache_dir` setting).")
 
 
-def _cache_at(cache_dir: str | None) -> ArtifactCache:
-    return ArtifactCache(Path(cache_dir) if cache_dir else Path("outputs") / ".cache")
+def _cache_at(cache_dir: str | None) -> Any:
+    """The :class:`~collocate.artifacts.cache.ArtifactCache` at ``cache_dir`` (default ``outputs/.cache``)."""
+    return _load("cache").ArtifactCache(Path(cache_dir) if cache_dir else Path("outputs") / ".cache")
 
 
 @cache_group.command("info")
@@ -374,6 +147,7 @@ def cache_info_cmd(cache_dir: str | None) -> None:
     """Entries and size per stage."""
     cache = _cache_at(cache_dir)
     usage = cache.usage()
+    printable = _load("text").printable
     lines = [f"cache {printable(cache.root)}", f"{'stage':<12} {'entries':>8} {'size':>12}"]
     lines += [f"{u.stage:<12} {u.entries:>8} {_size(u.size):>12}" for u in usage]
     lines.append(f"{'total':<12} {sum(u.entries for u in usage):>8} {_size(sum(u.size for u in usage)):>12}")
@@ -386,7 +160,7 @@ def cache_clear_cmd(cache_dir: str | None) -> None:
     """Remove every entry (an entry another run is computing right now is left to it)."""
     cache = _cache_at(cache_dir)
     removed, busy = cache.clear()
-    _echo(f"removed {removed} entries from {printable(cache.root)}" + (f"; {busy} busy, left" if busy else ""))
+    _echo(f"removed {removed} entries from {_load('text').printable(cache.root)}" + (f"; {busy} busy, left" if busy else ""))
 
 
 def _size(n: int) -> str:
@@ -405,16 +179,13 @@ def _size(n: int) -> str:
 def sweep_report_cmd(sweep_dir: str, x_key: str | None, y_key: str) -> None:
     """Metrics of every job of a sweep: a table (stdout and DIR/sweep_report.csv) and a plot
     (DIR/sweep_report.png|pdf, the metric against a swept parameter, one line per controller)."""
-    # Local on purpose (start-up speed, not a cycle): the figures import matplotlib (≈ 0.3 s), which only
-    # this command and the plot stage need.
-    import collocate.report.sweep as sweep
-    from collocate.report.plots import figure_sweep, save_figure
-
+    sweep, plots = _load("sweep"), _load("plots")
+    schema, printable = _load("schema"), _load("text").printable
 
     root = Path(sweep_dir)
     try:
         rows, keys = sweep.collect(root)
-    except ArtifactError as exc:
+    except schema.ArtifactError as exc:
         _echo(f"error: {printable(exc)} (delete or rerun that job)", err=True)
         sys.exit(EXIT_USAGE)
     except (AttributeError, KeyError, IndexError, TypeError, ValueError) as exc:  # json/yaml of a job that is not ours
@@ -426,15 +197,15 @@ def sweep_report_cmd(sweep_dir: str, x_key: str | None, y_key: str) -> None:
         sys.exit(EXIT_USAGE)
     _echo(sweep.to_table(rows, keys))
     try:
-        write_bytes_atomic(sweep.to_csv(rows, keys).encode(), root / "sweep_report.csv")
-    except StorageError as exc:
+        schema.write_bytes_atomic(sweep.to_csv(rows, keys).encode(), root / "sweep_report.csv")
+    except schema.StorageError as exc:
         _echo(f"error: {printable(exc)}", err=True)
         sys.exit(EXIT_FAILURE)
     x = x_key or sweep.numeric_key(rows, keys)
     if x is None:
         _echo("note: no numeric swept key: no sweep plot (choose one with --x)")
     else:
-        save_figure(figure_sweep(rows, x, y_key, group="run", logx=True), root / "sweep_report")
+        plots.save_figure(plots.figure_sweep(rows, x, y_key, group="run", logx=True), root / "sweep_report")
     _echo(f"wrote {root / 'sweep_report.csv'}" + ("" if x is None else f" and {root / 'sweep_report'}.png|pdf"))
 
 

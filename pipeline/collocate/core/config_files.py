@@ -24,7 +24,6 @@ from typing import Any, Iterator
 
 import yaml
 
-from collocate.core.settings import ConfigError
 
 #: Largest config file read (bytes). The shipped system files are < 10 kB.
 MAX_FILE_BYTES = 1_000_000
@@ -37,6 +36,13 @@ DATA_GROUPS: frozenset[str] = frozenset({"system", "actuation"})
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,99}")
 
 _LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml's parser when present: same events, faster
+
+
+class ConfigError(ValueError):
+    """A setting has the wrong type or value; the message names ``section.key`` and what is expected.
+
+    (Defined here, the leaf of the config modules, and re-exported by :mod:`collocate.core.settings`.)
+    """
 
 
 class ConfigFileError(ConfigError):

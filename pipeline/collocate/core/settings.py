@@ -8,13 +8,12 @@ from typing import Any, Callable, Iterable, Mapping, TypeVar
 
 import numpy as np
 
+# ConfigError lives with the config files (which need nothing else of this module, nor sympy); it is
+# the settings' error as well, and is imported from here as before.
+from collocate.core.config_files import ConfigError  # noqa: F401 (re-exported)
 from collocate.core.expressions import parse_number
 
 T = TypeVar("T")
-
-
-class ConfigError(ValueError):
-    """A setting has the wrong type or value; the message names ``section.key`` and what is expected."""
 
 
 def setting(

@@ -12,10 +12,12 @@ dissipation F and actuation matrix A. Units are SI; q is in the model's own gene
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, NamedTuple
+from typing import TYPE_CHECKING, Any, Callable, Mapping, NamedTuple
 
 import numpy as np
-import sympy as sp
+
+if TYPE_CHECKING:  # annotations only: importing the System contract must not import sympy (start-up)
+    import sympy as sp
 
 Array = np.ndarray
 
