@@ -36,6 +36,7 @@ import numpy as np
 
 from collocate.models.registry import build_system
 from collocate.sim.open_loop import integrate
+from collocate.stages import runner, stage_module
 
 
 def cpu_clock() -> float:
@@ -144,9 +145,6 @@ def _compose(overrides: list[str]) -> dict:
 
 def _timed_stages(config: dict, repeat: int) -> dict[str, float]:
     """Median seconds of each of model, check, synthesize (runner, in process, recomputed each time)."""
-    from collocate.stages import stage_module
-    from collocate.stages import runner
-
     per_stage: dict[str, list[float]] = {}
     for _ in range(repeat):
         with tempfile.TemporaryDirectory(prefix="bench-scaling-") as tmp:

@@ -4,6 +4,7 @@ and no module of collocate hides a dependency in a function-level import."""
 from __future__ import annotations
 
 import ast
+import importlib.util
 import os
 import shutil
 import subprocess
@@ -12,6 +13,8 @@ from pathlib import Path
 
 import pytest
 
+from collocate.cli.main import _MODULES
+
 pytest.importorskip("importlinter", reason="import-linter is in the test extra: pip install -e '.[test]'")
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -19,12 +22,11 @@ PACKAGE = ROOT / "pipeline" / "collocate"
 LINT = Path(sys.executable).with_name("lint-imports")
 
 #: Function-level imports of collocate modules that are kept on purpose (start-up speed, not cycles):
-#: (file relative to the repo, imported module).
+#: (file relative to the repo, imported module). The command line defers its imports through one
+#: registry instead (``cli/main.py``'s ``_MODULES``, checked below).
 LAZY = {
     ("pipeline/collocate/soft/rod.py", "collocate.soft"),  # the kernel imports numba (≈ 0.5 s)
     ("pipeline/collocate/soft/rod.py", "collocate.soft.kernel"),
-    ("cli/main.py", "collocate.report.sweep"),  # matplotlib, only for sweep-report
-    ("cli/main.py", "collocate.report.plots"),
 }
 
 
@@ -86,3 +88,11 @@ def test_only_the_module_entry_point_imports_the_cli():
             if any(n.startswith("collocate.cli") for n in names):
                 importers.add(str(f.relative_to(PACKAGE)))
     assert importers == {"__main__.py"}
+
+
+def test_the_cli_registry_of_deferred_imports_names_modules_below_it():
+    """cli/main.py loads what a command needs through ``_MODULES`` (start-up): every entry is a module of
+    collocate that exists, and none but the stage commands' own module lies in the cli."""
+    for name, module in _MODULES.items():
+        assert module.startswith("collocate.") and importlib.util.find_spec(module) is not None, name
+        assert not module.startswith("collocate.cli.") or module == "collocate.cli.stage_commands", name
