@@ -17,7 +17,7 @@ import yaml
 from collocate.artifacts.schema import Artifact
 from collocate.core.config_files import check_yaml_text, read_yaml_text
 from collocate.core.numeric import lambda_min
-from collocate.core.settings import ConfigError
+from collocate.core.config_files import ConfigError
 from collocate.models.registry import build_system
 from collocate.report.units import config_input_units, unit_text
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
-from collocate.core.settings import ConfigError
+from collocate.core.config_files import ConfigError
 
 #: Units of a group that neither the experiment nor ``plot.units`` gives (tendon lengths and tensions).
 DEFAULT_UNITS: Mapping[str, str] = {"theta": "m", "q": "model units", "u": "N"}
