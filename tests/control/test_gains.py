@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
+from collocate.artifacts.codec import to_payload
 import collocate.control.certificate as G
 import collocate.control.gain_spec as GS
 import collocate.control.linearization as L
@@ -401,12 +402,13 @@ def test_soft_rod_targets_round_trip() -> None:
     np.testing.assert_allclose(by_u.theta_ud, syn.coords.h(by_u.q_d)[3:])
 
 
-def test_report_as_dict_is_flat_and_complete() -> None:
+def test_report_payload_is_flat_and_complete() -> None:
+    """The codec stores a GainReport flat: targets stacked along T, gains beside them, text as str arrays."""
     system, syn = synthesized("spring_mass_2dof")
     rep = CL.certify(system, syn.coords, [{"t": 0.0, "theta_a": [0.2]}, {"t": 1.0, "q_d": [0.1, 0.3]},
                                              {"t": 2.0, "u": [1.0]}], {"k_p": 5.0, "k_d": 1.0, "k_i": 2.0},
                          samples=8, refine=0)
-    d = rep.as_dict()
+    d = to_payload(rep)
     assert d["q_d"].shape == (3, 2) and d["theta_ad"].shape == (3, 1) and d["theta_ud"].shape == (3, 1)
     assert list(d["kind"]) == ["theta_a", "q_d", "u"]
     assert np.isnan(d["q_requested"][0]).all() and not np.isnan(d["q_requested"][1]).any()

@@ -57,8 +57,8 @@ def test_spring_g_exact_and_vanishing_at_reference() -> None:
     assert sp.simplify(syn.det_J_h + l1 * l2 * sp.sin(q1) * sp.cos(q1 + q2)) == 0
     zeros = {(z.lhs, sp.simplify(z.rhs)) for z in syn.det_J_h_zeros}
     assert {(q1, 0), (q1, sp.pi), (q1, sp.pi / 2 - q2)} <= zeros
-    assert syn.jacobian_residual < 1e-8 and syn.jacobian_ratio <= 1.0
-    assert syn.power_invariance_residual < 1e-12
+    assert syn.verification.jacobian_residual < 1e-8 and syn.verification.jacobian_ratio <= 1.0
+    assert syn.verification.power_invariance_residual < 1e-12
 
 
 def test_spring_printed_y_is_correct() -> None:
@@ -90,7 +90,7 @@ def test_tendon_printed_g_and_A_o_theta() -> None:
     # eq. (8): A_{o,θ} = A_a⁻¹ A_o
     expected = -sp.sqrt(a**2 + b**2) * sp.sin(sp.atan(a / b) + q / 2) / R
     assert sp.simplify(syn.A_o_theta[0, 0] - expected) == 0
-    assert syn.power_invariance_residual < 1e-12
+    assert syn.verification.power_invariance_residual < 1e-12
     # h is affine here: h⁻¹ is exact from any guess
     qs = np.array([[0.1], [0.7], [1.4]])
     np.testing.assert_allclose(syn.coords.h_inverse(syn.coords.h(qs)), qs, atol=1e-13)
@@ -150,10 +150,10 @@ def test_pcc_with_paper_theta_u() -> None:
     syn = synthesize(s, check_system(s), theta_u=pcc_printed_theta_u(q), det_max_ops=None)
     assert syn.theta_u_source == "user" and syn.verified
     assert syn.jacobian_exact and syn.power_invariance_exact
-    assert syn.power_invariance_residual < 1e-10
+    assert syn.verification.power_invariance_residual < 1e-10
     assert syn.det_J_h is not None and sp.simplify(syn.det_J_h + sp.Rational(27, 4) * d**4 * q[0] * q[3]) == 0
-    assert np.isfinite(syn.max_condition) and syn.min_abs_det > 0.0
-    Q = syn.samples[:4]
+    assert np.isfinite(syn.verification.max_condition) and syn.verification.min_abs_det > 0.0
+    Q = syn.verification.samples[:4]
     guess = Q + 1e-2 * np.array([1.0, 0.1, 1e-3] * 2)
     np.testing.assert_allclose(syn.coords.h_inverse(syn.coords.h(Q), guess), Q, atol=1e-10)
 
@@ -213,7 +213,7 @@ def test_pcc_complementary_theta_u(bodies: int) -> None:
     # with unit rows for θ_u, det J_h = ± det A_a (eq. (12))
     A_a = s.symbolic.A[list(chk.actuated_rows), :]
     assert sp.simplify(syn.det_J_h ** 2 - A_a.det() ** 2) == 0
-    Q = syn.samples[:3]
+    Q = syn.verification.samples[:3]
     np.testing.assert_allclose(syn.coords.h_inverse(syn.coords.h(Q), Q + 1e-3), Q, atol=1e-10)
 
 
@@ -228,7 +228,7 @@ def test_symbolic_and_quadrature_agree(factory) -> None:  # noqa: ANN001
     num_syn = synthesize(s, chk, method="numeric")
     assert sym_syn.method == "symbolic" and num_syn.method == "quadrature"
     assert num_syn.verified and num_syn.y_expressions is None
-    Q = sym_syn.samples
+    Q = sym_syn.verification.samples
     y_s, y_n = sym_syn.coords.y(Q), num_syn.coords.y(Q)
     scale = np.max(np.abs(y_s)) + 1.0
     np.testing.assert_allclose(y_n, y_s, rtol=0, atol=1e-12 * scale)
@@ -261,7 +261,7 @@ def test_staircase_integral_general_potential() -> None:
 def test_batched_shapes_and_errors() -> None:
     s = spring_mechanism()
     syn = synthesize(s, check_system(s))
-    Q = syn.samples[:6].reshape(2, 3, 2)
+    Q = syn.verification.samples[:6].reshape(2, 3, 2)
     assert syn.coords.y(Q).shape == (2, 3, 2) and syn.coords.h(Q).shape == (2, 3, 2)
     assert syn.coords.y_jacobian(Q).shape == (2, 3, 2, 2) and syn.coords.h_jacobian(Q).shape == (2, 3, 2, 2)
     np.testing.assert_allclose(syn.coords.y_jacobian(Q)[1, 2], s.actuation_matrix(Q[1, 2]).T, atol=1e-14)
@@ -327,7 +327,7 @@ def test_no_closed_form_end_to_end_path_independence() -> None:
                 total[col] += scipy.integrate.quad(lambda t: integrand(t, col=col), corner[k], q[k], epsabs=1e-13)[0]
             corner[k] = q[k]
         np.testing.assert_allclose(g, total, rtol=0, atol=1e-11)
-    Q = syn.samples[:3]
+    Q = syn.verification.samples[:3]
     np.testing.assert_allclose(syn.coords.h_inverse(syn.coords.h(Q), Q + 1e-3), Q, atol=1e-10)
 
 
@@ -341,11 +341,11 @@ def test_model_coordinates_are_used_and_verified() -> None:
     s = dataclasses.replace(s0, actuation_coordinates=own_y, symbolic=None)
     chk = check_system(s)
     syn = synthesize(s, chk)
-    assert syn.method == "model" and syn.verified and syn.jacobian_ratio <= 1.0
+    assert syn.method == "model" and syn.verified and syn.verification.jacobian_ratio <= 1.0
     np.testing.assert_allclose(syn.g_at_reference, f(s.reference), atol=1e-14)
     quad = synthesize(s, chk, method="numeric")
     assert quad.method == "quadrature"
-    Q = syn.samples
+    Q = syn.verification.samples
     np.testing.assert_allclose(syn.coords.y(Q) - syn.g_at_reference, quad.coords.y(Q), atol=1e-12)
 
 

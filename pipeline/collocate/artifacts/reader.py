@@ -129,3 +129,27 @@ def open_hdf5(blob: bytes, p: Path, rerun: str) -> h5py.File:
         return h5py.File(io.BytesIO(blob), "r")
     except OSError:
         raise ArtifactError(f"{p}: corrupt (truncated?), not a readable HDF5 file; delete it or {rerun}") from None
+
+
+#: The attributes a payload member may carry besides ``kind`` (:mod:`collocate.artifacts.codec`).
+DESCRIBING = ("units", "description")
+
+
+def read_attributes(group: h5py.Group, prefix: str, budget: list[int], depth: int = 0) -> dict[str, dict[str, str]]:
+    """``units`` and ``description`` of every member under ``group``, by path relative to the payload
+    (``"runs/p_sati_d/t"``); members without them are left out. Text only: anything else is refused.
+
+    Raises ValueError for an unsafe member, a non-text attribute or a nesting deeper than :data:`MAX_DEPTH`.
+    """
+    if depth > MAX_DEPTH:
+        raise ValueError(f"/data/{prefix} is nested deeper than {MAX_DEPTH} groups (a hard-link cycle?)")
+    out: dict[str, dict[str, str]] = {}
+    for name, item in checked_items(group, f"/data/{prefix}", budget):
+        present = {k: item.attrs[k] for k in DESCRIBING if k in item.attrs}
+        if present:
+            if not all(isinstance(v, str) for v in present.values()):
+                raise ValueError(f"/data/{prefix}{name} has a units/description attribute that is not text")
+            out[prefix + name] = {k: str(present.get(k, "")) for k in DESCRIBING}
+        if isinstance(item, h5py.Group):
+            out |= read_attributes(item, f"{prefix}{name}/", budget, depth + 1)
+    return out

@@ -11,7 +11,10 @@ Every artifact is an HDF5 file with
   attributes at ~64 KiB);
 - group ``inputs``: one attribute per input stage, the SHA-256 of that input file's bytes;
 - group ``data``: the stage's payload, a tree of groups (mappings), numeric datasets (arrays and
-  scalars) and UTF-8 string datasets (text and lists of text). Keys are written in sorted order.
+  scalars) and UTF-8 string datasets (text and lists of text). Keys are written in sorted order. A stage
+  builds it from its payload dataclass with :mod:`collocate.artifacts.codec`, which also gives each
+  dataset's ``units`` and ``description``: stored as that dataset's HDF5 attributes (``Artifact.attributes``,
+  by path) and covered by the digest.
 
 No timestamps are written (h5py's ``track_times`` is off), so equal inputs give byte-identical files.
 
@@ -27,19 +30,18 @@ text with the built-in filters, and at most ``MAX_ARTIFACT_BYTES`` of decoded da
 checked before any dataset is read (:mod:`collocate.artifacts.reader`, re-exported here:
 ``ArtifactError``, ``MAX_ARTIFACT_BYTES``); then the stored ``digest`` must match the payload read.
 
-Schema version 2 (was 1): adds the root attribute ``digest``.
+Schema version 3 (was 2): payloads written by the codec (``units``/``description`` attributes; the
+synthesis' ``verification`` group holds every field of the numeric verification; simulate.h5 holds the
+coordinate and input names and, for soft models, backbone shapes). Version 2 added the root attribute
+``digest``. Files of another version are refused with a message naming the stage to rerun.
 """
 
 from __future__ import annotations
 
-import errno
 import hashlib
 import io
 import os
-import signal
 import subprocess
-import tempfile
-import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -48,28 +50,25 @@ import h5py
 import numpy as np
 import yaml
 
+from collocate.artifacts.atomic import TMP_MARK, StorageError, remove_stale_temps, write_bytes_atomic
 from collocate.artifacts.reader import (
+    DESCRIBING,
     MAX_ARTIFACT_BYTES,
     ArtifactError,
     checked_items,
     open_hdf5,
+    read_attributes,
     read_bounded,
     read_tree,
 )
 from collocate.core.version import __version__
 
 SCHEMA_NAME = "collocate-artifact"
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 #: The pipeline's stages, in order: the kinds of artifact (collocate.stages re-exports it as ``ORDER``).
 STAGES: tuple[str, ...] = ("model", "check", "synthesize", "gains", "simulate", "plot")
-TMP_MARK = ".tmp-"  # temporary files are ".<name>.tmp-XXXXXXXX" (cleaned by remove_stale_temps)
 
 _STR = h5py.string_dtype(encoding="utf-8")
-
-
-class StorageError(RuntimeError):
-    """A file could not be written (full disk, file-size limit, permissions) or the output folder is
-    busy. The message names the file; the previous file is intact (exit 1)."""
 
 
 @dataclass(frozen=True)
@@ -86,6 +85,9 @@ class Artifact:
         Resolved configuration (YAML text) that produced it.
     data : mapping
         Payload: nested mappings of numpy arrays, Python scalars, strings and lists of strings.
+    attributes : mapping of str to mapping
+        ``{"units": ..., "description": ...}`` of payload members, by path under ``data``
+        (``"runs/p_sati_d/t"``), written as their HDF5 attributes (:func:`collocate.artifacts.codec.encode`).
     inputs : mapping of str to str
         SHA-256 hex digest of each input artifact, by stage name.
     package_version, git_revision : str
@@ -108,6 +110,7 @@ class Artifact:
     config: str
     data: Mapping[str, Any]
     inputs: Mapping[str, str] = field(default_factory=dict)
+    attributes: Mapping[str, Mapping[str, str]] = field(default_factory=dict)
     package_version: str = ""
     git_revision: str = ""
     code_version: str = ""
@@ -126,16 +129,27 @@ def file_sha256(path: str | os.PathLike[str]) -> str:
     return digest.hexdigest()
 
 
-def git_revision() -> str:
-    """Commit of the source tree the package runs from, or "" when it is not a git checkout."""
+def _git(*args: str) -> str | None:
+    """Output of ``git -C <package folder> ARGS``, None when git fails or is missing."""
     here = Path(__file__).resolve().parent
     try:
-        out = subprocess.run(
-            ["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5, check=False
-        )
+        out = subprocess.run(["git", "-C", str(here), *args], capture_output=True, text=True, timeout=5, check=False)
     except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout if out.returncode == 0 else None
+
+
+def git_revision() -> str:
+    """Commit of the source tree the package runs from, ``"<rev>-dirty"`` when the work tree has
+    uncommitted changes (``git status --porcelain`` non-empty), or "" when it is not a git checkout.
+
+    Equal trees give equal strings, so reruns on an unchanged (even dirty) tree stay byte-identical.
+    """
+    rev = _git("rev-parse", "HEAD")
+    if not rev:
         return ""
-    return out.stdout.strip() if out.returncode == 0 else ""
+    status = _git("status", "--porcelain")
+    return rev.strip() + ("-dirty" if status and status.strip() else "")
 
 
 def package_version() -> str:
@@ -175,7 +189,17 @@ def code_version() -> str:
     return f"{package_version()}+{source_digest(Path(__file__).resolve().parents[1])}"
 
 
-def _write_tree(group: h5py.Group, tree: Mapping[str, Any], where: str) -> None:
+def _is_text_list(value: Any) -> bool:
+    if isinstance(value, np.ndarray):
+        return value.dtype.kind == "U" and value.ndim == 1 and value.size > 0
+    return isinstance(value, (list, tuple)) and bool(value) and all(isinstance(v, str) for v in value)
+
+
+def _write_tree(
+    group: h5py.Group, tree: Mapping[str, Any], where: str, attributes: Mapping[str, Mapping[str, str]], prefix: str = ""
+) -> None:
+    """Write ``tree`` under ``group`` in sorted key order; ``attributes[path]`` (path relative to
+    ``data``) gives a member its ``units`` and ``description``."""
     for key in sorted(tree):
         value = tree[key]
         name = str(key)
@@ -184,17 +208,21 @@ def _write_tree(group: h5py.Group, tree: Mapping[str, Any], where: str) -> None:
         if value is None:
             continue  # absent means None when read back
         if isinstance(value, Mapping):
-            _write_tree(group.create_group(name), value, f"{where}/{name}")
+            member = group.create_group(name)
+            _write_tree(member, value, f"{where}/{name}", attributes, f"{prefix}{name}/")
         elif isinstance(value, str):
-            group.create_dataset(name, data=value, dtype=_STR)
-        elif isinstance(value, (list, tuple)) and value and all(isinstance(v, str) for v in value):
-            group.create_dataset(name, data=np.array(value, dtype=object), dtype=_STR)
-            group[name].attrs["kind"] = "str-list"
+            member = group.create_dataset(name, data=value, dtype=_STR)
+        elif _is_text_list(value):
+            member = group.create_dataset(name, data=np.array([str(v) for v in value], dtype=object), dtype=_STR)
+            member.attrs["kind"] = "str-list"
         else:
             arr = np.asarray(value)
             if arr.dtype == object or arr.dtype.kind in "US":
                 raise TypeError(f"artifact value {where}/{name} of type {type(value).__name__} cannot be stored")
-            group.create_dataset(name, data=arr)
+            member = group.create_dataset(name, data=arr)
+        for attr in DESCRIBING:  # always in this order: equal payloads give equal bytes
+            if prefix + name in attributes:
+                member.attrs[attr] = str(attributes[prefix + name].get(attr, ""))
 
 
 def _hash_tree(digest: Any, tree: Mapping[str, Any]) -> None:
@@ -226,9 +254,11 @@ def _hash_tree(digest: Any, tree: Mapping[str, Any]) -> None:
 def payload_digest(
     stage: str, system: str, config: str, inputs: Mapping[str, str], data: Mapping[str, Any],
     package_version: str, git_revision: str, schema_version: int, code_version: str = "",
+    attributes: Mapping[str, Mapping[str, str]] | None = None,
 ) -> str:
     """SHA-256 (hex) of everything an artifact states: header, config text, input hashes and the payload
-    *as read back from HDF5* (so writer and reader hash the same values). Deterministic: equal
+    *as read back from HDF5* (so writer and reader hash the same values), with the payload's ``units`` and
+    ``description`` attributes (``attributes``, by path). Deterministic: equal
     artifacts give equal digests. It detects edits of the file (e.g. ``collocated`` flipped to True with
     h5py), not a forger who also recomputes it."""
     digest = hashlib.sha256()
@@ -240,92 +270,8 @@ def payload_digest(
     }
     _hash_tree(digest, header)
     _hash_tree(digest, {"data": data})
+    _hash_tree(digest, {"attributes": {k: dict(v) for k, v in (attributes or {}).items()}})
     return digest.hexdigest()
-
-
-def _ignore_sigxfsz() -> None:
-    """Make a write past ``ulimit -f`` fail with EFBIG instead of killing the process with SIGXFSZ.
-
-    Signal handlers can only be set from the main thread; in another thread the disposition the main
-    thread set (the CLI sets it at start-up) applies.
-    """
-    if hasattr(signal, "SIGXFSZ") and threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-
-
-def _umask() -> int:
-    """The process umask: from /proc/self/status (Linux ≥ 4.7) without changing it, else by setting
-    and restoring it (``os.umask`` is the only portable way to read it)."""
-    try:
-        with open("/proc/self/status", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("Umask:"):
-                    return int(line.split()[1], 8)
-    except (OSError, ValueError, IndexError):
-        pass
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-def _file_mode() -> int:
-    """``0o666 & ~umask``: the mode ``open(..., "w")`` would give (mkstemp creates 0600)."""
-    return 0o666 & ~_umask()
-
-
-def write_bytes_atomic(data: bytes, path: str | os.PathLike[str], tmp_dir: str | os.PathLike[str] | None = None) -> Path:
-    """Write ``data`` to ``path`` atomically and return the path.
-
-    The bytes go to ``.<name>.tmp-XXXXXXXX`` in ``tmp_dir`` (default: the target's folder; it must be on
-    the same file system) with one ``os.write`` loop and ``fsync``; the file gets ``0666 & ~umask`` and
-    replaces ``path`` with ``os.replace``. Used for artifacts and the files exported beside them.
-
-    Raises
-    ------
-    StorageError
-        The write failed (EFBIG under ``ulimit -f``, ENOSPC, EACCES, ...): the temporary is removed and
-        the previous file is intact.
-    """
-    target = Path(path)
-    _ignore_sigxfsz()
-    tmp: str | None = None
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}{TMP_MARK}", dir=tmp_dir or target.parent)
-        try:
-            view = memoryview(data)
-            while view:
-                view = view[os.write(fd, view):]
-            os.fchmod(fd, _file_mode())
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, target)
-        tmp = None
-    except OSError as exc:
-        reason = os.strerror(exc.errno) if exc.errno else str(exc)
-        hint = " (file-size limit, see `ulimit -f`)" if exc.errno == errno.EFBIG else ""
-        raise StorageError(f"{target}: could not be written: {reason}{hint}; any previous file is unchanged") from None
-    finally:
-        if tmp is not None:
-            Path(tmp).unlink(missing_ok=True)
-    return target
-
-
-def remove_stale_temps(folder: str | os.PathLike[str]) -> list[Path]:
-    """Remove the temporary files (``.<name>.tmp-*``) a killed stage left in ``folder``; return them.
-
-    Call it only while holding the folder's lock (:func:`collocate.stages.runner.folder_lock`), so that no
-    live write's temporary is removed.
-    """
-    removed = []
-    root = Path(folder)
-    if root.is_dir():
-        for p in sorted(root.glob(f".*{TMP_MARK}*")):
-            if p.is_file() and not p.is_symlink():
-                p.unlink(missing_ok=True)
-                removed.append(p)
-    return removed
 
 
 def artifact_bytes(artifact: Artifact) -> bytes:
@@ -345,12 +291,13 @@ def artifact_bytes(artifact: Artifact) -> bytes:
         inputs = fh.create_group("inputs")
         for stage in sorted(artifact.inputs):
             inputs.attrs[stage] = artifact.inputs[stage]
-        _write_tree(fh.create_group("data"), artifact.data, "data")
+        _write_tree(fh.create_group("data"), artifact.data, "data", artifact.attributes)
         # The digest is taken of the payload as HDF5 returns it, exactly what a reader will hash.
         fh.attrs["digest"] = payload_digest(
             artifact.stage, artifact.system, artifact.config, artifact.inputs,
             read_tree(fh["data"], "data", [MAX_ARTIFACT_BYTES * 4]),
             artifact.package_version, artifact.git_revision, artifact.schema_version, artifact.code_version,
+            read_attributes(fh["data"], "", [MAX_ARTIFACT_BYTES * 4]),
         )
     return buf.getvalue()
 
@@ -380,8 +327,11 @@ def _checked_header(attrs: h5py.AttributeManager, p: Path, rerun: str) -> int:
     return version
 
 
-def _parts(fh: h5py.File, p: Path, rerun: str) -> tuple[dict[str, str], int, str, dict[str, str], dict[str, Any]]:
-    """Header attributes, schema version, config text, input hashes and payload of an open file.
+_Parts = tuple[dict[str, str], int, str, dict[str, str], dict[str, Any], dict[str, dict[str, str]]]
+
+
+def _parts(fh: h5py.File, p: Path, rerun: str) -> _Parts:
+    """Header attributes, schema version, config text, input hashes, payload and its attributes of an open file.
 
     Every member is checked (:func:`~collocate.artifacts.reader.checked_items`) before it is read, under
     one budget of :data:`MAX_ARTIFACT_BYTES` decoded bytes for the whole file.
@@ -396,10 +346,11 @@ def _parts(fh: h5py.File, p: Path, rerun: str) -> tuple[dict[str, str], int, str
     head["code_version"] = str(attrs.get("code_version", ""))
     config = str(top["config"].asstr()[()])
     inputs = {k: str(v) for k, v in top["inputs"].attrs.items()}
-    return head, version, config, inputs, read_tree(top["data"], "/data", budget)
+    data = read_tree(top["data"], "/data", budget)
+    return head, version, config, inputs, data, read_attributes(top["data"], "", [MAX_ARTIFACT_BYTES])
 
 
-def _read_parts(blob: bytes, p: Path, rerun: str) -> tuple[dict[str, str], int, str, dict[str, str], dict[str, Any]]:
+def _read_parts(blob: bytes, p: Path, rerun: str) -> _Parts:
     """:func:`_parts` of the HDF5 file in ``blob``; an unsafe or undecodable file is one ArtifactError."""
     fh = open_hdf5(blob, p, rerun)
     try:
@@ -432,15 +383,15 @@ def read_artifact(path: str | os.PathLike[str], stage: str | None = None, system
     rerun = _rerun(stage if stage is not None else (p.stem if p.stem in STAGES else None))
     blob = read_bounded(p, rerun)
     sha = hashlib.sha256(blob).hexdigest()
-    head, version, config, inputs, data = _read_parts(blob, p, rerun)
+    head, version, config, inputs, data, attributes = _read_parts(blob, p, rerun)
     recomputed = payload_digest(
         head["stage"], head["system"], config, inputs, data, head["package_version"], head["git_revision"], version,
-        head["code_version"],
+        head["code_version"], attributes,
     )
     if recomputed != head["digest"]:
         raise ArtifactError(f"{p}: digest mismatch: the file was modified after collocate wrote it; {rerun}")
     art = Artifact(
-        stage=head["stage"], system=head["system"], config=config, data=data, inputs=inputs,
+        stage=head["stage"], system=head["system"], config=config, data=data, inputs=inputs, attributes=attributes,
         package_version=head["package_version"], git_revision=head["git_revision"],
         code_version=head["code_version"], schema_version=version,
         path=p, digest=head["digest"], sha256=sha,

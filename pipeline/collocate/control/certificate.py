@@ -413,8 +413,10 @@ def select_gains(
     f_22 = check_alpha_and_22(system, coords, survey)
     c21, c21_q, f_21 = check_damping(system, Q)
     gains, kp_margin, f_gains = choose_gains(spec, survey, system.m)
-    resid = np.array([range_residual(system, tg.q_d) if tg.equilibrium_residual is None else tg.equilibrium_residual
-                      for tg in schedule.targets])
+    schedule = Schedule(tuple(tg if tg.equilibrium_residual is not None
+                              else replace(tg, equilibrium_residual=range_residual(system, tg.q_d))
+                              for tg in schedule.targets))
+    resid = np.array([tg.equilibrium_residual for tg in schedule.targets], dtype=float)
     lins = [linearize(system, tg.q_d, tg.u_ff) for tg in schedule.targets]
     stability, f_stab = linearized_stability(lins, gains, resid, schedule)
     holding, f_hold = holding_inputs(system, schedule)
@@ -427,7 +429,7 @@ def select_gains(
         alpha_argmax=survey.alpha_argmax, alpha_source=survey.alpha_source, kp_margin=kp_margin,
         stiffness_scale=survey.stiffness_scale, cond22_min_eig=survey.cond22_min_eig,
         cond22_argmin=survey.cond22_argmin, cond22_targets=survey.cond22_targets, cond21_min_eig=c21,
-        cond21_argmin=c21_q, samples=Q, target_theta_hessian=survey.target_theta_hessian, equilibrium_residual=resid,
+        cond21_argmin=c21_q, samples=Q, target_theta_hessian=survey.target_theta_hessian,
         pd_plus_abscissa=stability.pd_plus, pd_plus_q_abscissa=stability.pd_plus_q, sati_abscissa=stability.sati,
         gamma_bar=stability.gamma_bar, gamma_range=gr, tip_distance=holding.tip_distance,
         input_names=holding.input_names, input_kinds=holding.input_kinds, negative_holding=holding.negative_holding,

@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import bisect
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple, Protocol, Sequence
 
 import numpy as np
+
+from collocate.core.stored import STACK, stored
 
 Array = np.ndarray
 
@@ -45,15 +47,18 @@ class Target:
         computed (the certificate computes it then).
     """
 
-    t_start: float
-    theta_ad: Array
-    theta_ud: Array
-    q_d: Array
-    u_ff: Array
-    kind: str = "theta_a"
-    q_requested: Array | None = None
-    u_requested: Array | None = None
-    equilibrium_residual: float | None = None
+    t_start: float = stored("(T,) time from which each target is active", "s")
+    theta_ad: Array = stored("(T, m) desired actuation coordinates θ_ad", "units of y")
+    theta_ud: Array = stored("(T, n − m) θ_ud of the equilibrium (empty when m ≥ n)", "units of θ_u")
+    q_d: Array = stored("(T, n) the equilibrium h⁻¹(θ_ad, θ_ud)", "model units")
+    u_ff: Array = stored("(T, m) the holding input ∂U_θ/∂θ_a there, eq. (23)", "input units")
+    kind: str = stored("(T,) how each step was given: theta_a, q_d or u", default="theta_a")
+    q_requested: Array | None = stored("(T, n) the q_d of a q_d step (NaN rows for other steps)", "model units",
+                                       default=None, like="q_d")
+    u_requested: Array | None = stored("(T, m) the u of a u step (NaN rows for other steps)", "input units",
+                                       default=None, like="u_ff")
+    equilibrium_residual: float | None = stored("(T,) relative part of ∇U outside range A at the requested q_d",
+                                                default=None)
 
 
 def active_index(starts: Sequence[float] | Array, t: float | Array) -> int | Array:
@@ -71,7 +76,7 @@ def active_index(starts: Sequence[float] | Array, t: float | Array) -> int | Arr
 class Schedule:
     """Step targets, sorted by start time; the first starts at t = 0."""
 
-    targets: tuple[Target, ...]
+    targets: tuple[Target, ...] = field(metadata={STACK: True})
 
     @property
     def starts(self) -> tuple[float, ...]:
@@ -101,12 +106,12 @@ class Gains:
         Scalar gains of the q-space PD+ (25).
     """
 
-    K_P: Array
-    K_D: Array
-    K_I: Array
-    gamma: float
-    k_P: float
-    k_D: float
+    K_P: Array = stored("(m, m) proportional gain of (23)-(24)", "input units per unit of y")
+    K_D: Array = stored("(m, m) derivative gain of (23)-(24)", "input units per unit of y/s")
+    K_I: Array = stored("(m, m) integral gain of (24)", "input units per unit of y s")
+    gamma: float = stored("γ of the saturated integral of (24)")
+    k_P: float = stored("scalar proportional gain of the q-space PD+ (25)")
+    k_D: float = stored("scalar derivative gain of the q-space PD+ (25)")
 
 
 class Measurement(NamedTuple):

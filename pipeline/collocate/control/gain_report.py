@@ -1,14 +1,15 @@
 """The outcome of the gain selection of Cor. 2 (:func:`collocate.control.certificate.select_gains`), as storable
-arrays: the gains stage writes :meth:`GainReport.as_dict` into ``gains.h5``."""
+arrays: the gains stage writes it into ``gains.h5`` field by field (:mod:`collocate.artifacts.codec`), the
+schedule's targets stacked along a leading axis T and the gains beside them."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
-from typing import Any
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from collocate.control.contract import Gains, Schedule
+from collocate.core.stored import FLATTEN, stored
 
 Array = np.ndarray
 
@@ -20,7 +21,7 @@ class GainReport:
     Attributes
     ----------
     schedule : Schedule
-        Targets (:class:`~collocate.control.contract.Target`), T of them.
+        Targets (:class:`~collocate.control.contract.Target`), T of them, each with its equilibrium residual.
     gains : Gains
     kp_auto : bool
         K_P was chosen by the ``auto`` rule (:func:`auto_kp`).
@@ -43,8 +44,6 @@ class GainReport:
         The domain samples (Latin hypercube, ``seed``).
     target_theta_hessian : (T, n, n) array
         ∇²_θU_θ at each q_d.
-    equilibrium_residual : (T,) array
-        Target.equilibrium_residual per target (:func:`~collocate.theory.equilibria.range_residual`).
     pd_plus_abscissa : (T,) array
         Spectral abscissa of (23) linearized at each target.
     pd_plus_q_abscissa : (T,) array
@@ -83,72 +82,43 @@ class GainReport:
     notes : tuple of str
     """
 
-    schedule: Schedule
-    gains: Gains
-    kp_auto: bool
-    alpha: float
-    alpha_argmax: Array
-    alpha_source: str
-    kp_margin: float
-    stiffness_scale: float
-    cond22_min_eig: float
-    cond22_argmin: Array
-    cond22_targets: Array
-    cond21_min_eig: float
-    cond21_argmin: Array
-    samples: Array = field(repr=False)
-    target_theta_hessian: Array = field(repr=False)
-    equilibrium_residual: Array
-    pd_plus_abscissa: Array
-    pd_plus_q_abscissa: Array
-    sati_abscissa: Array
-    gamma_bar: Array
-    gamma_range: Array
-    tip_distance: Array
-    input_names: tuple[str, ...]
-    input_kinds: tuple[str, ...]
-    negative_holding: Array
-    tendon_stiffness: Array
-    integral_rates: Array
-    rate_bound: float
-    settle_tolerance: float
-    initial_error: Array
-    settle_time: Array
-    window: Array
-    certificate: str
-    violations: tuple[str, ...]
-    notes: tuple[str, ...]
+    schedule: Schedule = field(metadata={FLATTEN: True})
+    gains: Gains = field(metadata={FLATTEN: True})
+    kp_auto: bool = stored("K_P was chosen by the auto rule (α + margin) I")
+    alpha: float = stored("estimate of α = sup λ_max(U_au U_uu⁻¹ U_ua − U_aa) (Cor. 2)", "units of K_P")
+    alpha_argmax: Array = stored("(n,) q where α was attained", "model units")
+    alpha_source: str = stored("sample, target or refined: where α was found")
+    kp_margin: float = stored("λ_min(K_P) − α; > 0 is the gain condition of Cor. 2", "units of K_P")
+    stiffness_scale: float = stored("median ‖U_au U_uu⁻¹ U_ua − U_aa‖₂ over the samples", "units of K_P")
+    cond22_min_eig: float = stored("min λ_min(U_uu) over samples and targets, condition (22)")
+    cond22_argmin: Array = stored("(n,) where it was attained", "model units")
+    cond22_targets: Array = stored("(T,) λ_min(U_uu) at each target")
+    cond21_min_eig: float = stored("min λ_min(D(q)) over the samples, condition (21) (NaN: no D)")
+    cond21_argmin: Array = stored("(n,) where it was attained", "model units")
+    samples: Array = stored("(N, n) Latin-hypercube samples of the domain", "model units")
+    target_theta_hessian: Array = stored("(T, n, n) ∇²_θ U_θ at each q_d")
+    pd_plus_abscissa: Array = stored("(T,) spectral abscissa of (23) linearized at each target", "1/s")
+    pd_plus_q_abscissa: Array = stored("(T,) spectral abscissa of (25) linearized at each target", "1/s")
+    sati_abscissa: Array = stored("(T,) spectral abscissa of (24) linearized at each target (NaN: K_I = 0)", "1/s")
+    gamma_bar: Array = stored("(T,) smallest stabilizing γ per target (NaN: K_I = 0)")
+    gamma_range: Array = stored("(2,) the scanned range of γ")
+    tip_distance: Array = stored("(T,) ‖p_tip(q_requested) − p_tip(q_d)‖ (NaN: no requested q_d or tip)", "m")
+    input_names: tuple[str, ...] = stored("(m,) names of the inputs")
+    input_kinds: tuple[str, ...] = stored("(m,) kind of each input (tendon, chamber, force)")
+    negative_holding: Array = stored("(T, m) tendon inputs whose holding input is negative")
+    tendon_stiffness: Array = stored("(T, m) κ_i, eigenvalues of (Aᵀ K_U⁻¹ A)⁻¹ per target", "units of K_P")
+    integral_rates: Array = stored("(T, m) quasi-static decay rates λ_i of the integral of (24), ascending", "1/s")
+    rate_bound: float = stored("k_I/(γ k_P): no λ_i exceeds it when every κ_i ≥ 0", "1/s")
+    settle_tolerance: float = stored("|θ̃_a| whose quasi-static settling time is reported", "units of y")
+    initial_error: Array = stored("(T,) ‖θ_ad,i − θ_ad,i−1‖ (the first from θ_a(q0))", "units of y")
+    settle_time: Array = stored("(T,) ln(initial_error / settle_tolerance) / λ_min", "s")
+    window: Array = stored("(T,) how long each target is held (the last to the horizon)", "s")
+    certificate: str = stored("what kind of certificate this is (numerical: sampled, local)")
+    violations: tuple[str, ...] = stored("violated conditions of Cor. 2 and warnings (absent: none)")
+    notes: tuple[str, ...] = stored("findings (absent: none)")
 
-    def as_dict(self) -> dict[str, Any]:
-        """Flat mapping name → numpy array, float, bool or str (for HDF5 datasets and attributes).
-
-        Targets are stacked along a leading axis T: ``t_start`` (T,), ``theta_ad`` (T, m), ``theta_ud``
-        (T, n − n_a), ``q_d`` (T, n), ``u_ff`` (T, m), ``q_requested`` (T, n) and ``u_requested`` (T, m) with
-        NaN rows where not given, ``kind`` (T,) str; gains ``K_P``, ``K_D``, ``K_I`` (m, m), ``gamma``,
-        ``k_P``, ``k_D``; ``violations`` and ``notes`` joined by newlines; every other field by its name.
-        """
-        tg = self.schedule.targets
-        n, m = tg[0].q_d.size, tg[0].u_ff.size
-
-        def opt(attr: str, size: int) -> Array:
-            rows = [getattr(t, attr) for t in tg]
-            return np.stack([np.full(size, np.nan) if r is None else np.asarray(r, dtype=float) for r in rows])
-
-        out: dict[str, Any] = {
-            "t_start": np.array([t.t_start for t in tg]),
-            "theta_ad": np.stack([t.theta_ad for t in tg]),
-            "theta_ud": np.stack([t.theta_ud for t in tg]),
-            "q_d": np.stack([t.q_d for t in tg]),
-            "u_ff": np.stack([t.u_ff for t in tg]),
-            "q_requested": opt("q_requested", n),
-            "u_requested": opt("u_requested", m),
-            "kind": np.array([t.kind for t in tg], dtype=str),
-            "K_P": self.gains.K_P, "K_D": self.gains.K_D, "K_I": self.gains.K_I,
-            "gamma": float(self.gains.gamma), "k_P": float(self.gains.k_P), "k_D": float(self.gains.k_D),
-            "violations": "\n".join(self.violations), "notes": "\n".join(self.notes),
-        }
-        for f in fields(self):
-            if f.name not in ("schedule", "gains", "violations", "notes"):
-                value = getattr(self, f.name)
-                out[f.name] = np.array(value, dtype=str) if isinstance(value, tuple) else value
-        return out
+    @property
+    def equilibrium_residual(self) -> Array:
+        """(T,) :attr:`Target.equilibrium_residual` of each target (the relative part of ∇U outside range A)."""
+        return np.array([np.nan if t.equilibrium_residual is None else t.equilibrium_residual
+                         for t in self.schedule.targets], dtype=float)

@@ -1,11 +1,13 @@
-"""The result of one closed-loop run (:func:`collocate.sim.simulation.simulate`)."""
+"""The result of one closed-loop run (:func:`collocate.sim.simulation.simulate`), stored field by field under
+``runs/<label>`` of ``simulate.h5`` (:mod:`collocate.artifacts.codec`)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
-from typing import Any
+from dataclasses import dataclass, field
 
 import numpy as np
+
+from collocate.core.stored import NOT_STORED, stored
 
 Array = np.ndarray
 
@@ -87,55 +89,52 @@ class SimResult:
     restarts : int
         Solver restarts at input discontinuities.
     wall_time : float
-        Seconds spent integrating.
+        Seconds spent integrating (not stored; 0 when read back from an artifact).
     postprocess_time : float
-        Seconds spent recomputing the outputs.
+        Seconds spent recomputing the outputs (not stored; 0 when read back).
     """
 
-    t: Array
-    q: Array
-    qdot: Array
-    z: Array
-    theta_a: Array
-    theta_a_target: Array
-    target_index: Array
-    u: Array
-    u_lower: Array | None
-    u_upper: Array | None
-    saturated: Array | None
-    tip: Array | None
-    energy: Array
-    lyapunov: Array | None
-    input_power: Array
-    dissipated_power: Array
-    target_times: Array
-    segment_times: Array
-    fallback_times: Array
-    t_reached: float
-    status: str
-    message: str
-    controller: str
-    theta_a_mode: str
-    theta_a_source: str
-    method: str
-    steps: int
-    nfev: int
-    njev: int
-    nlu: int
-    jac_fev: int
-    dynamics_calls: int
-    restarts: int
-    wall_time: float
-    postprocess_time: float
+    t: Array = stored("(k,) output times", "s")
+    q: Array = stored("(k, n) configuration", "model units")
+    qdot: Array = stored("(k, n) velocity", "model units/s")
+    z: Array = stored("(k, n_z) controller integral state")
+    theta_a: Array = stored("(k, m) actuation coordinates the controller used", "units of y")
+    theta_a_target: Array = stored("(k, m) θ_ad of the active target", "units of y")
+    target_index: Array = stored("(k,) index of the active target (0-based)")
+    u: Array = stored("(k, m) inputs, recomputed from the stored states", "input units (N for tendons)")
+    u_lower: Array | None = stored("(m,) lower input limits the controller applied (-inf: none)", "input units")
+    u_upper: Array | None = stored("(m,) upper input limits the controller applied (inf: none)", "input units")
+    saturated: Array | None = stored("(k, m) 1 where an input was saturated")
+    tip: Array | None = stored("(k, 3) tip position from System.tip_pose", "m")
+    energy: Array = stored("(k,) H = ½ q̇ᵀM q̇ + U (NaN: no potential)", "J")
+    lyapunov: Array | None = stored("(k,) the controller's Lyapunov function along the run", "J")
+    input_power: Array = stored("(k,) q̇ᵀA(q)u", "W")
+    dissipated_power: Array = stored("(k,) q̇ᵀD(q)q̇ (NaN: no damping matrix)", "W")
+    target_times: Array = stored("(T,) start times of the targets", "s")
+    segment_times: Array = stored("(s,) times where the solver was (re)started", "s")
+    fallback_times: Array = stored("(f,) starts of the segments redone by the fallback solver", "s")
+    t_reached: float = stored("last accepted solver time", "s")
+    status: str = stored("success, nan, failed or invalid")
+    message: str = stored("the solver's or the stop condition's message")
+    controller: str = stored("controller name")
+    theta_a_mode: str = stored("θ_a read by the controller: closed_form, quadrature, model or online")
+    theta_a_source: str = stored("where θ_a came from: y_fn, dynamics or online")
+    method: str = stored("implicit solver (BDF or Radau)")
+    steps: int = stored("accepted solver steps")
+    nfev: int = stored("right-hand-side evaluations requested by the solver")
+    njev: int = stored("Jacobian evaluations")
+    nlu: int = stored("LU decompositions")
+    jac_fev: int = stored("right-hand-side evaluations inside the hand FD Jacobian")
+    dynamics_calls: int = stored("System.dynamics calls during the integration")
+    restarts: int = stored("solver restarts at input discontinuities")
+    # machine-dependent: printed, never stored (reruns give byte-identical files)
+    wall_time: float = field(default=0.0, metadata=NOT_STORED)
+    postprocess_time: float = field(default=0.0, metadata=NOT_STORED)
 
     @property
     def ok(self) -> bool:
         """The run reached t_end."""
         return self.status == "success"
-
-    def as_dict(self) -> dict[str, Any]:
-        """Field name → value (arrays, floats, ints, str); fields that are None are left out."""
-        return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None}
 
 
 __all__ = ["STATUSES", "SimResult"]

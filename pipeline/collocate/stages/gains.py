@@ -11,12 +11,16 @@ linearized spectral abscissae and γ̄, and the violated conditions.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 import numpy as np
 
 from collocate.control.certificate import select_gains
-from collocate.control.contract import Gains, Schedule, Target
+from collocate.artifacts.codec import from_payload, payload_artifact
+from collocate.control.contract import Gains, Schedule
+from collocate.control.gain_report import GainReport
+from collocate.core.stored import FLATTEN, stored
 from collocate.control.gain_spec import parse_gains
 from collocate.control.targets import parse_steps
 from collocate.artifacts.schema import Artifact
@@ -57,10 +61,13 @@ def inapplicable(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> s
     return None
 
 
-def _storable(value: Any) -> Any:
-    if isinstance(value, np.ndarray) and value.dtype.kind in "US":
-        return [str(v) for v in value.tolist()]
-    return value
+@dataclass(frozen=True)
+class GainsPayload:
+    """``gains.h5``: the :class:`~collocate.control.gain_report.GainReport`'s fields (targets stacked along
+    a leading axis T, 0-based) and whether the certificate holds."""
+
+    report: GainReport = field(metadata={FLATTEN: True})
+    certified: bool = stored("no condition of Cor. 2 is violated")
 
 
 def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
@@ -90,41 +97,11 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
         # on; simulation.* is not, so that solver settings do not invalidate the gains).
         horizon=setting(config, "system.experiment.t_end", float, None),
     )
-    data = {k: _storable(v) for k, v in report.as_dict().items()}
-    data["violations"] = list(report.violations) or None
-    data["notes"] = list(report.notes) or None
-    data["certified"] = not report.violations
-    return Artifact(stage="gains", system=system.name, config=dump_config(config), data=data)
+    payload = GainsPayload(report, certified=not report.violations)
+    return payload_artifact("gains", system.name, dump_config(config), payload)
 
 
 def schedule_and_gains(artifact: Artifact) -> tuple[Schedule, Gains]:
     """The :class:`Schedule` and :class:`Gains` stored in a ``gains`` artifact."""
-    d = artifact.data
-
-    def row(key: str, i: int) -> np.ndarray | None:
-        r = np.asarray(d[key][i], dtype=float)
-        return None if np.all(np.isnan(r)) else r
-
-    targets = tuple(
-        Target(
-            t_start=float(d["t_start"][i]),
-            theta_ad=np.asarray(d["theta_ad"][i], dtype=float),
-            theta_ud=np.asarray(d["theta_ud"][i], dtype=float),
-            q_d=np.asarray(d["q_d"][i], dtype=float),
-            u_ff=np.asarray(d["u_ff"][i], dtype=float),
-            kind=str(d["kind"][i]),
-            q_requested=row("q_requested", i),
-            u_requested=row("u_requested", i),
-            equilibrium_residual=float(d["equilibrium_residual"][i]),
-        )
-        for i in range(len(d["t_start"]))
-    )
-    gains = Gains(
-        K_P=np.asarray(d["K_P"], dtype=float),
-        K_D=np.asarray(d["K_D"], dtype=float),
-        K_I=np.asarray(d["K_I"], dtype=float),
-        gamma=float(d["gamma"]),
-        k_P=float(d["k_P"]),
-        k_D=float(d["k_D"]),
-    )
-    return Schedule(targets), gains
+    report = from_payload(GainsPayload, artifact.data).report
+    return report.schedule, report.gains

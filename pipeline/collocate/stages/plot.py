@@ -9,30 +9,35 @@ the simulate artifact and stores the files' bytes in ``plot.h5``; they are expor
 from __future__ import annotations
 
 import tempfile
-from dataclasses import fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
 from collocate.report.plots import plot_runs
-from collocate.artifacts.schema import Artifact
-from collocate.artifacts.schema import dump_config
+from collocate.artifacts.codec import payload_artifact
+from collocate.artifacts.schema import Artifact, dump_config
+from collocate.core.stored import stored
 from collocate.core.settings import setting
-from collocate.sim.simulation import SimResult
 from collocate.stages.gains import schedule_and_gains
+from collocate.stages.simulate import sim_results
 from collocate.stages.views import system_of
 
 NEEDS: tuple[str, ...] = ("synthesize", "gains", "simulate")
 SECTIONS: tuple[str, ...] = ("plot",)
 DEFAULT_UNITS = {"theta": "m", "q": "model units", "u": "N"}
 
+Array = np.ndarray
 
-def sim_results(artifact: Artifact) -> list[tuple[str, SimResult]]:
-    """The runs of a ``simulate`` artifact as (label, SimResult), fields the artifact omits as None."""
-    names = [f.name for f in fields(SimResult)]
-    runs = artifact.data["runs"]
-    return [(label, SimResult(**{k: runs[label].get(k) for k in names})) for label in artifact.data["labels"]]
+
+@dataclass(frozen=True)
+class PlotPayload:
+    """``plot.h5``: the rendered figures' bytes (exported as ``figures/<name>``)."""
+
+    figures: Mapping[str, Array] = stored("the bytes of one figure file (PNG or PDF), by file name")
+    names: tuple[str, ...] = stored("the file names, sorted")
+    notes: tuple[str, ...] = stored("figures skipped and why (absent: none)", default=())
 
 
 def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
@@ -48,8 +53,8 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
             theta_unit=str(units["theta"]), q_unit=str(units["q"]), u_unit=str(units["u"]),
         )
         figures = {Path(p).name: np.frombuffer(Path(p).read_bytes(), dtype=np.uint8) for p in out["files"]}
-    data = {"figures": figures, "names": sorted(figures), "notes": list(out["notes"]) or None}
-    return Artifact(stage="plot", system=system.name, config=dump_config(config), data=data)
+    payload = PlotPayload(figures, tuple(sorted(figures)), tuple(out["notes"]))
+    return payload_artifact("plot", system.name, dump_config(config), payload)
 
 
 def exports(artifact: Artifact) -> dict[str, bytes]:

@@ -265,6 +265,7 @@ def _execute_locked(
                 system=produced.system,
                 config=produced.config,
                 data=produced.data,
+                attributes=produced.attributes,
                 # the hash of the bytes each input was parsed from (not a re-read of its path)
                 inputs={name: a.sha256 for name, a in needed.items() if a.sha256},
                 package_version=schema.package_version(),

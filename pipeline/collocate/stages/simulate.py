@@ -13,12 +13,16 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import fields
+from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 import numpy as np
 
+from collocate.artifacts.codec import from_payload, payload_artifact
 from collocate.control.contract import Gains
+from collocate.control.targets import input_kinds
+from collocate.core.stored import FLATTEN, stored
+from collocate.core.system import System
 from collocate.control.laws import controllers
 from collocate.control.gain_spec import parse_gains
 from collocate.sim.metrics import compute_metrics, crossing_times, json_safe
@@ -33,8 +37,12 @@ from collocate.stages.views import SynthesisView
 NEEDS: tuple[str, ...] = ("model", "check", "synthesize", "gains")
 SECTIONS: tuple[str, ...] = ("simulation", "baselines")
 THETA_A = ("auto", "closed_form", "quadrature", "model", "online")
-_NOT_STORED = {"wall_time", "postprocess_time"}  # machine-dependent: printed, not written
+#: Most backbone frames stored per run (equally spaced output samples; the rod's curve at each).
+BACKBONE_FRAMES = 200
+#: Points along the backbone of each stored frame.
+BACKBONE_POINTS = 60
 PROGRESS_ENV = "COLLOCATE_PROGRESS"  # "0": no progress bar (set by the CLI under multirun)
+Array = np.ndarray
 
 
 
@@ -59,14 +67,49 @@ def _runs(config: Mapping[str, Any], m: int, primary: Gains) -> list[tuple[str, 
     return runs
 
 
-def _encode(res: SimResult) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for f in fields(res):
-        if f.name in _NOT_STORED:
-            continue
-        value = getattr(res, f.name)
-        out[f.name] = value
-    return out
+@dataclass(frozen=True)
+class Backbone:
+    """``runs/<label>/backbone/``: the soft rod's shape at a subsample of the output times."""
+
+    index: Array = stored(f"(b,) output samples (0-based) of the frames: at most {BACKBONE_FRAMES}, equally spaced, "
+                          "first and last included")
+    points: Array = stored(f"(b, {BACKBONE_POINTS}, 3) backbone p(X) at equally spaced abscissae, base to tip", "m")
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """``runs/<label>/``: one closed-loop run, its metrics (JSON text, as ``metrics.json``) and backbone."""
+
+    result: SimResult = field(metadata={FLATTEN: True})
+    metrics_json: str = stored("the run's metrics as JSON (indices 0-based, windows in target order)")
+    backbone: Backbone | None = stored("backbone shapes (soft models only)", default=None)
+
+
+@dataclass(frozen=True)
+class SimulatePayload:
+    """``simulate.h5``: every run of the selected controller and its baselines on one schedule."""
+
+    labels: tuple[str, ...] = stored("run labels, the selected controller first")
+    runs: Mapping[str, RunRecord] = stored("one group per run, by label")
+    t_end: float = stored("simulated horizon", "s")
+    theta_a_mode: str = stored("simulation.theta_a: how the controllers read θ_a")
+    coordinate_names: tuple[str, ...] = stored("(n,) names of q (columns of runs/<label>/q)")
+    input_names: tuple[str, ...] = stored("(m,) names of the inputs (columns of runs/<label>/u)")
+
+
+def backbone_frames(system: System, q: Array) -> Backbone | None:
+    """The backbone at up to BACKBONE_FRAMES equally spaced output samples (None: the model has none)."""
+    shape = (system.extras or {}).get("backbone")
+    if shape is None or not len(q):
+        return None
+    index = np.unique(np.linspace(0, len(q) - 1, min(BACKBONE_FRAMES, len(q))).round().astype(np.int64))
+    return Backbone(index, np.stack([np.asarray(shape(q[i], BACKBONE_POINTS), dtype=float) for i in index]))
+
+
+def sim_results(artifact: Artifact) -> list[tuple[str, SimResult]]:
+    """The runs of a ``simulate`` artifact as (label, SimResult) (wall times, not stored, are 0)."""
+    payload = from_payload(SimulatePayload, artifact.data)
+    return [(label, payload.runs[label].result) for label in payload.labels]
 
 
 def _theta_a_mode(config: Mapping[str, Any], method: str) -> str:
@@ -94,7 +137,6 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     mode = _theta_a_mode(config, inputs["synthesize"].data["method"])
     progress = False if os.environ.get(PROGRESS_ENV) == "0" else None
     registry = controllers()
-    data: dict[str, Any] = {"labels": [], "runs": {}, "t_end": float(t_end), "theta_a_mode": mode}
     results: dict[str, SimResult] = {}
     metrics: dict[str, dict[str, Any]] = {}
     for label, cfg, g in _runs(config, system.m, gains):
@@ -106,17 +148,17 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
                        setting(config, "simulation.solver", dict, {}), progress=progress)
         met = compute_metrics(res, schedule, system)
         met.get("solver", {}).pop("wall_time", None)
-        data["labels"].append(label)
         results[label], metrics[label] = res, met
     # when the selected controller's tip error falls below each baseline's (per window and reference)
-    primary = data["labels"][0]
-    crossing = {b: crossing_times(results[primary], results[b], schedule, system) for b in data["labels"][1:]}
+    labels = list(results)
+    crossing = {b: crossing_times(results[labels[0]], results[b], schedule, system) for b in labels[1:]}
     if any(c is not None for c in crossing.values()):
-        metrics[primary]["crossing"] = json_safe({b: c for b, c in crossing.items() if c is not None})
-    for label in data["labels"]:
-        data["runs"][label] = {**_encode(results[label]),
-                               "metrics_json": json.dumps(json_safe(metrics[label]), sort_keys=True)}
-    return Artifact(stage="simulate", system=system.name, config=dump_config(config), data=data)
+        metrics[labels[0]]["crossing"] = json_safe({b: c for b, c in crossing.items() if c is not None})
+    runs = {label: RunRecord(results[label], json.dumps(json_safe(metrics[label]), sort_keys=True),
+                             backbone_frames(system, results[label].q)) for label in labels}
+    payload = SimulatePayload(tuple(labels), runs, float(t_end), mode, tuple(system.coordinates),
+                              input_kinds(system)[0])
+    return payload_artifact("simulate", system.name, dump_config(config), payload)
 
 
 def exports(artifact: Artifact) -> dict[str, bytes]:

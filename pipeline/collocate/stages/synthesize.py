@@ -9,18 +9,21 @@ expressions as text (when there is a closed form), the method used and every ver
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 import sympy as sp
 import yaml
 
+from collocate.artifacts.codec import payload_artifact
+from collocate.artifacts.schema import Artifact, dump_config
+from collocate.core.stored import FLATTEN, stored
 from collocate.theory.coordinates import NotCollocatedError, Synthesis, synthesize
-from collocate.artifacts.schema import Artifact
-from collocate.artifacts.schema import dump_config
+from collocate.theory.verification import NumericVerification
 from collocate.core.expressions import expression_text, parse_expression, symbol
 from collocate.core.settings import ConfigError, choice, setting
-from collocate.stages.check import decode
+from collocate.stages.check import check_result
 from collocate.stages.model import system_from_config
 from collocate.core.system import System
 
@@ -31,6 +34,8 @@ METHODS = ("auto", "symbolic", "numeric")
 #: Bounds of the settings (an oversize value is a clear configuration error, not a MemoryError).
 MAX_SAMPLES = 10_000  # verification samples
 MAX_NODES = 1_000  # Gauss-Legendre nodes of the homotopy integral
+
+Array = np.ndarray
 
 
 class NotVerified(RuntimeError):
@@ -51,50 +56,77 @@ def require_verified(artifact: Artifact, stage: str) -> None:
         )
 
 
-def _texts(exprs: Sequence[Any] | None) -> list[str] | None:
-    return None if exprs is None else [expression_text(e) for e in exprs]
+def _texts(exprs: Sequence[Any] | None) -> tuple[str, ...] | None:
+    return None if exprs is None else tuple(expression_text(e) for e in exprs)
 
 
-def encode(syn: Synthesis, quadrature_nodes: int) -> dict[str, Any]:
-    """The artifact payload of a :class:`~collocate.theory.coordinates.Synthesis` (timings excluded)."""
-    zeros = None
-    if syn.det_J_h_zeros is not None:
-        zeros = [f"{t[0]} = {t[1]}" for t in (_texts([z.lhs, z.rhs]) for z in syn.det_J_h_zeros)]  # type: ignore[union-attr]
-    a_o = None
-    if syn.A_o_theta is not None:
-        a_o = {"entries": _texts(list(syn.A_o_theta)), "shape": np.array(syn.A_o_theta.shape, dtype=np.int64)}
-    return {
-        "method": syn.method,
-        "actuation": syn.actuation,
-        "coordinates": list(syn.coordinates),
-        "y_columns": np.array(syn.y_columns, dtype=np.int64),
-        "theta_columns": np.array(syn.theta_columns, dtype=np.int64),
-        "actuated_rows": np.array(syn.actuated_rows, dtype=np.int64),
-        "unactuated_rows": np.array(syn.unactuated_rows, dtype=np.int64),
-        "theta_u_source": syn.theta_u_source,
-        "parameters": {str(k): float(v) for k, v in syn.parameters.items()},
-        "quadrature_nodes": quadrature_nodes,
-        "y_expressions": _texts(syn.y_expressions),
-        "theta_expressions": _texts(syn.theta_expressions),
-        "theta_u_expressions": _texts(syn.theta_u_expressions),
-        "det_J_h": _texts([syn.det_J_h])[0] if syn.det_J_h is not None else None,  # type: ignore[index]
-        "det_J_h_zeros": zeros or None,
-        "A_o_theta": a_o,
-        "verified": bool(syn.verified),
-        "notes": list(syn.notes) or None,
-        "g_at_reference": syn.g_at_reference,
-        "verification": {
-            "samples": syn.samples,
-            "jacobian_exact": syn.jacobian_exact,
-            "power_invariance_exact": syn.power_invariance_exact,
-            "jacobian_residual": syn.jacobian_residual,
-            "jacobian_ratio": syn.jacobian_ratio,
-            "analytic_jacobian_residual": syn.analytic_jacobian_residual,
-            "power_invariance_residual": syn.power_invariance_residual,
-            "min_abs_det": syn.min_abs_det,
-            "max_condition": syn.max_condition,
-        },
-    }
+@dataclass(frozen=True)
+class TextMatrix:
+    """A matrix of closed forms as text, row-major, with its shape."""
+
+    entries: tuple[str, ...] = stored("the entries as text, row-major")
+    shape: Array = stored("(2,) rows, columns")
+
+
+@dataclass(frozen=True)
+class StoredVerification:
+    """``verification/``: the exact checks (absent without a closed form) and the numeric ones."""
+
+    numeric: NumericVerification = field(metadata={FLATTEN: True})
+    jacobian_exact: bool | None = stored("J_g − Aᵀ simplified to zero exactly (eq. (3))", default=None)
+    power_invariance_exact: bool | None = stored("J_hᵀ (I; 0) − A simplified to zero exactly", default=None)
+
+
+@dataclass(frozen=True)
+class SynthesisPayload:
+    """``synthesize.h5``: y = g(q) and θ = h(q) as stored (Thm. 1, Cor. 1, Thm. 2). Indices are 0-based.
+
+    ``theta_expressions`` (h, the first n_a components of y then θ_u) is stored whenever g has a closed
+    form; ``y_expressions`` holds every component of y (with the unselected columns when overactuated).
+    """
+
+    method: str = stored("how g was obtained: symbolic, quadrature or model")
+    actuation: str = stored("fully, over or under (actuated)")
+    coordinates: tuple[str, ...] = stored("names of q, (n,)")
+    y_columns: tuple[int, ...] = stored("(m_y,) column of A integrated by each component of y (0-based)")
+    theta_columns: tuple[int, ...] = stored("(n_a,) the y components in θ (0-based)")
+    actuated_rows: tuple[int, ...] = stored("rows of A_a, eq. (9) (0-based)")
+    unactuated_rows: tuple[int, ...] = stored("rows giving the complementary θ_u, eq. (11) (0-based)")
+    theta_u_source: str = stored("none, complementary (eq. (11)) or user")
+    parameters: Mapping[str, float] = stored("the model's parameter values (expressions keep them symbolic)")
+    quadrature_nodes: int = stored("Gauss-Legendre nodes of the homotopy integral")
+    verified: bool = stored("every numeric check passed (and the exact ones, where attempted)")
+    g_at_reference: Array = stored("(m_y,) g(q*)", "units of y")
+    verification: StoredVerification = stored("the checks of J_g = Aᵀ and J_h^{-T} A = (I; 0)")
+    y_expressions: tuple[str, ...] | None = stored("(m_y,) g(q) as text (closed form only)", default=None)
+    theta_expressions: tuple[str, ...] | None = stored("(n,) h(q) = (y_a, θ_u) as text (closed form only)",
+                                                       default=None)
+    theta_u_expressions: tuple[str, ...] | None = stored("(n − n_a,) θ_u(q) as text", default=None)
+    det_J_h: str | None = stored("det J_h(q) as text (closed form, small enough)", default=None)
+    det_J_h_zeros: tuple[str, ...] | None = stored("solutions of det J_h = 0, 'lhs = rhs'", default=None)
+    A_o_theta: TextMatrix | None = stored("A_a⁻¹ A_o, eq. (8) (overactuated, closed form)", default=None)
+    notes: tuple[str, ...] = stored("fallbacks taken and findings", default=())
+
+    @classmethod
+    def of(cls, syn: Synthesis, quadrature_nodes: int) -> SynthesisPayload:
+        """The stored form of a synthesis: expressions as deterministic text, timings left out."""
+        zeros = None
+        if syn.det_J_h_zeros is not None:
+            zeros = tuple(f"{expression_text(z.lhs)} = {expression_text(z.rhs)}" for z in syn.det_J_h_zeros)
+        a_o = None
+        if syn.A_o_theta is not None:
+            a_o = TextMatrix(_texts(list(syn.A_o_theta)) or (), np.array(syn.A_o_theta.shape, dtype=np.int64))
+        return cls(
+            method=syn.method, actuation=syn.actuation, coordinates=syn.coordinates, y_columns=syn.y_columns,
+            theta_columns=syn.theta_columns, actuated_rows=syn.actuated_rows, unactuated_rows=syn.unactuated_rows,
+            theta_u_source=syn.theta_u_source, parameters={str(k): float(v) for k, v in syn.parameters.items()},
+            quadrature_nodes=quadrature_nodes, verified=bool(syn.verified), g_at_reference=syn.g_at_reference,
+            verification=StoredVerification(syn.verification, syn.jacobian_exact, syn.power_invariance_exact),
+            y_expressions=_texts(syn.y_expressions), theta_expressions=_texts(syn.theta_expressions),
+            theta_u_expressions=_texts(syn.theta_u_expressions),
+            det_J_h=None if syn.det_J_h is None else expression_text(syn.det_J_h),
+            det_J_h_zeros=zeros or None, A_o_theta=a_o, notes=tuple(syn.notes),
+        )
 
 
 def theta_u_expressions(config: Mapping[str, Any], system: System) -> list[sp.Expr] | None:
@@ -120,7 +152,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     """
     model, check_art = inputs["model"], inputs["check"]
     system = system_from_config(yaml.safe_load(model.config))
-    check = decode(check_art.data, model.system)
+    check = check_result(check_art)
     if not check.collocated:
         failing = ", ".join(str(i + 1) for i in check.failing_columns)
         raise NotCollocatedError(
@@ -143,4 +175,4 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
         seed=setting(config, "synthesize.seed", int, 1),
         symbolic_timeout=setting(config, "synthesize.symbolic_timeout", float, 10.0),
     )
-    return Artifact(stage="synthesize", system=system.name, config=dump_config(config), data=encode(syn, nodes))
+    return payload_artifact("synthesize", system.name, dump_config(config), SynthesisPayload.of(syn, nodes))

@@ -27,7 +27,9 @@ from collocate.theory.coordinate_maps import Coordinates, build_coordinates
 from collocate.artifacts.schema import Artifact
 from collocate.artifacts.schema import read_artifact
 from collocate.core.expressions import parse_expression
-from collocate.stages.check import decode
+from collocate.artifacts.codec import from_payload
+from collocate.stages.check import check_result
+from collocate.stages.synthesize import SynthesisPayload
 from collocate.stages.model import system_from_config
 from collocate.core.system import System
 
@@ -65,10 +67,10 @@ class CheckView:
     @cached_property
     def result(self) -> Any:
         """The check result (failing residuals as text in ``artifact.data``)."""
-        return decode(self.artifact.data, self.artifact.system)
+        return check_result(self.artifact)
 
 
-def coordinates_of(data: Mapping[str, Any], system: System) -> Coordinates:
+def coordinates_of(data: SynthesisPayload, system: System) -> Coordinates:
     """The :class:`~collocate.theory.coordinate_maps.Coordinates` of a ``synthesize`` payload.
 
     Built by :func:`~collocate.theory.coordinate_maps.build_coordinates`, as the synthesis built them:
@@ -76,20 +78,19 @@ def coordinates_of(data: Mapping[str, Any], system: System) -> Coordinates:
     """
     names = {c: sp.Symbol(c) for c in system.coordinates}
     q = [names[c] for c in system.coordinates]
-    values = {sp.Symbol(k): float(v) for k, v in (data.get("parameters") or {}).items()}
+    values = {sp.Symbol(k): float(v) for k, v in data.parameters.items()}
     names |= {str(s): s for s in values}
 
-    def parsed(key: str) -> list[sp.Expr]:
-        return [parse_expression(t, names, f"{key}[{i}]") for i, t in enumerate(data[key])]
+    def parsed(key: str, texts: tuple[str, ...] | None) -> list[sp.Expr]:
+        return [parse_expression(t, names, f"{key}[{i}]") for i, t in enumerate(texts or ())]
 
-    source = data["theta_u_source"]
+    source = data.theta_u_source
     return build_coordinates(
-        system, data["method"], [int(c) for c in np.atleast_1d(data["y_columns"])],
-        len(np.atleast_1d(data["theta_columns"])), q=q, parameters=values,
-        y_expressions=parsed("y_expressions") if data["method"] == "symbolic" else None,
-        quadrature_nodes=int(data["quadrature_nodes"]),
-        complementary_rows=[int(k) for k in np.atleast_1d(data["unactuated_rows"])] if source == "complementary" else None,
-        theta_u_expressions=parsed("theta_u_expressions") if source == "user" else None,
+        system, data.method, list(data.y_columns), len(data.theta_columns), q=q, parameters=values,
+        y_expressions=parsed("y_expressions", data.y_expressions) if data.method == "symbolic" else None,
+        quadrature_nodes=data.quadrature_nodes,
+        complementary_rows=list(data.unactuated_rows) if source == "complementary" else None,
+        theta_u_expressions=parsed("theta_u_expressions", data.theta_u_expressions) if source == "user" else None,
     )
 
 
@@ -113,7 +114,7 @@ class SynthesisView(Coordinates):
     def from_artifact(cls, artifact: Artifact) -> SynthesisView:
         """Rebuild the model from the artifact's config and its coordinates from the payload."""
         system = system_of(artifact)
-        coords = coordinates_of(artifact.data, system)
+        coords = coordinates_of(from_payload(SynthesisPayload, artifact.data), system)
         return cls(**{f.name: getattr(coords, f.name) for f in fields(Coordinates)}, artifact=artifact, system=system)
 
 

@@ -99,21 +99,10 @@ class Synthesis:
         J_g − Aᵀ simplified to zero exactly (None when not symbolic).
     power_invariance_exact : bool or None
         J_hᵀ (I; 0) − A (resp. J_hᵀ − A_a) simplified to zero exactly.
-    samples : (N, n) array
-        Verification configurations.
-    jacobian_residual : float
-        max over samples of |FD(J_g) − Aᵀ| / max|A|, with FD central differences of the numeric g.
-    jacobian_ratio : float
-        max over samples of |FD(J_g) − Aᵀ| / tolerance (FD error estimate × FD_SAFETY); ≤ 1 passes.
-    analytic_jacobian_residual : float
-        max over samples of |J_g(q) − Aᵀ(q)| / max|A| with the analytic J_g.
-    power_invariance_residual : float
-        max over samples of |J_h^{-T} A − target| / max(1, |target|), target (I; 0) or (I A_{o,θ}).
-    min_abs_det : float
-        Smallest |det J_h| at the samples (raw units).
-    max_condition : float
-        Largest 2-norm condition number of diag(1/s_θ) J_h diag(s) at the samples (s the domain
-        widths, s_θ the resulting row norms): unit-free.
+    verification : NumericVerification
+        The checks at sampled configurations (:func:`~collocate.theory.verification.verify_numerically`):
+        the samples, the finite-difference J_g = Aᵀ residual and ratio (≤ 1 passes), J_h^{-T} A = (I; 0)
+        (or (I A_{o,θ})), min |det J_h| and the domain-scaled condition number of J_h.
     g_at_reference : (n_y,) array
         g(q*) (0 unless the model gives its own y).
     verified : bool
@@ -145,13 +134,7 @@ class Synthesis:
     A_o_theta: sp.Matrix | None
     jacobian_exact: bool | None
     power_invariance_exact: bool | None
-    samples: Array
-    jacobian_residual: float
-    jacobian_ratio: float
-    analytic_jacobian_residual: float
-    power_invariance_residual: float
-    min_abs_det: float
-    max_condition: float
+    verification: NumericVerification
     g_at_reference: Array
     verified: bool
     notes: tuple[str, ...]
@@ -442,11 +425,8 @@ def synthesize(
         unactuated_rows=part.unactuated_rows, theta_u_source=tu.source, q_symbols=q, parameters=params,
         y_expressions=y_exprs, theta_expressions=exact.theta_expressions, theta_u_expressions=tu.expressions,
         det_J_h=exact.det_J_h, det_J_h_zeros=exact.det_J_h_zeros, A_o_theta=exact.A_o_theta,
-        jacobian_exact=jacobian_exact, power_invariance_exact=exact.power_invariance_exact, samples=nv.samples,
-        jacobian_residual=nv.jacobian_residual, jacobian_ratio=nv.jacobian_ratio,
-        analytic_jacobian_residual=nv.analytic_jacobian_residual,
-        power_invariance_residual=nv.power_invariance_residual, min_abs_det=nv.min_abs_det,
-        max_condition=nv.max_condition, g_at_reference=g_ref, verified=bool(verified), notes=tuple(notes),
+        jacobian_exact=jacobian_exact, power_invariance_exact=exact.power_invariance_exact, verification=nv,
+        g_at_reference=g_ref, verified=bool(verified), notes=tuple(notes),
         seconds=time.perf_counter() - t_start, timings=tuple(timings), coords=coords,
     )
 

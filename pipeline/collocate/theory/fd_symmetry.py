@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from collocate.core.stored import stored
 
 from collocate.core.numeric import (
     EPS,
@@ -73,19 +74,19 @@ class NumericSymmetryTest:
         Why the test was not decisive ("" when it was).
     """
 
-    samples: int
-    step: Array
-    max_asymmetry: float
-    relative_asymmetry: float
-    tolerance: float
-    worst_ratio: float
-    worst_pair: tuple[int, int]
-    worst_point: Array
-    pair_ratio: Array
-    pair_asymmetry: Array
-    symmetric: bool
-    decisive: bool = True
-    undecided_reason: str = ""
+    samples: int = stored("number N of sampled configurations")
+    step: Array = stored("(n,) finite-difference step per coordinate", "model units")
+    max_asymmetry: float = stored("max |J_jk − J_kj| over samples and pairs (eq. (4))")
+    relative_asymmetry: float = stored("max over samples of max |J_jk − J_kj| / max |J_jk|")
+    tolerance: float = stored("relative tolerance at the decisive pair and sample")
+    worst_ratio: float = stored("max |J_jk − J_kj| / tol_jk; the column passes iff ≤ 1")
+    worst_pair: tuple[int, int] = stored("(2,) pair (j, k) of the worst ratio (0-based)")
+    worst_point: Array = stored("(n,) sample of the worst ratio", "model units")
+    pair_ratio: Array = stored("(n, n) max over samples of |J_jk − J_kj| / tol_jk (upper triangle)")
+    pair_asymmetry: Array = stored("(n, n) max over samples of |J_jk − J_kj| (upper triangle)")
+    symmetric: bool = stored("worst ratio ≤ 1 and the test was decisive")
+    decisive: bool = stored("the differences could decide eq. (4)", default=True)
+    undecided_reason: str = stored("why the test was not decisive (empty when it was)", default="")
 
 
 def actuation_jacobians(system: System, samples: Array, fd_step: Array | float | None = None) -> tuple[Array, Array, Array]:

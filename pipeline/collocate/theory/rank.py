@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+from collocate.core.stored import stored
 import scipy.linalg
 
 from collocate.core.numeric import domain_scale
@@ -58,21 +59,21 @@ class RankReport:
         Configuration where it is attained.
     """
 
-    samples: Array
-    sigma_min: Array
-    sigma_max: Array
-    scaled_ratio: Array
-    ranks: Array
-    rtol: float
-    reference_rank: int
-    reference_sigma_min: float
-    reference_sigma_max: float
-    reference_scaled_ratio: float
-    deficient: tuple[int, ...]
-    min_sigma_min: float
-    argmin_sigma_min: Array
-    min_scaled_ratio: float
-    argmin_scaled_ratio: Array
+    samples: Array = stored("(N, n) sampled configurations", "model units")
+    sigma_min: Array = stored("(N,) smallest (min(n, m)-th) singular value of A per sample")
+    sigma_max: Array = stored("(N,) largest singular value of A per sample")
+    scaled_ratio: Array = stored("(N,) σ_min/σ_max of the equilibrated A per sample")
+    ranks: Array = stored("(N,) numerical rank of the equilibrated A per sample")
+    rtol: float = stored("relative singular-value threshold of the rank")
+    reference_rank: int = stored("rank at q*")
+    reference_sigma_min: float = stored("σ_min of A at q*")
+    reference_sigma_max: float = stored("σ_max of A at q*")
+    reference_scaled_ratio: float = stored("σ_min/σ_max of the equilibrated A at q*")
+    deficient: tuple[int, ...] = stored("samples (0-based) where A loses rank")
+    min_sigma_min: float = stored("smallest σ_min over q* and the samples")
+    argmin_sigma_min: Array = stored("(n,) where it is attained", "model units")
+    min_scaled_ratio: float = stored("smallest equilibrated σ_min/σ_max over q* and the samples")
+    argmin_scaled_ratio: Array = stored("(n,) where it is attained", "model units")
 
 
 def equilibrate(A: Array, scale: Array, col_scale: Array) -> Array:

@@ -19,6 +19,7 @@ import numpy as np
 import sympy as sp
 from sympy.combinatorics import Permutation
 
+from collocate.core.stored import stored
 from collocate.core.numeric import call_within_budget, default_fd_step, fd_jacobian_with_error, sample_box
 from collocate.core.system import SymbolicModel, System
 from collocate.theory.coordinate_maps import Coordinates
@@ -229,14 +230,14 @@ class NumericVerification:
         g, θ_u, A or a Jacobian is not finite at some sample (which then fails the verification).
     """
 
-    samples: Array
-    jacobian_residual: float
-    jacobian_ratio: float
-    analytic_jacobian_residual: float
-    power_invariance_residual: float
-    min_abs_det: float
-    max_condition: float
-    nonfinite: bool
+    samples: Array = stored("(N, n) verification configurations (Latin hypercube of the domain)", "model units")
+    jacobian_residual: float = stored("max over samples of |FD(J_g) − Aᵀ| / max|A| (eq. (3))")
+    jacobian_ratio: float = stored("max over samples of |FD(J_g) − Aᵀ| / FD tolerance; ≤ 1 passes")
+    analytic_jacobian_residual: float = stored("max over samples of |J_g − Aᵀ| / max|A| with the analytic J_g")
+    power_invariance_residual: float = stored("max over samples of |J_h^{-T} A − (I; 0)| (eq. (30)), relative")
+    min_abs_det: float = stored("smallest |det J_h| at the samples (raw units of J_h)")
+    max_condition: float = stored("largest condition number of the domain-scaled J_h at the samples")
+    nonfinite: bool = stored("g, θ_u, A or a Jacobian is not finite at some sample")
 
     @property
     def passed(self) -> bool:
