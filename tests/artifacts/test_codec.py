@@ -138,10 +138,25 @@ def test_artifacts_of_the_previous_schema_version_are_refused(tmp_path) -> None:
 
 
 def test_git_revision_has_a_dirty_flag_only_when_the_tree_has_changes() -> None:
-    status = subprocess.run(["git", "-C", str(schema.Path(schema.__file__).parent), "status", "--porcelain"],
-                            capture_output=True, text=True, check=False)
+    status = subprocess.run(["git", "-C", str(schema.Path(schema.__file__).parent), "status", "--porcelain",
+                             "--untracked-files=no"], capture_output=True, text=True, check=False)
     rev = schema.git_revision()
     if status.returncode != 0:
         pytest.skip("the package does not run from a git checkout")
     assert rev.endswith("-dirty") == bool(status.stdout.strip())
     assert schema.git_revision() == rev  # an unchanged tree gives the same string (reruns stay byte-identical)
+
+
+@pytest.mark.parametrize("rev, status, expected", [("abc\n", "", "abc"), ("abc\n", " M pipeline/x.py\n", "abc-dirty"),
+                                                   (None, None, "")])
+def test_git_revision_asks_git_for_tracked_changes_only(monkeypatch, rev, status, expected) -> None:
+    calls = []
+
+    def fake(*args: str) -> str | None:
+        calls.append(args)
+        return rev if args[0] == "rev-parse" else status
+
+    monkeypatch.setattr(schema, "_git", fake)
+    assert schema.git_revision() == expected
+    if rev:  # untracked files (outputs written inside the tree) never make a rerun's provenance dirty
+        assert "--untracked-files=no" in calls[-1]

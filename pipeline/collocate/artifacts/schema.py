@@ -50,7 +50,12 @@ import h5py
 import numpy as np
 import yaml
 
-from collocate.artifacts.atomic import TMP_MARK, StorageError, remove_stale_temps, write_bytes_atomic
+from collocate.artifacts.atomic import (  # noqa: F401  (re-exported: the runner and the CLI use them from here)
+    TMP_MARK,
+    StorageError,
+    remove_stale_temps,
+    write_bytes_atomic,
+)
 from collocate.artifacts.reader import (
     DESCRIBING,
     MAX_ARTIFACT_BYTES,
@@ -140,15 +145,17 @@ def _git(*args: str) -> str | None:
 
 
 def git_revision() -> str:
-    """Commit of the source tree the package runs from, ``"<rev>-dirty"`` when the work tree has
-    uncommitted changes (``git status --porcelain`` non-empty), or "" when it is not a git checkout.
+    """Commit of the source tree the package runs from, ``"<rev>-dirty"`` when tracked files have
+    uncommitted changes (``git status --porcelain --untracked-files=no`` non-empty), or "" when it is not a
+    git checkout.
 
-    Equal trees give equal strings, so reruns on an unchanged (even dirty) tree stay byte-identical.
+    Untracked files do not count: the artifacts a run writes (or a user's config folder) inside the tree
+    must not turn a rerun's provenance dirty. Equal trees give equal strings, so reruns stay byte-identical.
     """
     rev = _git("rev-parse", "HEAD")
     if not rev:
         return ""
-    status = _git("status", "--porcelain")
+    status = _git("--no-optional-locks", "status", "--porcelain", "--untracked-files=no")
     return rev.strip() + ("-dirty" if status and status.strip() else "")
 
 
