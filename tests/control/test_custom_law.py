@@ -4,14 +4,13 @@ registry and simulator as the shipped ones (the README's example in "Where to ad
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Mapping
 
 import numpy as np
 from scipy.integrate import simpson
 
 from collocate.control.contract import Gains, Measurement, Schedule
 from collocate.control.laws import controllers, register_controller
-from collocate.control.laws.shared import EMPTY, InputLimits, Scheduled, frozen, limits_from_config
+from collocate.control.laws.shared import EMPTY, InputLimits, LimitSettings, Scheduled, frozen
 from collocate.core.system import System
 from collocate.sim.simulation import simulate
 from closed_loops import setup
@@ -36,8 +35,8 @@ class Damping(Scheduled):
 
 
 @register_controller("damping_only")
-def damping_only(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: Gains) -> Damping:
-    return Damping(starts=schedule.starts, K_D=frozen(gains.K_D), limits=limits_from_config(cfg, system))
+def damping_only(settings: LimitSettings, system: System, schedule: Schedule, gains: Gains) -> Damping:
+    return Damping(starts=schedule.starts, K_D=frozen(gains.K_D), limits=settings.limits(system))
 
 
 def test_a_law_defined_outside_the_package_is_registered_and_its_lyapunov_function_reported() -> None:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from collocate.artifacts.schema import dump_config
-from collocate.control.laws import input_limits, physical_bounds
+from collocate.control.laws import LimitSettings, input_limits, physical_bounds
 from collocate.models.registry import build_system
 
 VARIANTS = sorted(p.stem for p in (Path(str(files("collocate.conf"))) / "sensitivity").glob("*.yaml"))
@@ -57,7 +57,8 @@ def test_variant_composes_builds_and_changes_only_its_factor(name: str, config) 
         for ctrl in (cfg["controller"], cfg["baselines"]["pd_plus_q"]):
             assert ctrl["u_min"] == (0.0 if pull else None) and ctrl["respect_actuator_limits"] is pull
             # the limits the controller applies: u ≥ 0 on all eight tendons, or none at all
-            limits = input_limits(ctrl, system.m, physical_bounds(ctrl, system))
+            settings = LimitSettings.parse(ctrl)
+            limits = input_limits(settings, system.m, physical_bounds(settings, system))
             if pull:
                 np.testing.assert_array_equal(limits.lower, np.zeros(8))
             else:

@@ -156,3 +156,33 @@ def config_vector(value: Any, size: int, where: str) -> np.ndarray:
         raise ConfigError(f"{where}: expected a list of {size} numbers, got {value!r}")
     return np.array([float(v) if not isinstance(v, str) else parse_number(v, where) for v in value], dtype=float)
 
+
+def config_numbers(value: Any, where: str) -> float | tuple[float, ...]:
+    """A number or a list of numbers from a config (numeric strings such as ``"pi/4"`` through the whitelist
+    parser), kept as Python floats: typed settings parsed before the model is known; their length is
+    checked against it later (:func:`sized`)."""
+    value = to_plain(value)
+
+    def one(v: Any, at: str) -> float:
+        if isinstance(v, str):
+            return parse_number(v, at)
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            return float(v)
+        raise ConfigError(f"{where}: expected a number or a list of numbers, got {value!r}")
+
+    if isinstance(value, (list, tuple)):
+        return tuple(one(v, f"{where}[{i}]") for i, v in enumerate(value))
+    return one(value, where)
+
+
+def sized(value: float | tuple[float, ...], size: int, where: str, broadcast: bool = True) -> np.ndarray:
+    """``value`` of :func:`config_numbers` as ``size`` numbers: a list of exactly ``size``, or a scalar
+    (repeated when ``broadcast``, else accepted only when ``size`` is 1)."""
+    if isinstance(value, tuple):
+        if len(value) != size:
+            raise ConfigError(f"{where}: expected a list of {size} numbers, got {list(value)!r}")
+        return np.array(value, dtype=float)
+    if not broadcast and size != 1:
+        raise ConfigError(f"{where}: expected a list of {size} numbers, got {value!r}")
+    return np.full(size, float(value))
+

@@ -7,8 +7,9 @@ one line naming the allowed keys; values of a simple kind are converted as the s
 (the same :func:`~collocate.core.settings.setting` and message), so ``check.samples=abc`` fails here too.
 
 The stage sections are described here, one :class:`~collocate.core.settings.Key` per key; a controller's
-keys are those its own ``conf/controller/<file>.yaml`` declares (the YAML that selects it), so a new
-controller is still its law plus its YAML. The ``system`` and ``actuation`` sections are checked by their
+keys are those its own ``conf/controller/<file>.yaml`` declares (the YAML that selects it), and its values
+are parsed by the law's own settings parser (``controller.z0=abc``, ``controller.anti_windup=back`` fail
+here), so a new controller is still its law plus its YAML. The ``system`` and ``actuation`` sections are checked by their
 builders (each factory names its unknown keys), ``targets`` by the schedule parser.
 """
 
@@ -18,6 +19,7 @@ from importlib.resources import files
 from pathlib import Path
 from typing import Any, Mapping
 
+from collocate.control.laws import controllers
 from collocate.core.config_files import load_config_file
 from collocate.core.settings import ConfigError, Key, check_keys, key_problem, unknown_key
 from collocate.stages import check, synthesize
@@ -83,13 +85,15 @@ def check_config(config: Mapping[str, Any]) -> None:
     """
     for section, spec in SECTION_KEYS.items():
         check_keys(config, section, spec)
+    laws = controllers()
     for path, cfg in _controller_sections(config):
         allowed = controller_keys().get(str(cfg.get("name")))
-        if allowed is None:
-            continue  # not a shipped controller: the simulate stage names the registered ones
-        for key in cfg:
-            if key not in allowed:
-                raise ConfigError(unknown_key(path, str(key), allowed))
+        if allowed is not None:  # else not a shipped controller: the simulate stage names the registered ones
+            for key in cfg:
+                if key not in allowed:
+                    raise ConfigError(unknown_key(path, str(key), allowed))
+        if str(cfg.get("name")) in laws:  # the law's typed settings: a bad value fails here, before any model
+            laws[str(cfg.get("name"))].settings(cfg, path)
 
 
 def override_problem(key: str) -> str | None:

@@ -57,14 +57,33 @@ def _baseline_gains(cfg: Mapping[str, Any], m: int, primary: Gains) -> Gains:
     return spec.gains(primary.K_P if spec.K_P is None else spec.K_P)
 
 
-def _runs(config: Mapping[str, Any], m: int, primary: Gains) -> list[tuple[str, Mapping[str, Any], Gains]]:
+@dataclass(frozen=True)
+class RunSpec:
+    """One run to simulate: its label, the law's name, its config section and typed settings."""
+
+    label: str
+    law: str
+    cfg: Mapping[str, Any]
+    settings: Any
+
+
+def run_specs(config: Mapping[str, Any]) -> list[RunSpec]:
+    """The selected controller and (``simulation.compare``) every baseline, each law's settings parsed
+    here, at the edge, before any model is built (a bad value is a ConfigError naming its key)."""
+    registry = controllers()
     ctrl = config.get("controller") or {}
-    runs = [(str(ctrl.get("name", "controller")), ctrl, primary)]
+    sections = [(str(ctrl.get("name", "controller")), "controller", ctrl)]
     if setting(config, "simulation.compare", bool, True):
         for label, cfg in sorted((config.get("baselines") or {}).items()):
-            if cfg and str(label) != runs[0][0]:
-                runs.append((str(label), cfg, _baseline_gains(cfg, m, primary)))
-    return runs
+            if cfg and str(label) != sections[0][0]:
+                sections.append((str(label), f"baselines.{label}", cfg))
+    specs = []
+    for label, where, cfg in sections:
+        name = str(cfg.get("name", label))
+        if name not in registry:
+            raise ConfigError(f"controller {name!r} is not registered (known: {', '.join(sorted(registry))})")
+        specs.append(RunSpec(label, name, cfg, registry[name].settings(cfg, where)))
+    return specs
 
 
 @dataclass(frozen=True)
@@ -122,6 +141,7 @@ def _theta_a_mode(config: Mapping[str, Any], method: str) -> str:
 def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     """Simulate the controller(s) on the model; return the ``simulate`` artifact (writes nothing)."""
     require_verified(inputs["synthesize"], "simulate")
+    specs = run_specs(config)
     view = SynthesisView.from_artifact(inputs["synthesize"])
     system = view.system
     schedule, gains = schedule_and_gains(inputs["gains"])
@@ -139,11 +159,10 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     registry = controllers()
     results: dict[str, SimResult] = {}
     metrics: dict[str, dict[str, Any]] = {}
-    for label, cfg, g in _runs(config, system.m, gains):
-        name = str(cfg.get("name", label))
-        if name not in registry:
-            raise ConfigError(f"controller {name!r} is not registered (known: {', '.join(sorted(registry))})")
-        controller = registry[name](cfg, system, schedule, g)
+    for i, spec in enumerate(specs):
+        label = spec.label
+        g = gains if i == 0 else _baseline_gains(spec.cfg, system.m, gains)
+        controller = registry[spec.law].build(spec.settings, system, schedule, g)
         res = simulate(system, controller, schedule, mode, view.y, q0, qdot0, float(t_end),
                        setting(config, "simulation.solver", dict, {}), progress=progress)
         met = compute_metrics(res, schedule, system)

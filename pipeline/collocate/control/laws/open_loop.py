@@ -15,9 +15,9 @@ from typing import Any, Mapping
 import numpy as np
 
 from collocate.control.contract import Gains, Measurement, Schedule
-from collocate.control.laws.shared import (EMPTY, InputLimits, Scheduled, frozen, limits_from_config,
+from collocate.control.laws.shared import (EMPTY, InputLimits, LimitSettings, Scheduled, frozen,
                                            register_controller, stacked)
-from collocate.core.settings import ConfigError, config_vector, to_plain
+from collocate.core.settings import ConfigError, config_numbers, sized, to_plain
 from collocate.core.system import System
 
 Array = np.ndarray
@@ -42,24 +42,54 @@ class OpenLoop(Scheduled):
         return self.limits.apply(self.u[self.index(meas.t)].copy()), EMPTY
 
 
-@register_controller("open_loop")
-def open_loop(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: Gains) -> OpenLoop:
+@dataclass(frozen=True)
+class InputStep:
+    """One step of an open-loop schedule: inputs ``u`` (a scalar or m numbers) from time ``t`` (s) on."""
+
+    t: float
+    u: float | tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class OpenLoopSettings:
+    """The ``open_loop`` config section, typed: its limits and either constant ``u`` or ``steps`` (neither:
+    the schedule's feedforward)."""
+
+    limits: LimitSettings
+    u: float | tuple[float, ...] | None = None
+    steps: tuple[InputStep, ...] | None = None
+
+    @classmethod
+    def parse(cls, cfg: Mapping[str, Any], where: str = "controller") -> OpenLoopSettings:
+        """The settings of an ``open_loop`` section; steps sorted by time, the first at t = 0."""
+        cfg = to_plain(cfg)
+        if cfg.get("u") is not None and cfg.get("steps") is not None:
+            raise ConfigError("open_loop: give either u or steps, not both")
+        u = None if cfg.get("u") is None else config_numbers(cfg["u"], "open_loop.u")
+        steps = None
+        if cfg.get("steps") is not None:
+            raw = cfg["steps"]
+            if not isinstance(raw, list) or not all(isinstance(s, Mapping) and {"t", "u"} <= set(s) for s in raw):
+                raise ConfigError(f"open_loop.steps: expected a list of {{t: ..., u: [...]}}, got {raw!r}")
+            steps = tuple(sorted((InputStep(float(s["t"]), config_numbers(s["u"], f"open_loop.steps t = {s['t']}: u"))
+                                  for s in raw), key=lambda s: s.t))
+            if not steps or steps[0].t != 0.0:
+                raise ConfigError("open_loop.steps: the first step must start at t = 0")
+        return cls(LimitSettings.parse(cfg, where), u, steps)
+
+
+@register_controller("open_loop", settings=OpenLoopSettings.parse)
+def open_loop(settings: OpenLoopSettings, system: System, schedule: Schedule, gains: Gains) -> OpenLoop:
     """Open loop: ``u`` constant, ``steps`` scheduled, or the schedule's feedforward."""
-    cfg = to_plain(cfg)
     m = system.m
-    if cfg.get("u") is not None and cfg.get("steps") is not None:
-        raise ConfigError("open_loop: give either u or steps, not both")
-    if cfg.get("u") is not None:
-        starts, U = (0.0,), config_vector(cfg["u"], m, "open_loop.u")[None, :]
-    elif cfg.get("steps") is not None:
-        steps = sorted(cfg["steps"], key=lambda s: float(s["t"]))
-        if not steps or float(steps[0]["t"]) != 0.0:
-            raise ConfigError("open_loop.steps: the first step must start at t = 0")
-        starts = tuple(float(s["t"]) for s in steps)
-        U = np.stack([config_vector(s["u"], m, f"open_loop.steps t = {s['t']}: u") for s in steps])
+    if settings.u is not None:
+        starts, U = (0.0,), sized(settings.u, m, "open_loop.u", broadcast=False)[None, :]
+    elif settings.steps is not None:
+        starts = tuple(s.t for s in settings.steps)
+        U = np.stack([sized(s.u, m, f"open_loop.steps t = {s.t}: u", broadcast=False) for s in settings.steps])
     else:
         starts, U = schedule.starts, stacked(schedule, "u_ff")
-    return OpenLoop(starts=starts, u=frozen(U), limits=limits_from_config(cfg, system))
+    return OpenLoop(starts=starts, u=frozen(U), limits=settings.limits.limits(system))
 
 
-__all__ = ["OpenLoop", "open_loop"]
+__all__ = ["InputStep", "OpenLoop", "OpenLoopSettings", "open_loop"]

@@ -19,9 +19,9 @@ from typing import Any, Mapping
 import numpy as np
 
 from collocate.control.contract import Gains, Measurement, Schedule
-from collocate.control.laws.shared import (EMPTY, InputLimits, Scheduled, frozen, limits_from_config,
+from collocate.control.laws.shared import (EMPTY, InputLimits, LimitSettings, Scheduled, frozen,
                                            register_controller, stacked)
-from collocate.core.settings import ConfigError, config_vector, to_plain
+from collocate.core.settings import ConfigError, config_numbers, sized, to_plain
 from collocate.core.system import System
 
 Array = np.ndarray
@@ -89,38 +89,70 @@ class PSatID(Scheduled):
         return u, zd
 
 
-@register_controller("p_sati_d")
-def p_sati_d(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: Gains) -> PSatID:
+@dataclass(frozen=True)
+class PSatIDSettings:
+    """The ``p_sati_d`` config section, typed (gains are :mod:`collocate.control.gain_spec`'s).
+
+    Attributes
+    ----------
+    limits : LimitSettings
+    z0 : None, "feedforward", float or tuple of float
+        Initial integral state: 0, γ K_I⁻¹ u_ff of the first target, or a scalar / m numbers.
+    anti_windup : {"none", "clamp"}
+    anti_windup_band : float or None
+        Band beyond a limit over which ``clamp`` fades the integration out (units of u; None: 1e-3 max(1, |limit|)).
+    """
+
+    limits: LimitSettings
+    z0: str | float | tuple[float, ...] | None = None
+    anti_windup: str = "none"
+    anti_windup_band: float | None = None
+
+    @classmethod
+    def parse(cls, cfg: Mapping[str, Any], where: str = "controller") -> PSatIDSettings:
+        """The settings of a ``p_sati_d`` section; a bad value is a ConfigError naming ``where.key``."""
+        cfg = to_plain(cfg)
+        z0 = cfg.get("z0")
+        if z0 is not None and z0 != "feedforward":
+            z0 = config_numbers(z0, f"{where}.z0")
+        anti_windup = str(cfg.get("anti_windup") or "none")
+        if anti_windup not in ANTI_WINDUP:
+            raise ConfigError(f"{where}.anti_windup must be one of {', '.join(ANTI_WINDUP)}, got {anti_windup!r}")
+        band = cfg.get("anti_windup_band")
+        if band is not None:
+            band = config_numbers(band, f"{where}.anti_windup_band")
+            if not isinstance(band, float) or not band > 0:
+                raise ConfigError(f"{where}.anti_windup_band must be > 0 (units of u), got {cfg['anti_windup_band']!r}")
+        return cls(LimitSettings.parse(cfg, where), z0, anti_windup, band)
+
+
+def _z0(settings: PSatIDSettings, m: int, schedule: Schedule, gains: Gains) -> Array:
+    """The initial integral state: 0, the first target's holding input (γ K_I⁻¹ u_ff) or the configured values."""
+    if settings.z0 is None:
+        return np.zeros(m)
+    if settings.z0 == "feedforward":
+        return gains.gamma * np.linalg.solve(gains.K_I, np.asarray(schedule.targets[0].u_ff, dtype=float))
+    return sized(settings.z0, m, "z0")  # type: ignore[arg-type]
+
+
+@register_controller("p_sati_d", settings=PSatIDSettings.parse)
+def p_sati_d(settings: PSatIDSettings, system: System, schedule: Schedule, gains: Gains) -> PSatID:
     """P-satI-D (24) (model-free law; the schedule supplies θ_ad only, u_ff only for ``z0: feedforward``)."""
-    cfg = to_plain(cfg)
     m = system.m
-    z0_cfg = cfg.get("z0")
-    if z0_cfg is None:
-        z0 = np.zeros(m)
-    elif isinstance(z0_cfg, str) and z0_cfg == "feedforward":
-        z0 = gains.gamma * np.linalg.solve(gains.K_I, np.asarray(schedule.targets[0].u_ff, dtype=float))
-    else:
-        z0 = np.full(m, float(z0_cfg)) if np.ndim(z0_cfg) == 0 else config_vector(z0_cfg, m, "z0")
-    anti_windup = str(cfg.get("anti_windup") or "none")
-    if anti_windup not in ANTI_WINDUP:
-        raise ConfigError(f"controller.anti_windup must be one of {', '.join(ANTI_WINDUP)}, got {anti_windup!r}")
-    limits = limits_from_config(cfg, system)
+    limits = settings.limits.limits(system)
     lo, hi = limits.bounds(m)
-    band_cfg = cfg.get("anti_windup_band")
-    if band_cfg is not None and not float(band_cfg) > 0:
-        raise ConfigError(f"controller.anti_windup_band must be > 0 (units of u), got {band_cfg!r}")
 
     def band(limit: Array) -> Array:
-        if band_cfg is not None:
-            return np.full(m, float(band_cfg))
+        if settings.anti_windup_band is not None:
+            return np.full(m, settings.anti_windup_band)
         return 1e-3 * np.maximum(1.0, np.where(np.isfinite(limit), np.abs(limit), 1.0))
 
     return PSatID(
         starts=schedule.starts, theta_ad=frozen(stacked(schedule, "theta_ad")), K_P=frozen(gains.K_P),
         K_D=frozen(gains.K_D), K_I_over_gamma=frozen(np.asarray(gains.K_I, dtype=float) / gains.gamma),
-        limits=limits, n_z=m, z0=frozen(z0), anti_windup=anti_windup, band_lower=frozen(band(lo)),
-        band_upper=frozen(band(hi)),
+        limits=limits, n_z=m, z0=frozen(_z0(settings, m, schedule, gains)), anti_windup=settings.anti_windup,
+        band_lower=frozen(band(lo)), band_upper=frozen(band(hi)),
     )
 
 
-__all__ = ["ANTI_WINDUP", "PSatID", "p_sati_d"]
+__all__ = ["ANTI_WINDUP", "PSatID", "PSatIDSettings", "p_sati_d"]

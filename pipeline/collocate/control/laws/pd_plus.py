@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Mapping
 
 import numpy as np
 
 from collocate.control.contract import Gains, Measurement, Schedule
-from collocate.control.laws.shared import (EMPTY, InputLimits, Scheduled, frozen, limits_from_config,
-                                           register_controller, stacked)
-from collocate.core.settings import to_plain
+from collocate.control.laws.shared import (EMPTY, InputLimits, LimitSettings, Scheduled, frozen, register_controller,
+                                           stacked)
 from collocate.core.system import System
 
 Array = np.ndarray
@@ -52,13 +50,12 @@ class PDPlus(Scheduled):
 
 
 @register_controller("pd_plus")
-def pd_plus(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: Gains) -> PDPlus:
+def pd_plus(settings: LimitSettings, system: System, schedule: Schedule, gains: Gains) -> PDPlus:
     """PD+ with feedforward (23); needs the schedule's u_ff (from the model, computed once per target)."""
-    cfg = to_plain(cfg)
     return PDPlus(
         starts=schedule.starts, theta_ad=frozen(stacked(schedule, "theta_ad")),
         u_ff=frozen(stacked(schedule, "u_ff")), K_P=frozen(gains.K_P), K_D=frozen(gains.K_D),
-        limits=limits_from_config(cfg, system),
+        limits=settings.limits(system),
     )
 
 

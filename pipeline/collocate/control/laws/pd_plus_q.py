@@ -16,13 +16,15 @@ from typing import Any, Mapping
 import numpy as np
 
 from collocate.control.contract import Gains, Measurement, Schedule
-from collocate.control.laws.shared import (EMPTY, InputLimits, Scheduled, frozen, limits_from_config,
-                                           register_controller)
+from collocate.control.laws.shared import EMPTY, InputLimits, LimitSettings, Scheduled, frozen, register_controller
 from collocate.core.settings import ConfigError, to_plain
 from collocate.core.system import System
 from collocate.theory.potential import actuation_matrix, potential_gradient
 
 Array = np.ndarray
+
+#: The choices of ``reference``: the configuration a q_d step asked for, or the target's equilibrium.
+REFERENCES: tuple[str, ...] = ("requested", "equilibrium")
 
 
 @dataclass(frozen=True)
@@ -57,22 +59,36 @@ class PDPlusQ(Scheduled):
         return self.limits.apply(u), EMPTY
 
 
-@register_controller("pd_plus_q")
-def pd_plus_q(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: Gains) -> PDPlusQ:
+@dataclass(frozen=True)
+class PDPlusQSettings:
+    """The ``pd_plus_q`` config section, typed: its limits and ``reference`` ("requested" or "equilibrium")."""
+
+    limits: LimitSettings
+    reference: str = "requested"
+
+    @classmethod
+    def parse(cls, cfg: Mapping[str, Any], where: str = "controller") -> PDPlusQSettings:
+        """The settings of a ``pd_plus_q`` section; a bad ``reference`` is a ConfigError."""
+        cfg = to_plain(cfg)
+        ref = str(cfg.get("reference", "requested"))
+        if ref not in REFERENCES:
+            raise ConfigError(f"pd_plus_q: reference must be 'requested' or 'equilibrium', got {ref!r}")
+        return cls(LimitSettings.parse(cfg, where), ref)
+
+
+@register_controller("pd_plus_q", settings=PDPlusQSettings.parse)
+def pd_plus_q(settings: PDPlusQSettings, system: System, schedule: Schedule, gains: Gains) -> PDPlusQ:
     """q-space PD+ (25); A⁺(q_d)∇U(q_d) once per target."""
-    cfg = to_plain(cfg)
-    ref = str(cfg.get("reference", "requested"))
-    if ref not in ("requested", "equilibrium"):
-        raise ConfigError(f"pd_plus_q: reference must be 'requested' or 'equilibrium', got {ref!r}")
     qs = []
     for tg in schedule.targets:
-        q_req = getattr(tg, "q_requested", None)
-        qs.append(np.asarray(q_req if (ref == "requested" and q_req is not None) else tg.q_d, dtype=float))
+        q_req = tg.q_requested
+        requested = settings.reference == "requested" and q_req is not None
+        qs.append(np.asarray(q_req if requested else tg.q_d, dtype=float))
     u_ff = [np.linalg.pinv(actuation_matrix(system, q)) @ potential_gradient(system, q) for q in qs]
     return PDPlusQ(
         starts=schedule.starts, q_d=frozen(np.stack(qs)), u_ff=frozen(np.stack(u_ff)),
-        k_P=float(gains.k_P), k_D=float(gains.k_D), limits=limits_from_config(cfg, system),
+        k_P=float(gains.k_P), k_D=float(gains.k_D), limits=settings.limits.limits(system),
     )
 
 
-__all__ = ["PDPlusQ", "pd_plus_q"]
+__all__ = ["PDPlusQ", "PDPlusQSettings", "REFERENCES", "pd_plus_q"]

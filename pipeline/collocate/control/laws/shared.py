@@ -2,8 +2,11 @@
 
 A controller is one module of this package plus one ``conf/controller/<name>.yaml``: a frozen dataclass with
 ``name``, ``n_z``, ``z0``, ``__call__(meas, z) -> (u, ż)`` and, when the law has one, ``lyapunov(meas, z,
-energy)`` (:class:`collocate.control.contract.Controller`), and a factory ``factory(cfg, system, schedule,
-gains) -> Controller`` registered with :func:`register_controller`. Controllers see only a
+energy)`` (:class:`collocate.control.contract.Controller`), a small frozen settings dataclass with a
+``parse(cfg, where)`` classmethod (the law's config section → typed settings, no model needed: the config
+check calls it right after composition, so a bad value fails before any model is built) and a builder
+``build(settings, system, schedule, gains) -> Controller``, registered together with
+:func:`register_controller`. Laws without settings of their own take :class:`LimitSettings`. Controllers see only a
 :class:`~collocate.control.contract.Measurement` and their integral state z; everything that depends on the
 target (θ_ad, u_ff, A⁺(q_d)∇U(q_d)) is computed once in the factory, so a call is a handful of small
 matrix-vector products (they run inside a stiff integrator). Nothing depends on the kind of model.
@@ -28,22 +31,42 @@ import numpy as np
 
 from collocate.control.contract import Controller, Gains, Schedule, active_index
 from collocate.core.registry import Registry
-from collocate.core.settings import ConfigError, config_vector
+from collocate.core.settings import ConfigError, config_numbers, sized, to_plain
 from collocate.core.system import System
 
 Array = np.ndarray
 
-ControllerFactory = Callable[[Mapping[str, Any], System, Schedule, Gains], Controller]
-_CONTROLLERS: Registry[ControllerFactory] = Registry("controller")
-#: Decorator registering a controller factory ``factory(cfg, system, schedule, gains)`` under a name.
-register_controller = _CONTROLLERS.register
+#: A law's settings parser: (config section, its dotted path for messages) → typed settings.
+SettingsParser = Callable[[Mapping[str, Any], str], Any]
+#: A law's builder: (typed settings, system, schedule, gains) → controller.
+ControllerBuilder = Callable[[Any, System, Schedule, Gains], Controller]
+
+
+@dataclass(frozen=True)
+class Law:
+    """A registered controller law: how its config section is parsed and how the controller is built.
+
+    Calling it parses and builds in one go (``law(cfg, system, schedule, gains)``); the stages parse at
+    the edge (:attr:`settings`) and build later (:attr:`build`).
+    """
+
+    name: str
+    settings: SettingsParser
+    build: ControllerBuilder
+
+    def __call__(self, cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: Gains,
+                 where: str = "controller") -> Controller:
+        return self.build(self.settings(cfg, where), system, schedule, gains)
+
+
+_CONTROLLERS: Registry[Law] = Registry("controller")
 
 #: The empty integral state of laws without one (read-only).
 EMPTY = np.zeros(0)
 EMPTY.setflags(write=False)
 
 
-def controllers() -> Mapping[str, ControllerFactory]:
+def controllers() -> Mapping[str, Law]:
     """Read-only view of the registered controllers (the shipped ones register when
     :mod:`collocate.control.laws` is imported, which importing this module does first)."""
     return _CONTROLLERS.view()
@@ -69,14 +92,41 @@ class InputLimits:
         return lo, hi
 
 
-def input_limits(cfg: Mapping[str, Any], m: int, physical: Array | None = None) -> InputLimits:
-    """The controller's limits: ``u_min`` / ``u_max`` (scalar or list of m; null or absent: no limit)
-    intersected with the model's physical bounds.
+def _limit(value: Any, where: str) -> float | tuple[float, ...] | None:
+    return None if value is None else config_numbers(value, where)
+
+
+@dataclass(frozen=True)
+class LimitSettings:
+    """The keys every controller section has: ``u_min``, ``u_max`` (a number or a list of m; None: no limit)
+    and ``respect_actuator_limits`` (apply the model's input bounds too)."""
+
+    u_min: float | tuple[float, ...] | None = None
+    u_max: float | tuple[float, ...] | None = None
+    respect_actuator_limits: bool = True
+
+    @classmethod
+    def parse(cls, cfg: Mapping[str, Any], where: str = "controller") -> LimitSettings:
+        """The limit settings of a controller section (other keys are the law's or the gains')."""
+        cfg = to_plain(cfg)
+        respect = cfg.get("respect_actuator_limits", True)
+        if not isinstance(respect, bool):
+            raise ConfigError(f"{where}.respect_actuator_limits must be true or false, got {respect!r}")
+        return cls(_limit(cfg.get("u_min"), f"{where}.u_min"), _limit(cfg.get("u_max"), f"{where}.u_max"), respect)
+
+    def limits(self, system: System) -> InputLimits:
+        """The limits the controller applies on ``system`` (:func:`input_limits` with :func:`physical_bounds`)."""
+        return input_limits(self, system.m, physical_bounds(self, system))
+
+
+def input_limits(settings: LimitSettings, m: int, physical: Array | None = None) -> InputLimits:
+    """The controller's limits: ``u_min`` / ``u_max`` (scalar or list of m; None: no limit) intersected with
+    the model's physical bounds.
 
     Parameters
     ----------
-    cfg : mapping
-        Controller config.
+    settings : LimitSettings
+        The controller's limit settings (:meth:`LimitSettings.parse`).
     m : int
         Number of inputs.
     physical : (m, 2) array or None
@@ -88,15 +138,8 @@ def input_limits(cfg: Mapping[str, Any], m: int, physical: Array | None = None) 
     ValueError
         u_min > u_max; ConfigError (a ValueError) for an empty intersection with the physical bounds.
     """
-
-    def side(key: str) -> Array | None:
-        v = cfg.get(key)
-        if v is None:
-            return None
-        arr = np.broadcast_to(np.asarray(v, dtype=float), (m,)).copy() if np.ndim(v) == 0 else config_vector(v, m, key)
-        return arr
-
-    lo, hi = side("u_min"), side("u_max")
+    lo = None if settings.u_min is None else sized(settings.u_min, m, "u_min")
+    hi = None if settings.u_max is None else sized(settings.u_max, m, "u_max")
     if lo is not None and hi is not None and np.any(lo > hi):
         raise ConfigError(f"controller: u_min {lo.tolist()} exceeds u_max {hi.tolist()}")
     if physical is not None:
@@ -115,17 +158,22 @@ def input_limits(cfg: Mapping[str, Any], m: int, physical: Array | None = None) 
     return InputLimits(lo, hi)
 
 
-def physical_bounds(cfg: Mapping[str, Any], system: System) -> Array | None:
+def physical_bounds(settings: LimitSettings, system: System) -> Array | None:
     """The model's input bounds unless ``respect_actuator_limits`` is false (then None: unconstrained)."""
-    respect = cfg.get("respect_actuator_limits", True)
-    if not isinstance(respect, bool):
-        raise ConfigError(f"controller.respect_actuator_limits must be true or false, got {respect!r}")
-    return system.input_bounds if respect else None
+    return system.input_bounds if settings.respect_actuator_limits else None
 
 
-def limits_from_config(cfg: Mapping[str, Any], system: System) -> InputLimits:
-    """The controller's limits from its config (``u_min``, ``u_max``, ``respect_actuator_limits``)."""
-    return input_limits(cfg, system.m, physical_bounds(cfg, system))
+def register_controller(
+    name: str, settings: SettingsParser = LimitSettings.parse
+) -> Callable[[ControllerBuilder], ControllerBuilder]:
+    """Decorator registering a controller builder ``build(settings, system, schedule, gains)`` under ``name``,
+    with the parser of its settings (``settings(cfg, where)``; default :meth:`LimitSettings.parse`)."""
+
+    def deco(build: ControllerBuilder) -> ControllerBuilder:
+        _CONTROLLERS.register(name)(Law(name, settings, build))
+        return build
+
+    return deco
 
 
 @dataclass(frozen=True)
@@ -157,5 +205,5 @@ def frozen(a: Array) -> Array:
     return a
 
 
-__all__ = ["EMPTY", "ControllerFactory", "InputLimits", "Scheduled", "controllers", "frozen", "input_limits",
-           "limits_from_config", "physical_bounds", "register_controller", "stacked"]
+__all__ = ["EMPTY", "ControllerBuilder", "InputLimits", "Law", "LimitSettings", "Scheduled", "SettingsParser",
+           "controllers", "frozen", "input_limits", "physical_bounds", "register_controller", "stacked"]
