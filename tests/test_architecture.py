@@ -21,7 +21,7 @@ LINT = Path(sys.executable).with_name("lint-imports")
 #: Function-level imports of collocate modules that are kept on purpose (start-up speed, not cycles):
 #: (file relative to the repo, imported module).
 LAZY = {
-    ("pipeline/collocate/soft/rod.py", "collocate.soft"),  # the kernel imports numba (≈ 0.5 s)
+    ("pipeline/collocate/soft/discretization.py", "collocate.soft"),  # the kernel imports numba (≈ 0.5 s)
     ("pipeline/collocate/soft/rod.py", "collocate.soft.kernel"),
     ("cli/main.py", "collocate.report.sweep"),  # matplotlib, only for sweep-report
     ("cli/main.py", "collocate.report.plots"),

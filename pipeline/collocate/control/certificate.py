@@ -349,6 +349,27 @@ def _local_max_alpha(system: System, coords: CoordinatesLike, box: Array, q0: Ar
     return -float(res.fun), np.asarray(res.x, dtype=float)
 
 
+def with_residuals(system: System, schedule: Schedule) -> Schedule:
+    """The schedule with every target's equilibrium residual (:func:`range_residual` at q_d where the
+    schedule did not compute it at the requested configuration)."""
+    return Schedule(tuple(tg if tg.equilibrium_residual is not None
+                          else replace(tg, equilibrium_residual=range_residual(system, tg.q_d))
+                          for tg in schedule.targets))
+
+
+def potential_conditions(system: System, coords: CoordinatesLike, box: Array, Q: Array, schedule: Schedule,
+                         refine: int | None) -> tuple[PotentialSurvey, float, Array, Findings]:
+    """α and (22) over the samples and targets, refined locally, and (21): the potential's side of Cor. 2.
+
+    Returns the survey, min λ_min(D) over the samples and where, and the findings.
+    """
+    survey, f_survey = survey_potential(system, coords, Q, schedule)
+    survey, f_refine = refine_alpha(system, coords, box, survey, refine)
+    f_22 = check_alpha_and_22(system, coords, survey)
+    c21, c21_q, f_21 = check_damping(system, Q)
+    return survey, c21, c21_q, f_survey + f_refine + f_22 + f_21
+
+
 def select_gains(
     system: System,
     coords: CoordinatesLike,
@@ -363,14 +384,10 @@ def select_gains(
     horizon: float | None = None,
     q0: Array | None = None,
 ) -> GainReport:
-    """Targets, gains and the certificates of Corollary 2.
+    """Targets, gains and the certificates of Corollary 2 (README: "Gains, simulation, figures, sweeps").
 
-    The steps, in the order of Cor. 2: the schedule (each target's equilibrium,
-    :func:`~collocate.control.targets.build_schedule`) → α and (22) over samples and targets
-    (:func:`survey_potential`) → the local sup of α (:func:`refine_alpha`, :func:`check_alpha_and_22`) → (21)
-    (:func:`check_damping`) → K_P ≻ αI, ``auto`` = (α + margin) I (:func:`choose_gains`) → the linearized
-    (23)–(25) and γ̄ (:func:`linearized_stability`) → holding inputs (:func:`holding_inputs`) → the
-    quasi-static integral rates of (24) and the rate bound (:func:`integral_rate_report`) → the report.
+    Steps: the schedule with its equilibria → :func:`potential_conditions` (α, (22), (21)) → K_P ≻ αI
+    (:func:`choose_gains`) → the linearized (23)–(25) and γ̄ → holding inputs → the integral rates of (24).
 
     Parameters
     ----------
@@ -378,51 +395,37 @@ def select_gains(
         With dynamics (M, D, ∇U).
     coords : Coordinates or SynthesisView
     steps : sequence of StepSpec or Schedule
-        The parsed schedule steps (:func:`~collocate.control.targets.parse_steps`, at the edge) or a ready Schedule.
+        Parsed steps (:func:`~collocate.control.targets.parse_steps`, at the edge) or a ready Schedule.
     spec : GainSpec
-        The parsed gains (:func:`~collocate.control.gain_spec.parse_gains`, at the edge); ``K_P`` None is ``auto``.
-    samples : int
-        Number N of Latin-hypercube samples of ``system.domain`` for (21), (22) and α.
-    seed : int
-        Seed of those samples.
+        Parsed gains (:func:`~collocate.control.gain_spec.parse_gains`); ``K_P`` None is ``auto``.
+    samples, seed : int
+        Latin-hypercube samples of ``domain`` for (21), (22) and α, and their seed.
     refine : int or None
-        Max function evaluations of the local refinement of α (default min(40·n, 200); 0 disables it;
-        each evaluation is one FD θ-Hessian, 2n gradient evaluations).
+        Evaluations of the local refinement of α (default min(40·n, 200); 0: none).
     domain : (n, 2) array, optional
-        Box sampled for (21), (22) and α (default ``system.domain``). Use a smaller box when the model's
-        domain contains singularities of J_h, near which ∇²_θU_θ (hence α) is unbounded.
+        Box sampled (default ``system.domain``; smaller where J_h is singular).
     settle_tolerance : float
         |θ̃_a| (units of θ_a) whose quasi-static settling time is reported per target.
     horizon : float or None
-        End time (s) of the schedule (the last target's window ends there); None: open-ended.
+        End time (s) of the last target's window; None: open-ended.
     q0 : (n,) array or None
         Initial configuration (default q*): the first step's error is θ_ad,1 − θ_a(q0).
-
-    Returns
-    -------
-    GainReport
     """
     if not isinstance(spec, GainSpec):  # config text is parsed at the edge (parse_gains), never here
         raise TypeError(f"select_gains: expected a GainSpec (see parse_gains), got {type(spec).__name__}")
-    schedule = steps if isinstance(steps, Schedule) else build_schedule(system, coords, steps)
-    found = Findings(notes=(OVERACTUATED_NOTE,) if system.m > system.n else ())
+    schedule = with_residuals(system, steps if isinstance(steps, Schedule) else build_schedule(system, coords, steps))
     box = np.asarray(system.domain if domain is None else domain, dtype=float)
     Q = sample_box(box, samples, seed=seed, method="lhs")
-    survey, f_survey = survey_potential(system, coords, Q, schedule)
-    survey, f_refine = refine_alpha(system, coords, box, survey, refine)
-    f_22 = check_alpha_and_22(system, coords, survey)
-    c21, c21_q, f_21 = check_damping(system, Q)
+    survey, c21, c21_q, f_potential = potential_conditions(system, coords, box, Q, schedule, refine)
     gains, kp_margin, f_gains = choose_gains(spec, survey, system.m)
-    schedule = Schedule(tuple(tg if tg.equilibrium_residual is not None
-                              else replace(tg, equilibrium_residual=range_residual(system, tg.q_d))
-                              for tg in schedule.targets))
     resid = np.array([tg.equilibrium_residual for tg in schedule.targets], dtype=float)
     lins = [linearize(system, tg.q_d, tg.u_ff) for tg in schedule.targets]
     stability, f_stab = linearized_stability(lins, gains, resid, schedule)
     holding, f_hold = holding_inputs(system, schedule)
     theta_a0 = np.asarray(coords.y(np.asarray(system.reference if q0 is None else q0, dtype=float)), dtype=float)
     rates, f_rates = integral_rate_report(lins, gains, schedule, theta_a0[: system.m], settle_tolerance, horizon)
-    found = found + f_survey + f_refine + f_22 + f_21 + f_gains + f_stab + f_hold + f_rates
+    found = (Findings(notes=(OVERACTUATED_NOTE,) if system.m > system.n else ()) + f_potential + f_gains + f_stab
+             + f_hold + f_rates)
     gr = np.array([gains.gamma * 10.0 ** (-GAMMA_SCAN_DECADES), gains.gamma * 10.0 ** GAMMA_SCAN_DECADES])
     return GainReport(
         schedule=schedule, gains=gains, kp_auto=spec.K_P is None, alpha=float(survey.alpha),
@@ -442,5 +445,6 @@ def select_gains(
 __all__ = [
     "CERTIFICATE_TEXT", "HESSIAN_RTOL", "Findings", "Holding", "IntegralRates", "PotentialSurvey",
     "Stability", "check_alpha_and_22", "check_damping", "choose_gains", "holding_inputs", "integral_rate_report",
-    "linearized_stability", "refine_alpha", "select_gains", "survey_potential",
+    "linearized_stability", "potential_conditions", "refine_alpha", "select_gains", "survey_potential",
+    "with_residuals",
 ]

@@ -30,6 +30,7 @@ from scipy.spatial.transform import Rotation
 from collocate.soft.bases import BasisContext, LinearBasis, build_blocks
 from collocate.soft.geometry import Segment
 from collocate.soft.pcc import PCCMap
+from collocate.soft.discretization import discretize_rod
 from collocate.soft.rod import Rod
 from collocate.soft.routing import build_actuator
 from collocate.core.system import ModelError, System
@@ -100,7 +101,7 @@ def build_rod(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] | 
         raise ModelError("strain must be a list of basis blocks or {map: pcc}")
     base = cfg.get("base", {}) or {}
     R = Rotation.from_euler("xyz", base.get("rpy_deg", [0.0, 0.0, 0.0]), degrees=True).as_matrix()
-    return Rod(
+    return discretize_rod(
         segments,
         smap,
         inputs,

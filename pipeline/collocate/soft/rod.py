@@ -42,20 +42,19 @@ and the only path for nonlinear maps. Every other method is numpy.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from collocate.soft.bases import StrainMap
-from collocate.soft.geometry import XI_STAR, Segment, gauss_grid, section_field, span_quadrature
-from collocate.soft.lie import Ad, Ad_inv, ad, ad_vec, coad_vec, exp_se3, skew, tangent_apply, tangent_se3
+from collocate.soft.geometry import XI_STAR, Segment
+from collocate.soft.lie import Ad, Ad_inv, ad, ad_vec, coad_vec, exp_se3, tangent_apply, tangent_se3
 from collocate.soft.routing import wrench_and_length
 from collocate.core.system import Dynamics, ModelError
 
 Array = np.ndarray
 _C4 = np.sqrt(3.0) / 12.0
-_ZANNA = np.array([0.5 - np.sqrt(3.0) / 6.0, 0.5 + np.sqrt(3.0) / 6.0])
+ZANNA = np.array([0.5 - np.sqrt(3.0) / 6.0, 0.5 + np.sqrt(3.0) / 6.0])
 _CSTEP = 1e-30  # complex-step size for dT[Ω̇]Ω̇
 
 
@@ -84,160 +83,95 @@ class Kinematics:
     J_tip: Array
 
 
-def _frozen(a: Array) -> Array:
-    a = np.ascontiguousarray(a)
-    a.setflags(write=False)
-    return a
+def actuator_tau(xi: Array, dp: Array, dskew: Array) -> Array:
+    """τ = ν + d' − d̃ k at the actuation points, (P, 3), from the strain ξ (P, 6) there."""
+    return xi[:, 3:] + dp - (dskew @ xi[:, :3, None])[:, :, 0]
 
 
+@dataclass(frozen=True, eq=False)
 class Rod:
-    """A GVS rod with thread-like actuators (state never changes after construction).
+    """A GVS rod with thread-like actuators, discretized once (immutable; arrays read-only).
 
-    Parameters
+    Built by :func:`collocate.soft.discretization.discretize_rod` from segments, a strain map and actuators;
+    the fields are its quadrature grids and precomputed matrices. G Gauss points, I Magnus steps, P
+    actuation points, n coordinates, m actuators.
+
+    Attributes
     ----------
-    segments : sequence of Segment
-        In series, contiguous from X = 0.
+    segments : tuple of Segment
     strain : StrainMap
         Linear basis (`LinearBasis`) or nonlinear map (e.g. `collocate.soft.pcc.PCCMap`).
-    actuators : sequence of Actuator
+    actuators : tuple of Actuator
         Inputs, in the order of the columns of A.
     gravity : (3,) array
         g_vec in the base frame (m/s²).
-    base_rotation, base_position : (3, 3), (3,) arrays
-        Pose g_0 of the base frame w.r.t. the world frame.
-    actuator_points : int or None
-        Gauss points per element piece of each actuator span (default: the segment's gauss_points).
-    reference : (n,) array or None
-        q* where the actuation coordinates vanish, y(q*) = 0 (default: the stress-free q = 0).
-    backend : {"auto", "numpy", "numba"}
-        Evaluation of `dynamics` for linear bases: the compiled kernel of `collocate.soft.kernel`
-        ("auto" uses it when numba is importable) or the vectorized numpy path (always used for
-        nonlinear maps and for every other method).
+    g0 : (4, 4) array
+        Pose of the base frame w.r.t. the world frame.
+    L : float
+        Length (m).
+    n, m : int
+    reference : (n,) array
+        q* where the actuation coordinates vanish, y(q*) = 0.
+    backend : {"numba", "numpy"}
+        How :meth:`dynamics` is evaluated (``kernel_args`` None: numpy).
+    X_nodes, h, Z, gauss_idx, X_gauss, w : arrays
+        Nodes (element ends and Gauss points), Magnus steps (I,), Zanna points (I, 2), Gauss node indices,
+        Gauss abscissae (G,) and weights (G,).
+    sigma, Ms, ups, rhoA : arrays
+        Section stiffness Σ, inertia M_s, damping Υ (G, 6) diagonals and ρA (G,).
+    Phi1, Phi2, PhiG, K, D, xi_star : arrays or None
+        Linear bases only: Φ at the Zanna and Gauss points, K = ∫ΦᵀΣΦ, D = ∫ΦᵀΥΦ, ξ*.
+    X_act, W_act, sign_act, d_act, dp_act, dskew_act, Phi_act : arrays or None
+        Actuated rods only: actuation points (P,), weights (m, P), signs (m,), offsets d, d' (P, 3), d̃ and Φ there.
+    xi_act_ref, tau_act_ref, nrm_act_ref : arrays or None
+        ξ, τ and ‖τ‖ at the actuation points at q* (the zero of y).
+    kernel_args : tuple or None
+        The compiled kernel's arguments (:mod:`collocate.soft.kernel`), None for the numpy path.
     """
 
-    def __init__(
-        self,
-        segments: Sequence[Segment],
-        strain: StrainMap,
-        actuators: Sequence = (),
-        gravity: Sequence[float] = (0.0, 0.0, -9.81),
-        base_rotation: Array | None = None,
-        base_position: Array | None = None,
-        actuator_points: int | None = None,
-        backend: str = "auto",
-        reference: Array | None = None,
-    ) -> None:
-        self.segments = tuple(segments)
-        self.strain = strain
-        self.actuators = tuple(actuators)
-        self.gravity = _frozen(np.asarray(gravity, dtype=float))
-        self.L = self.segments[-1].end
-        x0 = 0.0
-        for s in self.segments:
-            if abs(s.start - x0) > 1e-12 or s.length <= 0:
-                raise ModelError("segments must be contiguous from X = 0 with positive lengths")
-            x0 = s.end
-        g0 = np.eye(4)
-        if base_rotation is not None:
-            g0[:3, :3] = base_rotation
-        if base_position is not None:
-            g0[:3, 3] = base_position
-        self.g0 = _frozen(g0)
-        self.n = strain.n
-        self.m = len(self.actuators)
-        self._build_grid()
-        self._build_actuation(actuator_points)
-        self.reference = _frozen(np.zeros(self.n) if reference is None else np.asarray(reference, dtype=float))
-        if self.reference.shape != (self.n,):
-            raise ModelError(f"reference must have {self.n} components, got {self.reference.shape}")
-        if self.m:  # actuation at q*, the zero of y
-            xi_ref = self._strain("act", self.reference)[0]
-            self.xi_act_ref = _frozen(xi_ref)
-            self.tau_act_ref = _frozen(self._tau(xi_ref))
-            self.nrm_act_ref = _frozen(np.linalg.norm(self.tau_act_ref, axis=1))
-        self._kernel_args = self._resolve_backend(backend)
-        self.backend = "numba" if self._kernel_args is not None else "numpy"
-
-    def _resolve_backend(self, backend: str) -> tuple | None:
-        # Local on purpose (start-up speed, not a cycle): the kernel module imports numba (≈ 0.5 s).
-        from collocate.soft import kernel
-
-        if backend not in ("auto", "numpy", "numba"):
-            raise ModelError(f"backend must be auto, numpy or numba, got {backend!r}")
-        if backend == "numpy" or not self.strain.linear:
-            return None
-        if not kernel.available():
-            if backend == "numba":
-                raise ModelError("backend numba requested but numba is not installed")
-            return None
-        nodes = self.X_nodes.size
-        is_gauss = np.zeros(nodes, dtype=np.bool_)
-        is_gauss[self.gauss_idx] = True
-        w_node = np.zeros(nodes)
-        w_node[self.gauss_idx] = self.w
-        Ms_node = np.zeros((nodes, 6))
-        Ms_node[self.gauss_idx] = self.Ms
-        if self.m:
-            act = (self.Phi_act, self.d_act, self.dp_act, self.W_act, self.sign_act, self.reference, self.tau_act_ref, self.nrm_act_ref)
-        else:
-            z3 = np.zeros((0, 3))
-            act = (np.zeros((0, 6, self.n)), z3, z3, np.zeros((0, 0)), np.zeros(0), self.reference, z3, np.zeros(0))
-        args = (self.Phi1, self.Phi2, self.h, is_gauss, w_node, Ms_node, self.g0, self.gravity, self.K, self.D, self.xi_star, *act)
-        return tuple(np.ascontiguousarray(a) for a in args)
-
-    # ------------------------------------------------------------------ discretization
-    def _build_grid(self) -> None:
-        X, gauss_idx, weights = gauss_grid(self.segments, self.strain.breakpoints, self.L)
-        self.X_nodes = _frozen(X)
-        self.h = _frozen(np.diff(X))
-        self.Z = _frozen(X[:-1, None] + self.h[:, None] * _ZANNA[None, :])  # (I, 2)
-        self.gauss_idx = _frozen(gauss_idx)
-        self.X_gauss = _frozen(X[self.gauss_idx])
-        self.w = _frozen(weights)
-        Xg = self.X_gauss
-        self.sigma = _frozen(section_field(self.segments, Xg, "stiffness"))
-        self.Ms = _frozen(section_field(self.segments, Xg, "inertia"))
-        self.ups = _frozen(section_field(self.segments, Xg, "damping"))
-        self.rhoA = _frozen(self.Ms[:, 3])
-        if self.strain.linear:
-            basis = self.strain.basis  # type: ignore[attr-defined]
-            self.Phi1 = _frozen(basis(self.Z[:, 0]))
-            self.Phi2 = _frozen(basis(self.Z[:, 1]))
-            self.PhiG = _frozen(basis(Xg))
-            wS = (self.w[:, None] * self.sigma)[:, :, None] * self.PhiG
-            wU = (self.w[:, None] * self.ups)[:, :, None] * self.PhiG
-            self.K = _frozen(np.einsum("gai,gaj->ij", self.PhiG, wS))
-            self.D = _frozen(np.einsum("gai,gaj->ij", self.PhiG, wU))
-            self.xi_star = _frozen(np.asarray(self.strain.xi_star, dtype=float))  # type: ignore[attr-defined]
-
-    def _build_actuation(self, points: int | None) -> None:
-        if not self.actuators:
-            return
-        Xa, wa, idx_a = span_quadrature(self.segments, self.actuators, self.L, points)
-        self.X_act = _frozen(Xa)
-        W = np.zeros((self.m, Xa.size))
-        W[idx_a, np.arange(Xa.size)] = wa
-        self.W_act = _frozen(W)  # (m, P): quadrature weights (× area for chambers)
-        self.sign_act = _frozen(np.array([a.sign for a in self.actuators]))
-        d = np.empty((Xa.size, 3))
-        dp = np.empty((Xa.size, 3))
-        for i, act in enumerate(self.actuators):
-            sel = idx_a == i
-            d[sel] = act.d(Xa[sel])
-            dp[sel] = act.d_prime(Xa[sel])
-        self.d_act = _frozen(d)
-        self.dp_act = _frozen(dp)
-        self.dskew_act = _frozen(skew(d))
-        if self.strain.linear:
-            self.Phi_act = _frozen(self.strain.basis(Xa))  # type: ignore[attr-defined]
+    segments: tuple[Segment, ...]
+    strain: StrainMap
+    actuators: tuple
+    gravity: Array
+    g0: Array
+    L: float
+    n: int
+    m: int
+    reference: Array
+    X_nodes: Array
+    h: Array
+    Z: Array
+    gauss_idx: Array
+    X_gauss: Array
+    w: Array
+    sigma: Array
+    Ms: Array
+    ups: Array
+    rhoA: Array
+    Phi1: Array | None = None
+    Phi2: Array | None = None
+    PhiG: Array | None = None
+    K: Array | None = None
+    D: Array | None = None
+    xi_star: Array | None = None
+    X_act: Array | None = None
+    W_act: Array | None = None
+    sign_act: Array | None = None
+    d_act: Array | None = None
+    dp_act: Array | None = None
+    dskew_act: Array | None = None
+    Phi_act: Array | None = None
+    xi_act_ref: Array | None = None
+    tau_act_ref: Array | None = None
+    nrm_act_ref: Array | None = None
+    kernel_args: tuple | None = field(default=None, repr=False)
+    backend: str = "numpy"
 
     # ------------------------------------------------------------------ strain evaluation
     def _strain(self, which: str, q: Array) -> tuple[Array, Array]:
         """(ξ, J_φ) at the points ``which`` ∈ {z1, z2, gauss, act}."""
         if self.strain.linear:
-            Phi = {"z1": self.Phi1, "z2": self.Phi2, "gauss": self.PhiG, "act": getattr(self, "Phi_act", None)}[
-                which
-            ]
+            Phi = {"z1": self.Phi1, "z2": self.Phi2, "gauss": self.PhiG, "act": self.Phi_act}[which]
             return Phi @ q + self.xi_star, Phi
         X = {"z1": self.Z[:, 0], "z2": self.Z[:, 1], "gauss": self.X_gauss, "act": self.X_act}[which]
         return self.strain.xi(X, q), self.strain.jac(X, q)
@@ -345,8 +279,8 @@ class Rod:
         g = self.kinematics(q).g
         k = np.clip(np.searchsorted(self.X_nodes, X, side="right") - 1, 0, self.h.size - 1)
         hp = X - self.X_nodes[k]
-        Z1 = self.X_nodes[k] + hp * _ZANNA[0]
-        Z2 = self.X_nodes[k] + hp * _ZANNA[1]
+        Z1 = self.X_nodes[k] + hp * ZANNA[0]
+        Z2 = self.X_nodes[k] + hp * ZANNA[1]
         xi1 = self.strain.xi(Z1, q)
         xi2 = self.strain.xi(Z2, q)
         Om = (hp / 2)[:, None] * (xi1 + xi2) + (_C4 * hp**2)[:, None] * ad_vec(xi1, xi2)
@@ -425,7 +359,7 @@ class Rod:
     # ------------------------------------------------------------------ actuation
     def _tau(self, xi: Array) -> Array:
         """τ = ν + d' − d̃ k at the actuation points, (P, 3)."""
-        return xi[:, 3:] + self.dp_act - (self.dskew_act @ xi[:, :3, None])[:, :, 0]
+        return actuator_tau(xi, self.dp_act, self.dskew_act)
 
     def _actuation_raw(self, q: Array) -> tuple[Array, Array]:
         """(∫ w Φ_ξᵀ Φ_a dX (n, m), ∫ w ‖τ‖ dX (m,)) before the sign convention."""
@@ -472,10 +406,10 @@ class Rod:
         """M(q), bias = c + ∂U/∂q + D q̇, A(q), y(q) at one state (see module docstring)."""
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
-        if self._kernel_args is not None:
-            from collocate.soft.kernel import dynamics_kernel  # local: numba start-up, see _resolve_backend
+        if self.kernel_args is not None:
+            from collocate.soft.kernel import dynamics_kernel  # local: numba start-up (≈ 0.5 s), see discretization
 
-            return Dynamics(*dynamics_kernel(q, qdot, *self._kernel_args))
+            return Dynamics(*dynamics_kernel(q, qdot, *self.kernel_args))
         return self.dynamics_numpy(q, qdot)
 
     def dynamics_numpy(self, q: Array, qdot: Array) -> Dynamics:

@@ -332,6 +332,58 @@ def _findings(method: str, nv: NumericVerification, g_ref: Array, deviation: flo
 # --------------------------------------------------------------------------------------------------
 
 
+Timings = list[tuple[str, float]]
+
+
+@dataclass(frozen=True)
+class GForm:
+    """g's closed form (tidied; None without one) and whether J_g = Aᵀ was proven exactly (None: not tried)."""
+
+    y_expressions: tuple[sp.Expr, ...] | None
+    jacobian_exact: bool | None
+
+
+def closed_form(system: System, check: CheckResult, part: Partition, tu: ThetaU, method: str, q: tuple[sp.Symbol, ...],
+                params: Mapping[sp.Symbol, float], quadrature_nodes: int, timeout: float, seed: int,
+                det_max_ops: int | None, timings: Timings) -> tuple[str, GForm, Coordinates, ExactTheta, list[str]]:
+    """g by staircase integration (eq. (3)) or its fallbacks, J_g = Aᵀ proven, the one coordinates object,
+    and the exact θ-level results (J_h^{-T}A = (I; 0), det J_h, A_o,θ); appends each step's seconds to ``timings``.
+
+    Returns the method used, g's closed form and proof, the coordinates, the exact results and the notes.
+    """
+    t0 = time.perf_counter()
+    chosen, y_exprs, notes = integrate_y(system, part, method, timeout)
+    timings.append(("integrate", time.perf_counter() - t0))
+    t0 = time.perf_counter()
+    jacobian_exact, y_exprs, why = prove_y(system, part, y_exprs, timeout, seed)
+    notes += why
+    coords = build_coordinates(
+        system, chosen, part.y_columns, part.n_a, q=q, parameters=params, y_expressions=y_exprs,
+        quadrature_nodes=quadrature_nodes,
+        complementary_rows=part.unactuated_rows if tu.source == "complementary" else None,
+        theta_u_expressions=tu.expressions if tu.source == "user" else None,
+    )
+    timings.append(("verify_exact", time.perf_counter() - t0))
+    t0 = time.perf_counter()
+    exact = ExactTheta()
+    if y_exprs is not None:
+        exact, det_notes = exact_theta(system, check, part, tu, y_exprs, timeout, seed, det_max_ops)
+        notes += det_notes
+    timings.append(("exact_theta", time.perf_counter() - t0))
+    return chosen, GForm(y_exprs, jacobian_exact), coords, exact, notes
+
+
+def numeric_checks(system: System, coords: Coordinates, part: Partition, method: str, samples: int, seed: int,
+                   timings: Timings) -> tuple[NumericVerification, Array, float | None, list[str]]:
+    """The checks at sampled configurations (eq. (30)), g(q*), the model's own y against g, and the findings."""
+    t0 = time.perf_counter()
+    nv = verify_numerically(system, coords, part.y_columns, part.theta_columns, samples, seed)
+    g_ref = np.asarray(coords.y_fn(system.reference), dtype=float)
+    deviation = model_y_deviation(system, coords.y_fn, part.y_columns, nv.samples) if method != "model" else None
+    timings.append(("verify_numeric", time.perf_counter() - t0))
+    return nv, g_ref, deviation, _findings(method, nv, g_ref, deviation)
+
+
 def synthesize(
     system: System,
     check: CheckResult,
@@ -345,37 +397,25 @@ def synthesize(
 ) -> Synthesis:
     """Actuation coordinates g and change of coordinates θ = h(q) (Thm. 1, Cor. 1, Thm. 2).
 
+    Steps: :func:`partition` (Cor. 1, eq. (9)) → :func:`choose_theta_u` (eq. (11)) → :func:`closed_form`
+    (g, the coordinates, the exact checks) → :func:`numeric_checks`. The methods are described in the
+    module docstring and the README ("Config groups": ``synthesize.*``).
+
     Parameters
     ----------
     system : System
     check : CheckResult
-        Result of :func:`collocate.theory.integrability.check_system` for the same system; supplies the
-        verdict and the partitions (A_a columns, A_a rows).
+        :func:`collocate.theory.integrability.check_system` of the same system (verdict, partitions).
     method : {"auto", "symbolic", "numeric"}
-        "auto": closed form if the model has one (compared with the model's own y when it has one),
-        else the model's own y, else quadrature. "symbolic": closed form required (falls back to
-        quadrature, with a note, if sympy fails or runs out of time). "numeric": quadrature (the
-        model's y is ignored).
     theta_u : sequence of sympy.Expr, optional
-        n − m expressions in q (and parameters) for θ_u of an underactuated system; default the
-        complementary coordinates q_k, k in ``check.unactuated_rows`` (eq. (11)).
-    quadrature_nodes : int
-        Gauss–Legendre nodes of the quadrature path.
-    samples : int
-        Verification configurations (Latin hypercube in the domain).
-    seed : int
-        Seed of those samples.
+        n − m expressions in q for θ_u (default the complementary q_k of eq. (11)).
+    quadrature_nodes, samples, seed : int
+        Gauss–Legendre nodes; verification samples (Latin hypercube) and their seed.
     symbolic_timeout : float
-        Budget (s) of the symbolic integration and of each exact verification.
+        Budget (s) of each sympy step (running out raises :class:`collocate.core.numeric.BudgetExceeded`;
+        0 skips the closed form, deterministically).
     det_max_ops : int or None
-        det J_h is computed only when the entries of the matrix have at most this many operations
-        (``count_ops``; None: always). Every sympy step runs under ``symbolic_timeout``; one that
-        runs out raises :class:`collocate.core.numeric.BudgetExceeded` (a budget of 0 is a deterministic
-        "not attempted": the closed form is skipped).
-
-    Returns
-    -------
-    Synthesis
+        det J_h is attempted only when J_h's entries have at most this many operations (None: always).
 
     Raises
     ------
@@ -389,44 +429,20 @@ def synthesize(
     params: Mapping[sp.Symbol, float] = dict(sym.parameters) if sym is not None else {}
     part = partition(system, check)
     tu = choose_theta_u(system, check.actuation, part, theta_u, q, params)
-
-    t0 = time.perf_counter()
-    chosen, y_exprs, notes = integrate_y(system, part, method, symbolic_timeout)
-    timings = [("integrate", time.perf_counter() - t0)]
-    t0 = time.perf_counter()
-    jacobian_exact, y_exprs, why = prove_y(system, part, y_exprs, symbolic_timeout, seed)
-    notes += why
-    coords = build_coordinates(
-        system, chosen, part.y_columns, part.n_a, q=q, parameters=params, y_expressions=y_exprs,
-        quadrature_nodes=quadrature_nodes,
-        complementary_rows=part.unactuated_rows if tu.source == "complementary" else None,
-        theta_u_expressions=tu.expressions if tu.source == "user" else None,
-    )
-    timings.append(("verify_exact", time.perf_counter() - t0))
-
-    t0 = time.perf_counter()
-    exact = ExactTheta()
-    if y_exprs is not None:
-        exact, det_notes = exact_theta(system, check, part, tu, y_exprs, symbolic_timeout, seed, det_max_ops)
-        notes += det_notes
-    timings.append(("exact_theta", time.perf_counter() - t0))
-
-    t0 = time.perf_counter()
-    nv = verify_numerically(system, coords, part.y_columns, part.theta_columns, samples, seed)
-    g_ref = np.asarray(coords.y_fn(system.reference), dtype=float)
-    deviation = model_y_deviation(system, coords.y_fn, part.y_columns, nv.samples) if chosen != "model" else None
-    notes += _findings(chosen, nv, g_ref, deviation)
-    timings.append(("verify_numeric", time.perf_counter() - t0))
-    verified = (nv.passed and jacobian_exact is not False and exact.power_invariance_exact is not False
+    timings: Timings = []
+    chosen, g, coords, exact, notes = closed_form(
+        system, check, part, tu, method, q, params, quadrature_nodes, symbolic_timeout, seed, det_max_ops, timings)
+    nv, g_ref, deviation, findings = numeric_checks(system, coords, part, chosen, samples, seed, timings)
+    verified = (nv.passed and g.jacobian_exact is not False and exact.power_invariance_exact is not False
                 and (deviation is None or deviation <= MODEL_Y_TOL))
     return Synthesis(
         system=system.name, method=chosen, actuation=check.actuation, coordinates=tuple(system.coordinates),
         y_columns=part.y_columns, theta_columns=part.theta_columns, actuated_rows=part.actuated_rows,
         unactuated_rows=part.unactuated_rows, theta_u_source=tu.source, q_symbols=q, parameters=params,
-        y_expressions=y_exprs, theta_expressions=exact.theta_expressions, theta_u_expressions=tu.expressions,
-        det_J_h=exact.det_J_h, det_J_h_zeros=exact.det_J_h_zeros, A_o_theta=exact.A_o_theta,
-        jacobian_exact=jacobian_exact, power_invariance_exact=exact.power_invariance_exact, verification=nv,
-        g_at_reference=g_ref, verified=bool(verified), notes=tuple(notes),
+        y_expressions=g.y_expressions, theta_expressions=exact.theta_expressions,
+        theta_u_expressions=tu.expressions, det_J_h=exact.det_J_h, det_J_h_zeros=exact.det_J_h_zeros,
+        A_o_theta=exact.A_o_theta, jacobian_exact=g.jacobian_exact, power_invariance_exact=exact.power_invariance_exact,
+        verification=nv, g_at_reference=g_ref, verified=bool(verified), notes=tuple(notes + findings),
         seconds=time.perf_counter() - t_start, timings=tuple(timings), coords=coords,
     )
 
@@ -437,8 +453,10 @@ __all__ = [
     "Synthesis",
     "ThetaU",
     "choose_theta_u",
+    "closed_form",
     "exact_theta",
     "integrate_y",
+    "numeric_checks",
     "partition",
     "prove_y",
     "require_collocated",
