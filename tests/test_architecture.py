@@ -25,7 +25,7 @@ LINT = Path(sys.executable).with_name("lint-imports")
 #: (file relative to the repo, imported module). The command line defers its imports through one
 #: registry instead (``cli/main.py``'s ``_MODULES``, checked below).
 LAZY = {
-    ("pipeline/collocate/soft/rod.py", "collocate.soft"),  # the kernel imports numba (≈ 0.5 s)
+    ("pipeline/collocate/soft/discretization.py", "collocate.soft"),  # the kernel imports numba (≈ 0.5 s)
     ("pipeline/collocate/soft/rod.py", "collocate.soft.kernel"),
 }
 

@@ -232,7 +232,8 @@ def _produce(
     def compute() -> bytes:
         produced = module.run(config, needed)
         return schema.artifact_bytes(schema.Artifact(
-            stage=produced.stage, system=produced.system, config=text, data=produced.data, inputs=hashes,
+            stage=produced.stage, system=produced.system, config=text, data=produced.data,
+            attributes=produced.attributes, inputs=hashes,
             package_version=schema.package_version(), git_revision=git, code_version=code,
         ))
 

@@ -20,12 +20,16 @@ from __future__ import annotations
 import json
 import os
 import sys
-from dataclasses import fields
+from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 import numpy as np
 
+from collocate.artifacts.codec import from_payload, payload_artifact
 from collocate.control.contract import Gains, Schedule
+from collocate.control.targets import input_kinds
+from collocate.core.stored import FLATTEN, stored
+from collocate.core.system import System
 from collocate.control.laws import controllers
 from collocate.control.laws.open_loop import has_own_inputs
 from collocate.control.gain_spec import parse_gains
@@ -41,8 +45,12 @@ from collocate.stages.views import SynthesisView
 NEEDS: tuple[str, ...] = ("model", "check", "synthesize", "gains")
 SECTIONS: tuple[str, ...] = ("simulation", "baselines")
 THETA_A = ("auto", "closed_form", "quadrature", "model", "online")
-_NOT_STORED = {"wall_time", "postprocess_time"}  # machine-dependent: printed, not written
+#: Most backbone frames stored per run (equally spaced output samples; the rod's curve at each).
+BACKBONE_FRAMES = 200
+#: Points along the backbone of each stored frame.
+BACKBONE_POINTS = 60
 PROGRESS_ENV = "COLLOCATE_PROGRESS"  # "0": no progress bar (set by the CLI under multirun)
+Array = np.ndarray
 
 
 
@@ -69,27 +77,80 @@ def _baseline_gains(cfg: Mapping[str, Any], m: int, primary: Gains) -> Gains:
     return spec.gains(primary.K_P if spec.K_P is None else spec.K_P)
 
 
-def _runs(config: Mapping[str, Any], m: int, primary: Gains | None
-          ) -> list[tuple[str, Mapping[str, Any], Gains | None]]:
-    """(label, controller config, gains) of the selected controller and, with gains (a certified schedule),
-    of every baseline."""
+@dataclass(frozen=True)
+class RunSpec:
+    """One run to simulate: its label, the law's name, its config section and typed settings."""
+
+    label: str
+    law: str
+    cfg: Mapping[str, Any]
+    settings: Any
+
+
+def run_specs(config: Mapping[str, Any]) -> list[RunSpec]:
+    """The selected controller and (``simulation.compare``) every baseline, each law's settings parsed
+    here, at the edge, before any model is built (a bad value is a ConfigError naming its key)."""
+    registry = controllers()
     ctrl = config.get("controller") or {}
-    runs: list[tuple[str, Mapping[str, Any], Gains | None]] = [(str(ctrl.get("name", "controller")), ctrl, primary)]
-    if primary is not None and setting(config, "simulation.compare", bool, True):
+    sections = [(str(ctrl.get("name", "controller")), "controller", ctrl)]
+    # baselines regulate to targets: none for an open loop on its own inputs (no targets, no gains)
+    if needs_gains(config) and setting(config, "simulation.compare", bool, True):
         for label, cfg in sorted((config.get("baselines") or {}).items()):
-            if cfg and str(label) != runs[0][0]:
-                runs.append((str(label), cfg, _baseline_gains(cfg, m, primary)))
-    return runs
+            if cfg and str(label) != sections[0][0]:
+                sections.append((str(label), f"baselines.{label}", cfg))
+    specs = []
+    for label, where, cfg in sections:
+        name = str(cfg.get("name", label))
+        if name not in registry:
+            raise ConfigError(f"controller {name!r} is not registered (known: {', '.join(sorted(registry))})")
+        specs.append(RunSpec(label, name, cfg, registry[name].settings(cfg, where)))
+    return specs
 
 
-def _encode(res: SimResult) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for f in fields(res):
-        if f.name in _NOT_STORED:
-            continue
-        value = getattr(res, f.name)
-        out[f.name] = value
-    return out
+@dataclass(frozen=True)
+class Backbone:
+    """``runs/<label>/backbone/``: the soft rod's shape at a subsample of the output times."""
+
+    index: Array = stored(f"(b,) output samples (0-based) of the frames: at most {BACKBONE_FRAMES}, equally spaced, "
+                          "first and last included")
+    points: Array = stored(f"(b, {BACKBONE_POINTS}, 3) backbone p(X) at equally spaced abscissae, base to tip", "m")
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """``runs/<label>/``: one closed-loop run, its metrics (JSON text, as ``metrics.json``) and backbone."""
+
+    result: SimResult = field(metadata={FLATTEN: True})
+    metrics_json: str = stored("the run's metrics as JSON (indices 0-based, windows in target order)")
+    backbone: Backbone | None = stored("backbone shapes (soft models only)", default=None)
+
+
+@dataclass(frozen=True)
+class SimulatePayload:
+    """``simulate.h5``: every run of the selected controller and its baselines on one schedule."""
+
+    labels: tuple[str, ...] = stored("run labels, the selected controller first")
+    runs: Mapping[str, RunRecord] = stored("one group per run, by label")
+    t_end: float = stored("simulated horizon", "s")
+    theta_a_mode: str = stored("simulation.theta_a: how the controllers read θ_a")
+    coordinate_names: tuple[str, ...] = stored("(n,) names of q (columns of runs/<label>/q)")
+    input_names: tuple[str, ...] = stored("(m,) names of the inputs (columns of runs/<label>/u)")
+    notes: tuple[str, ...] = stored("what was not simulated and why (absent: none)", default=())
+
+
+def backbone_frames(system: System, q: Array) -> Backbone | None:
+    """The backbone at up to BACKBONE_FRAMES equally spaced output samples (None: the model has none)."""
+    shape = (system.extras or {}).get("backbone")
+    if shape is None or not len(q):
+        return None
+    index = np.unique(np.linspace(0, len(q) - 1, min(BACKBONE_FRAMES, len(q))).round().astype(np.int64))
+    return Backbone(index, np.stack([np.asarray(shape(q[i], BACKBONE_POINTS), dtype=float) for i in index]))
+
+
+def sim_results(artifact: Artifact) -> list[tuple[str, SimResult]]:
+    """The runs of a ``simulate`` artifact as (label, SimResult) (wall times, not stored, are 0)."""
+    payload = from_payload(SimulatePayload, artifact.data)
+    return [(label, payload.runs[label].result) for label in payload.labels]
 
 
 def _theta_a_mode(config: Mapping[str, Any], method: str) -> str:
@@ -102,6 +163,7 @@ def _theta_a_mode(config: Mapping[str, Any], method: str) -> str:
 def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     """Simulate the controller(s) on the model; return the ``simulate`` artifact (writes nothing)."""
     require_verified(inputs["synthesize"], "simulate")
+    specs = run_specs(config)
     view = SynthesisView.from_artifact(inputs["synthesize"])
     system = view.system
     # an open loop on its own inputs runs without the gains stage: no targets, no gains
@@ -118,33 +180,32 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     mode = _theta_a_mode(config, inputs["synthesize"].data["method"])
     progress = False if os.environ.get(PROGRESS_ENV) == "0" else None
     registry = controllers()
-    data: dict[str, Any] = {"labels": [], "runs": {}, "t_end": float(t_end), "theta_a_mode": mode}
     results: dict[str, SimResult] = {}
     metrics: dict[str, dict[str, Any]] = {}
-    for label, cfg, g in _runs(config, system.m, gains):
-        name = str(cfg.get("name", label))
-        if name not in registry:
-            raise ConfigError(f"controller {name!r} is not registered (known: {', '.join(sorted(registry))})")
-        controller = registry[name](cfg, system, schedule, g)
+    for i, spec in enumerate(specs):
+        label = spec.label
+        g = gains if i == 0 else _baseline_gains(spec.cfg, system.m, gains)
+        controller = registry[spec.law].build(spec.settings, system, schedule, g)
         res = simulate(system, controller, schedule, mode, view.y, q0, qdot0, float(t_end),
                        setting(config, "simulation.solver", dict, {}), progress=progress)
         met = compute_metrics(res, schedule, system)
         met.get("solver", {}).pop("wall_time", None)
         _print_timing(label, res)
-        data["labels"].append(label)
         results[label], metrics[label] = res, met
-    # when the selected controller's tip error falls below each baseline's (per window and reference)
+    notes: tuple[str, ...] = ()
     if gains is None and setting(config, "simulation.compare", bool, True) and config.get("baselines"):
-        data["notes"] = [f"baselines not simulated ({', '.join(sorted(map(str, config['baselines'])))}): the open "
-                         "loop runs on its own inputs, without targets or certified gains, which they regulate to"]
-    primary = data["labels"][0]
-    crossing = {b: crossing_times(results[primary], results[b], schedule, system) for b in data["labels"][1:]}
+        notes = (f"baselines not simulated ({', '.join(sorted(map(str, config['baselines'])))}): the open "
+                 "loop runs on its own inputs, without targets or certified gains, which they regulate to",)
+    # when the selected controller's tip error falls below each baseline's (per window and reference)
+    labels = list(results)
+    crossing = {b: crossing_times(results[labels[0]], results[b], schedule, system) for b in labels[1:]}
     if any(c is not None for c in crossing.values()):
-        metrics[primary]["crossing"] = json_safe({b: c for b, c in crossing.items() if c is not None})
-    for label in data["labels"]:
-        data["runs"][label] = {**_encode(results[label]),
-                               "metrics_json": json.dumps(json_safe(metrics[label]), sort_keys=True)}
-    return Artifact(stage="simulate", system=system.name, config=dump_config(config), data=data)
+        metrics[labels[0]]["crossing"] = json_safe({b: c for b, c in crossing.items() if c is not None})
+    runs = {label: RunRecord(results[label], json.dumps(json_safe(metrics[label]), sort_keys=True),
+                             backbone_frames(system, results[label].q)) for label in labels}
+    payload = SimulatePayload(tuple(labels), runs, float(t_end), mode, tuple(system.coordinates),
+                              input_kinds(system)[0], notes)
+    return payload_artifact("simulate", system.name, dump_config(config), payload)
 
 
 def _print_timing(label: str, res: SimResult) -> None:
