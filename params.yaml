@@ -124,10 +124,18 @@ system:
     units:
       theta: m
       q: strain coordinates
-      u: 'N'
+      u: N
     paper_tip_error:
       p_sati_d: 5.8e-05
       pd_plus_q: 0.012
+    gains:
+      p_sati_d:
+        k_p: 2500.0
+        k_d: 10.0
+        k_i: 2000.0
+      pd_plus_q:
+        k_p: 2500.0
+        k_d: 10.0
     targets:
     - t: 0.0
       q_d:
@@ -182,9 +190,12 @@ system:
       - 1.51
 controller:
   name: p_sati_d
-  k_p: 2500.0
-  k_d: 10.0
-  k_i: 2000.0
+  k_p: auto
+  k_d: auto
+  k_i: auto
+  auto_margin: 0.5
+  auto_damping_ratio: 1.0
+  auto_rate_fraction: 0.1
   gamma: 1.0
   z0: null
   u_min: null
@@ -195,8 +206,8 @@ controller:
 baselines:
   pd_plus_q:
     name: pd_plus_q
-    k_p: 2500.0
-    k_d: 10.0
+    k_p: auto
+    k_d: auto
     k_p_q: null
     k_d_q: null
     reference: requested

@@ -49,6 +49,11 @@ experiment:
   t_end: 6.0
   units: {theta: m, q: 'strain coordinates', u: N}
   paper_tip_error: {p_sati_d: 5.8e-5, pd_plus_q: 1.2e-2}   # m, mean steady-state Cartesian tip error
+  # the gains of Sec. VII (N/m, N s/m, N/(m s)), this arm's own: a controller whose gains are `auto` (the
+  # default of conf/controller/) takes them from here; other controllers and systems get gains derived for them
+  gains:
+    p_sati_d: {k_p: 2500.0, k_d: 10.0, k_i: 2000.0}
+    pd_plus_q: {k_p: 2500.0, k_d: 10.0}
   targets:
     - {t: 0.0, q_d: [-8.85, -4.70, -1.39, -26.30, -23.41, -26.33, -1.74, -1.79, 0.19, -0.08, -0.09, 0.70, -0.68, -0.05, -1.55]}
     - {t: 2.0, q_d: [-13.21, -11.74, -9.91, -15.40, -14.20, -14.25, -0.26, -0.72, 0.09, -0.35, -0.11, 0.20, -2.08, -0.75, -1.75]}

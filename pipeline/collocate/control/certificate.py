@@ -23,12 +23,14 @@ typed values built at the edge (the ``gains`` stage): :class:`~collocate.control
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
 import scipy.optimize
 
+from collocate.control.auto_gains import ActuatedLoop, actuated_loop, auto_kd, auto_ki
 from collocate.control.contract import Gains, Schedule
 from collocate.control.gain_report import GainReport
 from collocate.control.gain_spec import GainSpec, auto_kp
@@ -184,27 +186,56 @@ def check_damping(system: System, Q: Array) -> tuple[float, Array, Findings]:
     return float(c21), c21_q, Findings()
 
 
-def choose_gains(spec: GainSpec, survey: PotentialSurvey, m: int) -> tuple[Gains, float, Findings]:
-    """K_P (given, or ``auto`` = (α + margin) I, :func:`auto_kp`), K_P, K_D, K_I ≻ 0 and K_P ≻ αI (Cor. 2).
+def choose_gains(spec: GainSpec, survey: PotentialSurvey, m: int,
+                 loop: ActuatedLoop | None = None) -> tuple[Gains, float, Findings]:
+    """K_P (given, or ``auto`` = (α + margin) I, :func:`auto_kp`), ``auto`` K_D and K_I
+    (:mod:`collocate.control.auto_gains`, from the actuated loop at the first target), K_P, K_D, K_I ≻ 0 and
+    K_P ≻ αI (Cor. 2).
 
-    Returns the gains, the margin λ_min(K_P) − α and the findings."""
+    Returns the gains, the margin λ_min(K_P) − α and the findings (a note names each gain and its origin)."""
     alpha, notes, violations = survey.alpha, [], []
-    K_P = spec.K_P
+    K_P, K_D, K_I = spec.K_P, spec.K_D, spec.K_I
+    if (K_P is None or K_D is None or K_I is None) and loop is None:
+        raise ValueError("choose_gains: auto gains need the actuated loop at the first target")
     if K_P is None:
-        K_P = auto_kp(alpha, survey.stiffness_scale, spec.auto_margin) * np.eye(m)
+        assert loop is not None
+        scale = max(survey.stiffness_scale, loop.stiffness)
+        K_P = auto_kp(alpha, scale, spec.auto_margin) * np.eye(m)
         notes.append(f"K_P auto: k_P = max(alpha, 0) + {spec.auto_margin} * max(|alpha|, stiffness scale "
-                     f"{survey.stiffness_scale:.4g}) = {K_P[0, 0]:.6g}")
-    for name, K in (("K_P", K_P), ("K_D", spec.K_D)):
+                     f"{scale:.4g}) = {K_P[0, 0]:.6g} (scale: max of the Schur median {survey.stiffness_scale:.4g} "
+                     f"and m_a w0^2 = {loop.stiffness:.4g})")
+    k_P = lambda_min(K_P)
+    if K_D is None:
+        assert loop is not None
+        K_D = auto_kd(k_P, loop, spec.auto_damping_ratio) * np.eye(m)
+    if K_I is None:
+        assert loop is not None
+        K_I = auto_ki(k_P, loop, spec.gamma, spec.auto_rate_fraction) * np.eye(m)
+    origins = dict(spec.origins)
+    notes.append("gains: " + ", ".join(f"{name} = {_gain_text(K)} ({origins.get(key, 'override')})"
+                                       for key, name, K in (("k_p", "K_P", K_P), ("k_d", "K_D", K_D),
+                                                            ("k_i", "K_I", K_I)) if key in origins)
+                 + (f" (m_a = {loop.inertia:.4g}, w0^2 = {loop.omega_sq:.4g} 1/s^2)" if loop is not None and
+                    "auto" in origins.values() else ""))
+    for name, K in (("K_P", K_P), ("K_D", K_D)):
         if not np.allclose(K, K.T) or lambda_min(K) <= 0:
             violations.append(f"{name} is not symmetric positive definite (Cor. 2 requires {name} > 0)")
-    kp_margin = lambda_min(K_P) - alpha
+    kp_margin = k_P - alpha
     if kp_margin <= 0:
-        violations.append(f"K_P > alpha I violated: lambda_min(K_P) = {lambda_min(K_P):.6g} <= alpha = {alpha:.6g} "
+        violations.append(f"K_P > alpha I violated: lambda_min(K_P) = {k_P:.6g} <= alpha = {alpha:.6g} "
                           f"(attained at q = {np.round(survey.alpha_argmax, 6).tolist()}); the shaped potential is "
                           "not convex and the closed loop may have other equilibria")
-    if _has_integral(spec.K_I) and (not np.allclose(spec.K_I, spec.K_I.T) or lambda_min(spec.K_I) <= 0):
+    if _has_integral(K_I) and (not np.allclose(K_I, K_I.T) or lambda_min(K_I) <= 0):
         violations.append("K_I is not symmetric positive definite (Cor. 2 requires K_I > 0)")
-    return spec.gains(K_P), float(kp_margin), Findings(tuple(violations), tuple(notes))
+    return spec.gains(K_P, K_D, K_I), float(kp_margin), Findings(tuple(violations), tuple(notes))
+
+
+def _gain_text(K: Array) -> str:
+    """A gain matrix in one short word: its value when it is a multiple of I, else its eigenvalue range."""
+    d = float(K[0, 0])
+    if np.allclose(K, d * np.eye(K.shape[0]), rtol=0, atol=1e-12 * max(1.0, abs(d))):
+        return f"{d:.4g}"
+    return f"[{lambda_min(K):.4g}, {lambda_max(K):.4g}]"
 
 
 def _has_integral(K_I: Array) -> bool:
@@ -368,7 +399,8 @@ def select_gains(
     The steps, in the order of Cor. 2: the schedule (each target's equilibrium,
     :func:`~collocate.control.targets.build_schedule`) → α and (22) over samples and targets
     (:func:`survey_potential`) → the local sup of α (:func:`refine_alpha`, :func:`check_alpha_and_22`) → (21)
-    (:func:`check_damping`) → K_P ≻ αI, ``auto`` = (α + margin) I (:func:`choose_gains`) → the linearized
+    (:func:`check_damping`) → K_P ≻ αI, ``auto`` = (α + margin) I and ``auto`` K_D, K_I from the actuated loop at
+    the first target (:func:`choose_gains`, :mod:`collocate.control.auto_gains`) → the linearized
     (23)–(25) and γ̄ (:func:`linearized_stability`) → holding inputs (:func:`holding_inputs`) → the
     quasi-static integral rates of (24) and the rate bound (:func:`integral_rate_report`) → the report.
 
@@ -412,10 +444,10 @@ def select_gains(
     survey, f_refine = refine_alpha(system, coords, box, survey, refine)
     f_22 = check_alpha_and_22(system, coords, survey)
     c21, c21_q, f_21 = check_damping(system, Q)
-    gains, kp_margin, f_gains = choose_gains(spec, survey, system.m)
+    lins = [linearize(system, tg.q_d, tg.u_ff) for tg in schedule.targets]
+    gains, kp_margin, f_gains = choose_gains(spec, survey, system.m, actuated_loop(lins[0]))
     resid = np.array([range_residual(system, tg.q_d) if tg.equilibrium_residual is None else tg.equilibrium_residual
                       for tg in schedule.targets])
-    lins = [linearize(system, tg.q_d, tg.u_ff) for tg in schedule.targets]
     stability, f_stab = linearized_stability(lins, gains, resid, schedule)
     holding, f_hold = holding_inputs(system, schedule)
     theta_a0 = np.asarray(coords.y(np.asarray(system.reference if q0 is None else q0, dtype=float)), dtype=float)
@@ -434,6 +466,7 @@ def select_gains(
         tendon_stiffness=rates.tendon_stiffness, integral_rates=rates.integral_rates, rate_bound=rates.rate_bound,
         settle_tolerance=float(settle_tolerance), initial_error=rates.initial_error, settle_time=rates.settle_time,
         window=rates.window, certificate=CERTIFICATE_TEXT, violations=found.violations, notes=found.notes,
+        gain_origin=json.dumps(dict(spec.origins), sort_keys=True),
     )
 
 

@@ -81,6 +81,9 @@ class GainReport:
     violations : tuple of str
         Human-readable warnings (violated (21), (22), K_P ≤ α, γ ≤ γ̄, unstable linearizations...).
     notes : tuple of str
+    gain_origin : str
+        JSON ``{"k_p": origin, "k_d": ..., "k_i": ...}``, each ``auto`` (derived for the system), ``experiment``
+        (the system's ``experiment.gains``) or ``override`` (set in the controller config).
     """
 
     schedule: Schedule
@@ -118,6 +121,7 @@ class GainReport:
     certificate: str
     violations: tuple[str, ...]
     notes: tuple[str, ...]
+    gain_origin: str = "{}"
 
     def as_dict(self) -> dict[str, Any]:
         """Flat mapping name → numpy array, float, bool or str (for HDF5 datasets and attributes).

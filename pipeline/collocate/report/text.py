@@ -154,6 +154,7 @@ def _gains_lines(d: Mapping[str, Any]) -> list[str]:
         f"{' (auto)' if d['kp_auto'] else ''}, margin {_fmt(d['kp_margin'])}",
         f"  (22) min eig U_uu = {_fmt(d['cond22_min_eig'])}; (21) min eig D = {_fmt(d['cond21_min_eig'])}",
     ]
+    lines += [f"  {note}" for note in d.get("notes", []) if str(note).startswith("gains: ")]
     gb = np.atleast_1d(d["gamma_bar"])
     for i, t in enumerate(np.atleast_1d(d["t_start"])):
         lines.append(

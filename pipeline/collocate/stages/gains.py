@@ -17,7 +17,7 @@ import numpy as np
 
 from collocate.control.certificate import select_gains
 from collocate.control.contract import Gains, Schedule, Target
-from collocate.control.gain_spec import parse_gains
+from collocate.control.gain_spec import parse_gains, resolve_gains_config
 from collocate.control.targets import parse_steps
 from collocate.artifacts.schema import Artifact
 from collocate.core.settings import ConfigError, setting
@@ -45,6 +45,11 @@ def targets_config(config: Mapping[str, Any]) -> list[Any]:
             "targets='[{t: 0.0, theta_a: [...]}]'"
         )
     return list(steps)
+
+
+def experiment_gains(config: Mapping[str, Any]) -> Any:
+    """The system's own gains per controller, ``system.experiment.gains`` (None when it declares none)."""
+    return ((config.get("system") or {}).get("experiment") or {}).get("gains")
 
 
 def inapplicable(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> str | None:
@@ -75,12 +80,14 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     tol = setting(config, "gains.settle_tolerance", float, 1e-4)
     if not tol > 0:
         raise ConfigError(f"gains.settle_tolerance: must be > 0 (units of theta_a), got {tol!r}")
-    # the config is parsed here, at the edge: the certificate sees typed steps and gains only
+    # the config is parsed here, at the edge: the certificate sees typed steps and gains only; `auto` gains
+    # take the system's own experiment.gains when it declares them, else are derived for it
+    gains_cfg, origins = resolve_gains_config(config.get("controller") or {}, experiment_gains(config))
     report = select_gains(
         system,
         view,
         parse_steps(targets_config(config), system.n, system.m),
-        parse_gains(config.get("controller") or {}, system.m),
+        parse_gains(gains_cfg, system.m, origins),
         samples=samples,
         seed=setting(config, "gains.seed", int, 0),
         refine=setting(config, "gains.refine", int, None),

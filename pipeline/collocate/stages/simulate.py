@@ -20,12 +20,12 @@ import numpy as np
 
 from collocate.control.contract import Gains
 from collocate.control.laws import controllers
-from collocate.control.gain_spec import parse_gains
+from collocate.control.gain_spec import parse_gains, resolve_gains_config
 from collocate.sim.metrics import compute_metrics, crossing_times, json_safe
 from collocate.artifacts.schema import Artifact, dump_config
 from collocate.core.settings import ConfigError, choice, setting
 from collocate.sim.simulation import SimResult, simulate
-from collocate.stages.gains import schedule_and_gains
+from collocate.stages.gains import experiment_gains, schedule_and_gains
 from collocate.stages.model import without_dynamics
 from collocate.stages.synthesize import require_verified
 from collocate.stages.views import SynthesisView
@@ -43,20 +43,35 @@ def inapplicable(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> s
     return without_dynamics(inputs["model"])
 
 
-def _baseline_gains(cfg: Mapping[str, Any], m: int, primary: Gains) -> Gains:
-    """Gains of a baseline controller from its own config (``k_p: auto`` takes the primary's K_P)."""
-    spec = parse_gains(cfg, m)
-    return spec.gains(primary.K_P if spec.K_P is None else spec.K_P)
+def _baseline_gains(cfg: Mapping[str, Any], m: int, primary: Gains,
+                    own: Any) -> tuple[Gains, dict[str, str]]:
+    """Gains of a baseline controller from its own config, else the system's ``experiment.gains`` for it
+    (``own``); an ``auto`` gain takes the selected controller's (certified) one. Returns the gains and the
+    origin of each."""
+    resolved, origins = resolve_gains_config(cfg, own)
+    spec = parse_gains(resolved, m, origins)
+    gains = spec.gains(primary.K_P if spec.K_P is None else spec.K_P,
+                       primary.K_D if spec.K_D is None else None, primary.K_I if spec.K_I is None else None)
+    return gains, origins
 
 
-def _runs(config: Mapping[str, Any], m: int, primary: Gains) -> list[tuple[str, Mapping[str, Any], Gains]]:
+def _runs(config: Mapping[str, Any], m: int, primary: Gains,
+          primary_origin: str) -> list[tuple[str, Mapping[str, Any], Gains, str]]:
+    """(label, controller config, gains, origin of the gains as JSON) of the selected controller and the baselines."""
     ctrl = config.get("controller") or {}
-    runs = [(str(ctrl.get("name", "controller")), ctrl, primary)]
+    runs = [(str(ctrl.get("name", "controller")), ctrl, primary, primary_origin)]
     if setting(config, "simulation.compare", bool, True):
         for label, cfg in sorted((config.get("baselines") or {}).items()):
             if cfg and str(label) != runs[0][0]:
-                runs.append((str(label), cfg, _baseline_gains(cfg, m, primary)))
+                g, origin = _baseline_gains(cfg, m, primary, experiment_gains(config))
+                runs.append((str(label), cfg, g, json.dumps(origin, sort_keys=True)))
     return runs
+
+
+def _gains_record(g: Gains) -> dict[str, Any]:
+    """The gains a run used (``runs/<label>/gains``): K_P, K_D, K_I (m, m), γ, and k_P, k_D of (25)."""
+    return {"K_P": np.asarray(g.K_P, float), "K_D": np.asarray(g.K_D, float), "K_I": np.asarray(g.K_I, float),
+            "gamma": float(g.gamma), "k_P": float(g.k_P), "k_D": float(g.k_D)}
 
 
 def _encode(res: SimResult) -> dict[str, Any]:
@@ -97,7 +112,9 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     data: dict[str, Any] = {"labels": [], "runs": {}, "t_end": float(t_end), "theta_a_mode": mode}
     results: dict[str, SimResult] = {}
     metrics: dict[str, dict[str, Any]] = {}
-    for label, cfg, g in _runs(config, system.m, gains):
+    origin: dict[str, str] = {}
+    used: dict[str, Gains] = {}
+    for label, cfg, g, gain_origin in _runs(config, system.m, gains, str(inputs["gains"].data.get("gain_origin", "{}"))):
         name = str(cfg.get("name", label))
         if name not in registry:
             raise ConfigError(f"controller {name!r} is not registered (known: {', '.join(sorted(registry))})")
@@ -107,7 +124,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
         met = compute_metrics(res, schedule, system)
         met.get("solver", {}).pop("wall_time", None)
         data["labels"].append(label)
-        results[label], metrics[label] = res, met
+        results[label], metrics[label], origin[label], used[label] = res, met, gain_origin, g
     # when the selected controller's tip error falls below each baseline's (per window and reference)
     primary = data["labels"][0]
     crossing = {b: crossing_times(results[primary], results[b], schedule, system) for b in data["labels"][1:]}
@@ -115,7 +132,8 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
         metrics[primary]["crossing"] = json_safe({b: c for b, c in crossing.items() if c is not None})
     for label in data["labels"]:
         data["runs"][label] = {**_encode(results[label]),
-                               "metrics_json": json.dumps(json_safe(metrics[label]), sort_keys=True)}
+                               "metrics_json": json.dumps(json_safe(metrics[label]), sort_keys=True),
+                               "gains": _gains_record(used[label]), "gain_origin": origin[label]}
     return Artifact(stage="simulate", system=system.name, config=dump_config(config), data=data)
 
 
