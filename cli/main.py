@@ -138,7 +138,11 @@ def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: boo
     for res in results:
         if res.recomputed or stage in (res.stage, "run"):
             _echo(report.summary(res.artifact, res.path))
-    code = EXIT_OF_OUTCOME[report.outcome(results[-1].artifact, strict=bool(os.environ.get(_STRICT_ENV)))]
+    # the first stage whose verdict is not "ok" decides (`run` ends with plot, but a stopped simulation or
+    # an unverified synthesis before it still fails the command)
+    strict = bool(os.environ.get(_STRICT_ENV))
+    code = next((c for c in (EXIT_OF_OUTCOME[report.outcome(r.artifact, strict=strict)] for r in results) if c),
+                EXIT_OK)
     if code and not multirun:
         raise StageExit(code)
 

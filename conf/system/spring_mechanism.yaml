@@ -34,6 +34,7 @@ actuation_matrix:
 domain:
   q1: ["-pi", "pi"]
   q2: ["-pi", "pi"]
+watch_domain: false     # revolute joints: ±π is where the checks sample, not a limit (the links may turn over)
 reference:              # away from the singularities: s1 = sqrt(2)/2, c12 = 1
   q1: "pi/4"
   q2: "-pi/4"

@@ -90,7 +90,8 @@ class System:
     n_inputs : int
         m, the number of inputs (columns of A).
     domain : (n, 2) array
-        Lower and upper bound of each coordinate where numeric checks sample.
+        Lower and upper bound of each coordinate where numeric checks sample; where the model holds when
+        ``watch_domain`` is true: a simulation whose q leaves it stops with status ``"left_domain"``.
     reference : (n,) array
         q*, the reference configuration: integration constant of g (g(q*) = 0 unless the model says
         otherwise) and default guess for inverses.
@@ -123,6 +124,10 @@ class System:
     valid_state : callable q -> bool, or None
         False where q leaves the model's validity (e.g. a strain map's singular set): the simulator refuses
         such a q0 and stops a run that reaches one (status ``"invalid"``). None: every q is valid.
+    watch_domain : bool
+        True (default): ``domain`` is where the model holds (a rigid system's declared domain, e.g. a
+        pendulum's angle range) and the simulator watches it. False: ``domain`` is only a sampling box (a
+        soft rod's, sized by a bending angle) and ``valid_state`` alone says where the model holds.
     """
 
     name: str
@@ -142,6 +147,7 @@ class System:
     input_bounds: Array | None = None
     tip_pose: Callable[[Array], Array] | None = None
     valid_state: Callable[[Array], bool] | None = None
+    watch_domain: bool = True
 
     @property
     def n(self) -> int:

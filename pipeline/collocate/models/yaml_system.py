@@ -18,7 +18,9 @@ Every expression goes through the whitelist parser (:mod:`collocate.core.express
 ``theta_u`` (n − m expressions, the unactuated coordinates of Thm. 2), ``actuation_coordinates``
 (m expressions of g(q) when known; the check stage still verifies J_g = Aᵀ), ``description``,
 ``source`` (the file, for error messages), ``input_bounds`` (m pairs ``[lower, upper]`` of physical input
-limits, null for none; default unbounded). Without ``kinetic_energy``/``mass_matrix`` the model has
+limits, null for none; default unbounded), ``watch_domain`` (true, the default: ``domain`` is where the model
+holds and a simulation that leaves it stops with status ``left_domain``; false: it is only where the checks
+sample, e.g. revolute joints that may turn over). Without ``kinetic_energy``/``mass_matrix`` the model has
 only A(q) (``dynamics`` is None), which is all check and synthesis need.
 """
 
@@ -50,7 +52,7 @@ YAML_KEYS: frozenset[str] = frozenset(
     {
         "name", "description", "source", "factory", "coordinates", "parameters", "kinetic_energy",
         "mass_matrix", "potential_energy", "dissipation", "damping_matrix", "actuation_matrix", "domain",
-        "reference", "theta_u", "actuation_coordinates", "input_bounds",
+        "reference", "theta_u", "actuation_coordinates", "input_bounds", "watch_domain",
     }
 )
 
@@ -449,6 +451,10 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
     )
     if cfg.get("input_bounds") is not None:
         system = dataclasses.replace(system, input_bounds=parse_input_bounds(cfg["input_bounds"], m, where))
+    watch = cfg.get("watch_domain", True)
+    if not isinstance(watch, bool):
+        raise ModelError(f"{where}: watch_domain must be true or false, got {watch!r}")
+    system = dataclasses.replace(system, watch_domain=watch)
     return _checked_at_reference(system, where)
 
 

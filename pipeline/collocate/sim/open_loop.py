@@ -22,6 +22,7 @@ from collocate.sim.closed_loop import ClosedLoop, ThetaA
 from collocate.sim.segments import integrate_segments
 from collocate.sim.simulation import initial_state, start_state
 from collocate.sim.solver import checked_horizon, output_grid, solver_settings
+from collocate.sim.watch import StateWatch
 
 Array = np.ndarray
 
@@ -38,7 +39,8 @@ class Trajectory:
         Configuration and velocity at ``t``.
     status : str
         ``"success"`` (reached t_end), ``"nan"`` (non-finite state, dynamics or input: stopped at the last
-        finite step), ``"invalid"`` (``System.valid_state`` rejected the state) or ``"failed"``.
+        finite step), ``"invalid"`` (``System.valid_state`` rejected the state), ``"left_domain"`` (q left the
+        watched ``System.domain``) or ``"failed"``.
     message : str
     steps, nfev, njev, nlu : int
         Accepted steps, right-hand-side evaluations by the solver, Jacobian evaluations, LU decompositions.
@@ -125,10 +127,10 @@ def integrate(
     q0, qdot0, dyn0 = initial_state(system, q0, qdot0)
     assert system.dynamics is not None  # initial_state refused a system without
     loop = ClosedLoop(system.dynamics, _InputFunction(u_fn), system.n, system.m, ThetaA(system.m, "none"))
-    x0 = start_state(loop, q0, qdot0, np.zeros(0), np.zeros(0), system.valid_state)
+    watch = StateWatch.of(system)
+    x0 = start_state(loop, q0, qdot0, np.zeros(0), np.zeros(0), watch)
     start = time.perf_counter()
-    run = integrate_segments(loop, x0, np.zeros(0), output_grid(t_end, st.output_dt), st, system.valid_state,
-                             progress=False)
+    run = integrate_segments(loop, x0, np.zeros(0), output_grid(t_end, st.output_dt), st, watch, progress=False)
     n = system.n
     return Trajectory(run.t, run.x[:, :n].copy(), run.x[:, n:2 * n].copy(), run.status, run.message, run.steps,
                       run.nfev, run.njev, run.nlu, loop.jac_fev, time.perf_counter() - start)

@@ -10,7 +10,7 @@ import numpy as np
 Array = np.ndarray
 
 #: Status values of :class:`SimResult`.
-STATUSES: tuple[str, ...] = ("success", "nan", "failed", "invalid")
+STATUSES: tuple[str, ...] = ("success", "nan", "failed", "invalid", "left_domain")
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,7 @@ class SimResult:
         (empty when none; the message names them).
     t_reached : float
         Last accepted solver time (s); t_end on success.
-    status : {"success", "nan", "failed", "invalid"}
+    status : {"success", "nan", "failed", "invalid", "left_domain"}
     message : str
     controller : str
         Controller name.

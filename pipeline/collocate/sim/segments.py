@@ -1,7 +1,8 @@
 """Integration of the closed loop over the segments between input discontinuities.
 
 scipy's ``BDF`` or ``Radau`` solver objects are driven step by step (``solver.step()``), so that progress is
-exact, every accepted step can be checked (non-finite state, ``System.valid_state``) and the run stopped
+exact, every accepted step can be checked (non-finite state, :class:`~collocate.sim.watch.StateWatch`: the model's
+validity and domain) and the run stopped
 with its partial trajectory. Outputs on the uniform grid come from each step's dense output. Steps of the
 schedule (and of an open-loop input schedule, ``controller.starts``) are discontinuities of u: the solver is
 stopped at each step time and restarted from the state reached, so it never steps over them; inside a
@@ -14,12 +15,13 @@ solver (Radau by default), which the run's message and ``fallback_times`` record
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from collocate.sim.closed_loop import ClosedLoop, Stop
 from collocate.sim.solver import SOLVERS, SolverSettings
+from collocate.sim.watch import StateWatch
 
 Array = np.ndarray
 
@@ -88,7 +90,7 @@ class Integration:
 
 
 def run_segment(loop: ClosedLoop, method: str, t_a: float, t_b: float, x_a: Array, st: SolverSettings,
-                rec: _Recorder, valid: Callable[[Array], bool] | None, bar: Any) -> tuple[str, str]:
+                rec: _Recorder, watch: StateWatch | None, bar: Any) -> tuple[str, str]:
     """Integrate [t_a, t_b] from x_a with ``method`` on the local time s = t − t_a; store grid samples.
 
     Why the local origin: scipy's BDF and Radau refuse steps below 10 ulp(t) ("Required step size is
@@ -101,7 +103,8 @@ def run_segment(loop: ClosedLoop, method: str, t_a: float, t_b: float, x_a: Arra
     Returns
     -------
     (status, message)
-        ("success", "reached t_end"), or the reason the segment stopped ("failed", "nan", "invalid").
+        ("success", "reached t_end"), or the reason the segment stopped ("failed", "nan", "invalid",
+        "left_domain"; the message names the time and, for the domain, the coordinate).
     """
     n = loop.n
     fun_s = lambda s_, x_: loop.rhs(t_a + s_, x_, t_b)  # noqa: E731
@@ -119,8 +122,9 @@ def run_segment(loop: ClosedLoop, method: str, t_a: float, t_b: float, x_a: Arra
             xn = solver.y
             if not np.all(np.isfinite(xn)):
                 return "nan", f"non-finite state at t = {t_sol:.6g}"
-            if valid is not None and not bool(valid(xn[:n])):
-                return "invalid", f"state outside the model's validity at t = {t_sol:.6g}"
+            hit = None if watch is None else watch.violation(xn[:n])
+            if hit is not None:  # stored up to the last grid point before the step that left
+                return hit[0], f"{hit[1]} at t = {t_sol:.6g} s"
             rec.stats["steps"] += 1
             t_now = t_b if solver.status == "finished" else t_sol
             rec.record(solver, t_a, t_now, xn)
@@ -143,7 +147,7 @@ def _progress_bar(progress: bool | None, t_end: float) -> Any:
 
 
 def integrate_segments(loop: ClosedLoop, x0: Array, switches: Array, grid: Array, st: SolverSettings,
-                       valid: Callable[[Array], bool] | None, progress: bool | None) -> Integration:
+                       watch: StateWatch | None, progress: bool | None) -> Integration:
     """Integrate from x0 over [0, grid[-1]], restarting the solver at each time of ``switches`` (inside the
     horizon, sorted) and redoing a failed segment once with ``st.fallback``.
 
@@ -157,8 +161,8 @@ def integrate_segments(loop: ClosedLoop, x0: Array, switches: Array, grid: Array
     grid : (k,) array
         Output grid from 0 to t_end (:func:`collocate.sim.solver.output_grid`).
     st : SolverSettings
-    valid : callable q -> bool or None
-        ``System.valid_state``.
+    watch : StateWatch or None
+        The model's validity and domain, checked at every accepted step.
     progress : bool or None
         tqdm bar over simulated time (None: only on a terminal).
     """
@@ -175,7 +179,7 @@ def integrate_segments(loop: ClosedLoop, x0: Array, switches: Array, grid: Array
             t_a, t_b = float(bounds[seg]), float(bounds[seg + 1])
             restarts += int(seg > 0)
             x_a, kept, gi_a = rec.x.copy(), len(rec.ts), rec.gi
-            status, message = run_segment(loop, st.method, t_a, t_b, x_a, st, rec, valid, bar)
+            status, message = run_segment(loop, st.method, t_a, t_b, x_a, st, rec, watch, bar)
             if status == "failed" and st.fallback is not None and st.fallback != st.method:
                 # retry the whole segment from its start with the other implicit solver; say so
                 notes.append(f"{st.method} {message} (segment {t_a:g}–{t_b:g} s); retried with {st.fallback}")
@@ -183,7 +187,7 @@ def integrate_segments(loop: ClosedLoop, x0: Array, switches: Array, grid: Array
                 del rec.ts[kept:], rec.xs[kept:]
                 rec.gi, rec.x, rec.t_reached = gi_a, x_a, t_a
                 bar.n = t_a
-                status, message = run_segment(loop, st.fallback, t_a, t_b, x_a, st, rec, valid, bar)
+                status, message = run_segment(loop, st.fallback, t_a, t_b, x_a, st, rec, watch, bar)
             if status != "success":
                 break
         if notes:

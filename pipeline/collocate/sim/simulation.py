@@ -8,8 +8,9 @@ recompute the outputs (u, θ_a, energy, the controller's Lyapunov function, tip 
 states — never accumulated inside the right-hand side.
 
 Failure never raises: a solver failure gives status ``"failed"``, a non-finite state, dynamics or input
-``"nan"``, a state rejected by ``System.valid_state(q) -> bool`` ``"invalid"``, and the partial
-trajectory (grid points up to the last accepted step) is returned with a message.
+``"nan"``, a state rejected by ``System.valid_state(q) -> bool`` ``"invalid"``, a configuration outside the
+model's domain ``"left_domain"`` (:mod:`collocate.sim.watch`; message with the time and the coordinate), and the
+partial trajectory (grid points up to the last accepted step) is returned with a message.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from collocate.core.system import Dynamics, ModelError, System
 from collocate.sim.closed_loop import ClosedLoop, Evaluation, Stop, ThetaA
 from collocate.sim.result import STATUSES, SimResult
 from collocate.sim.segments import Integration, integrate_segments
+from collocate.sim.watch import StateWatch
 from collocate.sim.solver import SOLVER_KEYS, SolverSettings, checked_horizon, output_grid, solver_settings
 
 Array = np.ndarray
@@ -70,9 +72,9 @@ def _theta_a(mode: str, y_fn: Callable[[Array], Array] | None, m: int, q0: Array
 
 
 def start_state(loop: ClosedLoop, q0: Array, qdot0: Array, z0: Array, online0: Array,
-                valid: Callable[[Array], bool] | None) -> Array:
+                watch: StateWatch | None) -> Array:
     """x0 = (q0, q̇0, z0, y_o0) after one right-hand-side evaluation there (counted): ModelError when it is
-    non-finite, M is singular or q0 is outside the model's validity."""
+    non-finite, M is singular or q0 is outside the model's validity or its watched domain."""
     x0 = np.concatenate([q0, qdot0, z0, online0])
     try:
         f_start = loop.rhs(0.0, x0)
@@ -80,8 +82,9 @@ def start_state(loop: ClosedLoop, q0: Array, qdot0: Array, z0: Array, online0: A
         raise ModelError(f"non-finite or singular initial state: {exc}") from None
     if not np.all(np.isfinite(f_start)) or not np.all(np.isfinite(x0)):
         raise ModelError("non-finite initial state")
-    if valid is not None and not bool(valid(q0)):
-        raise ModelError(f"initial configuration q0 = {q0.tolist()} is outside the model's validity")
+    hit = None if watch is None else watch.violation(q0)
+    if hit is not None:
+        raise ModelError(f"initial configuration q0 = {q0.tolist()}: {hit[1]}")
     return x0
 
 
@@ -204,8 +207,8 @@ def simulate(
     ----------
     system : System
         With ``dynamics``; ``potential`` and ``damping_matrix`` are used for the energy outputs when present,
-        ``tip_pose`` (q -> (4, 4)) for the tip and ``valid_state`` (q -> bool) to stop runs leaving the
-        model's validity.
+        ``tip_pose`` (q -> (4, 4)) for the tip, and ``valid_state`` (q -> bool) and ``domain`` (when
+        ``watch_domain``) to stop runs leaving the model's validity or domain.
     controller : Controller
         ``u, ż = controller(Measurement, z)``; initial z is ``controller.z0`` (0 when absent); its
         ``lyapunov(meas, z, energy)``, when it has one, gives the result's ``lyapunov``.
@@ -245,10 +248,11 @@ def simulate(
     theta = _theta_a(theta_a_mode, y_fn, m, q0, dyn0)
     assert system.dynamics is not None  # initial_state refused a system without
     loop = ClosedLoop(system.dynamics, controller, system.n, m, theta)
-    x0 = start_state(loop, q0, qdot0, z0, theta.initial(q0, dyn0), system.valid_state)
+    watch = StateWatch.of(system)
+    x0 = start_state(loop, q0, qdot0, z0, theta.initial(q0, dyn0), watch)
     start = time.perf_counter()
     run = integrate_segments(loop, x0, _switch_times(schedule, controller, t_end), output_grid(t_end, st.output_dt),
-                             st, system.valid_state, progress)
+                             st, watch, progress)
     wall = time.perf_counter() - start
     return _result(system, controller, schedule, loop, run, theta_a_mode, st, loop.calls, wall)
 

@@ -22,6 +22,8 @@ reference : list of n values or null    q* (default 0, the stress-free configura
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from typing import Any, Mapping
 
 import numpy as np
@@ -179,7 +181,42 @@ def gvs_factory(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
         },
         input_bounds=_input_bounds(rod),
         tip_pose=rod.tip_pose,
+        valid_state=AxialStretch.of(rod),
+        watch_domain=False,  # the domain is a sampling box sized by a bending angle, not where the rod holds
     )
+
+
+@dataclass(frozen=True)
+class AxialStretch:
+    """``System.valid_state`` of a rod: the axial stretch ν_x = ξ_4 (1 in the reference, ξ* = (0, 0, 0, 1, 0,
+    0)) stays positive at every quadrature point (Magnus and Gauss nodes), i.e. the rod does not fold onto
+    itself, where the Cosserat model stops being a rod.
+
+    Attributes
+    ----------
+    X : (p,) array
+        The rod's quadrature points (m).
+    stretch_basis : (p, n) array or None
+        Row 4 of Φ_ξ(X) for a linear strain basis (ν_x = Φ q + 1); None for a nonlinear map (evaluated).
+    rod : Rod
+    """
+
+    X: np.ndarray
+    stretch_basis: np.ndarray | None
+    rod: Rod
+
+    @classmethod
+    def of(cls, rod: Rod) -> AxialStretch:
+        X = np.concatenate([np.asarray(rod.Z, dtype=float).ravel(), np.asarray(rod.X_gauss, dtype=float)])
+        basis = np.asarray(rod.strain.basis(X), dtype=float)[:, 3, :] if rod.strain.linear else None  # type: ignore[attr-defined]
+        return cls(X, basis, rod)
+
+    def __call__(self, q: np.ndarray) -> bool:
+        if self.stretch_basis is not None:
+            nu = self.stretch_basis @ q + float(self.rod.xi_star[3])
+        else:
+            nu = np.asarray(self.rod.strain.xi(self.X, q), dtype=float)[:, 3]
+        return bool(np.all(nu > 0.0))
 
 
 def _input_bounds(rod: Rod) -> np.ndarray:
