@@ -47,7 +47,7 @@ def test_debug_flag_shows_traceback(tmp_path):
     [
         (["check", "check.sampels=8"], "check takes fd_step, method, samples, seed, symbolic_timeout"),
         (["simulate", "simulation.solver.rtl=1e-3"], "simulation.solver takes atol, fallback, first_step, jacobian,"),
-        (["gains", "controller.k_pp=1"], "controller takes anti_windup, anti_windup_band, auto_margin,"),
+        (["gains", "controller.k_pp=1"], "controller takes anti_windup, anti_windup_band, auto_damping_ratio, auto_margin, auto_rate_fraction,"),
         (["check", "+check.sampels=8"], "check takes fd_step, method, samples, seed, symbolic_timeout"),  # after composition
         (["run", "-m", "check.sampels=8,16"], "check takes fd_step, method, samples, seed, symbolic_timeout"),
     ],
