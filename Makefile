@@ -16,7 +16,7 @@ install: $(STAMP)
 
 run: $(STAMP)
 	$(BIN)/collocate run
-	@echo "Results: outputs/ (inspect one with: $(BIN)/collocate inspect outputs/<system>/<stage>.h5)"
+	@echo "Results: outputs/soft_arm/default/ (list every run: $(BIN)/collocate runs; inspect one: $(BIN)/collocate inspect outputs/<system>/<key>/<stage>.h5)"
 
 test: $(STAMP)
 	$(BIN)/lint-imports --no-cache    # layer contracts of pyproject.toml [tool.importlinter]

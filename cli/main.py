@@ -9,6 +9,7 @@ violated, 5 synthesis not verified (``synthesize``, and ``gains``/``simulate`` r
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import signal
@@ -19,7 +20,8 @@ from typing import Any, Callable
 import click
 
 import collocate.report.text as report
-from collocate.artifacts.schema import ArtifactError, StorageError, read_artifact, write_bytes_atomic
+from collocate.artifacts.schema import (ArtifactError, StorageError, dump_config, read_artifact, stored_config,
+                                       write_bytes_atomic)
 from collocate.core.config_files import check_config_dir, load_config_file, reject_interpolations
 from collocate.core.expressions import ExpressionError
 from collocate.core.settings import ConfigError
@@ -28,6 +30,7 @@ from collocate.cli.errors import SweepJobFailed
 from collocate.report.text import inspect_dict, inspect_text, printable, system_table
 from collocate.stages import ORDER, runner
 from collocate.stages.config_keys import override_problem
+from collocate.stages.folders import DEFAULT_KEY, SWEEP_KEY_ENV, list_runs, run_key, sweep_key
 from collocate.stages.runner import export_status
 from collocate.stages.synthesize import NotVerified
 from collocate.theory.coordinates import NotCollocatedError
@@ -95,13 +98,16 @@ def _system_source(hydra_cfg: Any) -> str | None:
     return None
 
 
-def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: bool) -> None:
-    """Run the pipeline up to ``stage`` on a resolved config, print the summaries, end with the exit code."""
+def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: bool, key: str = DEFAULT_KEY) -> None:
+    """Run the pipeline up to ``stage`` on a resolved config, print the summaries, end with the exit code.
+
+    The results land in ``output_dir`` when set, else in ``out`` (a sweep job's folder), else in
+    ``outputs/<system>/<key>/`` (:mod:`collocate.stages.folders`)."""
     try:
         if config.get("output_dir"):
             out = Path(str(config["output_dir"]))
         elif out is None:
-            out = runner.output_folder(config, Path("outputs"))
+            out = runner.output_folder(config, Path("outputs"), key)
         every = stage == "run"
         results = runner.execute(config, ORDER[-1] if every else stage, out, force=every, every=every)
     except StorageError as exc:  # a failed write or a busy folder: one line, nothing left behind
@@ -177,7 +183,9 @@ def _task(stage: str) -> Callable[[Any], None]:
         source = _system_source(hc)
         if source and isinstance(config.get("system"), dict):
             config["system"].setdefault("source", source)
-        _execute(stage, config, Path(hc.runtime.output_dir) if multirun else None, multirun)
+        # one folder per setting: the key of the overrides (hydra's task overrides, without system/output_dir)
+        key = run_key(list(hc.overrides.task))
+        _execute(stage, config, Path(hc.runtime.output_dir) if multirun else None, multirun, key)
 
     task.__name__ = f"collocate_{stage}"
     task.__qualname__ = task.__name__
@@ -237,6 +245,8 @@ def _hydra_main(stage: str, overrides: tuple[str, ...]) -> None:
     _check_config_dirs(_config_dirs(overrides))
     _check_override_keys(overrides)
 
+    if "-m" in overrides or "--multirun" in overrides:  # each sweep its own folder (conf/config.yaml reads it)
+        os.environ[SWEEP_KEY_ENV] = sweep_key(overrides)
     main = hydra.main(config_path="pkg://collocate.conf", config_name="config", version_base="1.3")(_task(stage))
     argv = sys.argv
     sys.argv = [f"collocate {stage}", *overrides]
@@ -258,8 +268,10 @@ def _params_main(stage: str, args: tuple[str, ...]) -> None:
     the dvc stages read it this way so that every ``-S`` override reaches the program.
     """
     i = args.index("--params")
-    if i + 1 >= len(args) or len(args) != 2:
-        _echo("error: --params takes one file and no other overrides (edit the file instead)", err=True)
+    rest = [a for j, a in enumerate(args) if j not in (i, i + 1)]
+    if i + 1 >= len(args) or any(not a.startswith("output_dir=") for a in rest) or len(rest) > 1:
+        _echo("error: --params takes one file and no other overrides but output_dir=DIR (edit the file instead)",
+              err=True)
         raise SystemExit(EXIT_USAGE)
 
     path = Path(args[i + 1])
@@ -273,7 +285,11 @@ def _params_main(stage: str, args: tuple[str, ...]) -> None:
         _echo(f"error: {printable(exc)}", err=True)
         raise SystemExit(EXIT_USAGE) from None
     config.pop("hydra", None)
-    _execute(stage, config, None, multirun=False)
+    if rest:
+        config["output_dir"] = rest[0].split("=", 1)[1]
+    # a composed file names no overrides: its folder is keyed by the settings it holds
+    digest = hashlib.sha256(dump_config(stored_config(config)).encode()).hexdigest()[:12]
+    _execute(stage, config, None, multirun=False, key=f"params-{digest}")
 
 
 _HYDRA_CMD = dict(
@@ -329,6 +345,20 @@ for _stage, _help in (
 def systems_cmd(config_dir: str | None) -> None:
     """List the available systems: name, n, m and one line of description."""
     _echo(system_table(Path(config_dir) if config_dir else None))
+
+
+@cli.command("runs")
+@click.argument("root", type=click.Path(file_okay=False), default="outputs")
+def runs_cmd(root: str) -> None:
+    """List the results under ROOT (default outputs/): system, key (the settings), stages present, status."""
+    entries = list_runs(Path(root))
+    if not entries:
+        _echo(f"no results under {printable(root)} (run e.g. `collocate run`)")
+        return
+    width = max(len(printable(e.key)) for e in entries)
+    _echo(f"{'system':<16} {'key':<{width}}  {'stages':<42} status")
+    for e in entries:
+        _echo(f"{printable(e.system):<16} {printable(e.key):<{width}}  {' '.join(e.stages):<42} {printable(e.status)}")
 
 
 @cli.command("inspect")

@@ -8,7 +8,9 @@ defaults:
   - override hydra/job_logging: none
   - _self_
 
-# Where stage artifacts go; null means outputs/<system.name> (multirun: the job's own folder).
+# Where stage artifacts go; null means outputs/<system.name>/<key>, the key a readable string of the command
+# line's setting overrides ("default" for none; collocate.stages.folders), so runs with other settings never
+# overwrite each other (multirun: the job's own folder under the sweep's).
 output_dir: null
 
 check:
@@ -58,14 +60,15 @@ plot:
   units: {}               # axis units {theta, q, u}; default the system's experiment.units, else m / N
 
 # Hydra's own settings: no timestamped run folders (artifacts live at deterministic paths under
-# outputs/), no .hydra/ copies or log files in tracked folders; sweep jobs each get their own folder
-# named by their overrides (deterministic too).
+# outputs/), no .hydra/ copies or log files in tracked folders; each sweep gets its own folder, named by its
+# overrides (COLLOCATE_SWEEP_KEY, set by `collocate ... -m`), and each of its jobs a subfolder named by the
+# job's overrides (deterministic too): a second sweep never overwrites the first one's multirun.yaml.
 hydra:
   run:
     dir: .
   output_subdir: null
   sweep:
-    dir: outputs/multirun
+    dir: outputs/multirun/${oc.env:COLLOCATE_SWEEP_KEY,default}
     subdir: ${hydra:job.override_dirname}
   job:
     chdir: false

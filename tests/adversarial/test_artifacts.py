@@ -71,16 +71,16 @@ def test_flipped_collocated_does_not_let_synthesize_or_gains_run(tmp_path):
     """Satellite (Ex. 2) is not collocated; setting check.h5's `collocated` to True with h5py must not
     let any later stage run: exit 2 and a message naming the stage to rerun."""
     assert collocate("check", "system=satellite", cwd=tmp_path, timeout=120).returncode == 3
-    with h5py.File(tmp_path / "outputs/satellite/check.h5", "r+") as fh:
+    with h5py.File(tmp_path / "outputs/satellite/default/check.h5", "r+") as fh:
         fh["data/collocated"].write_direct(np.array(True))
     for stage in ("synthesize", "gains"):
         res = collocate(stage, "system=satellite", cwd=tmp_path, timeout=120)
         assert res.returncode == 2, res.stdout + res.stderr
         assert res.stderr.strip().splitlines() == [
-            f"error: outputs/satellite/check.h5: digest mismatch: the file was modified after collocate wrote it; "
+            f"error: outputs/satellite/default/check.h5: digest mismatch: the file was modified after collocate wrote it; "
             "rerun `collocate check`"
         ]
-    assert not (tmp_path / "outputs/satellite/synthesize.h5").exists()
+    assert not (tmp_path / "outputs/satellite/default/synthesize.h5").exists()
 
 
 # ---------------------------------------------------------------- item 6: links, external/virtual, huge
@@ -343,16 +343,16 @@ def _limit_file_size(limit: int):
 def test_write_past_the_file_size_limit_is_one_error_and_leaves_nothing(tmp_path):
     """`ulimit -f 8` (8 KiB): check.h5 (≈ 30 KB) cannot be written. Exit 1, one line, the previous
     check.h5 intact, no temporary left; twice, since the crash used to happen in half the runs."""
-    out = tmp_path / "outputs/double_well"
+    out = tmp_path / "outputs/double_well/default"
     assert collocate("check", "system=double_well", cwd=tmp_path, timeout=120).returncode == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     for _ in range(2):
-        res = collocate("check", "system=double_well", "check.samples=32", cwd=tmp_path, timeout=120,
+        res = collocate("check", "system=double_well", cwd=tmp_path, timeout=120,  # the same folder: rewritten
                         preexec_fn=_limit_file_size(8 * 1024))
         assert res.returncode == 1, res.stdout + res.stderr
         lines = res.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0] == (
-            f"error: outputs/double_well/check.h5: could not be written: File too large "
+            f"error: outputs/double_well/default/check.h5: could not be written: File too large "
             "(file-size limit, see `ulimit -f`); any previous file is unchanged"
         ), res.stderr
         assert {p.name: p.read_bytes() for p in out.iterdir()} == before

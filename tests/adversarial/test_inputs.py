@@ -316,7 +316,7 @@ def test_a_failed_sweep_job_is_a_clean_error_and_the_others_run(tmp_path: Path) 
     res = collocate("model", "--config-dir", str(conf), "-m", "system=nocoords,good", cwd=tmp_path, timeout=60)
     assert res.returncode != 0 and "Traceback" not in res.stderr, res.stderr
     assert "'coordinates' is required" in res.stderr and "a sweep job failed" in res.stderr
-    assert (tmp_path / "outputs/multirun/system=good/model.h5").is_file()
+    assert (tmp_path / "outputs/multirun/system=nocoords,good/system=good/model.h5").is_file()
 
 
 def test_closed_pipe_keeps_the_exit_status_without_traceback(tmp_path: Path) -> None:
@@ -348,7 +348,7 @@ def test_two_copies_of_a_system_file_give_identical_artifacts(tmp_path: Path) ->
         conf = conf_dir(tmp_path / folder, {"good": GOOD})
         res = collocate("check", "--config-dir", str(conf), "system=good", cwd=tmp_path / folder, timeout=60)
         assert res.returncode == 0, res.stderr
-        digests.append([(tmp_path / folder / "outputs/good" / f"{s}.h5").read_bytes() for s in ("model", "check")])
+        digests.append([(tmp_path / folder / "outputs/good/default" / f"{s}.h5").read_bytes() for s in ("model", "check")])
         assert str(tmp_path).encode() not in digests[-1][0] + digests[-1][1]
     assert digests[0] == digests[1]
 

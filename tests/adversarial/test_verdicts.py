@@ -134,7 +134,7 @@ def test_non_finite_actuation_matrix_in_the_domain_is_a_model_error():
 def _synthesize_bytes(tmp: Path, tag: str, hash_seed: str) -> dict[str, bytes]:
     cwd = tmp / tag  # same relative output folder in each run: the resolved config is the same
     cwd.mkdir()
-    out = cwd / "outputs" / "spring_mechanism"
+    out = cwd / "outputs" / "spring_mechanism" / "default"
     env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONHASHSEED": hash_seed}
     res = subprocess.run([*EXE, "synthesize", "system=spring_mechanism"], cwd=cwd,
                          capture_output=True, text=True, env=env, timeout=600)
@@ -160,7 +160,7 @@ def test_synthesize_is_byte_identical_across_hash_seeds_and_cpu_load(tmp_path):
     # ...and the report item that used to depend on load is there every time (decided by structure).
     from collocate.artifacts.schema import read_artifact
 
-    zeros = read_artifact(tmp_path / "b" / "outputs" / "spring_mechanism" / "synthesize.h5").data["det_J_h_zeros"]
+    zeros = read_artifact(tmp_path / "b" / "outputs" / "spring_mechanism" / "default" / "synthesize.h5").data["det_J_h_zeros"]
     assert "q1 = 0" in zeros and "q1 = pi" in zeros
 
 

@@ -7,11 +7,13 @@ import json
 import pytest
 from cli_runner import collocate
 
+from collocate.stages.folders import run_key, sweep_key
+
 
 def test_check_exit_codes(tmp_path):
     ok = collocate("check", "system=spring_mechanism", cwd=tmp_path)
     assert ok.returncode == 0, ok.stderr
-    assert "COLLOCATED" in ok.stdout and (tmp_path / "outputs/spring_mechanism/check.h5").is_file()
+    assert "COLLOCATED" in ok.stdout and (tmp_path / "outputs/spring_mechanism/default/check.h5").is_file()
     bad = collocate("check", "system=satellite", cwd=tmp_path)
     assert bad.returncode == 3, bad.stderr
     assert "NOT COLLOCATED" in bad.stdout and "(r, phi): -1" in bad.stdout
@@ -112,7 +114,7 @@ def test_multirun_sweep_of_three_systems(tmp_path):
     res = collocate("check", "-m", "system=satellite,spring_mechanism,tendon_finger", cwd=tmp_path)
     assert res.returncode == 0, res.stderr  # a non-collocated job is a verdict, not a failure
     for name in ("satellite", "spring_mechanism", "tendon_finger"):
-        assert (tmp_path / f"outputs/multirun/system={name}/check.h5").is_file()
+        assert (tmp_path / f"outputs/multirun/system=satellite,spring_mechanism,tendon_finger/system={name}/check.h5").is_file()
     assert res.stdout.count("NOT COLLOCATED") == 1
 
 
@@ -124,7 +126,7 @@ def test_cfg_job_prints_resolved_config(tmp_path):
 
 def test_inspect_json_is_stable(tmp_path):
     assert collocate("run", "system=tendon_finger", cwd=tmp_path).returncode == 0
-    res = collocate("inspect", "outputs/tendon_finger/synthesize.h5", "--json", cwd=tmp_path)
+    res = collocate("inspect", "outputs/tendon_finger/default/synthesize.h5", "--json", cwd=tmp_path)
     assert res.returncode == 0
     doc = json.loads(res.stdout)
     assert set(doc) == {"format", "stage", "system", "verdict", "provenance", "data"}
@@ -132,7 +134,7 @@ def test_inspect_json_is_stable(tmp_path):
     assert set(doc["provenance"]) == {"schema", "schema_version", "package_version", "git_revision", "inputs"}
     assert set(doc["provenance"]["inputs"]) == {"model", "check"}
     assert doc["data"]["actuation"] == "over" and doc["data"]["method"] == "symbolic"
-    text = collocate("inspect", "outputs/tendon_finger/check.h5", cwd=tmp_path)
+    text = collocate("inspect", "outputs/tendon_finger/default/check.h5", cwd=tmp_path)
     assert text.returncode == 0 and "overactuated" in text.stdout
 
 
@@ -153,7 +155,7 @@ def test_gains_strict_exit_4_on_violated_certificate(tmp_path):
 def test_run_stops_before_stages_that_do_not_apply(tmp_path):
     res = collocate("run", "system=pcc", cwd=tmp_path)  # A(q) only: no gains
     assert res.returncode == 0, res.stderr
-    assert (tmp_path / "outputs/pcc/synthesize.h5").is_file() and not (tmp_path / "outputs/pcc/gains.h5").exists()
+    assert (tmp_path / "outputs/pcc/default/synthesize.h5").is_file() and not (tmp_path / "outputs/pcc/default/gains.h5").exists()
     res = collocate("gains", "system=pcc", cwd=tmp_path)
     assert res.returncode == 2 and "does not apply" in res.stderr
 
@@ -164,28 +166,30 @@ FAST = ("system=double_well", "controller=pd_plus", "controller.k_d=1.0", "gains
 def test_every_stage_end_to_end_on_a_small_system(tmp_path):
     res = collocate("run", *FAST, cwd=tmp_path)
     assert res.returncode == 0, res.stdout + res.stderr
-    out = tmp_path / "outputs/double_well"
+    out = tmp_path / "outputs/double_well" / run_key(FAST)
     for stage in ("model", "check", "synthesize", "gains", "simulate", "plot"):
         assert f"[{stage}] double_well" in res.stdout and (out / f"{stage}.h5").is_file()
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(metrics) == {"pd_plus", "pd_plus_q", "artifact"} and metrics["pd_plus"]["status"] == "success"
     assert (out / "figures/fig6_inputs.png").stat().st_size > 0 and (out / "figures/energy.pdf").is_file()
-    doc = json.loads(collocate("inspect", "outputs/double_well/simulate.h5", "--json", cwd=tmp_path).stdout)
+    doc = json.loads(collocate("inspect", str(out / "simulate.h5"), "--json", cwd=tmp_path).stdout)
     assert set(doc["provenance"]["inputs"]) == {"model", "check", "synthesize", "gains"}
 
 
 def test_two_job_sweep_and_sweep_report(tmp_path):
-    res = collocate("simulate", "-m", *FAST, "controller.k_p=6,12", "simulation.compare=false", cwd=tmp_path)
+    args = ("-m", *FAST, "controller.k_p=6,12", "simulation.compare=false")
+    res = collocate("simulate", *args, cwd=tmp_path)
     assert res.returncode == 0, res.stdout + res.stderr
-    rep = collocate("sweep-report", "outputs/multirun", "--y", "theta_error_ss_mean", cwd=tmp_path)
+    sweep = f"outputs/multirun/{sweep_key(args)}"  # each sweep its own folder
+    rep = collocate("sweep-report", sweep, "--y", "theta_error_ss_mean", cwd=tmp_path)
     assert rep.returncode == 0, rep.stderr
     lines = rep.stdout.splitlines()
     assert lines[0].split()[:2] == ["run", "controller.k_p"] and len([ln for ln in lines if ln.startswith("pd_plus")]) == 2
     import csv
 
-    with open(tmp_path / "outputs/multirun/sweep_report.csv", newline="") as fh:
+    with open(tmp_path / sweep / "sweep_report.csv", newline="") as fh:
         csv_rows = list(csv.DictReader(fh))
-    assert len(csv_rows) == 2 and (tmp_path / "outputs/multirun/sweep_report.png").is_file()
+    assert len(csv_rows) == 2 and (tmp_path / sweep / "sweep_report.png").is_file()
     # A stiffer K_P leaves a smaller steady-state error of the PD+ (23) on this system.
     errors = {row["controller.k_p"]: float(row["theta_error_ss_mean"]) for row in csv_rows}
     assert errors["12"] < errors["6"]

@@ -13,7 +13,7 @@ def test_sweep_through_launcher(tmp_path, launcher):
     res = collocate("check", "-m", f"hydra/launcher={launcher}", "system=satellite,tendon_finger", cwd=tmp_path)
     assert res.returncode == 0, res.stdout + res.stderr
     for name in ("satellite", "tendon_finger"):
-        assert (tmp_path / f"outputs/multirun/system={name}/check.h5").is_file()
+        assert (tmp_path / f"outputs/multirun/system=satellite,tendon_finger/system={name}/check.h5").is_file()
 
 
 def test_slurm_preset_composes(tmp_path):

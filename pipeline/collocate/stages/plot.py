@@ -41,15 +41,21 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     schedule, _ = schedule_and_gains(inputs["gains"])
     experiment = (config.get("system") or {}).get("experiment") or {}
     units = {**DEFAULT_UNITS, **(experiment.get("units") or {}), **setting(config, "plot.units", dict, {})}
+    runs = sim_results(inputs["simulate"])
     with tempfile.TemporaryDirectory() as tmp:
         out = plot_runs(
-            sim_results(inputs["simulate"]), schedule, system, tmp,
+            runs, schedule, system, tmp,
             window_length=setting(config, "plot.window_length", float, 1.0),
             theta_unit=str(units["theta"]), q_unit=str(units["q"]), u_unit=str(units["u"]),
         )
         figures = {Path(p).name: np.frombuffer(Path(p).read_bytes(), dtype=np.uint8) for p in out["files"]}
     data = {"figures": figures, "names": sorted(figures), "notes": list(out["notes"]) or None}
     return Artifact(stage="plot", system=system.name, config=dump_config(config), data=data)
+
+
+#: Folders this stage owns: files there that the current plot.h5 does not export (a stale figure of another
+#: controller) are removed.
+OWNED_FOLDERS: tuple[str, ...] = ("figures",)
 
 
 def exports(artifact: Artifact) -> dict[str, bytes]:

@@ -29,10 +29,10 @@ from typing import Any, Callable, Iterator, Mapping
 import yaml
 
 from collocate.artifacts import schema
-from collocate.core.config_files import folder_name_problem
 from collocate.core.settings import ConfigError
 from collocate.stages import ORDER, stage_module
 from collocate.stages.config_keys import check_config
+from collocate.stages.folders import default_folder, output_folder  # noqa: F401 - where results land (re-exported)
 
 
 LOCK_NAME = ".collocate.lock"
@@ -86,14 +86,22 @@ def folder_lock(
 
 def sync_exports(module: Any, art: schema.Artifact, output_dir: Path) -> list[str]:
     """Rewrite the files ``module.exports(art)`` derives from an artifact wherever they are missing or
-    differ from it; return the names rewritten. Exports are a pure function of the artifact, so equal
-    bytes mean consistent."""
+    differ from it, and remove the files of the stage's ``OWNED_FOLDERS`` it does not export; return the
+    names rewritten or removed. Exports are a pure function of the artifact, so equal bytes mean consistent."""
     rewritten = []
-    for name, blob in (module.exports(art) if hasattr(module, "exports") else {}).items():
+    blobs = module.exports(art) if hasattr(module, "exports") else {}
+    for name, blob in blobs.items():
         target = output_dir / name
         if not target.is_file() or target.read_bytes() != blob:
             schema.write_bytes_atomic(blob, target, tmp_dir=output_dir)
             rewritten.append(name)
+    # a stage owns its export folders: what an earlier run left there (another controller's figures) goes
+    for owned in getattr(module, "OWNED_FOLDERS", ()):
+        folder = output_dir / owned
+        for path in sorted(folder.rglob("*")) if folder.is_dir() else []:
+            if path.is_file() and path.relative_to(output_dir).as_posix() not in blobs:
+                path.unlink()
+                rewritten.append(path.relative_to(output_dir).as_posix())
     return rewritten
 
 
@@ -126,45 +134,6 @@ def config_sections(config: Mapping[str, Any], stage: str) -> dict[str, Any]:
         keys.extend(stage_module(name).SECTIONS)
     config = schema.stored_config(config)
     return {k: config.get(k) for k in keys}
-
-
-def default_folder(config: Mapping[str, Any]) -> str:
-    """``<system>``, or ``<system>+<actuation>`` when an actuation routing is selected (so routings of
-    the same rod do not overwrite each other's artifacts).
-
-    Raises
-    ------
-    ConfigError
-        A name that is missing or could leave the output root (``/abs``, ``..``, ``.``, control
-        characters; see :func:`collocate.core.config_files.folder_name_problem`).
-    """
-    system = config.get("system")
-    name = system.get("name") if isinstance(system, Mapping) else None
-    problem = folder_name_problem(name)
-    if problem:
-        raise ConfigError(f"system.name {problem}")
-    actuation = config.get("actuation")
-    if isinstance(actuation, Mapping) and actuation.get("name"):
-        problem = folder_name_problem(actuation["name"])
-        if problem:
-            raise ConfigError(f"actuation.name {problem}")
-        name += f"+{actuation['name']}"
-    return str(name)
-
-
-def output_folder(config: Mapping[str, Any], root: Path) -> Path:
-    """``root/<default_folder>``, checked to resolve inside ``root`` (a symlinked name cannot leave it).
-
-    Raises
-    ------
-    ConfigError
-        The folder would lie outside ``root``.
-    """
-    out = root / default_folder(config)
-    base = root.resolve()
-    if not out.resolve().is_relative_to(base):
-        raise ConfigError(f"output folder {out} resolves outside {base}; pass output_dir=... to write elsewhere")
-    return out
 
 
 def artifact_path(output_dir: Path, stage: str) -> Path:
