@@ -304,20 +304,20 @@ def test_metrics_json_carries_the_digest_and_is_rewritten_after_a_kill(tmp_path,
     metrics = out / "metrics.json"
     sim = schema.read_artifact(out / "simulate.h5")
     assert json.loads(metrics.read_text())["artifact"] == {"file": "simulate.h5", "digest": sim.digest}
-    assert runner.export_status(sim) == {"metrics.json": "current"}
+    assert runner.export_status(sim) == {"metrics.json": "current", "metrics_summary.json": "current"}
     # A kill between the two replacements: the new simulate.h5 beside the previous run's metrics.json.
     previous = metrics.read_bytes()
     runner.execute(config(*FAST, "simulation.t_end=3"), "simulate", out)
     metrics.write_bytes(previous)
     sim = schema.read_artifact(out / "simulate.h5")
-    assert runner.export_status(sim) == {"metrics.json": "stale"}
+    assert runner.export_status(sim) == {"metrics.json": "stale", "metrics_summary.json": "current"}
     res = collocate("inspect", str(out / "simulate.h5"), cwd=tmp_path, timeout=120)
     assert res.returncode == 0 and f"warning: {metrics} is stale" in res.stderr
     # The next stage that uses simulate.h5 (here plot, which reuses it) makes the pair consistent again.
     results = runner.execute(config(*FAST, "simulation.t_end=3"), "plot", out)
     assert [r.recomputed for r in results if r.stage == "simulate"] == [False]
     assert json.loads(metrics.read_text())["artifact"]["digest"] == sim.digest
-    assert runner.export_status(sim) == {"metrics.json": "current"}
+    assert runner.export_status(sim) == {"metrics.json": "current", "metrics_summary.json": "current"}
     # Figures beside plot.h5 are checked the same way.
     plot = schema.read_artifact(out / "plot.h5")
     assert set(runner.export_status(plot).values()) == {"current"}

@@ -4,6 +4,7 @@ each sweep gets its own folder, and ``collocate runs`` lists what exists."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -62,6 +63,12 @@ def test_plot_owns_its_figures(tmp_path: Path) -> None:
         assert res.returncode == 0, res.stdout + res.stderr
     names = {p.name for p in (out / "figures").iterdir()}
     assert names == {f"{n}" for n in read_artifact(out / "plot.h5").data["names"]}
+    # the plot data as CSV tables (dvc's plots:), one column per controller, and the compact metrics
+    for table in ("tip_error.csv", "theta_a.csv", "inputs.csv"):
+        assert (out / "plots" / table).read_text().startswith("t,p_sati_d,pd_plus_q\n0,"), table
+    summary = json.loads((out / "metrics_summary.json").read_text())
+    assert summary["p_sati_d.success"] == 1.0 and summary["pd_plus_q.t_reached"] == 2.0
+    assert all(isinstance(v, float) for v in summary.values()) and "p_sati_d.u_peak" in summary
     # the first run's figures of its own controller are gone, the second's are there
     assert any(n.startswith("fig7_coordinates_p_sati_d.") for n in names)
     assert not any(n.startswith("fig7_coordinates_pd_plus.") for n in names)

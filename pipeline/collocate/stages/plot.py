@@ -2,7 +2,8 @@
 
 Renders every figure of :func:`collocate.report.plots.plot_runs` (PNG and PDF, timestamp-free) for all runs of
 the simulate artifact and stores the files' bytes in ``plot.h5``; they are exported as
-``figures/<name>.png|pdf`` beside it. Units of the axes: ``plot.units`` (default: the system's
+``figures/<name>.png|pdf`` beside it, with the plot data as CSV tables (``plots/tip_error.csv``,
+``theta_a.csv``, ``inputs.csv``: :mod:`collocate.report.plot_data`, read by dvc's ``plots:``). Units of the axes: ``plot.units`` (default: the system's
 ``experiment.units``, else tendon units m / N).
 """
 
@@ -15,6 +16,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from collocate.report.plot_data import plot_tables
 from collocate.report.plots import plot_runs
 from collocate.artifacts.schema import Artifact
 from collocate.artifacts.schema import dump_config
@@ -49,15 +51,19 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
             theta_unit=str(units["theta"]), q_unit=str(units["q"]), u_unit=str(units["u"]),
         )
         figures = {Path(p).name: np.frombuffer(Path(p).read_bytes(), dtype=np.uint8) for p in out["files"]}
-    data = {"figures": figures, "names": sorted(figures), "notes": list(out["notes"]) or None}
+    data = {"figures": figures, "names": sorted(figures), "notes": list(out["notes"]) or None,
+            "plot_data": plot_tables(runs, schedule, system)}
     return Artifact(stage="plot", system=system.name, config=dump_config(config), data=data)
 
 
 #: Folders this stage owns: files there that the current plot.h5 does not export (a stale figure of another
 #: controller) are removed.
-OWNED_FOLDERS: tuple[str, ...] = ("figures",)
+OWNED_FOLDERS: tuple[str, ...] = ("figures", "plots")
 
 
 def exports(artifact: Artifact) -> dict[str, bytes]:
-    """``figures/<name>`` for every rendered figure."""
-    return {f"figures/{name}": np.asarray(blob, dtype=np.uint8).tobytes() for name, blob in artifact.data["figures"].items()}
+    """``figures/<name>`` for every rendered figure, and ``plots/<table>.csv`` (dvc's plots:
+    :mod:`collocate.report.plot_data`) when the artifact holds them."""
+    out = {f"figures/{name}": np.asarray(blob, dtype=np.uint8).tobytes() for name, blob in artifact.data["figures"].items()}
+    out.update({f"plots/{name}": str(text).encode() for name, text in (artifact.data.get("plot_data") or {}).items()})
+    return out

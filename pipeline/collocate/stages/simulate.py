@@ -5,7 +5,8 @@ Simulates the selected ``controller`` and, when ``simulation.compare`` is true, 
 :func:`collocate.sim.simulation.simulate`. The artifact holds one group per run under ``runs/<label>``
 (t, q, q̇, θ_a, θ_a targets, u, integral state, tip, energy, Lyapunov function, solver statistics, status)
 and their metrics, the selected controller's with the time its tip error falls below each baseline's
-(``crossing``, :func:`collocate.sim.metrics.crossing_times`); ``metrics.json`` (dvc metrics) is exported beside it.
+(``crossing``, :func:`collocate.sim.metrics.crossing_times`); ``metrics.json`` (all of them) and
+``metrics_summary.json`` (a few flat numbers per run, dvc's metrics) are exported beside it.
 Wall-clock times are printed, never stored (reruns give byte-identical files).
 """
 
@@ -145,4 +146,26 @@ def exports(artifact: Artifact) -> dict[str, bytes]:
     runs = artifact.data["runs"]
     doc: dict[str, Any] = {label: json.loads(runs[label]["metrics_json"]) for label in artifact.data["labels"]}
     doc["artifact"] = {"file": "simulate.h5", "digest": artifact.digest}
-    return {"metrics.json": (json.dumps(doc, indent=2, sort_keys=True) + "\n").encode()}
+    return {"metrics.json": (json.dumps(doc, indent=2, sort_keys=True) + "\n").encode(),
+            "metrics_summary.json": (json.dumps(summary_metrics(artifact), indent=2, sort_keys=True) + "\n").encode()}
+
+
+#: The numbers of ``metrics_summary.json`` per run (from its metrics' ``summary``), besides ``success``.
+SUMMARY_KEYS: tuple[str, ...] = ("tip_error_ss_mean", "tip_error_ss_requested_mean", "theta_error_ss_mean", "u_peak",
+                                 "t_reached")
+
+
+def summary_metrics(artifact: Artifact) -> dict[str, float]:
+    """A flat ``{"<label>.<name>": number}`` of a few named numbers per run (dvc's metrics): the mean
+    steady-state tip errors against eq(θ_ad) and q_d (m), |θ̃_a| (units of θ_a), the peak input, the time
+    reached (s) and ``success`` (1 or 0). Numbers a run does not have (no tip) are left out."""
+    out: dict[str, float] = {}
+    runs = artifact.data["runs"]
+    for label in artifact.data["labels"]:
+        summary = json.loads(runs[label]["metrics_json"]).get("summary") or {}
+        out[f"{label}.success"] = float(runs[label]["status"] == "success")
+        for key in SUMMARY_KEYS:
+            value = summary.get(key)
+            if isinstance(value, (int, float)) and np.isfinite(value):
+                out[f"{label}.{key}"] = float(value)
+    return out
