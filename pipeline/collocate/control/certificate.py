@@ -445,7 +445,8 @@ def select_gains(
     f_22 = check_alpha_and_22(system, coords, survey)
     c21, c21_q, f_21 = check_damping(system, Q)
     lins = [linearize(system, tg.q_d, tg.u_ff) for tg in schedule.targets]
-    gains, kp_margin, f_gains = choose_gains(spec, survey, system.m, actuated_loop(lins[0]))
+    auto = spec.K_P is None or spec.K_D is None or spec.K_I is None
+    gains, kp_margin, f_gains = choose_gains(spec, survey, system.m, actuated_loop(lins[0]) if auto else None)
     resid = np.array([range_residual(system, tg.q_d) if tg.equilibrium_residual is None else tg.equilibrium_residual
                       for tg in schedule.targets])
     stability, f_stab = linearized_stability(lins, gains, resid, schedule)
