@@ -36,6 +36,7 @@ _MODULES: dict[str, str] = {
     "cache": "collocate.artifacts.cache",
     "text": "collocate.report.text",  # systems (builds every model: sympy, the GVS engine), inspect
     "sweep": "collocate.report.sweep",
+    "folders": "collocate.stages.folders",  # `runs`
     "plots": "collocate.report.plots",  # matplotlib (≈ 0.3 s)
 }
 
@@ -95,6 +96,21 @@ for _stage, _help in (
 def systems_cmd(config_dir: str | None) -> None:
     """List the available systems: name, n, m and one line of description."""
     _echo(_load("text").system_table(Path(config_dir) if config_dir else None))
+
+
+@cli.command("runs")
+@click.argument("root", type=click.Path(file_okay=False), default="outputs")
+def runs_cmd(root: str) -> None:
+    """List the results under ROOT (default outputs/): system, key (the settings), stages present, status."""
+    printable = _load("text").printable
+    entries = _load("folders").list_runs(Path(root))
+    if not entries:
+        _echo(f"no results under {printable(root)} (run e.g. `collocate run`)")
+        return
+    width = max(len(printable(e.key)) for e in entries)
+    _echo(f"{'system':<16} {'key':<{width}}  {'stages':<42} status")
+    for e in entries:
+        _echo(f"{printable(e.system):<16} {printable(e.key):<{width}}  {' '.join(e.stages):<42} {printable(e.status)}")
 
 
 @cli.command("inspect")

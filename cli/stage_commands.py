@@ -5,6 +5,7 @@ hydra, the runner and the theory: start-up cost that `--help`, `systems` and `in
 
 from __future__ import annotations
 
+import hashlib
 import os
 import sys
 from pathlib import Path
@@ -13,9 +14,9 @@ from typing import Any, Callable
 import click
 
 import collocate.report.text as report
-from collocate.artifacts.schema import ArtifactError, StorageError
+from collocate.artifacts.schema import ArtifactError, StorageError, dump_config, stored_config
 from collocate.cli.common import (
-    DEBUG_ENV, EXIT_FAILURE, EXIT_NOT_COLLOCATED, EXIT_NOT_VERIFIED, EXIT_OF_OUTCOME, EXIT_USAGE, STRICT_ENV,
+    DEBUG_ENV, EXIT_FAILURE, EXIT_NOT_COLLOCATED, EXIT_OK, EXIT_NOT_VERIFIED, EXIT_OF_OUTCOME, EXIT_USAGE, STRICT_ENV,
     StageExit, echo as _echo,
 )
 from collocate.cli.errors import SweepJobFailed
@@ -26,6 +27,7 @@ from collocate.core.system import ModelError
 from collocate.report.text import printable
 from collocate.stages import ORDER, runner
 from collocate.stages.config_keys import override_problem
+from collocate.stages.folders import DEFAULT_KEY, SWEEP_KEY_ENV, run_key, sweep_key
 from collocate.stages.synthesize import NotVerified
 from collocate.theory.coordinates import NotCollocatedError
 
@@ -58,13 +60,16 @@ def _system_source(hydra_cfg: Any) -> str | None:
     return None
 
 
-def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: bool) -> None:
-    """Run the pipeline up to ``stage`` on a resolved config, print the summaries, end with the exit code."""
+def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: bool, key: str = DEFAULT_KEY) -> None:
+    """Run the pipeline up to ``stage`` on a resolved config, print the summaries, end with the exit code.
+
+    The results land in ``output_dir`` when set, else in ``out`` (a sweep job's folder), else in
+    ``outputs/<system>/<key>/`` (:mod:`collocate.stages.folders`)."""
     try:
         if config.get("output_dir"):
             out = Path(str(config["output_dir"]))
         elif out is None:
-            out = runner.output_folder(config, Path("outputs"))
+            out = runner.output_folder(config, Path("outputs"), key)
         every = stage == "run"
         cache = runner.cache_from_config(config, Path("outputs"))
         results = runner.execute(config, ORDER[-1] if every else stage, out, force=every, every=every, cache=cache)
@@ -102,7 +107,11 @@ def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: boo
     for res in results:
         if res.recomputed or stage in (res.stage, "run"):
             _echo(report.summary(res.artifact, res.path))
-    code = EXIT_OF_OUTCOME[report.outcome(results[-1].artifact, strict=bool(os.environ.get(STRICT_ENV)))]
+    # the first stage whose verdict is not "ok" decides (`run` ends with plot, but a stopped simulation or
+    # an unverified synthesis before it still fails the command)
+    strict = bool(os.environ.get(STRICT_ENV))
+    code = next((c for c in (EXIT_OF_OUTCOME[report.outcome(r.artifact, strict=strict)] for r in results) if c),
+                EXIT_OK)
     if code and not multirun:
         raise StageExit(code)
 
@@ -137,7 +146,9 @@ def _task(stage: str) -> Callable[[Any], None]:
         source = _system_source(hc)
         if source and isinstance(config.get("system"), dict):
             config["system"].setdefault("source", source)
-        _execute(stage, config, Path(hc.runtime.output_dir) if multirun else None, multirun)
+        # one folder per setting: the key of the overrides (hydra's task overrides, without system/output_dir)
+        key = run_key(list(hc.overrides.task))
+        _execute(stage, config, Path(hc.runtime.output_dir) if multirun else None, multirun, key)
 
     task.__name__ = f"collocate_{stage}"
     task.__qualname__ = task.__name__
@@ -197,6 +208,8 @@ def _hydra_main(stage: str, overrides: tuple[str, ...]) -> None:
     _check_config_dirs(_config_dirs(overrides))
     _check_override_keys(overrides)
 
+    if "-m" in overrides or "--multirun" in overrides:  # each sweep its own folder (conf/config.yaml reads it)
+        os.environ[SWEEP_KEY_ENV] = sweep_key(overrides)
     main = hydra.main(config_path="pkg://collocate.conf", config_name="config", version_base="1.3")(_task(stage))
     argv = sys.argv
     sys.argv = [f"collocate {stage}", *overrides]
@@ -218,8 +231,10 @@ def _params_main(stage: str, args: tuple[str, ...]) -> None:
     the dvc stages read it this way so that every ``-S`` override reaches the program.
     """
     i = args.index("--params")
-    if i + 1 >= len(args) or len(args) != 2:
-        _echo("error: --params takes one file and no other overrides (edit the file instead)", err=True)
+    rest = [a for j, a in enumerate(args) if j not in (i, i + 1)]
+    if i + 1 >= len(args) or any(not a.startswith("output_dir=") for a in rest) or len(rest) > 1:
+        _echo("error: --params takes one file and no other overrides but output_dir=DIR (edit the file instead)",
+              err=True)
         raise SystemExit(EXIT_USAGE)
 
     path = Path(args[i + 1])
@@ -233,7 +248,11 @@ def _params_main(stage: str, args: tuple[str, ...]) -> None:
         _echo(f"error: {printable(exc)}", err=True)
         raise SystemExit(EXIT_USAGE) from None
     config.pop("hydra", None)
-    _execute(stage, config, None, multirun=False)
+    if rest:
+        config["output_dir"] = rest[0].split("=", 1)[1]
+    # a composed file names no overrides: its folder is keyed by the settings it holds
+    digest = hashlib.sha256(dump_config(stored_config(config)).encode()).hexdigest()[:12]
+    _execute(stage, config, None, multirun=False, key=f"params-{digest}")
 
 
 

@@ -80,6 +80,9 @@ class GainReport:
     violations : tuple of str
         Human-readable warnings (violated (21), (22), K_P ≤ α, γ ≤ γ̄, unstable linearizations...).
     notes : tuple of str
+    gain_origin : str
+        JSON ``{"k_p": origin, "k_d": ..., "k_i": ...}``, each ``auto`` (derived for the system), ``experiment``
+        (the system's ``experiment.gains``) or ``override`` (set in the controller config).
     """
 
     schedule: Schedule = field(metadata={FLATTEN: True})
@@ -116,6 +119,7 @@ class GainReport:
     certificate: str = stored("what kind of certificate this is (numerical: sampled, local)")
     violations: tuple[str, ...] = stored("violated conditions of Cor. 2 and warnings (absent: none)")
     notes: tuple[str, ...] = stored("findings (absent: none)")
+    gain_origin: str = stored('JSON {"k_p": origin, "k_d": ..., "k_i": ...}: auto, experiment or override', default="{}")
 
     @property
     def equilibrium_residual(self) -> Array:

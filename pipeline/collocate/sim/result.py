@@ -12,7 +12,7 @@ from collocate.core.stored import NOT_STORED, stored
 Array = np.ndarray
 
 #: Status values of :class:`SimResult`.
-STATUSES: tuple[str, ...] = ("success", "nan", "failed", "invalid")
+STATUSES: tuple[str, ...] = ("success", "nan", "failed", "invalid", "left_domain")
 
 
 @dataclass(frozen=True)
@@ -69,7 +69,7 @@ class SimResult:
         (empty when none; the message names them).
     t_reached : float
         Last accepted solver time (s); t_end on success.
-    status : {"success", "nan", "failed", "invalid"}
+    status : {"success", "nan", "failed", "invalid", "left_domain"}
     message : str
     controller : str
         Controller name.

@@ -2,9 +2,10 @@
 
 Renders every figure of :func:`collocate.report.plots.plot_runs` (PNG and PDF, timestamp-free) for all runs of
 the simulate artifact and stores the files' bytes in ``plot.h5``; they are exported as
-``figures/<name>.png|pdf`` beside it. Units of the axes: ``plot.units`` (default: the system's
-``experiment.units``, else tendon units m / N), each group one unit or one per coordinate
-(:func:`collocate.report.units.config_units`).
+``figures/<name>.png|pdf`` beside it, with the plot data as CSV tables (``plots/tip_error.csv``,
+``theta_a.csv``, ``inputs.csv``: :mod:`collocate.report.plot_data`, read by dvc's ``plots:``). Units of the
+axes: ``plot.units`` (default: the system's ``experiment.units``, else tendon units m / N), each group one
+unit or one per coordinate (:func:`collocate.report.units.config_units`).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from collocate.control.contract import Schedule
+from collocate.report.plot_data import plot_tables
 from collocate.report.plots import plot_runs
 from collocate.report.units import config_units
 from collocate.artifacts.codec import payload_artifact
@@ -44,6 +46,7 @@ class PlotPayload:
 
     figures: Mapping[str, Array] = stored("the bytes of one figure file (PNG or PDF), by file name")
     names: tuple[str, ...] = stored("the file names, sorted")
+    plot_data: Mapping[str, str] = stored("CSV text of the dvc plot tables (tip error, θ_a error, inputs), by file name")
     notes: tuple[str, ...] = stored("figures skipped and why (absent: none)", default=())
 
 
@@ -52,17 +55,26 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     system = system_of(inputs["synthesize"])
     schedule = schedule_and_gains(inputs["gains"])[0] if "gains" in inputs else Schedule(())
     units = config_units(config, system.coordinates, system.m)
+    runs = sim_results(inputs["simulate"])
     with tempfile.TemporaryDirectory() as tmp:
         out = plot_runs(
-            sim_results(inputs["simulate"]), schedule, system, tmp,
+            runs, schedule, system, tmp,
             window_length=setting(config, "plot.window_length", float, 1.0),
             theta_unit=units.theta, q_unit=units.q, u_unit=units.u,
         )
         figures = {Path(p).name: np.frombuffer(Path(p).read_bytes(), dtype=np.uint8) for p in out["files"]}
-    payload = PlotPayload(figures, tuple(sorted(figures)), tuple(out["notes"]))
+    payload = PlotPayload(figures, tuple(sorted(figures)), plot_tables(runs, schedule, system), tuple(out["notes"]))
     return payload_artifact("plot", system.name, dump_config(config), payload)
 
 
+#: Folders this stage owns: files there that the current plot.h5 does not export (a stale figure of another
+#: controller) are removed.
+OWNED_FOLDERS: tuple[str, ...] = ("figures", "plots")
+
+
 def exports(artifact: Artifact) -> dict[str, bytes]:
-    """``figures/<name>`` for every rendered figure."""
-    return {f"figures/{name}": np.asarray(blob, dtype=np.uint8).tobytes() for name, blob in artifact.data["figures"].items()}
+    """``figures/<name>`` for every rendered figure, and ``plots/<table>.csv`` (dvc's plots:
+    :mod:`collocate.report.plot_data`) when the artifact holds them."""
+    out = {f"figures/{name}": np.asarray(blob, dtype=np.uint8).tobytes() for name, blob in artifact.data["figures"].items()}
+    out.update({f"plots/{name}": str(text).encode() for name, text in (artifact.data.get("plot_data") or {}).items()})
+    return out

@@ -5,7 +5,9 @@ Simulates the selected ``controller`` and, when ``simulation.compare`` is true, 
 :func:`collocate.sim.simulation.simulate`. The artifact holds one group per run under ``runs/<label>``
 (t, q, q̇, θ_a, θ_a targets, u, integral state, tip, energy, Lyapunov function, solver statistics, status)
 and their metrics, the selected controller's with the time its tip error falls below each baseline's
-(``crossing``, :func:`collocate.sim.metrics.crossing_times`); ``metrics.json`` (dvc metrics) is exported beside it.
+(``crossing``, :func:`collocate.sim.metrics.crossing_times`); ``metrics.json`` (all of them) and
+``metrics_summary.json`` (a few flat numbers per run, dvc's metrics) are exported beside it. Each run records
+the gains it used and their origin (``auto``, ``experiment``, ``override``).
 
 An open loop on its own inputs (``controller=open_loop`` with ``u`` or ``steps``) reads no targets and no gains:
 :func:`needs` leaves the ``gains`` stage out (it is not run), the run has an empty schedule, and the baselines,
@@ -32,12 +34,12 @@ from collocate.core.stored import FLATTEN, stored
 from collocate.core.system import System
 from collocate.control.laws import controllers
 from collocate.control.laws.open_loop import has_own_inputs
-from collocate.control.gain_spec import parse_gains
+from collocate.control.gain_spec import parse_gains, resolve_gains_config
 from collocate.sim.metrics import compute_metrics, crossing_times, json_safe
 from collocate.artifacts.schema import Artifact, dump_config
 from collocate.core.settings import ConfigError, choice, setting
 from collocate.sim.simulation import SimResult, simulate
-from collocate.stages.gains import schedule_and_gains
+from collocate.stages.gains import experiment_gains, schedule_and_gains
 from collocate.stages.model import without_dynamics
 from collocate.stages.synthesize import require_verified
 from collocate.stages.views import SynthesisView
@@ -71,10 +73,16 @@ def inapplicable(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> s
     return without_dynamics(inputs["model"])
 
 
-def _baseline_gains(cfg: Mapping[str, Any], m: int, primary: Gains) -> Gains:
-    """Gains of a baseline controller from its own config (``k_p: auto`` takes the primary's K_P)."""
-    spec = parse_gains(cfg, m)
-    return spec.gains(primary.K_P if spec.K_P is None else spec.K_P)
+def _baseline_gains(cfg: Mapping[str, Any], m: int, primary: Gains,
+                    own: Any) -> tuple[Gains, dict[str, str]]:
+    """Gains of a baseline controller from its own config, else the system's ``experiment.gains`` for it
+    (``own``); an ``auto`` gain takes the selected controller's (certified) one. Returns the gains and the
+    origin of each."""
+    resolved, origins = resolve_gains_config(cfg, own)
+    spec = parse_gains(resolved, m, origins)
+    gains = spec.gains(primary.K_P if spec.K_P is None else spec.K_P,
+                       primary.K_D if spec.K_D is None else None, primary.K_I if spec.K_I is None else None)
+    return gains, origins
 
 
 @dataclass(frozen=True)
@@ -122,6 +130,8 @@ class RunRecord:
 
     result: SimResult = field(metadata={FLATTEN: True})
     metrics_json: str = stored("the run's metrics as JSON (indices 0-based, windows in target order)")
+    gains: Gains | None = stored("the gains the run used (absent: an open loop without a certificate)", default=None)
+    gain_origin: str = stored('JSON {"k_p": origin, ...}: auto, experiment or override', default="{}")
     backbone: Backbone | None = stored("backbone shapes (soft models only)", default=None)
 
 
@@ -182,16 +192,24 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     registry = controllers()
     results: dict[str, SimResult] = {}
     metrics: dict[str, dict[str, Any]] = {}
+    origin: dict[str, str] = {}
+    used: dict[str, Gains | None] = {}
+    primary_origin = str(inputs["gains"].data.get("gain_origin", "{}")) if "gains" in inputs else "{}"
     for i, spec in enumerate(specs):
         label = spec.label
-        g = gains if i == 0 else _baseline_gains(spec.cfg, system.m, gains)
+        if i == 0:
+            g, gain_origin = gains, primary_origin
+        else:
+            assert gains is not None  # baselines run only with a certified schedule (run_specs)
+            g, origins = _baseline_gains(spec.cfg, system.m, gains, experiment_gains(config))
+            gain_origin = json.dumps(origins, sort_keys=True)
         controller = registry[spec.law].build(spec.settings, system, schedule, g)
         res = simulate(system, controller, schedule, mode, view.y, q0, qdot0, float(t_end),
                        setting(config, "simulation.solver", dict, {}), progress=progress)
         met = compute_metrics(res, schedule, system)
         met.get("solver", {}).pop("wall_time", None)
         _print_timing(label, res)
-        results[label], metrics[label] = res, met
+        results[label], metrics[label], origin[label], used[label] = res, met, gain_origin, g
     notes: tuple[str, ...] = ()
     if gains is None and setting(config, "simulation.compare", bool, True) and config.get("baselines"):
         notes = (f"baselines not simulated ({', '.join(sorted(map(str, config['baselines'])))}): the open "
@@ -202,7 +220,8 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     if any(c is not None for c in crossing.values()):
         metrics[labels[0]]["crossing"] = json_safe({b: c for b, c in crossing.items() if c is not None})
     runs = {label: RunRecord(results[label], json.dumps(json_safe(metrics[label]), sort_keys=True),
-                             backbone_frames(system, results[label].q)) for label in labels}
+                             used[label], origin[label], backbone_frames(system, results[label].q))
+            for label in labels}
     payload = SimulatePayload(tuple(labels), runs, float(t_end), mode, tuple(system.coordinates),
                               input_kinds(system)[0], notes)
     return payload_artifact("simulate", system.name, dump_config(config), payload)
@@ -223,4 +242,26 @@ def exports(artifact: Artifact) -> dict[str, bytes]:
     runs = artifact.data["runs"]
     doc: dict[str, Any] = {label: json.loads(runs[label]["metrics_json"]) for label in artifact.data["labels"]}
     doc["artifact"] = {"file": "simulate.h5", "digest": artifact.digest}
-    return {"metrics.json": (json.dumps(doc, indent=2, sort_keys=True) + "\n").encode()}
+    return {"metrics.json": (json.dumps(doc, indent=2, sort_keys=True) + "\n").encode(),
+            "metrics_summary.json": (json.dumps(summary_metrics(artifact), indent=2, sort_keys=True) + "\n").encode()}
+
+
+#: The numbers of ``metrics_summary.json`` per run (from its metrics' ``summary``), besides ``success``.
+SUMMARY_KEYS: tuple[str, ...] = ("tip_error_ss_mean", "tip_error_ss_requested_mean", "theta_error_ss_mean", "u_peak",
+                                 "t_reached")
+
+
+def summary_metrics(artifact: Artifact) -> dict[str, float]:
+    """A flat ``{"<label>.<name>": number}`` of a few named numbers per run (dvc's metrics): the mean
+    steady-state tip errors against eq(θ_ad) and q_d (m), |θ̃_a| (units of θ_a), the peak input, the time
+    reached (s) and ``success`` (1 or 0). Numbers a run does not have (no tip) are left out."""
+    out: dict[str, float] = {}
+    runs = artifact.data["runs"]
+    for label in artifact.data["labels"]:
+        summary = json.loads(runs[label]["metrics_json"]).get("summary") or {}
+        out[f"{label}.success"] = float(runs[label]["status"] == "success")
+        for key in SUMMARY_KEYS:
+            value = summary.get(key)
+            if isinstance(value, (int, float)) and np.isfinite(value):
+                out[f"{label}.{key}"] = float(value)
+    return out
