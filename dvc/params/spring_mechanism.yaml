@@ -69,6 +69,8 @@ baselines:
     u_max: null
     respect_actuator_limits: true
 output_dir: null
+cache: true
+cache_dir: null
 check:
   method: auto
   samples: 64

@@ -42,7 +42,7 @@ def test_help_and_cache_info_import_nothing_heavy(tmp_path):
 
 def test_inspect_of_a_check_imports_neither_sympy_scipy_nor_hydra(tmp_path):
     assert collocate("check", "system=double_well", cwd=tmp_path, timeout=120).returncode == 0
-    assert _heavy_imports(["inspect", "outputs/double_well/check.h5"], tmp_path) == ["h5py"]
+    assert _heavy_imports(["inspect", "outputs/double_well/default/check.h5"], tmp_path) == ["h5py"]
 
 
 @pytest.mark.parametrize("stage", ORDER)
