@@ -36,7 +36,9 @@ def _domain(system: str) -> np.ndarray:
 def test_example_runs_through_every_stage_with_sensible_gains(tmp_path: Path, system: str) -> None:
     res = collocate("run", "--config-dir", str(EXAMPLES_DIR), f"+experiment={system}", cwd=tmp_path, timeout=120)
     assert res.returncode == 0, res.stderr
-    out = tmp_path / "outputs" / system
+    folders = sorted(p.parent for p in (tmp_path / "outputs" / system).glob("*/model.h5"))
+    assert len(folders) == 1, folders  # one run, one results folder (outputs/<system>/<key>/)
+    out = folders[0]
     arts = {s: read_artifact(out / f"{s}.h5", stage=s, system=system)
             for s in ("model", "check", "synthesize", "gains", "simulate", "plot")}
     assert arts["check"].data["collocated"] and arts["synthesize"].data["verified"]

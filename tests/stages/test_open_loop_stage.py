@@ -36,7 +36,9 @@ def test_open_loop_on_a_soft_rod_runs_without_targets_or_gains_stage(tmp_path: P
     res = collocate("run", "system=uniform_rod", "controller=open_loop", "controller.u=[1.0,0.0,0.0]",
                     "simulation.t_end=0.5", cwd=tmp_path, timeout=300)
     assert res.returncode == 0, res.stderr
-    out = tmp_path / "outputs" / "uniform_rod"
+    folders = sorted(p.parent for p in (tmp_path / "outputs" / "uniform_rod").glob("*/model.h5"))
+    assert len(folders) == 1, folders  # one run, one results folder (outputs/<system>/<key>/)
+    out = folders[0]
     assert not (out / "gains.h5").exists() and "[gains]" not in res.stdout
     assert "K_D" not in res.stdout + res.stderr and "P-satI-D" not in res.stdout + res.stderr
     sim = read_artifact(out / "simulate.h5", stage="simulate", system="uniform_rod")
