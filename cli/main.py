@@ -13,6 +13,7 @@ import json
 import os
 import signal
 import sys
+import traceback
 from pathlib import Path
 from typing import Any, Callable
 
@@ -25,6 +26,7 @@ from collocate.core.expressions import ExpressionError
 from collocate.core.settings import ConfigError
 from collocate.core.system import ModelError
 from collocate.cli.errors import SweepJobFailed
+from collocate.cli.help import STAGE_DOCS, STRICT_STAGES, stage_help
 from collocate.report.text import inspect_dict, inspect_text, printable, system_table
 from collocate.stages import ORDER, runner
 from collocate.stages.config_keys import override_problem
@@ -67,6 +69,13 @@ class StageExit(SystemExit):
 
 
 
+def _traceback_if_debug() -> None:
+    """With --debug, the traceback of the exception being handled (the handler then exits with the same
+    code as without --debug: one error, one exit code)."""
+    if os.environ.get(_DEBUG_ENV):
+        traceback.print_exc()
+
+
 def _user_errors() -> tuple[type[BaseException], ...]:
     from omegaconf.errors import OmegaConfBaseException
 
@@ -105,8 +114,7 @@ def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: boo
         every = stage == "run"
         results = runner.execute(config, ORDER[-1] if every else stage, out, force=every, every=every)
     except StorageError as exc:  # a failed write or a busy folder: one line, nothing left behind
-        if os.environ.get(_DEBUG_ENV):
-            raise
+        _traceback_if_debug()
         click.echo(f"error: {exc}", err=True)
         if multirun:
             raise
@@ -122,15 +130,13 @@ def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: boo
             return
         raise StageExit(EXIT_NOT_VERIFIED) from None
     except _user_errors() as exc:
-        if os.environ.get(_DEBUG_ENV):
-            raise
+        _traceback_if_debug()
         _echo(f"error: {printable(exc)}", err=True)
         if multirun:
             raise SweepJobFailed(EXIT_USAGE) from None
         raise StageExit(EXIT_USAGE) from None
     except Exception as exc:  # noqa: BLE001 - one clear line; traceback with --debug
-        if os.environ.get(_DEBUG_ENV):
-            raise
+        _traceback_if_debug()
         _echo(f"error: {type(exc).__name__}: {printable(exc)} (rerun with --debug for the traceback)", err=True)
         if multirun:
             raise SweepJobFailed(EXIT_FAILURE) from None
@@ -138,7 +144,10 @@ def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: boo
     for res in results:
         if res.recomputed or stage in (res.stage, "run"):
             _echo(report.summary(res.artifact, res.path))
-    code = EXIT_OF_OUTCOME[report.outcome(results[-1].artifact, strict=bool(os.environ.get(_STRICT_ENV)))]
+    strict = bool(os.environ.get(_STRICT_ENV))
+    code = EXIT_OF_OUTCOME[report.outcome(results[-1].artifact, strict=strict)]
+    if strict and not code and any(report.outcome(r.artifact, strict=True) == "not_certified" for r in results):
+        code = EXIT_NOT_CERTIFIED  # --strict on a later stage: the gains stage it ran (or reused) was violated
     if code and not multirun:
         raise StageExit(code)
 
@@ -243,6 +252,11 @@ def _hydra_main(stage: str, overrides: tuple[str, ...]) -> None:
     except SystemExit as exc:
         # hydra exits 1 on errors it reports itself before the task runs: bad override, unknown config.
         raise SystemExit(EXIT_USAGE if exc.code == 1 else exc.code) from None
+    except Exception:  # noqa: BLE001 - only with --debug (HYDRA_FULL_ERROR): hydra re-raises what it would report
+        if not os.environ.get(_DEBUG_ENV):
+            raise
+        traceback.print_exc()
+        raise SystemExit(EXIT_USAGE) from None  # the code hydra's own report maps to above
     finally:
         sys.argv = argv
 
@@ -278,11 +292,23 @@ _HYDRA_CMD = dict(
 )
 
 
-def _stage_command(stage: str, help_text: str) -> click.Command:
-    @click.command(stage, help=help_text, **_HYDRA_CMD)  # type: ignore[arg-type]
+def _stage_command(stage: str) -> click.Command:
+    doc = STAGE_DOCS[stage]
+
+    @click.command(stage, help=doc.does, short_help=doc.short, **_HYDRA_CMD)  # type: ignore[arg-type]
     @click.argument("overrides", nargs=-1, type=click.UNPROCESSED)
     def command(overrides: tuple[str, ...]) -> None:
+        if "--help" in overrides or "-h" in overrides:  # ours; hydra's own is behind --hydra-help
+            _echo(stage_help(stage))
+            return
+        if "--debug" in overrides:  # accepted after the subcommand too (`collocate check --debug ...`)
+            _set_debug()
+            overrides = tuple(o for o in overrides if o != "--debug")
         if "--strict" in overrides:  # ours, not hydra's: violated gain conditions exit 4
+            if stage not in STRICT_STAGES:
+                _echo(f"error: --strict applies to the gains stage and the commands that run it "
+                      f"({', '.join(sorted(STRICT_STAGES))}), not to `{stage}`", err=True)
+                raise SystemExit(EXIT_USAGE)
             os.environ[_STRICT_ENV] = "1"
             overrides = tuple(o for o in overrides if o != "--strict")
         if "--params" in overrides:  # ours: a config composed beforehand (dvc's params.yaml)
@@ -293,41 +319,51 @@ def _stage_command(stage: str, help_text: str) -> click.Command:
     return command
 
 
-@click.group(context_settings=dict(help_option_names=["-h", "--help"]))
-@click.option("--debug", is_flag=True, help="Show full tracebacks on errors.")
+def _set_debug() -> None:
+    """--debug: tracebacks from our handlers and from hydra's (the exit codes stay those without it)."""
+    os.environ[_DEBUG_ENV] = "1"
+    os.environ["HYDRA_FULL_ERROR"] = "1"
+
+
+class _Group(click.Group):
+    """The command group; its help lists the stage commands in pipeline order (click sorts them)."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return [*(s for s in STAGE_DOCS if s in self.commands), *sorted(set(self.commands) - set(STAGE_DOCS))]
+
+
+@click.group(cls=_Group, context_settings=dict(help_option_names=["-h", "--help"]))
+@click.option("--debug", is_flag=True, help="Show full tracebacks on errors (exit codes unchanged).")
 @click.version_option(package_name="collocate")
 def cli(debug: bool) -> None:
     """collocate: input decoupling of Lagrangian systems (Pustina et al., IEEE T-RO 2024).
 
-    Stage commands take hydra overrides, e.g. `collocate check system=satellite`,
-    `collocate check -m system=satellite,spring_mechanism`, `collocate run --cfg job`,
-    `collocate check --config-dir ./my_conf system=my_robot`. Use `collocate COMMAND --help` for hydra's help.
+    \b
+    Stage commands take hydra overrides, e.g.
+      collocate check system=satellite
+      collocate check -m system=satellite,spring_mechanism
+      collocate run --cfg job
+      collocate check --config-dir ./my_conf system=my_robot
+    `collocate COMMAND --help` describes a command (settings, flags, exit codes);
+    `collocate COMMAND --hydra-help` prints hydra's own help.
+    Shell completion: eval "$(_COLLOCATE_COMPLETE=bash_source collocate)" (zsh_source, fish_source).
     """
     if debug:
-        os.environ[_DEBUG_ENV] = "1"
-        os.environ["HYDRA_FULL_ERROR"] = "1"
+        _set_debug()
 
 
-for _stage, _help in (
-    ("model", "Build the model: M, bias forces, potential, damping and A(q) from the system config."),
-    ("check", "Check collocation (eq. (4)) and rank of A(q). Exit 0 collocated, 3 not."),
-    ("synthesize", "Synthesize actuation coordinates y = g(q) and θ = h(q) (Thm 1, Cor 1, Thm 2). Exit 5 if not verified."),
-    ("gains", "Targets and gains with the certificate of Cor. 2 (K_P > αI, γ > γ̄, (21)-(22)); --strict: exit 4 if violated."),
-    ("simulate", "Simulate the closed loop(s) (PD+ (23), P-satI-D (24), q-space PD+ (25)); writes metrics.json."),
-    ("plot", "Figures 6-8 and energy/Lyapunov plots (PNG + PDF) under <output>/figures/."),
-    ("run", "Run every stage in order."),
-):
-    cli.add_command(_stage_command(_stage, _help))
+for _stage in STAGE_DOCS:
+    cli.add_command(_stage_command(_stage))
 
 
-@cli.command("systems")
+@cli.command("systems", short_help="List the systems: name, n, m, description")
 @click.option("--config-dir", type=click.Path(exists=True, file_okay=False), default=None, help="Extra system configs.")
 def systems_cmd(config_dir: str | None) -> None:
     """List the available systems: name, n, m and one line of description."""
     _echo(system_table(Path(config_dir) if config_dir else None))
 
 
-@cli.command("inspect")
+@cli.command("inspect", short_help="Summary of an artifact (--json for scripts)")
 @click.argument("path", type=click.Path(exists=True, dir_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output (stable, documented in the README).")
 def inspect_cmd(path: str, as_json: bool) -> None:
@@ -352,7 +388,7 @@ def inspect_cmd(path: str, as_json: bool) -> None:
     _echo(text)
 
 
-@cli.command("sweep-report")
+@cli.command("sweep-report", short_help="Metrics of every job of a sweep: table, CSV, plot")
 @click.argument("sweep_dir", type=click.Path(exists=True, file_okay=False))
 @click.option("--x", "x_key", default=None, help="Swept key on the x axis (default: the first numeric one).")
 @click.option("--y", "y_key", default="tip_error_ss_mean", show_default=True, help="Summary metric on the y axis.")
