@@ -391,28 +391,30 @@ def inspect_cmd(path: str, as_json: bool) -> None:
 @cli.command("sweep-report", short_help="Metrics of every job of a sweep: table, CSV, plot")
 @click.argument("sweep_dir", type=click.Path(exists=True, file_okay=False))
 @click.option("--x", "x_key", default=None, help="Swept key on the x axis (default: the first numeric one).")
-@click.option("--y", "y_key", default="tip_error_ss_mean", show_default=True, help="Summary metric on the y axis.")
-def sweep_report_cmd(sweep_dir: str, x_key: str | None, y_key: str) -> None:
-    """Metrics of every job of a sweep: a table (stdout and DIR/sweep_report.csv) and a plot
-    (DIR/sweep_report.png|pdf, the metric against a swept parameter, one line per controller)."""
+@click.option("--y", "y_key", default=None,
+              help="Metric on the y axis (default: tip_error_ss_mean for soft models, theta_error_ss_mean for rigid ones).")
+def sweep_report_cmd(sweep_dir: str, x_key: str | None, y_key: str | None) -> None:
+    """Metrics of every job of one sweep: a table (stdout and DIR/sweep_report.csv) and a plot
+    (DIR/sweep_report.png|pdf, the metric against a swept parameter, one series per controller and one per
+    baseline). Exit 2: no job, a folder mixing sweeps, an unknown --x/--y (the valid ones are listed)."""
     # Local on purpose (start-up speed, not a cycle): the figures import matplotlib (≈ 0.3 s), which only
     # this command and the plot stage need.
     import collocate.report.sweep as sweep
     from collocate.report.plots import figure_sweep, save_figure
 
-
     root = Path(sweep_dir)
     try:
         rows, keys = sweep.collect(root)
-    except ArtifactError as exc:
-        _echo(f"error: {printable(exc)} (delete or rerun that job)", err=True)
+        if not rows:
+            raise sweep.SweepError(f"{root}: no job folder with a simulate.h5 (run `collocate simulate -m ...` first)")
+        x, y = sweep.plot_axes(rows, keys, x_key, y_key)
+    except (ArtifactError, sweep.SweepError) as exc:
+        hint = " (delete or rerun that job)" if isinstance(exc, ArtifactError) else ""
+        _echo(f"error: {printable(exc)}{hint}", err=True)
         sys.exit(EXIT_USAGE)
     except (AttributeError, KeyError, IndexError, TypeError, ValueError) as exc:  # json/yaml of a job that is not ours
         _echo(f"error: {printable(root)}: a job's simulate.h5 has an unknown layout ({type(exc).__name__}: "
               f"{printable(exc)}); delete or rerun that job", err=True)
-        sys.exit(EXIT_USAGE)
-    if not rows:
-        _echo(f"error: {root}: no job folder with a simulate.h5 (run `collocate simulate -m ...` first)", err=True)
         sys.exit(EXIT_USAGE)
     _echo(sweep.to_table(rows, keys))
     try:
@@ -420,12 +422,14 @@ def sweep_report_cmd(sweep_dir: str, x_key: str | None, y_key: str) -> None:
     except StorageError as exc:
         _echo(f"error: {printable(exc)}", err=True)
         sys.exit(EXIT_FAILURE)
-    x = x_key or sweep.numeric_key(rows, keys)
     if x is None:
-        _echo("note: no numeric swept key: no sweep plot (choose one with --x)")
+        _echo("note: no numeric swept key: no sweep plot")
     else:
-        save_figure(figure_sweep(rows, x, y_key, group="run", logx=True), root / "sweep_report")
-    _echo(f"wrote {root / 'sweep_report.csv'}" + ("" if x is None else f" and {root / 'sweep_report'}.png|pdf"))
+        label = f"{y} ({sweep.metric_unit(rows, y)})"
+        save_figure(figure_sweep(sweep.plot_rows(rows, keys, x, y), x, y, group="series", ylabel=label,
+                                 logx=True), root / "sweep_report")
+    _echo(f"wrote {root / 'sweep_report.csv'}" + ("" if x is None else f" and {root / 'sweep_report'}.png|pdf "
+                                                  f"({printable(y)} against {printable(x)})"))
 
 
 def main() -> None:
