@@ -366,11 +366,15 @@ def systems_cmd(config_dir: str | None) -> None:
 @cli.command("inspect", short_help="Summary of an artifact (--json for scripts)")
 @click.argument("path", type=click.Path(exists=True, dir_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output (stable, documented in the README).")
-def inspect_cmd(path: str, as_json: bool) -> None:
-    """Summarize an artifact: stage, system, verdicts, expressions, residuals, provenance."""
+@click.option("--include-binary", is_flag=True,
+              help="The bytes of binary payloads (plot.h5's figures) instead of their size and sha256.")
+def inspect_cmd(path: str, as_json: bool, include_binary: bool) -> None:
+    """Summarize an artifact: stage, system, verdicts, expressions, residuals, provenance; for gains.h5 and
+    simulate.h5 the controller, gains and targets that produced it."""
     try:
         art = read_artifact(path)
-        text = json.dumps(inspect_dict(art), indent=2, sort_keys=True) if as_json else inspect_text(art)
+        text = (json.dumps(inspect_dict(art, include_binary), indent=2, sort_keys=True) if as_json
+                else inspect_text(art, include_binary))
     except ArtifactError as exc:
         _echo(f"error: {printable(exc)}", err=True)
         sys.exit(EXIT_USAGE)

@@ -6,6 +6,8 @@ The JSON form of ``inspect`` is stable (documented in the README): keys are only
 
 from __future__ import annotations
 
+import base64
+import hashlib
 import unicodedata
 from importlib.resources import files
 from pathlib import Path
@@ -307,13 +309,33 @@ def _jsonable(x: Any) -> Any:
     return x
 
 
-def inspect_dict(artifact: Artifact) -> dict[str, Any]:
+def _is_binary(x: Any) -> bool:
+    """A binary payload: the bytes of a file kept in an artifact (the plot stage's PNG/PDF figures are stored as
+    1-D uint8 arrays; no other stage stores uint8)."""
+    return isinstance(x, np.ndarray) and x.dtype == np.uint8 and x.ndim == 1
+
+
+def binary_summary(blob: np.ndarray) -> dict[str, Any]:
+    """``{"bytes": size, "sha256": hex digest}`` of a binary payload (what ``inspect`` shows instead of it)."""
+    raw = np.ascontiguousarray(blob).tobytes()
+    return {"bytes": len(raw), "sha256": hashlib.sha256(raw).hexdigest()}
+
+
+def _summarise_binary(x: Any) -> Any:
+    """The payload tree with every binary payload replaced by :func:`binary_summary`."""
+    if isinstance(x, Mapping):
+        return {k: _summarise_binary(v) for k, v in x.items()}
+    return binary_summary(x) if _is_binary(x) else x
+
+
+def inspect_dict(artifact: Artifact, include_binary: bool = False) -> dict[str, Any]:
     """The stable JSON form of ``collocate inspect --json``.
 
     Keys: ``format`` (this layout's version), ``stage``, ``system``, ``provenance`` (schema,
     schema_version, package_version, git_revision, inputs), ``data`` (the whole payload: arrays as
-    nested lists, non-finite floats as strings "inf"/"nan") and ``verdict`` (check: collocated true/false,
-    synthesize: verified true/false, model: null).
+    nested lists, non-finite floats as strings "inf"/"nan"; a binary payload — plot.h5's figures — as
+    ``{"bytes": n, "sha256": hex}`` unless ``include_binary``, then as its list of byte values) and
+    ``verdict`` (check: collocated true/false, synthesize: verified true/false, model: null).
     """
     d = artifact.data
     verdict = {"check": d.get("collocated"), "synthesize": d.get("verified"), "gains": d.get("certified")}.get(
@@ -331,18 +353,76 @@ def inspect_dict(artifact: Artifact) -> dict[str, Any]:
             "git_revision": artifact.git_revision,
             "inputs": dict(artifact.inputs),
         },
-        "data": _jsonable(d),
+        "data": _jsonable(d if include_binary else _summarise_binary(d)),
     }
 
 
-def inspect_text(artifact: Artifact) -> str:
-    """The human form of ``collocate inspect``."""
+def _gain_text(section: Mapping[str, Any]) -> str:
+    """``name: k_p 2500, k_d 10, ...`` of a controller section of the config (every key but ``name``)."""
+    keys = ", ".join(f"{printable(k)} {printable(_fmt(v))}" for k, v in section.items() if k != "name" and v is not None)
+    return f"{printable(section.get('name', '?'))} ({keys or 'no settings'})"
+
+
+def _targets_text(steps: Any) -> str:
+    """``t = 0 s theta_a [0.5]; t = 10 s q_d [...]`` of a target schedule of the config."""
+    parts = []
+    for step in steps if isinstance(steps, list) else []:
+        if isinstance(step, Mapping):
+            what = "; ".join(f"{printable(k)} {printable(v)}" for k, v in step.items() if k != "t")
+            parts.append(f"t = {printable(_fmt(step.get('t', 0.0)))} s {what}")
+    return "; ".join(parts) or "—"
+
+
+def _controller_lines(artifact: Artifact) -> list[str]:
+    """What produced a gains or simulate artifact: the controller and baselines with their settings as
+    configured (``auto`` gains: their values are in gains.h5) and the target schedule."""
+    config = yaml.safe_load(artifact.config) or {}
+    if not isinstance(config, Mapping):
+        return []
+    lines = []
+    if isinstance(config.get("controller"), Mapping):
+        lines.append(f"  controller: {_gain_text(config['controller'])}")
+    baselines = config.get("baselines") if artifact.stage == "simulate" else None
+    for label, section in (baselines or {}).items() if isinstance(baselines, Mapping) else ():
+        if isinstance(section, Mapping):
+            lines.append(f"  baseline {printable(label)}: {_gain_text(section)}")
+    experiment = ((config.get("system") or {}).get("experiment") or {}) if isinstance(config.get("system"), Mapping) else {}
+    steps = config.get("targets") or experiment.get("targets")
+    lines.append(f"  targets{'' if config.get('targets') else ' (the system experiment)'}: {_targets_text(steps)}")
+    if artifact.stage == "gains":
+        for name in ("K_P", "K_D", "K_I"):
+            if name in artifact.data:
+                lines.append(f"  {name} = {_fmt(np.asarray(artifact.data[name], dtype=float))}")
+    return lines
+
+
+def _binary_lines(data: Mapping[str, Any], include_binary: bool, prefix: str = "") -> list[str]:
+    """One line per binary payload: its size and sha256 (and with ``include_binary`` its bytes, base64)."""
+    lines = []
+    for key in sorted(data):
+        value, name = data[key], f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            lines += _binary_lines(value, include_binary, f"{name}/")
+        elif _is_binary(value):
+            info = binary_summary(value)
+            lines.append(f"  {printable(name)}: {info['bytes']} bytes, sha256 {info['sha256']}")
+            if include_binary:
+                lines.append("    " + base64.b64encode(np.ascontiguousarray(value).tobytes()).decode("ascii"))
+    return lines
+
+
+def inspect_text(artifact: Artifact, include_binary: bool = False) -> str:
+    """The human form of ``collocate inspect``: the stage's summary, what produced a gains/simulate artifact
+    (controller, gains, targets), binary payloads as size and sha256 (their bytes in base64 with
+    ``include_binary``), provenance."""
     prov = (
         f"  schema v{printable(artifact.schema_version)}, collocate {printable(artifact.package_version)}, "
         f"git {printable(artifact.git_revision[:12] or '—')}"
     )
     inputs = [f"  input {printable(k)}: sha256 {printable(v[:16])}…" for k, v in sorted(artifact.inputs.items())]
-    return "\n".join([summary(artifact, artifact.path or Path("?")), prov, *inputs])
+    produced = _controller_lines(artifact) if artifact.stage in ("gains", "simulate") else []
+    blobs = _binary_lines(artifact.data, include_binary)
+    return "\n".join([summary(artifact, artifact.path or Path("?")), *produced, *blobs, prov, *inputs])
 
 
 def system_table(config_dir: Path | None = None) -> str:
