@@ -120,6 +120,8 @@ def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: boo
             raise
         raise StageExit(EXIT_FAILURE) from None
     except NotCollocatedError as exc:
+        if stage == "run":  # the check that refused the synthesis is what the user needs to see
+            _echo_written(out, ("model", "check"))
         _echo(f"error: {printable(exc)}", err=True)
         if multirun:
             return
@@ -150,6 +152,17 @@ def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: boo
         code = EXIT_NOT_CERTIFIED  # --strict on a later stage: the gains stage it ran (or reused) was violated
     if code and not multirun:
         raise StageExit(code)
+
+
+def _echo_written(out: Path | None, stages: tuple[str, ...]) -> None:
+    """Print the summaries of the artifacts ``stages`` wrote to ``out`` before a later stage stopped the run."""
+    for name in stages:
+        path = runner.artifact_path(out, name) if out is not None else None
+        if path is not None and path.is_file():
+            try:
+                _echo(report.summary(read_artifact(path, stage=name), path))
+            except ArtifactError:
+                continue  # the stage's own error says what went wrong
 
 
 def _task(stage: str) -> Callable[[Any], None]:

@@ -446,9 +446,10 @@ def read_artifact(path: str | os.PathLike[str], stage: str | None = None, system
         path=p, digest=head["digest"], sha256=sha,
     )
     if stage is not None and art.stage != stage:
-        raise ArtifactError(f"{p}: is a {art.stage!r} artifact, expected {stage!r}")
+        raise ArtifactError(f"{p}: is a {art.stage!r} artifact, expected {stage!r}; {rerun}")
     if system is not None and art.system != system:
-        raise ArtifactError(f"{p}: describes system {art.system!r}, but the config selects {system!r}")
+        raise ArtifactError(f"{p}: describes system {art.system!r}, but the config selects {system!r}; {rerun} "
+                            "with this config (or `collocate run`, which rewrites every stage), or set another output_dir")
     return art
 
 

@@ -93,6 +93,9 @@ def _check_lines(d: Mapping[str, Any]) -> list[str]:
             f"  {int(key) + 1:>6}  {'ok' if c['integrable'] else ('undecided' if c['decided_by'] == 'undecided' else 'FAILS'):<10} {c['decided_by']:<10} "
             f"{_fmt(ratio) if ratio is not None else '—':>12}  {failing or '—'}"
         )
+    if any(c.get("numeric", {}).get("worst_ratio") is not None for c in d["columns"].values()):
+        lines.append("  FD asym./tol: max over samples and pairs (j, k) of |∂A_ji/∂q_k − ∂A_ki/∂q_j| (finite "
+                     "differences) over its tolerance; ≤ 1 passes eq. (4), — not tested numerically")
     r = d["rank"]
     drops = np.asarray(r["deficient"])
     lines.append(
@@ -102,7 +105,7 @@ def _check_lines(d: Mapping[str, Any]) -> list[str]:
     if "origin" in r:
         o = r["origin"]
         full = "full rank" if o["rank"] == min(d["n"], d["m"]) else "RANK DROP"
-        lines.append(f"  rank at q = 0 (e.g. a straight soft rod): {o['rank']} ({full}, "
+        lines.append(f"  rank at q = 0 (in the domain, never hit by random samples): {o['rank']} ({full}, "
                      f"scaled σ_min/σ_max {_fmt(o['scaled_ratio'])})")
     if drops.size:
         lines.append(f"  rank drops at {drops.size} samples, e.g. q = {_fmt(np.asarray(r['samples'])[drops[0]])}")
@@ -137,6 +140,10 @@ def _synthesize_lines(d: Mapping[str, Any]) -> list[str]:
         f"FD residual {_fmt(v['jacobian_residual'])}; J_h^-T A = (I; 0) residual {_fmt(v['power_invariance_residual'])}; "
         f"min |det J_h| {_fmt(v['min_abs_det'])}"
     )
+    if "max_condition" in v:  # |det J_h| carries the coordinates' units; the scaled condition number does not
+        lines.append(f"  min |det J_h| is not scaled (units of θ over units of q); scaled cond J_h (rows normalised, "
+                     f"columns × domain widths) ≤ {_fmt(v['max_condition'])} over the samples: "
+                     f"{'finite, J_h nonsingular at every sample' if np.isfinite(v['max_condition']) else 'SINGULAR'}")
     for note in d.get("notes", []):
         lines.append(f"  note: {note}")
     return lines
@@ -154,7 +161,7 @@ def _gains_lines(d: Mapping[str, Any]) -> list[str]:
         f"  α = {_fmt(d['alpha'])} (sup of λ_max(U_au U_uu⁻¹ U_ua − U_aa), {d['alpha_source']}); "
         f"λ_min(K_P) = {_fmt(lambda_min(K_P))}"
         f"{' (auto)' if d['kp_auto'] else ''}, margin {_fmt(d['kp_margin'])}",
-        f"  (22) min eig U_uu = {_fmt(d['cond22_min_eig'])}; (21) min eig D = {_fmt(d['cond21_min_eig'])}",
+        f"  (22) min eig U_uu = {_cond22(d['cond22_min_eig'])}; (21) min eig D = {_fmt(d['cond21_min_eig'])}",
     ]
     gb = np.atleast_1d(d["gamma_bar"])
     for i, t in enumerate(np.atleast_1d(d["t_start"])):
@@ -168,6 +175,11 @@ def _gains_lines(d: Mapping[str, Any]) -> list[str]:
     for v in d.get("violations", []):
         lines.append(f"  WARNING: {v}")
     return lines
+
+
+def _cond22(value: Any) -> str:
+    """Condition (22) constrains the unactuated block U_uu; a fully actuated system has none (stored as +inf)."""
+    return "n/a (no unactuated coordinates)" if float(value) == np.inf else _fmt(value)
 
 
 def _target_lines(d: Mapping[str, Any], i: int) -> list[str]:
