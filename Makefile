@@ -6,11 +6,16 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: run test test-fast bench install clean
 
+# One progress line; pip's own output goes to $(LOG) and is printed only when the install fails.
+LOG    := $(VENV)/install.log
+
 $(STAMP): pyproject.toml
-	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[all]"
-	touch $(STAMP)
+	@echo "Installing collocate and its dependencies into $(VENV)/ (about 1-2 minutes; log: $(LOG)) ..."
+	@$(PYTHON) -m venv $(VENV)
+	@$(BIN)/python -m pip install --quiet --upgrade pip > $(LOG) 2>&1 || { cat $(LOG); exit 1; }
+	@$(BIN)/python -m pip install --quiet -e ".[all]" >> $(LOG) 2>&1 || { cat $(LOG); exit 1; }
+	@touch $(STAMP)
+	@echo "Installed: $(BIN)/collocate (or \`source $(VENV)/bin/activate\` to have \`collocate\` on your PATH)"
 
 install: $(STAMP)
 

@@ -45,3 +45,16 @@ def test_configs_are_importable_package_data():
     conf = files("collocate.conf")
     assert conf.joinpath("config.yaml").is_file()
     assert any(p.name.endswith(".yaml") for p in conf.joinpath("system").iterdir())
+
+
+def test_every_config_folder_is_a_listed_package_and_the_license_an_spdx_string():
+    """setuptools warns (one 30-line block each) about a data folder that is importable but not listed, and
+    about `license` as a table: both are the project's to avoid (issue 10 item 11)."""
+    cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    listed = set(cfg["tool"]["setuptools"]["packages"])
+    for folder in (ROOT / "conf").rglob("*"):
+        if folder.is_dir() and folder.name != "__pycache__" and any(folder.glob("*.yaml")):
+            name = ".".join(("collocate.conf", *folder.relative_to(ROOT / "conf").parts))
+            assert (folder / "__init__.py").is_file() and name in listed, name
+    assert isinstance(cfg["project"]["license"], str)
+    assert cfg["tool"]["setuptools"]["package-data"] == {"*": ["*.yaml"]}

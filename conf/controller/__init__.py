@@ -1,0 +1,1 @@
+"""Config group `controller` of collocate (a package only so that setuptools ships its YAML files)."""

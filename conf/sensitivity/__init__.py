@@ -1,0 +1,1 @@
+"""Config group `sensitivity` of collocate (a package only so that setuptools ships its YAML files)."""
