@@ -10,7 +10,9 @@ violated, 5 synthesis not verified (``synthesize``, and ``gains``/``simulate`` r
 from __future__ import annotations
 
 import json
+import logging
 import os
+import re
 import signal
 import sys
 import traceback
@@ -249,8 +251,33 @@ def _check_override_keys(overrides: tuple[str, ...]) -> None:
             raise SystemExit(EXIT_USAGE)
 
 
+class _JoblibLine(logging.Filter):
+    """hydra's joblib launcher announces a sweep with the repr of every joblib.Parallel argument (one
+    200-character line); this filter shortens it to what the user chose: jobs, workers, backend."""
+
+    _PATTERN = re.compile(r"^Joblib\.Parallel\((?P<cfg>.*)\) is launching (?P<jobs>\d+) jobs$")
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        match = self._PATTERN.match(str(record.msg))
+        if match:
+            cfg = dict(part.split("=", 1) for part in match["cfg"].split(",") if "=" in part)
+            record.msg = (f"joblib: launching {match['jobs']} jobs on n_jobs={cfg.get('n_jobs', '?')} "
+                          f"({cfg.get('backend', '?')} processes)")
+            record.args = ()
+        return True
+
+
+#: The logger of hydra-joblib-launcher that prints the joblib.Parallel line (a module logger: the filter added
+#: before hydra configures logging stays, since hydra's logging config leaves existing loggers alone).
+_JOBLIB_LOGGER = "hydra_plugins.hydra_joblib_launcher._core"
+
+
 def _hydra_main(stage: str, overrides: tuple[str, ...]) -> None:
     import hydra
+
+    joblib_log = logging.getLogger(_JOBLIB_LOGGER)
+    if not any(isinstance(f, _JoblibLine) for f in joblib_log.filters):
+        joblib_log.addFilter(_JoblibLine())
 
     _check_config_dirs(_config_dirs(overrides))
     _check_override_keys(overrides)

@@ -24,7 +24,7 @@ typed values built at the edge (the ``gains`` stage): :class:`~collocate.control
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import scipy.optimize
@@ -45,6 +45,7 @@ from collocate.control.linearization import (
     spectral_abscissa,
 )
 from collocate.control.targets import StepSpec, build_schedule, input_kinds, tip_distance
+from collocate.core.progress import progress_bar
 from collocate.core.numeric import domain_scale, lambda_max, lambda_min, sample_box
 from collocate.core.system import System
 from collocate.theory.equilibria import range_residual
@@ -88,16 +89,19 @@ class PotentialSurvey:
     stiffness_scale: float
 
 
-def survey_potential(system: System, coords: CoordinatesLike, Q: Array,
-                     schedule: Schedule) -> tuple[PotentialSurvey, Findings]:
+def survey_potential(system: System, coords: CoordinatesLike, Q: Array, schedule: Schedule,
+                     tick: Callable[[], Any] | None = None) -> tuple[PotentialSurvey, Findings]:
     """α = max λ_max(U_au U_uu⁻¹ U_ua − U_aa) and min λ_min(U_uu) (condition (22)) over the samples Q and the
-    targets' q_d, from the θ-Hessian ∇²_θU_θ (Cor. 2); the stiffness scale is the median of ‖Schur‖₂ over Q."""
+    targets' q_d, from the θ-Hessian ∇²_θU_θ (Cor. 2); the stiffness scale is the median of ‖Schur‖₂ over Q.
+    ``tick`` (a progress bar's update) is called once per sample."""
     n_a = n_actuated(system)
     ref = np.asarray(system.reference, float)
     alpha, alpha_q, source, c22, c22_q = -np.inf, ref.copy(), "sample", np.inf, ref.copy()
     norms: list[float] = []
     notes: list[str] = []
     for q in Q:
+        if tick is not None:
+            tick()
         try:
             H = theta_hessian(system, coords, q)
         except np.linalg.LinAlgError:
@@ -349,6 +353,12 @@ def _local_max_alpha(system: System, coords: CoordinatesLike, box: Array, q0: Ar
     return -float(res.fun), np.asarray(res.x, dtype=float)
 
 
+def _next_step(bar: Any, desc: str, done: int = 1) -> None:
+    """Count ``done`` finished steps on the progress bar and name the next one."""
+    bar.update(done)
+    bar.set_description(desc)
+
+
 def select_gains(
     system: System,
     coords: CoordinatesLike,
@@ -362,6 +372,7 @@ def select_gains(
     settle_tolerance: float = 1e-4,
     horizon: float | None = None,
     q0: Array | None = None,
+    progress: bool | None = None,
 ) -> GainReport:
     """Targets, gains and the certificates of Corollary 2.
 
@@ -397,6 +408,8 @@ def select_gains(
         End time (s) of the schedule (the last target's window ends there); None: open-ended.
     q0 : (n,) array or None
         Initial configuration (default q*): the first step's error is θ_ad,1 − θ_a(q0).
+    progress : bool or None
+        tqdm bar over the samples and the later steps (None: only on a terminal, False: never).
 
     Returns
     -------
@@ -408,18 +421,26 @@ def select_gains(
     found = Findings(notes=(OVERACTUATED_NOTE,) if system.m > system.n else ())
     box = np.asarray(system.domain if domain is None else domain, dtype=float)
     Q = sample_box(box, samples, seed=seed, method="lhs")
-    survey, f_survey = survey_potential(system, coords, Q, schedule)
-    survey, f_refine = refine_alpha(system, coords, box, survey, refine)
-    f_22 = check_alpha_and_22(system, coords, survey)
-    c21, c21_q, f_21 = check_damping(system, Q)
-    gains, kp_margin, f_gains = choose_gains(spec, survey, system.m)
-    resid = np.array([range_residual(system, tg.q_d) if tg.equilibrium_residual is None else tg.equilibrium_residual
-                      for tg in schedule.targets])
-    lins = [linearize(system, tg.q_d, tg.u_ff) for tg in schedule.targets]
-    stability, f_stab = linearized_stability(lins, gains, resid, schedule)
-    holding, f_hold = holding_inputs(system, schedule)
-    theta_a0 = np.asarray(coords.y(np.asarray(system.reference if q0 is None else q0, dtype=float)), dtype=float)
-    rates, f_rates = integral_rate_report(lins, gains, schedule, theta_a0[: system.m], settle_tolerance, horizon)
+    # one tick per sample of the survey (the bulk of the time), then one per later step
+    bar = progress_bar(progress, len(Q) + 4, "gains: survey of α, (22)", unit="step")
+    with bar:
+        survey, f_survey = survey_potential(system, coords, Q, schedule, tick=bar.update)
+        _next_step(bar, "gains: refining α", done=0)
+        survey, f_refine = refine_alpha(system, coords, box, survey, refine)
+        f_22 = check_alpha_and_22(system, coords, survey)
+        _next_step(bar, "gains: (21), K_P")
+        c21, c21_q, f_21 = check_damping(system, Q)
+        gains, kp_margin, f_gains = choose_gains(spec, survey, system.m)
+        resid = np.array([range_residual(system, tg.q_d) if tg.equilibrium_residual is None
+                          else tg.equilibrium_residual for tg in schedule.targets])
+        _next_step(bar, "gains: linearized loops, γ̄")
+        lins = [linearize(system, tg.q_d, tg.u_ff) for tg in schedule.targets]
+        stability, f_stab = linearized_stability(lins, gains, resid, schedule)
+        _next_step(bar, "gains: holding inputs, integral rates")
+        holding, f_hold = holding_inputs(system, schedule)
+        theta_a0 = np.asarray(coords.y(np.asarray(system.reference if q0 is None else q0, dtype=float)), dtype=float)
+        rates, f_rates = integral_rate_report(lins, gains, schedule, theta_a0[: system.m], settle_tolerance, horizon)
+        bar.update()
     found = found + f_survey + f_refine + f_22 + f_21 + f_gains + f_stab + f_hold + f_rates
     gr = np.array([gains.gamma * 10.0 ** (-GAMMA_SCAN_DECADES), gains.gamma * 10.0 ** GAMMA_SCAN_DECADES])
     return GainReport(

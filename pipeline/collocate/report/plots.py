@@ -33,6 +33,7 @@ from matplotlib.figure import Figure
 
 from collocate.control.contract import Schedule
 from collocate.sim.metrics import tip_errors
+from collocate.core.progress import progress_bar
 from collocate.core.system import System
 
 Array = np.ndarray
@@ -327,8 +328,10 @@ def figure_sweep(rows: Sequence[Mapping[str, Any]], x: str, y: str, group: str =
 
 def plot_runs(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: System, out_dir: str | Path, *,
               window_length: float | None = 1.0, theta_unit: str = "m", q_unit: str = "model units",
-              u_unit: str = "N") -> dict[str, Any]:
+              u_unit: str = "N", progress: bool | None = False) -> dict[str, Any]:
     """Write every figure of the module docstring for ``runs`` (label, SimResult) into ``out_dir``.
+
+    ``progress``: a tqdm bar over the figures (None: only on a terminal, False: never).
 
     Returns
     -------
@@ -338,21 +341,27 @@ def plot_runs(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: Syste
     out = Path(out_dir)
     files: list[Path] = []
     notes: list[str] = []
-    files += save_figure(figure_inputs(runs, u_unit=u_unit), out / "fig6_inputs")
-    for label, r in runs:
-        files += save_figure(figure_coordinates(r, schedule, label, window_length, theta_unit, q_unit),
-                             out / f"fig7_coordinates_{_safe(label)}")
-        fig8 = figure_frames(r, schedule, system, label)
-        if fig8 is None:
-            notes.append(f"fig8 skipped for {label!r}: system {system.name!r} has no extras['backbone']")
-        else:
-            files += save_figure(fig8, out / f"fig8_frames_{_safe(label)}")
-    files += save_figure(figure_energy(runs), out / "energy")
-    tip = figure_tip_error(runs, schedule, system)
-    if tip is None:
-        notes.append(f"tip_error skipped: system {system.name!r} has no tip_pose")
-    else:
-        files += save_figure(tip, out / "tip_error")
+    bar = progress_bar(progress, 3 + 2 * len(runs), "plot", unit="fig")
+
+    def save(fig: Figure | None, name: str) -> None:
+        if fig is not None:
+            files.extend(save_figure(fig, out / name))
+        bar.update()
+
+    with bar:
+        save(figure_inputs(runs, u_unit=u_unit), "fig6_inputs")
+        for label, r in runs:
+            save(figure_coordinates(r, schedule, label, window_length, theta_unit, q_unit),
+                 f"fig7_coordinates_{_safe(label)}")
+            fig8 = figure_frames(r, schedule, system, label)
+            if fig8 is None:
+                notes.append(f"fig8 skipped for {label!r}: system {system.name!r} has no extras['backbone']")
+            save(fig8, f"fig8_frames_{_safe(label)}")
+        save(figure_energy(runs), "energy")
+        tip = figure_tip_error(runs, schedule, system)
+        if tip is None:
+            notes.append(f"tip_error skipped: system {system.name!r} has no tip_pose")
+        save(tip, "tip_error")
     return {"files": files, "notes": notes}
 
 

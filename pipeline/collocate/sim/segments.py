@@ -18,6 +18,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from collocate.core.progress import progress_bar
 from collocate.sim.closed_loop import ClosedLoop, Stop
 from collocate.sim.solver import SOLVERS, SolverSettings
 
@@ -134,16 +135,14 @@ def run_segment(loop: ClosedLoop, method: str, t_a: float, t_b: float, x_a: Arra
     return "success", "reached t_end"
 
 
-def _progress_bar(progress: bool | None, t_end: float) -> Any:
-    from tqdm.auto import tqdm
-
-    disable = None if progress is None else not progress
-    return tqdm(total=t_end, unit="s", desc="simulate", disable=disable,
-                bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
+def _progress_bar(progress: bool | None, t_end: float, label: str) -> Any:
+    return progress_bar(progress, t_end, label, unit="s",
+                        bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
 
 
 def integrate_segments(loop: ClosedLoop, x0: Array, switches: Array, grid: Array, st: SolverSettings,
-                       valid: Callable[[Array], bool] | None, progress: bool | None) -> Integration:
+                       valid: Callable[[Array], bool] | None, progress: bool | None,
+                       label: str = "simulate") -> Integration:
     """Integrate from x0 over [0, grid[-1]], restarting the solver at each time of ``switches`` (inside the
     horizon, sorted) and redoing a failed segment once with ``st.fallback``.
 
@@ -161,6 +160,8 @@ def integrate_segments(loop: ClosedLoop, x0: Array, switches: Array, grid: Array
         ``System.valid_state``.
     progress : bool or None
         tqdm bar over simulated time (None: only on a terminal).
+    label : str
+        The bar's description (the run's controller: one bar per controller).
     """
     t_end = float(grid[-1])
     bounds = np.concatenate([[0.0], switches, [t_end]])
@@ -168,7 +169,7 @@ def integrate_segments(loop: ClosedLoop, x0: Array, switches: Array, grid: Array
     status, message = "success", "reached t_end"
     fallback_times: list[float] = []
     notes: list[str] = []
-    bar = _progress_bar(progress, t_end)
+    bar = _progress_bar(progress, t_end, label)
     restarts = 0
     try:
         for seg in range(len(bounds) - 1):

@@ -197,6 +197,7 @@ def simulate(
     t_end: float,
     solver_cfg: Mapping[str, Any] | SolverSettings | None = None,
     progress: bool | None = None,
+    label: str = "simulate",
 ) -> SimResult:
     """Simulate the closed loop from (q0, q̇0) over [0, t_end].
 
@@ -227,6 +228,8 @@ def simulate(
         Keys of :func:`collocate.sim.solver.solver_settings`.
     progress : bool or None
         tqdm progress bar over simulated time: None = only on a terminal, False = never (multirun workers).
+    label : str
+        The bar's description (the stage passes the run's controller label).
 
     Returns
     -------
@@ -248,7 +251,7 @@ def simulate(
     x0 = start_state(loop, q0, qdot0, z0, theta.initial(q0, dyn0), system.valid_state)
     start = time.perf_counter()
     run = integrate_segments(loop, x0, _switch_times(schedule, controller, t_end), output_grid(t_end, st.output_dt),
-                             st, system.valid_state, progress)
+                             st, system.valid_state, progress, label)
     wall = time.perf_counter() - start
     return _result(system, controller, schedule, loop, run, theta_a_mode, st, loop.calls, wall)
 

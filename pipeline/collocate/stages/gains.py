@@ -20,6 +20,7 @@ from collocate.control.contract import Gains, Schedule, Target
 from collocate.control.gain_spec import parse_gains
 from collocate.control.targets import parse_steps
 from collocate.artifacts.schema import Artifact
+from collocate.core.progress import progress_option
 from collocate.core.settings import ConfigError, setting
 from collocate.stages.model import without_dynamics
 from collocate.stages.synthesize import require_verified
@@ -89,6 +90,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
         # The schedule's end: the experiment's t_end (part of the system section, which this stage depends
         # on; simulation.* is not, so that solver settings do not invalidate the gains).
         horizon=setting(config, "system.experiment.t_end", float, None),
+        progress=progress_option(),
     )
     data = {k: _storable(v) for k, v in report.as_dict().items()}
     data["violations"] = list(report.violations) or None

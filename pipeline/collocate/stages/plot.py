@@ -18,6 +18,7 @@ import numpy as np
 from collocate.report.plots import plot_runs
 from collocate.artifacts.schema import Artifact
 from collocate.artifacts.schema import dump_config
+from collocate.core.progress import progress_option
 from collocate.core.settings import setting
 from collocate.sim.simulation import SimResult
 from collocate.stages.gains import schedule_and_gains
@@ -46,6 +47,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
             sim_results(inputs["simulate"]), schedule, system, tmp,
             window_length=setting(config, "plot.window_length", float, 1.0),
             theta_unit=str(units["theta"]), q_unit=str(units["q"]), u_unit=str(units["u"]),
+            progress=progress_option(),
         )
         figures = {Path(p).name: np.frombuffer(Path(p).read_bytes(), dtype=np.uint8) for p in out["files"]}
     data = {"figures": figures, "names": sorted(figures), "notes": list(out["notes"]) or None}

@@ -12,7 +12,6 @@ Wall-clock times are printed, never stored (reruns give byte-identical files).
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import fields
 from typing import Any, Mapping
 
@@ -23,6 +22,7 @@ from collocate.control.laws import controllers
 from collocate.control.gain_spec import parse_gains
 from collocate.sim.metrics import compute_metrics, crossing_times, json_safe
 from collocate.artifacts.schema import Artifact, dump_config
+from collocate.core.progress import progress_option
 from collocate.core.settings import ConfigError, choice, setting
 from collocate.sim.simulation import SimResult, simulate
 from collocate.stages.gains import schedule_and_gains
@@ -34,7 +34,6 @@ NEEDS: tuple[str, ...] = ("model", "check", "synthesize", "gains")
 SECTIONS: tuple[str, ...] = ("simulation", "baselines")
 THETA_A = ("auto", "closed_form", "quadrature", "model", "online")
 _NOT_STORED = {"wall_time", "postprocess_time"}  # machine-dependent: printed, not written
-PROGRESS_ENV = "COLLOCATE_PROGRESS"  # "0": no progress bar (set by the CLI under multirun)
 
 
 
@@ -92,7 +91,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     q0 = vec("simulation.q0", np.asarray(system.reference, dtype=float))
     qdot0 = vec("simulation.qdot0", np.zeros(system.n))
     mode = _theta_a_mode(config, inputs["synthesize"].data["method"])
-    progress = False if os.environ.get(PROGRESS_ENV) == "0" else None
+    progress = progress_option()
     registry = controllers()
     data: dict[str, Any] = {"labels": [], "runs": {}, "t_end": float(t_end), "theta_a_mode": mode}
     results: dict[str, SimResult] = {}
@@ -103,7 +102,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
             raise ConfigError(f"controller {name!r} is not registered (known: {', '.join(sorted(registry))})")
         controller = registry[name](cfg, system, schedule, g)
         res = simulate(system, controller, schedule, mode, view.y, q0, qdot0, float(t_end),
-                       setting(config, "simulation.solver", dict, {}), progress=progress)
+                       setting(config, "simulation.solver", dict, {}), progress=progress, label=f"simulate {label}")
         met = compute_metrics(res, schedule, system)
         met.get("solver", {}).pop("wall_time", None)
         data["labels"].append(label)
