@@ -1,10 +1,14 @@
-"""Per-stage ``--help`` of the command line: what the stage does, what it reads and writes, its settings with
+"""Per-stage ``--help`` and shell completion of the command line: what the stage does, what it reads and writes, its settings with
 their defaults (the stage's sections of ``conf/config.yaml``, comments included), the flags, exit codes and an
 example.
 
 A stage command hands its arguments to hydra untouched, and hydra's own ``--help`` prints the whole composed
 config headed "main is powered by Hydra" whatever the stage; the stage commands answer ``--help`` / ``-h``
 themselves with :func:`stage_help` and leave hydra's help behind ``--hydra-help``.
+
+Shell completion is click's (``eval "$(_COLLOCATE_COMPLETE=bash_source collocate)"``): hydra's own
+(``--shell-completion``) completes ``python script.py`` command lines, not a click group's subcommands;
+:func:`complete_override` gives the stage commands' overrides (groups and their options, setting keys).
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from dataclasses import dataclass
 from importlib.resources import files
 
 from collocate.stages import ORDER, stage_module
+from collocate.stages.config_keys import SECTION_KEYS, controller_keys
 
 
 @dataclass(frozen=True)
@@ -180,3 +185,31 @@ Exit codes: 0 success, 1 other failure, 2 usage or configuration error{codes}.
 Example:
   {doc.example}
 """
+
+
+_GROUPS = ("system", "actuation", "controller", "sensitivity", "experiment")
+
+
+def _options(group: str) -> list[str]:
+    folder = files("collocate.conf").joinpath(group)
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml")) if folder.is_dir() else []
+
+
+def override_candidates(incomplete: str) -> list[str]:
+    """Completions of one stage-command argument: ``group=option`` of the shipped config groups
+    (``+sensitivity=``, ``+experiment=`` are appended groups), and ``section.key=`` of every stage setting
+    and controller key.
+    """
+    if incomplete.startswith("-"):  # flags are hydra's and ours, parsed by hand: not completed
+        return []
+    plus = incomplete.startswith("+")
+    key, eq, _ = incomplete.lstrip("+").partition("=")
+    if eq:  # a value: the options of a config group
+        group = key if key in _GROUPS else ""
+        return [f"{'+' if plus else ''}{group}={o}" for o in _options(group)
+                if group and f"{group}={o}".startswith(incomplete.lstrip("+"))]
+    keys = [f"{g}=" if g in ("system", "actuation", "controller") else f"+{g}=" for g in _GROUPS]
+    keys += [f"{section}.{k}=" for section, spec in SECTION_KEYS.items() for k in spec]
+    keys += [f"controller.{k}=" for k in sorted(set().union(*controller_keys().values())) if k != "name"]
+    keys += ["targets=", "output_dir="]
+    return [k for k in keys if k.startswith(incomplete)]

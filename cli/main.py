@@ -28,7 +28,7 @@ from collocate.core.expressions import ExpressionError
 from collocate.core.settings import ConfigError
 from collocate.core.system import ModelError
 from collocate.cli.errors import SweepJobFailed
-from collocate.cli.help import STAGE_DOCS, STRICT_STAGES, stage_help
+from collocate.cli.help import STAGE_DOCS, STRICT_STAGES, override_candidates, stage_help
 from collocate.report.text import inspect_dict, inspect_text, printable, system_table
 from collocate.stages import ORDER, runner
 from collocate.stages.config_keys import override_problem
@@ -336,11 +336,15 @@ def _stage_command(stage: str) -> click.Command:
     doc = STAGE_DOCS[stage]
 
     @click.command(stage, help=doc.does, short_help=doc.short, **_HYDRA_CMD)  # type: ignore[arg-type]
-    @click.argument("overrides", nargs=-1, type=click.UNPROCESSED)
+    @click.argument("overrides", nargs=-1, type=click.UNPROCESSED, shell_complete=_complete)
     def command(overrides: tuple[str, ...]) -> None:
         if "--help" in overrides or "-h" in overrides:  # ours; hydra's own is behind --hydra-help
             _echo(stage_help(stage))
             return
+        if any(o in ("-sc", "--shell-completion") or o.startswith("--shell-completion=") for o in overrides):
+            _echo(f"error: hydra's shell completion does not work through `collocate {stage}`; use click's: "
+                  f'eval "$({_COMPLETE_ENV}=bash_source collocate)" (or zsh_source, fish_source)', err=True)
+            raise SystemExit(EXIT_USAGE)
         if "--debug" in overrides:  # accepted after the subcommand too (`collocate check --debug ...`)
             _set_debug()
             overrides = tuple(o for o in overrides if o != "--debug")
@@ -357,6 +361,24 @@ def _stage_command(stage: str) -> click.Command:
             _hydra_main(stage, overrides)
 
     return command
+
+
+_COMPLETE_ENV = "_COLLOCATE_COMPLETE"  # click's completion variable for the `collocate` program
+
+
+def _complete(ctx: click.Context, param: click.Parameter, incomplete: str) -> list[str]:
+    """click's shell completion of a stage command's overrides (see :func:`collocate.cli.help.override_candidates`).
+
+    bash splits a word at ``=`` (COMP_WORDBREAKS): ``system=sa`` arrives as ``system``, ``=``, ``sa``, and
+    bash replaces only ``sa``; then the candidates are the values alone.
+    """
+    before = [str(a) for a in (ctx.params.get(param.name or "") or ())]
+    if len(before) >= 2 and before[-1] == "=":
+        key = before[-2]
+        return [c.split("=", 1)[1] for c in override_candidates(f"{key}={incomplete}")]
+    if before and before[-1].endswith("="):  # `system=` then TAB: the word after the break is empty
+        return [c.split("=", 1)[1] for c in override_candidates(f"{before[-1]}{incomplete}")]
+    return override_candidates(incomplete)
 
 
 def _set_debug() -> None:
