@@ -16,6 +16,7 @@ import re
 import signal
 import sys
 import traceback
+import warnings
 from pathlib import Path
 from typing import Any, Callable
 
@@ -498,10 +499,23 @@ def sweep_report_cmd(sweep_dir: str, x_key: str | None, y_key: str | None) -> No
                                                   f"({printable(y)} against {printable(x)})"))
 
 
+_default_formatwarning = warnings.formatwarning
+
+
+def _formatwarning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                   line: str | None = None) -> str:
+    """collocate's own warnings (e.g. h⁻¹ leaving the domain) as one line ``warning: ...``, like its errors;
+    other packages' warnings keep Python's format (file, line and source)."""
+    if category.__module__.startswith("collocate."):
+        return f"warning: {printable(message)}\n"
+    return _default_formatwarning(message, category, filename, lineno, line)
+
+
 def main() -> None:
     """Console-script entry point."""
     if hasattr(signal, "SIGXFSZ"):  # past `ulimit -f` a write fails with EFBIG instead of killing us
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    warnings.formatwarning = _formatwarning  # the process's presentation, set once at its entry point
     cli(prog_name="collocate")
 
 

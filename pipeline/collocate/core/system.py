@@ -12,7 +12,7 @@ dissipation F and actuation matrix A. Units are SI; q is in the model's own gene
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, NamedTuple
+from typing import Any, Callable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 import sympy as sp
@@ -123,6 +123,9 @@ class System:
     valid_state : callable q -> bool, or None
         False where q leaves the model's validity (e.g. a strain map's singular set): the simulator refuses
         such a q0 and stops a run that reaches one (status ``"invalid"``). None: every q is valid.
+    periodic : tuple of (int, float) pairs
+        Angle coordinates (index, period; 2π unless the model says otherwise): q and q + period e_k are the
+        same configuration. ``h_inverse`` wraps them into the domain. Empty: no coordinate is an angle.
     """
 
     name: str
@@ -142,6 +145,7 @@ class System:
     input_bounds: Array | None = None
     tip_pose: Callable[[Array], Array] | None = None
     valid_state: Callable[[Array], bool] | None = None
+    periodic: tuple[tuple[int, float], ...] = ()
 
     @property
     def n(self) -> int:
@@ -156,6 +160,38 @@ class System:
 
 class ModelError(ValueError):
     """A model description is inconsistent (shapes, domain, mass matrix...). Message says where."""
+
+
+def parse_periodic(spec: Any, coordinates: Sequence[str], where: str) -> tuple[tuple[int, float], ...]:
+    """The angle coordinates of a config's ``periodic`` key: a list of coordinate names (period 2π) or a
+    mapping name → period (a positive number), as (index, period) pairs in coordinate order.
+
+    Raises
+    ------
+    ModelError
+        Not a list or mapping, an unknown or repeated name, a period that is not a positive finite number.
+    """
+    if spec is None:
+        return ()
+    if isinstance(spec, Mapping):
+        items = list(spec.items())
+    elif isinstance(spec, (list, tuple)):
+        items = [(name, 2.0 * np.pi) for name in spec]
+    else:
+        raise ModelError(f"{where}: periodic must be a list of coordinate names or a mapping name: period")
+    out: dict[int, float] = {}
+    for name, period in items:
+        if name not in coordinates or list(coordinates).index(name) in out:
+            raise ModelError(f"{where}: periodic: {name!r} is not a coordinate ({', '.join(coordinates)}) "
+                             "or is listed twice")
+        try:
+            value = float(period)
+        except (TypeError, ValueError):
+            value = np.nan
+        if not (np.isfinite(value) and value > 0):
+            raise ModelError(f"{where}: periodic.{name}: the period must be a positive number, got {period!r}")
+        out[list(coordinates).index(name)] = value
+    return tuple(sorted(out.items()))
 
 
 def parse_input_bounds(spec: Any, m: int, where: str) -> Array:

@@ -42,7 +42,7 @@ from collocate.models.lagrangian import (
     within_model_budget,
 )
 from collocate.core.settings import to_plain
-from collocate.core.system import ModelError, SymbolicModel, System, parse_input_bounds
+from collocate.core.system import ModelError, SymbolicModel, System, parse_input_bounds, parse_periodic
 from collocate.models.registry import register
 
 #: Keys a YAML system may have (others are rejected, to catch typos such as ``potential``).
@@ -50,7 +50,7 @@ YAML_KEYS: frozenset[str] = frozenset(
     {
         "name", "description", "source", "factory", "coordinates", "parameters", "kinetic_energy",
         "mass_matrix", "potential_energy", "dissipation", "damping_matrix", "actuation_matrix", "domain",
-        "reference", "theta_u", "actuation_coordinates", "input_bounds",
+        "reference", "theta_u", "actuation_coordinates", "input_bounds", "periodic",
     }
 )
 
@@ -419,7 +419,8 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
         Keys read: ``name`` (required), ``description``, ``source``, ``coordinates`` (required),
         ``parameters``, ``kinetic_energy`` | ``mass_matrix``, ``potential_energy``, ``dissipation`` |
         ``damping_matrix``, ``actuation_matrix`` (required), ``domain`` (required), ``reference``,
-        ``theta_u``, ``actuation_coordinates``, ``input_bounds``; ``factory`` is ignored.
+        ``theta_u``, ``actuation_coordinates``, ``input_bounds``, ``periodic`` (angle coordinates: names, period
+        2π, or name: period); ``factory`` is ignored.
     actuation_cfg : mapping or None
         Unused (analytic models carry their actuation in ``actuation_matrix``).
 
@@ -449,6 +450,8 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
     )
     if cfg.get("input_bounds") is not None:
         system = dataclasses.replace(system, input_bounds=parse_input_bounds(cfg["input_bounds"], m, where))
+    if cfg.get("periodic") is not None:  # angle coordinates: h_inverse wraps them into the domain
+        system = dataclasses.replace(system, periodic=parse_periodic(cfg["periodic"], sym.coordinates, where))
     return _checked_at_reference(system, where)
 
 

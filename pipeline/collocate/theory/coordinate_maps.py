@@ -11,6 +11,7 @@ e.g. tendon lengths); without a closed form J_g = Aᵀ by eq. (3).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping, Sequence
 
@@ -30,6 +31,10 @@ Y_SOURCES = ("symbolic", "quadrature", "model")
 
 class CoordinateInverseError(RuntimeError):
     """Newton's method for q = h⁻¹(θ) did not converge; the message gives the residual reached."""
+
+
+class DomainWarning(UserWarning):
+    """q = h⁻¹(θ) lies outside the model's domain (after wrapping the angle coordinates into it)."""
 
 
 def _batched(fn: Callable[[Array], Array], q: Array, n: int) -> Array:
@@ -66,6 +71,12 @@ class Coordinates:
         g and J_g at one configuration.
     theta_u_fn, theta_u_jac_fn : callables (n,) -> (n − n_a,), (n,) -> (n − n_a, n), or None
         θ_u and its Jacobian (None when n_a = n).
+    domain : (n, 2) array or None
+        The model's domain: :meth:`h_inverse` warns (:class:`DomainWarning`) when its answer leaves it.
+    periodic : tuple of (int, float) pairs
+        Angle coordinates (index, period, ``System.periodic``), wrapped into the domain by :meth:`h_inverse`.
+    names : tuple of str
+        The coordinates' names, for messages.
     """
 
     n: int
@@ -77,6 +88,9 @@ class Coordinates:
     y_jac_fn: Callable[[Array], Array] = field(repr=False)
     theta_u_fn: Callable[[Array], Array] | None = field(default=None, repr=False)
     theta_u_jac_fn: Callable[[Array], Array] | None = field(default=None, repr=False)
+    domain: Array | None = field(default=None, repr=False)
+    periodic: tuple[tuple[int, float], ...] = ()
+    names: tuple[str, ...] = ()
 
     def y(self, q: Array) -> Array:
         """Actuation coordinates g(q), shape (..., n_y) for q of shape (..., n)."""
@@ -158,8 +172,38 @@ class Coordinates:
         guess = self.reference if q_guess is None else np.asarray(q_guess, dtype=float)
         guess = np.broadcast_to(guess, theta.shape)
         flat_t, flat_g = theta.reshape(-1, self.n), guess.reshape(-1, self.n)
-        out = np.stack([self._inverse1(t, g, tol, max_iter) for t, g in zip(flat_t, flat_g)])
+        out = np.stack([self._in_domain(self._inverse1(t, g, tol, max_iter), t) for t, g in zip(flat_t, flat_g)])
         return out.reshape(theta.shape)
+
+    def _in_domain(self, q: Array, theta: Array) -> Array:
+        """q with every angle coordinate wrapped into [lower, lower + period) of the domain when h takes the
+        same value there (h is periodic in that angle: θ = (y(q), θ_u) with y trigonometric and θ_u not the
+        angle itself); a warning when the answer still lies outside the domain.
+
+        Newton from a far guess converges to a solution that is correct modulo the period (e.g. q = [107.6,
+        −861.5] for angles of [−π, π]); wrapping gives the configuration the domain describes.
+        """
+        if self.domain is None:
+            return q
+        lo, hi = self.domain[:, 0], self.domain[:, 1]
+        wrapped = q.copy()
+        for k, period in self.periodic:
+            wrapped[k] = lo[k] + np.mod(q[k] - lo[k], period)
+        if self.periodic and not np.array_equal(wrapped, q):
+            # the same θ? componentwise, in θ's units (as the Newton tolerance), loose enough for the
+            # round-off of shifting q by many periods
+            limit = 1e-8 * (np.abs(theta) + np.abs(self._Jh1(q)) @ self.scale)
+            if np.all(np.abs(self._h1(wrapped) - theta) <= limit):
+                q = wrapped
+        slack = 1e-9 * self.scale
+        outside = [k for k in range(self.n) if not lo[k] - slack[k] <= q[k] <= hi[k] + slack[k]]
+        if outside:
+            where = ", ".join(f"{self.names[k] if k < len(self.names) else f'q{k + 1}'} = {q[k]:.6g} "
+                              f"(domain [{lo[k]:.6g}, {hi[k]:.6g}])" for k in outside)
+            warnings.warn(f"q = h⁻¹(θ) lies outside the model's domain (where the checks and the certificate "
+                          f"sample): {where}",
+                          DomainWarning, stacklevel=3)
+        return q
 
 
 
@@ -319,11 +363,14 @@ def build_coordinates(
         n=system.n, n_y=len(cols), n_a=n_a, reference=np.asarray(system.reference, dtype=float).copy(),
         scale=domain_scale(system.domain), y_fn=y_fn, y_jac_fn=y_jac_fn,
         theta_u_fn=theta_u_fn, theta_u_jac_fn=theta_u_jac_fn,
+        domain=np.asarray(system.domain, dtype=float).copy(), periodic=tuple(system.periodic),
+        names=tuple(system.coordinates),
     )
 
 
 __all__ = [
     "CoordinateInverseError",
+    "DomainWarning",
     "Coordinates",
     "Y_SOURCES",
     "as_expr",
