@@ -17,6 +17,8 @@ import textwrap
 from dataclasses import dataclass
 from importlib.resources import files
 
+import click
+
 from collocate.stages import ORDER, stage_module
 from collocate.stages.config_keys import SECTION_KEYS, controller_keys
 
@@ -213,3 +215,17 @@ def override_candidates(incomplete: str) -> list[str]:
     keys += [f"controller.{k}=" for k in sorted(set().union(*controller_keys().values())) if k != "name"]
     keys += ["targets=", "output_dir="]
     return [k for k in keys if k.startswith(incomplete)]
+
+
+def complete_override(ctx: click.Context, param: click.Parameter, incomplete: str) -> list[str]:
+    """click's shell completion of a stage command's overrides (:func:`override_candidates`).
+
+    bash splits a word at ``=`` (COMP_WORDBREAKS): ``system=sa`` arrives as ``system``, ``=``, ``sa``, and
+    bash replaces only ``sa``; then the candidates are the values alone.
+    """
+    before = [str(a) for a in (ctx.params.get(param.name or "") or ())]
+    if len(before) >= 2 and before[-1] == "=":
+        return [c.split("=", 1)[1] for c in override_candidates(f"{before[-2]}={incomplete}")]
+    if before and before[-1].endswith("="):  # `system=` then TAB: the word after the break is empty
+        return [c.split("=", 1)[1] for c in override_candidates(f"{before[-1]}{incomplete}")]
+    return override_candidates(incomplete)

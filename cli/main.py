@@ -10,9 +10,7 @@ violated, 5 synthesis not verified (``synthesize``, and ``gains``/``simulate`` r
 from __future__ import annotations
 
 import json
-import logging
 import os
-import re
 import signal
 import sys
 import traceback
@@ -29,7 +27,8 @@ from collocate.core.expressions import ExpressionError
 from collocate.core.settings import ConfigError
 from collocate.core.system import ModelError
 from collocate.cli.errors import SweepJobFailed
-from collocate.cli.help import STAGE_DOCS, STRICT_STAGES, override_candidates, stage_help
+from collocate.cli.help import STAGE_DOCS, STRICT_STAGES, complete_override, stage_help
+from collocate.cli.output import formatwarning, shorten_joblib_line
 from collocate.report.text import inspect_dict, inspect_text, printable, system_table
 from collocate.stages import ORDER, runner
 from collocate.stages.config_keys import override_problem
@@ -252,33 +251,10 @@ def _check_override_keys(overrides: tuple[str, ...]) -> None:
             raise SystemExit(EXIT_USAGE)
 
 
-class _JoblibLine(logging.Filter):
-    """hydra's joblib launcher announces a sweep with the repr of every joblib.Parallel argument (one
-    200-character line); this filter shortens it to what the user chose: jobs, workers, backend."""
-
-    _PATTERN = re.compile(r"^Joblib\.Parallel\((?P<cfg>.*)\) is launching (?P<jobs>\d+) jobs$")
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        match = self._PATTERN.match(str(record.msg))
-        if match:
-            cfg = dict(part.split("=", 1) for part in match["cfg"].split(",") if "=" in part)
-            record.msg = (f"joblib: launching {match['jobs']} jobs on n_jobs={cfg.get('n_jobs', '?')} "
-                          f"({cfg.get('backend', '?')} processes)")
-            record.args = ()
-        return True
-
-
-#: The logger of hydra-joblib-launcher that prints the joblib.Parallel line (a module logger: the filter added
-#: before hydra configures logging stays, since hydra's logging config leaves existing loggers alone).
-_JOBLIB_LOGGER = "hydra_plugins.hydra_joblib_launcher._core"
-
-
 def _hydra_main(stage: str, overrides: tuple[str, ...]) -> None:
     import hydra
 
-    joblib_log = logging.getLogger(_JOBLIB_LOGGER)
-    if not any(isinstance(f, _JoblibLine) for f in joblib_log.filters):
-        joblib_log.addFilter(_JoblibLine())
+    shorten_joblib_line()
 
     _check_config_dirs(_config_dirs(overrides))
     _check_override_keys(overrides)
@@ -337,7 +313,7 @@ def _stage_command(stage: str) -> click.Command:
     doc = STAGE_DOCS[stage]
 
     @click.command(stage, help=doc.does, short_help=doc.short, **_HYDRA_CMD)  # type: ignore[arg-type]
-    @click.argument("overrides", nargs=-1, type=click.UNPROCESSED, shell_complete=_complete)
+    @click.argument("overrides", nargs=-1, type=click.UNPROCESSED, shell_complete=complete_override)
     def command(overrides: tuple[str, ...]) -> None:
         if "--help" in overrides or "-h" in overrides:  # ours; hydra's own is behind --hydra-help
             _echo(stage_help(stage))
@@ -365,21 +341,6 @@ def _stage_command(stage: str) -> click.Command:
 
 
 _COMPLETE_ENV = "_COLLOCATE_COMPLETE"  # click's completion variable for the `collocate` program
-
-
-def _complete(ctx: click.Context, param: click.Parameter, incomplete: str) -> list[str]:
-    """click's shell completion of a stage command's overrides (see :func:`collocate.cli.help.override_candidates`).
-
-    bash splits a word at ``=`` (COMP_WORDBREAKS): ``system=sa`` arrives as ``system``, ``=``, ``sa``, and
-    bash replaces only ``sa``; then the candidates are the values alone.
-    """
-    before = [str(a) for a in (ctx.params.get(param.name or "") or ())]
-    if len(before) >= 2 and before[-1] == "=":
-        key = before[-2]
-        return [c.split("=", 1)[1] for c in override_candidates(f"{key}={incomplete}")]
-    if before and before[-1].endswith("="):  # `system=` then TAB: the word after the break is empty
-        return [c.split("=", 1)[1] for c in override_candidates(f"{before[-1]}{incomplete}")]
-    return override_candidates(incomplete)
 
 
 def _set_debug() -> None:
@@ -499,23 +460,11 @@ def sweep_report_cmd(sweep_dir: str, x_key: str | None, y_key: str | None) -> No
                                                   f"({printable(y)} against {printable(x)})"))
 
 
-_default_formatwarning = warnings.formatwarning
-
-
-def _formatwarning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
-                   line: str | None = None) -> str:
-    """collocate's own warnings (e.g. h⁻¹ leaving the domain) as one line ``warning: ...``, like its errors;
-    other packages' warnings keep Python's format (file, line and source)."""
-    if category.__module__.startswith("collocate."):
-        return f"warning: {printable(message)}\n"
-    return _default_formatwarning(message, category, filename, lineno, line)
-
-
 def main() -> None:
     """Console-script entry point."""
     if hasattr(signal, "SIGXFSZ"):  # past `ulimit -f` a write fails with EFBIG instead of killing us
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-    warnings.formatwarning = _formatwarning  # the process's presentation, set once at its entry point
+    warnings.formatwarning = formatwarning  # the process's presentation, set once at its entry point
     cli(prog_name="collocate")
 
 

@@ -46,7 +46,7 @@ def test_no_bar_when_switched_off(config, tmp_path, monkeypatch, capsys):
     ("Launching jobs, sweep output dir : outputs/multirun", "Launching jobs, sweep output dir : outputs/multirun"),
 ])
 def test_the_joblib_line_is_one_short_line(message, expected):
-    from collocate.cli.main import _JoblibLine
+    from collocate.cli.output import JoblibLine
 
     record = logging.LogRecord("x", logging.INFO, __file__, 1, message, (), None)
-    assert _JoblibLine().filter(record) and record.getMessage() == expected
+    assert JoblibLine().filter(record) and record.getMessage() == expected

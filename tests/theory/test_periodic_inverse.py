@@ -68,8 +68,8 @@ def test_spring_mechanism_declared_periodic_inverts_into_its_domain(tmp_path, co
 
 
 def test_the_cli_prints_collocates_warnings_as_one_line():
-    from collocate.cli.main import _formatwarning
+    from collocate.cli.output import formatwarning
 
-    assert _formatwarning(DomainWarning("q = h⁻¹(θ) lies outside\nx"), DomainWarning, "f.py", 3) == \
+    assert formatwarning(DomainWarning("q = h⁻¹(θ) lies outside\nx"), DomainWarning, "f.py", 3) == \
         "warning: q = h⁻¹(θ) lies outside\\nx\n"
-    assert "f.py:3: UserWarning: other" in _formatwarning(UserWarning("other"), UserWarning, "f.py", 3)
+    assert "f.py:3: UserWarning: other" in formatwarning(UserWarning("other"), UserWarning, "f.py", 3)
