@@ -17,9 +17,10 @@ from __future__ import annotations
 
 import importlib
 import json
+import os
 import signal
 import sys
-import os
+import warnings
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -27,10 +28,13 @@ from typing import Any
 import click
 
 from collocate.cli.common import DEBUG_ENV, EXIT_USAGE, EXIT_FAILURE, echo as _echo
+from collocate.cli.stage_docs import STAGE_DOCS, STRICT_STAGES
 
 #: The modules the commands load when they run (see the module docstring), by short name.
 _MODULES: dict[str, str] = {
     "stage_commands": "collocate.cli.stage_commands",  # hydra, the runner, the theory's errors
+    "help": "collocate.cli.help",  # a stage's --help and completion: its settings (the config keys, the laws)
+    "output": "collocate.cli.output",  # warnings' and joblib's presentation
     "runner": "collocate.stages.runner",  # export_status for `inspect` of simulate.h5 / plot.h5
     "schema": "collocate.artifacts.schema",  # h5py
     "cache": "collocate.artifacts.cache",
@@ -55,50 +59,84 @@ _HYDRA_CMD = dict(
 )
 
 
-def _stage_command(stage: str, help_text: str) -> click.Command:
-    @click.command(stage, help=help_text, **_HYDRA_CMD)  # type: ignore[arg-type]
-    @click.argument("overrides", nargs=-1, type=click.UNPROCESSED)
+def _complete_override(ctx: click.Context, param: click.Parameter, incomplete: str) -> list[str]:
+    """Completion of a stage command's overrides (:func:`collocate.cli.help.complete_override`)."""
+    return _load("help").complete_override(ctx, param, incomplete)
+
+
+def _stage_command(stage: str) -> click.Command:
+    doc = STAGE_DOCS[stage]
+
+    @click.command(stage, help=doc.does, short_help=doc.short, **_HYDRA_CMD)  # type: ignore[arg-type]
+    @click.argument("overrides", nargs=-1, type=click.UNPROCESSED, shell_complete=_complete_override)
     def command(overrides: tuple[str, ...]) -> None:
+        if "--help" in overrides or "-h" in overrides:  # ours; hydra's own is behind --hydra-help
+            _echo(_load("help").stage_help(stage))
+            return
+        if any(o in ("-sc", "--shell-completion") or o.startswith("--shell-completion=") for o in overrides):
+            _echo(f"error: hydra's shell completion does not work through `collocate {stage}`; use click's: "
+                  f'eval "$({_COMPLETE_ENV}=bash_source collocate)" (or zsh_source, fish_source)', err=True)
+            raise SystemExit(EXIT_USAGE)
+        if "--debug" in overrides:  # accepted after the subcommand too (`collocate check --debug ...`)
+            _set_debug()
+            overrides = tuple(o for o in overrides if o != "--debug")
+        if "--strict" in overrides and stage not in STRICT_STAGES:
+            _echo(f"error: --strict applies to the gains stage and the commands that run it "
+                  f"({', '.join(sorted(STRICT_STAGES))}), not to `{stage}`", err=True)
+            raise SystemExit(EXIT_USAGE)
         _load("stage_commands").run_stage(stage, overrides)
 
     return command
 
 
-@click.group(context_settings=dict(help_option_names=["-h", "--help"]))
-@click.option("--debug", is_flag=True, help="Show full tracebacks on errors.")
+_COMPLETE_ENV = "_COLLOCATE_COMPLETE"  # click's completion variable for the `collocate` program
+
+
+def _set_debug() -> None:
+    """--debug: tracebacks from our handlers and from hydra's (the exit codes stay those without it)."""
+    os.environ[DEBUG_ENV] = "1"
+    os.environ["HYDRA_FULL_ERROR"] = "1"
+
+
+class _Group(click.Group):
+    """The command group; its help lists the stage commands in pipeline order (click sorts them)."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return [*(s for s in STAGE_DOCS if s in self.commands), *sorted(set(self.commands) - set(STAGE_DOCS))]
+
+
+@click.group(cls=_Group, context_settings=dict(help_option_names=["-h", "--help"]))
+@click.option("--debug", is_flag=True, help="Show full tracebacks on errors (exit codes unchanged).")
 @click.version_option(package_name="collocate")
 def cli(debug: bool) -> None:
     """collocate: input decoupling of Lagrangian systems (Pustina et al., IEEE T-RO 2024).
 
-    Stage commands take hydra overrides, e.g. `collocate check system=satellite`,
-    `collocate check -m system=satellite,spring_mechanism`, `collocate run --cfg job`,
-    `collocate check --config-dir examples system=cartpole`. Use `collocate COMMAND --help` for hydra's help.
+    \b
+    Stage commands take hydra overrides, e.g.
+      collocate check system=satellite
+      collocate check -m system=satellite,spring_mechanism
+      collocate run --cfg job
+      collocate check --config-dir examples system=cartpole
+    `collocate COMMAND --help` describes a command (settings, flags, exit codes);
+    `collocate COMMAND --hydra-help` prints hydra's own help.
+    Shell completion: eval "$(_COLLOCATE_COMPLETE=bash_source collocate)" (zsh_source, fish_source).
     """
     if debug:
-        os.environ[DEBUG_ENV] = "1"
-        os.environ["HYDRA_FULL_ERROR"] = "1"
+        _set_debug()
 
 
-for _stage, _help in (
-    ("model", "Build the model: M, bias forces, potential, damping and A(q) from the system config."),
-    ("check", "Check collocation (eq. (4)) and rank of A(q). Exit 0 collocated, 3 not."),
-    ("synthesize", "Synthesize actuation coordinates y = g(q) and θ = h(q) (Thm 1, Cor 1, Thm 2). Exit 5 if not verified."),
-    ("gains", "Targets and gains with the certificate of Cor. 2 (K_P > αI, γ > γ̄, (21)-(22)); --strict: exit 4 if violated."),
-    ("simulate", "Simulate the closed loop(s) (PD+ (23), P-satI-D (24), q-space PD+ (25)); writes metrics.json."),
-    ("plot", "Figures 6-8 and energy/Lyapunov plots (PNG + PDF) under <output>/figures/."),
-    ("run", "Run every stage in order."),
-):
-    cli.add_command(_stage_command(_stage, _help))
+for _stage in STAGE_DOCS:
+    cli.add_command(_stage_command(_stage))
 
 
-@cli.command("systems")
+@cli.command("systems", short_help="List the systems: name, n, m, description")
 @click.option("--config-dir", type=click.Path(exists=True, file_okay=False), default=None, help="Extra system configs.")
 def systems_cmd(config_dir: str | None) -> None:
     """List the available systems: name, n, m and one line of description."""
     _echo(_load("text").system_table(Path(config_dir) if config_dir else None))
 
 
-@cli.command("runs")
+@cli.command("runs", short_help="List the results folders: system, key, stages, status")
 @click.argument("root", type=click.Path(file_okay=False), default="outputs")
 def runs_cmd(root: str) -> None:
     """List the results under ROOT (default outputs/): system, key (the settings), stages present, status."""
@@ -113,16 +151,20 @@ def runs_cmd(root: str) -> None:
         _echo(f"{printable(e.system):<16} {printable(e.key):<{width}}  {' '.join(e.stages):<42} {printable(e.status)}")
 
 
-@cli.command("inspect")
+@cli.command("inspect", short_help="Summary of an artifact (--json for scripts)")
 @click.argument("path", type=click.Path(exists=True, dir_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output (stable, documented in the README).")
-def inspect_cmd(path: str, as_json: bool) -> None:
-    """Summarize an artifact: stage, system, verdicts, expressions, residuals, provenance."""
+@click.option("--include-binary", is_flag=True,
+              help="The bytes of binary payloads (plot.h5's figures) instead of their size and sha256.")
+def inspect_cmd(path: str, as_json: bool, include_binary: bool) -> None:
+    """Summarize an artifact: stage, system, verdicts, expressions, residuals, provenance; for gains.h5 and
+    simulate.h5 the controller, gains and targets that produced it."""
     schema, text_mod = _load("schema"), _load("text")
     printable = text_mod.printable
     try:
         art = schema.read_artifact(path)
-        text = json.dumps(text_mod.inspect_dict(art), indent=2, sort_keys=True) if as_json else text_mod.inspect_text(art)
+        text = (json.dumps(text_mod.inspect_dict(art, include_binary), indent=2, sort_keys=True) if as_json
+                else text_mod.inspect_text(art, include_binary))
     except schema.ArtifactError as exc:
         _echo(f"error: {printable(exc)}", err=True)
         sys.exit(EXIT_USAGE)
@@ -142,7 +184,7 @@ def inspect_cmd(path: str, as_json: bool) -> None:
     _echo(text)
 
 
-@cli.group("cache")
+@cli.group("cache", short_help="The shared artifact cache: info, clear")
 def cache_group() -> None:
     """The shared artifact cache (default outputs/.cache): sweep jobs and later runs reuse model, check,
     synthesize (and any upstream stage) computed with the same settings and code."""
@@ -188,28 +230,31 @@ def _size(n: int) -> str:
     return f"{n} B"
 
 
-@cli.command("sweep-report")
+@cli.command("sweep-report", short_help="Metrics of every job of a sweep: table, CSV, plot")
 @click.argument("sweep_dir", type=click.Path(exists=True, file_okay=False))
 @click.option("--x", "x_key", default=None, help="Swept key on the x axis (default: the first numeric one).")
-@click.option("--y", "y_key", default="tip_error_ss_mean", show_default=True, help="Summary metric on the y axis.")
-def sweep_report_cmd(sweep_dir: str, x_key: str | None, y_key: str) -> None:
-    """Metrics of every job of a sweep: a table (stdout and DIR/sweep_report.csv) and a plot
-    (DIR/sweep_report.png|pdf, the metric against a swept parameter, one line per controller)."""
+@click.option("--y", "y_key", default=None,
+              help="Metric on the y axis (default: tip_error_ss_mean for soft models, theta_error_ss_mean for rigid ones).")
+def sweep_report_cmd(sweep_dir: str, x_key: str | None, y_key: str | None) -> None:
+    """Metrics of every job of one sweep: a table (stdout and DIR/sweep_report.csv) and a plot
+    (DIR/sweep_report.png|pdf, the metric against a swept parameter, one series per controller and one per
+    baseline). Exit 2: no job, a folder mixing sweeps, an unknown --x/--y (the valid ones are listed)."""
     sweep, plots = _load("sweep"), _load("plots")
     schema, printable = _load("schema"), _load("text").printable
 
     root = Path(sweep_dir)
     try:
         rows, keys = sweep.collect(root)
-    except schema.ArtifactError as exc:
-        _echo(f"error: {printable(exc)} (delete or rerun that job)", err=True)
+        if not rows:
+            raise sweep.SweepError(f"{root}: no job folder with a simulate.h5 (run `collocate simulate -m ...` first)")
+        x, y = sweep.plot_axes(rows, keys, x_key, y_key)
+    except (schema.ArtifactError, sweep.SweepError) as exc:
+        hint = " (delete or rerun that job)" if isinstance(exc, schema.ArtifactError) else ""
+        _echo(f"error: {printable(exc)}{hint}", err=True)
         sys.exit(EXIT_USAGE)
     except (AttributeError, KeyError, IndexError, TypeError, ValueError) as exc:  # json/yaml of a job that is not ours
         _echo(f"error: {printable(root)}: a job's simulate.h5 has an unknown layout ({type(exc).__name__}: "
               f"{printable(exc)}); delete or rerun that job", err=True)
-        sys.exit(EXIT_USAGE)
-    if not rows:
-        _echo(f"error: {root}: no job folder with a simulate.h5 (run `collocate simulate -m ...` first)", err=True)
         sys.exit(EXIT_USAGE)
     _echo(sweep.to_table(rows, keys))
     try:
@@ -217,18 +262,26 @@ def sweep_report_cmd(sweep_dir: str, x_key: str | None, y_key: str) -> None:
     except schema.StorageError as exc:
         _echo(f"error: {printable(exc)}", err=True)
         sys.exit(EXIT_FAILURE)
-    x = x_key or sweep.numeric_key(rows, keys)
     if x is None:
-        _echo("note: no numeric swept key: no sweep plot (choose one with --x)")
+        _echo("note: no numeric swept key: no sweep plot")
     else:
-        plots.save_figure(plots.figure_sweep(rows, x, y_key, group="run", logx=True), root / "sweep_report")
-    _echo(f"wrote {root / 'sweep_report.csv'}" + ("" if x is None else f" and {root / 'sweep_report'}.png|pdf"))
+        label = f"{y} ({sweep.metric_unit(rows, y)})"
+        plots.save_figure(plots.figure_sweep(sweep.plot_rows(rows, keys, x, y), x, y, group="series", ylabel=label,
+                                             logx=True), root / "sweep_report")
+    _echo(f"wrote {root / 'sweep_report.csv'}" + ("" if x is None else f" and {root / 'sweep_report'}.png|pdf "
+                                                  f"({printable(y)} against {printable(x)})"))
+
+
+def _formatwarning(*args: Any, **kwargs: Any) -> str:
+    """:func:`collocate.cli.output.formatwarning`, loaded when a warning is first shown."""
+    return _load("output").formatwarning(*args, **kwargs)
 
 
 def main() -> None:
     """Console-script entry point."""
     if hasattr(signal, "SIGXFSZ"):  # past `ulimit -f` a write fails with EFBIG instead of killing us
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    warnings.formatwarning = _formatwarning  # the process's presentation, set once here
     cli(prog_name="collocate")
 
 

@@ -8,18 +8,20 @@ from __future__ import annotations
 import hashlib
 import os
 import sys
+import traceback
 from pathlib import Path
 from typing import Any, Callable
 
 import click
 
 import collocate.report.text as report
-from collocate.artifacts.schema import ArtifactError, StorageError, dump_config, stored_config
+from collocate.artifacts.schema import ArtifactError, StorageError, dump_config, read_artifact, stored_config
 from collocate.cli.common import (
     DEBUG_ENV, EXIT_FAILURE, EXIT_NOT_COLLOCATED, EXIT_OK, EXIT_NOT_VERIFIED, EXIT_OF_OUTCOME, EXIT_USAGE, STRICT_ENV,
     StageExit, echo as _echo,
 )
 from collocate.cli.errors import SweepJobFailed
+from collocate.cli.output import shorten_joblib_line
 from collocate.core.config_files import check_config_dir, load_config_file, reject_interpolations
 from collocate.core.expressions import ExpressionError
 from collocate.core.settings import ConfigError
@@ -60,6 +62,13 @@ def _system_source(hydra_cfg: Any) -> str | None:
     return None
 
 
+def _traceback_if_debug() -> None:
+    """With --debug, the traceback of the exception being handled (the handler then exits with the same
+    code as without --debug: one error, one exit code)."""
+    if os.environ.get(DEBUG_ENV):
+        traceback.print_exc()
+
+
 def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: bool, key: str = DEFAULT_KEY) -> None:
     """Run the pipeline up to ``stage`` on a resolved config, print the summaries, end with the exit code.
 
@@ -74,13 +83,14 @@ def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: boo
         cache = runner.cache_from_config(config, Path("outputs"))
         results = runner.execute(config, ORDER[-1] if every else stage, out, force=every, every=every, cache=cache)
     except StorageError as exc:  # a failed write or a busy folder: one line, nothing left behind
-        if os.environ.get(DEBUG_ENV):
-            raise
+        _traceback_if_debug()
         click.echo(f"error: {exc}", err=True)
         if multirun:
             raise
         raise StageExit(EXIT_FAILURE) from None
     except NotCollocatedError as exc:
+        if stage == "run":  # the check that refused the synthesis is what the user needs to see
+            _echo_written(out, ("model", "check"))
         _echo(f"error: {printable(exc)}", err=True)
         if multirun:
             return
@@ -91,15 +101,13 @@ def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: boo
             return
         raise StageExit(EXIT_NOT_VERIFIED) from None
     except _user_errors() as exc:
-        if os.environ.get(DEBUG_ENV):
-            raise
+        _traceback_if_debug()
         _echo(f"error: {printable(exc)}", err=True)
         if multirun:
             raise SweepJobFailed(EXIT_USAGE) from None
         raise StageExit(EXIT_USAGE) from None
     except Exception as exc:  # noqa: BLE001 - one clear line; traceback with --debug
-        if os.environ.get(DEBUG_ENV):
-            raise
+        _traceback_if_debug()
         _echo(f"error: {type(exc).__name__}: {printable(exc)} (rerun with --debug for the traceback)", err=True)
         if multirun:
             raise SweepJobFailed(EXIT_FAILURE) from None
@@ -114,6 +122,17 @@ def _execute(stage: str, config: dict[str, Any], out: Path | None, multirun: boo
                 EXIT_OK)
     if code and not multirun:
         raise StageExit(code)
+
+
+def _echo_written(out: Path | None, stages: tuple[str, ...]) -> None:
+    """Print the summaries of the artifacts ``stages`` wrote to ``out`` before a later stage stopped the run."""
+    for name in stages:
+        path = runner.artifact_path(out, name) if out is not None else None
+        if path is not None and path.is_file():
+            try:
+                _echo(report.summary(read_artifact(path, stage=name), path))
+            except ArtifactError:
+                continue  # the stage's own error says what went wrong
 
 
 def _task(stage: str) -> Callable[[Any], None]:
@@ -205,6 +224,7 @@ def _check_override_keys(overrides: tuple[str, ...]) -> None:
 def _hydra_main(stage: str, overrides: tuple[str, ...]) -> None:
     import hydra
 
+    shorten_joblib_line()
     _check_config_dirs(_config_dirs(overrides))
     _check_override_keys(overrides)
 
@@ -220,6 +240,11 @@ def _hydra_main(stage: str, overrides: tuple[str, ...]) -> None:
     except SystemExit as exc:
         # hydra exits 1 on errors it reports itself before the task runs: bad override, unknown config.
         raise SystemExit(EXIT_USAGE if exc.code == 1 else exc.code) from None
+    except Exception:  # noqa: BLE001 - only with --debug (HYDRA_FULL_ERROR): hydra re-raises what it would report
+        if not os.environ.get(DEBUG_ENV):
+            raise
+        traceback.print_exc()
+        raise SystemExit(EXIT_USAGE) from None  # the code hydra's own report maps to above
     finally:
         sys.argv = argv
 

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, replace
-from typing import Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import scipy.optimize
@@ -47,6 +47,7 @@ from collocate.control.linearization import (
     spectral_abscissa,
 )
 from collocate.control.targets import StepSpec, build_schedule, input_kinds, tip_distance
+from collocate.core.progress import progress_bar
 from collocate.core.numeric import domain_scale, lambda_max, lambda_min, sample_box
 from collocate.core.system import System
 from collocate.theory.equilibria import range_residual
@@ -90,16 +91,19 @@ class PotentialSurvey:
     stiffness_scale: float
 
 
-def survey_potential(system: System, coords: CoordinatesLike, Q: Array,
-                     schedule: Schedule) -> tuple[PotentialSurvey, Findings]:
+def survey_potential(system: System, coords: CoordinatesLike, Q: Array, schedule: Schedule,
+                     tick: Callable[[], Any] | None = None) -> tuple[PotentialSurvey, Findings]:
     """α = max λ_max(U_au U_uu⁻¹ U_ua − U_aa) and min λ_min(U_uu) (condition (22)) over the samples Q and the
-    targets' q_d, from the θ-Hessian ∇²_θU_θ (Cor. 2); the stiffness scale is the median of ‖Schur‖₂ over Q."""
+    targets' q_d, from the θ-Hessian ∇²_θU_θ (Cor. 2); the stiffness scale is the median of ‖Schur‖₂ over Q.
+    ``tick`` (a progress bar's update) is called once per sample."""
     n_a = n_actuated(system)
     ref = np.asarray(system.reference, float)
     alpha, alpha_q, source, c22, c22_q = -np.inf, ref.copy(), "sample", np.inf, ref.copy()
     norms: list[float] = []
     notes: list[str] = []
     for q in Q:
+        if tick is not None:
+            tick()
         try:
             H = theta_hessian(system, coords, q)
         except np.linalg.LinAlgError:
@@ -389,16 +393,24 @@ def with_residuals(system: System, schedule: Schedule) -> Schedule:
 
 
 def potential_conditions(system: System, coords: CoordinatesLike, box: Array, Q: Array, schedule: Schedule,
-                         refine: int | None) -> tuple[PotentialSurvey, float, Array, Findings]:
+                         refine: int | None, tick: Callable[[], Any] | None = None
+                         ) -> tuple[PotentialSurvey, float, Array, Findings]:
     """α and (22) over the samples and targets, refined locally, and (21): the potential's side of Cor. 2.
 
-    Returns the survey, min λ_min(D) over the samples and where, and the findings.
+    Returns the survey, min λ_min(D) over the samples and where, and the findings; ``tick`` is called once
+    per sample (a progress bar's update).
     """
-    survey, f_survey = survey_potential(system, coords, Q, schedule)
+    survey, f_survey = survey_potential(system, coords, Q, schedule, tick=tick)
     survey, f_refine = refine_alpha(system, coords, box, survey, refine)
     f_22 = check_alpha_and_22(system, coords, survey)
     c21, c21_q, f_21 = check_damping(system, Q)
     return survey, c21, c21_q, f_survey + f_refine + f_22 + f_21
+
+
+def _next_step(bar: Any, desc: str, done: int = 1) -> None:
+    """Count ``done`` finished steps on the progress bar and name the next one."""
+    bar.update(done)
+    bar.set_description(desc)
 
 
 def select_gains(
@@ -414,6 +426,7 @@ def select_gains(
     settle_tolerance: float = 1e-4,
     horizon: float | None = None,
     q0: Array | None = None,
+    progress: bool | None = None,
 ) -> GainReport:
     """Targets, gains and the certificates of Corollary 2 (README: "Gains, simulation, figures, sweeps").
 
@@ -443,21 +456,33 @@ def select_gains(
         End time (s) of the last target's window; None: open-ended.
     q0 : (n,) array or None
         Initial configuration (default q*): the first step's error is θ_ad,1 − θ_a(q0).
+    progress : bool or None
+        tqdm bar over the samples and the later steps (None: only on a terminal, False: never).
+
+    Returns
+    -------
+    GainReport
     """
     if not isinstance(spec, GainSpec):  # config text is parsed at the edge (parse_gains), never here
         raise TypeError(f"select_gains: expected a GainSpec (see parse_gains), got {type(spec).__name__}")
     schedule = with_residuals(system, steps if isinstance(steps, Schedule) else build_schedule(system, coords, steps))
     box = np.asarray(system.domain if domain is None else domain, dtype=float)
     Q = sample_box(box, samples, seed=seed, method="lhs")
-    survey, c21, c21_q, f_potential = potential_conditions(system, coords, box, Q, schedule, refine)
-    lins = [linearize(system, tg.q_d, tg.u_ff) for tg in schedule.targets]
-    auto = spec.K_P is None or spec.K_D is None or spec.K_I is None
-    gains, kp_margin, f_gains = choose_gains(spec, survey, system.m, actuated_loop(lins[0]) if auto else None)
-    resid = np.array([tg.equilibrium_residual for tg in schedule.targets], dtype=float)
-    stability, f_stab = linearized_stability(lins, gains, resid, schedule)
-    holding, f_hold = holding_inputs(system, schedule)
-    theta_a0 = np.asarray(coords.y(np.asarray(system.reference if q0 is None else q0, dtype=float)), dtype=float)
-    rates, f_rates = integral_rate_report(lins, gains, schedule, theta_a0[: system.m], settle_tolerance, horizon)
+    # one tick per sample of the survey (the bulk of the time), then one per later step
+    bar = progress_bar(progress, len(Q) + 2, "gains: survey of α, (22), (21)", unit="step")
+    with bar:
+        survey, c21, c21_q, f_potential = potential_conditions(system, coords, box, Q, schedule, refine, bar.update)
+        _next_step(bar, "gains: K_P, linearized loops, γ̄", done=0)
+        lins = [linearize(system, tg.q_d, tg.u_ff) for tg in schedule.targets]
+        auto = spec.K_P is None or spec.K_D is None or spec.K_I is None
+        gains, kp_margin, f_gains = choose_gains(spec, survey, system.m, actuated_loop(lins[0]) if auto else None)
+        resid = np.array([tg.equilibrium_residual for tg in schedule.targets], dtype=float)
+        stability, f_stab = linearized_stability(lins, gains, resid, schedule)
+        _next_step(bar, "gains: holding inputs, integral rates")
+        holding, f_hold = holding_inputs(system, schedule)
+        theta_a0 = np.asarray(coords.y(np.asarray(system.reference if q0 is None else q0, dtype=float)), dtype=float)
+        rates, f_rates = integral_rate_report(lins, gains, schedule, theta_a0[: system.m], settle_tolerance, horizon)
+        bar.update()
     found = (Findings(notes=(OVERACTUATED_NOTE,) if system.m > system.n else ()) + f_potential + f_gains + f_stab
              + f_hold + f_rates)
     gr = np.array([gains.gamma * 10.0 ** (-GAMMA_SCAN_DECADES), gains.gamma * 10.0 ** GAMMA_SCAN_DECADES])

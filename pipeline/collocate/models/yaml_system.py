@@ -44,7 +44,7 @@ from collocate.models.lagrangian import (
     within_model_budget,
 )
 from collocate.core.settings import to_plain
-from collocate.core.system import ModelError, SymbolicModel, System, parse_input_bounds
+from collocate.core.system import ModelError, SymbolicModel, System, parse_input_bounds, parse_periodic
 from collocate.models.registry import NOT_MODEL_KEYS, register
 
 #: Keys a YAML system may have (others are rejected, to catch typos such as ``potential``).
@@ -52,7 +52,7 @@ YAML_KEYS: frozenset[str] = frozenset(
     {
         "name", "description", "source", "factory", "coordinates", "parameters", "kinetic_energy",
         "mass_matrix", "potential_energy", "dissipation", "damping_matrix", "actuation_matrix", "domain",
-        "reference", "theta_u", "actuation_coordinates", "input_bounds", "watch_domain",
+        "reference", "theta_u", "actuation_coordinates", "input_bounds", "watch_domain", "periodic",
     }
 )
 
@@ -421,7 +421,8 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
         Keys read: ``name`` (required), ``description``, ``source``, ``coordinates`` (required),
         ``parameters``, ``kinetic_energy`` | ``mass_matrix``, ``potential_energy``, ``dissipation`` |
         ``damping_matrix``, ``actuation_matrix`` (required), ``domain`` (required), ``reference``,
-        ``theta_u``, ``actuation_coordinates``, ``input_bounds``; ``factory`` is ignored.
+        ``theta_u``, ``actuation_coordinates``, ``input_bounds``, ``periodic`` (angle coordinates: names, period
+        2π, or name: period); ``factory`` is ignored.
     actuation_cfg : mapping or None
         Unused (analytic models carry their actuation in ``actuation_matrix``).
 
@@ -455,6 +456,8 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
     if not isinstance(watch, bool):
         raise ModelError(f"{where}: watch_domain must be true or false, got {watch!r}")
     system = dataclasses.replace(system, watch_domain=watch)
+    if cfg.get("periodic") is not None:  # angle coordinates: h_inverse wraps them into the domain
+        system = dataclasses.replace(system, periodic=parse_periodic(cfg["periodic"], sym.coordinates, where))
     return _checked_at_reference(system, where)
 
 

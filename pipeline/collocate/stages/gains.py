@@ -24,6 +24,7 @@ from collocate.core.stored import FLATTEN, stored
 from collocate.control.gain_spec import parse_gains, resolve_gains_config
 from collocate.control.targets import parse_steps
 from collocate.artifacts.schema import Artifact
+from collocate.core.progress import progress_option
 from collocate.core.settings import ConfigError, setting
 from collocate.stages.model import without_dynamics
 from collocate.stages.synthesize import require_verified
@@ -103,6 +104,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
         # The schedule's end: the experiment's t_end (part of the system section, which this stage depends
         # on; simulation.* is not, so that solver settings do not invalidate the gains).
         horizon=setting(config, "system.experiment.t_end", float, None),
+        progress=progress_option(),
     )
     payload = GainsPayload(report, certified=not report.violations)
     return payload_artifact("gains", system.name, dump_config(config), payload)

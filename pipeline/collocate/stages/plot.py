@@ -24,6 +24,7 @@ from collocate.report.units import config_units
 from collocate.artifacts.codec import payload_artifact
 from collocate.artifacts.schema import Artifact, dump_config
 from collocate.core.stored import stored
+from collocate.core.progress import progress_option
 from collocate.core.settings import setting
 from collocate.stages.gains import schedule_and_gains
 from collocate.stages.simulate import needs_gains, sim_results
@@ -61,6 +62,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
             runs, schedule, system, tmp,
             window_length=setting(config, "plot.window_length", float, 1.0),
             theta_unit=units.theta, q_unit=units.q, u_unit=units.u,
+            progress=progress_option(),
         )
         figures = {Path(p).name: np.frombuffer(Path(p).read_bytes(), dtype=np.uint8) for p in out["files"]}
     payload = PlotPayload(figures, tuple(sorted(figures)), plot_tables(runs, schedule, system), tuple(out["notes"]))

@@ -20,7 +20,6 @@ never stored (reruns give byte-identical files).
 from __future__ import annotations
 
 import json
-import os
 import sys
 from dataclasses import dataclass, field
 from typing import Any, Mapping
@@ -37,6 +36,7 @@ from collocate.control.laws.open_loop import has_own_inputs
 from collocate.control.gain_spec import parse_gains, resolve_gains_config
 from collocate.sim.metrics import compute_metrics, crossing_times, json_safe
 from collocate.artifacts.schema import Artifact, dump_config
+from collocate.core.progress import progress_option
 from collocate.core.settings import ConfigError, choice, setting
 from collocate.sim.simulation import SimResult, simulate
 from collocate.stages.gains import experiment_gains, schedule_and_gains
@@ -51,7 +51,6 @@ THETA_A = ("auto", "closed_form", "quadrature", "model", "online")
 BACKBONE_FRAMES = 200
 #: Points along the backbone of each stored frame.
 BACKBONE_POINTS = 60
-PROGRESS_ENV = "COLLOCATE_PROGRESS"  # "0": no progress bar (set by the CLI under multirun)
 Array = np.ndarray
 
 
@@ -188,7 +187,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     q0 = vec("simulation.q0", np.asarray(system.reference, dtype=float))
     qdot0 = vec("simulation.qdot0", np.zeros(system.n))
     mode = _theta_a_mode(config, inputs["synthesize"].data["method"])
-    progress = False if os.environ.get(PROGRESS_ENV) == "0" else None
+    progress = progress_option()
     registry = controllers()
     results: dict[str, SimResult] = {}
     metrics: dict[str, dict[str, Any]] = {}
@@ -205,7 +204,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
             gain_origin = json.dumps(origins, sort_keys=True)
         controller = registry[spec.law].build(spec.settings, system, schedule, g)
         res = simulate(system, controller, schedule, mode, view.y, q0, qdot0, float(t_end),
-                       setting(config, "simulation.solver", dict, {}), progress=progress)
+                       setting(config, "simulation.solver", dict, {}), progress=progress, label=f"simulate {label}")
         met = compute_metrics(res, schedule, system)
         met.get("solver", {}).pop("wall_time", None)
         _print_timing(label, res)
