@@ -92,7 +92,14 @@ def test_only_the_module_entry_point_imports_the_cli():
 
 def test_the_cli_registry_of_deferred_imports_names_modules_below_it():
     """cli/main.py loads what a command needs through ``_MODULES`` (start-up): every entry is a module of
-    collocate that exists, and none but the stage commands' own module lies in the cli."""
+    collocate that exists; the cli's own deferred modules (the stage commands, the stage help, the output
+    presentation) never import the group back."""
+    own = {"collocate.cli.stage_commands", "collocate.cli.help", "collocate.cli.output"}
     for name, module in _MODULES.items():
         assert module.startswith("collocate.") and importlib.util.find_spec(module) is not None, name
-        assert not module.startswith("collocate.cli.") or module == "collocate.cli.stage_commands", name
+        assert not module.startswith("collocate.cli.") or module in own, name
+    for module in own:
+        tree = ast.parse(Path(importlib.util.find_spec(module).origin).read_text())
+        imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)} | \
+                   {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        assert "collocate.cli.main" not in imported, module
