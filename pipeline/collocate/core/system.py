@@ -103,6 +103,13 @@ class System:
         U(q) in J.
     potential_gradient : callable q -> (n,) array, or None
         ∂U/∂q.
+    potential_hessian : callable q -> (n, n) array, or None
+        ∇²U(q), symmetric, when the model has it analytically (e.g. a GVS rod: K + gravity's Hessian from the
+        recursive kinematics); None: :func:`collocate.theory.potential.potential_hessian` uses central
+        differences of ∂U/∂q.
+    input_stiffness : callable (q, u) -> (n, n) array, or None
+        ∂(A(q) u)/∂q at fixed u (= Σ_i u_i ∇²y_i when A = ∇y), when known analytically; None: central
+        differences of A(q) u (:func:`collocate.theory.potential.input_stiffness`).
     damping_matrix : callable q -> (n, n) array, or None
         D(q) with dissipation F = ½ q̇ᵀ D(q) q̇ (linear Rayleigh damping).
     actuation_coordinates : callable q -> (m,) array, or None
@@ -135,6 +142,8 @@ class System:
     dynamics: Callable[[Array, Array], Dynamics] | None = None
     potential: Callable[[Array], float] | None = None
     potential_gradient: Callable[[Array], Array] | None = None
+    potential_hessian: Callable[[Array], Array] | None = None
+    input_stiffness: Callable[[Array, Array], Array] | None = None
     damping_matrix: Callable[[Array], Array] | None = None
     actuation_coordinates: Callable[[Array], Array] | None = None
     symbolic: SymbolicModel | None = None

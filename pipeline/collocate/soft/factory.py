@@ -22,11 +22,13 @@ reference : list of n values or null    q* (default 0, the stress-free configura
 
 from __future__ import annotations
 
+from functools import partial
 from typing import Any, Mapping
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from collocate.soft import rod_derivatives
 from collocate.soft.bases import BasisContext, LinearBasis, build_blocks
 from collocate.soft.geometry import Segment
 from collocate.soft.pcc import PCCMap
@@ -168,6 +170,9 @@ def gvs_factory(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
         dynamics=rod.dynamics,
         potential=rod.potential,
         potential_gradient=rod.potential_gradient,
+        # analytic second derivatives exist for linear bases only (rod_derivatives); else FD fallbacks
+        potential_hessian=partial(rod_derivatives.potential_hessian, rod) if rod.strain.linear else None,
+        input_stiffness=partial(rod_derivatives.input_stiffness, rod) if rod.strain.linear else None,
         damping_matrix=rod.damping_matrix,
         actuation_coordinates=rod.actuation_coordinates,
         symbolic=None,

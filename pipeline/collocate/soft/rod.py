@@ -155,6 +155,7 @@ class Rod:
             self.xi_act_ref = _frozen(xi_ref)
             self.tau_act_ref = _frozen(self._tau(xi_ref))
             self.nrm_act_ref = _frozen(np.linalg.norm(self.tau_act_ref, axis=1))
+        self.kernel_arrays = self._build_kernel_arrays() if self.strain.linear else None
         self._kernel_args = self._resolve_backend(backend)
         self.backend = "numba" if self._kernel_args is not None else "numpy"
 
@@ -170,6 +171,10 @@ class Rod:
             if backend == "numba":
                 raise ModelError("backend numba requested but numba is not installed")
             return None
+        return self.kernel_arrays
+
+    def _build_kernel_arrays(self) -> tuple:
+        """Precomputed arrays of the compiled kernels (`collocate.soft.kernel`, `.kernel_hessian`), linear bases."""
         nodes = self.X_nodes.size
         is_gauss = np.zeros(nodes, dtype=np.bool_)
         is_gauss[self.gauss_idx] = True
@@ -411,8 +416,10 @@ class Rod:
         return self.gravity_potential(q) + self._elastic(q)[0]
 
     def potential_gradient(self, q: Array) -> Array:
-        """∂U/∂q = −τ_g + ∂U_K/∂q, (n,)."""
+        """∂U/∂q = −τ_g + ∂U_K/∂q, (n,): the compiled bias at rest when available (c(q, 0) = 0, D·0 = 0)."""
         q = np.asarray(q, dtype=float)
+        if self._kernel_args is not None:
+            return self.dynamics(q, np.zeros(self.n)).bias
         return self._elastic(q)[1] - self.gravity_force(q)
 
     def mass_matrix(self, q: Array, kin: Kinematics | None = None) -> Array:

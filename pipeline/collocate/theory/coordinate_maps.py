@@ -66,6 +66,12 @@ class Coordinates:
         g and J_g at one configuration.
     theta_u_fn, theta_u_jac_fn : callables (n,) -> (n − n_a,), (n,) -> (n − n_a, n), or None
         θ_u and its Jacobian (None when n_a = n).
+    y_curvature_fn : callable ((n,), (n_y,)) -> (n, n), or None
+        Σ_k w_k ∇²g_k(q) (the second derivatives of y contracted with weights w), when known without finite
+        differences (J_g = Aᵀ and the model's ``System.input_stiffness``: Σ_k w_k ∇²g_k = ∂(A w)/∂q); None: not
+        available, :func:`collocate.theory.potential.theta_hessian` differentiates numerically.
+    theta_u_linear : bool
+        θ_u is linear in q (the complementary coordinates of eq. (11)), so its second derivatives vanish.
     """
 
     n: int
@@ -77,6 +83,8 @@ class Coordinates:
     y_jac_fn: Callable[[Array], Array] = field(repr=False)
     theta_u_fn: Callable[[Array], Array] | None = field(default=None, repr=False)
     theta_u_jac_fn: Callable[[Array], Array] | None = field(default=None, repr=False)
+    y_curvature_fn: Callable[[Array, Array], Array] | None = field(default=None, repr=False)
+    theta_u_linear: bool = False
 
     def y(self, q: Array) -> Array:
         """Actuation coordinates g(q), shape (..., n_y) for q of shape (..., n)."""
@@ -106,6 +114,15 @@ class Coordinates:
     def h_jacobian(self, q: Array) -> Array:
         """J_h(q), shape (..., n, n); eq. (12) for the complementary θ_u."""
         return _batched(self._Jh1, q, self.n)
+
+    def h_curvature(self, q: Array, w: Array) -> Array | None:
+        """Σ_k w_k ∇²h_k(q), shape (n, n), for one q (n,) and weights w (n,) on θ's components; None when h's
+        second derivatives are not known in closed form (then callers use finite differences)."""
+        if self.y_curvature_fn is None or (self.theta_u_fn is not None and not self.theta_u_linear):
+            return None
+        w_y = np.zeros(self.n_y)
+        w_y[: self.n_a] = np.asarray(w, dtype=float)[: self.n_a]
+        return np.asarray(self.y_curvature_fn(np.asarray(q, dtype=float), w_y), dtype=float)
 
     def _inverse1(self, theta: Array, q0: Array, tol: float, max_iter: int) -> Array:
         """Damped Newton on h₁(q) − θ (the project's one solver, :func:`collocate.core.newton.damped_newton`)
@@ -296,6 +313,7 @@ def build_coordinates(
         raise ValueError("θ_u is either the complementary coordinates or expressions, not both")
     values = {s: sp.Float(float(v)) for s, v in (parameters or {}).items()}
     cols = list(y_columns)
+    y_curvature_fn: Callable[[Array, Array], Array] | None = None
     if y_source == "symbolic":
         if y_expressions is None:
             raise ValueError("the symbolic source needs y_expressions")
@@ -306,6 +324,14 @@ def build_coordinates(
 
         def y_jac_fn(x: Array) -> Array:  # J_g = Aᵀ by eq. (3) (verified by finite differences)
             return actuation_matrix(system, x)[:, cols].T
+
+        if system.input_stiffness is not None:
+            input_stiffness = system.input_stiffness
+
+            def y_curvature_fn(x: Array, w: Array) -> Array:  # Σ_k w_k ∇²g_k = ∂(A_cols w)/∂q since J_g = Aᵀ
+                u = np.zeros(system.m)
+                u[cols] = w
+                return input_stiffness(x, u)
 
     theta_u_fn: Callable[[Array], Array] | None = None
     theta_u_jac_fn: Callable[[Array], Array] | None = None
@@ -318,7 +344,8 @@ def build_coordinates(
     return Coordinates(
         n=system.n, n_y=len(cols), n_a=n_a, reference=np.asarray(system.reference, dtype=float).copy(),
         scale=domain_scale(system.domain), y_fn=y_fn, y_jac_fn=y_jac_fn,
-        theta_u_fn=theta_u_fn, theta_u_jac_fn=theta_u_jac_fn,
+        theta_u_fn=theta_u_fn, theta_u_jac_fn=theta_u_jac_fn, y_curvature_fn=y_curvature_fn,
+        theta_u_linear=complementary_rows is not None,
     )
 
 

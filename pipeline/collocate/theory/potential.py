@@ -6,9 +6,16 @@ of them in θ), U_θ(θ) = U(h⁻¹(θ)) the potential in actuation coordinates,
     G(q) := ∂U_θ/∂θ |_{θ = h(q)} = J_h(q)^{-T} ∇U(q)                       (Property 2)
     ∇²_θ U_θ |_{θ = h(q)} = (∂G/∂q)(q) · J_h(q)^{-1}                         (chain rule: ∂G/∂q = ∇²_θU_θ J_h)
 
-The Hessian is computed at any q (not only equilibria) by central finite differences of G in q, step
-h_k = ε^{1/3}·(domain width of q_k): error ≈ h²|∂³G|/6 + ε|G|/h, i.e. relative ~1e-10 for smooth models
-(:func:`theta_hessian` can return the estimate of :func:`collocate.core.numeric.fd_jacobian_with_error`).
+Differentiating G = J_h^{-T}∇U once more (∂J_h^{-T}/∂q_j = −J_h^{-T} (∂J_h/∂q_j)ᵀ J_h^{-T}) gives the closed form
+
+    ∇²_θ U_θ |_{θ = h(q)} = J_h^{-T} (∇²U(q) − Σ_k G_k ∇²h_k(q)) J_h^{-1},                   (chain rule)
+
+used when the model gives ∇²U (``System.potential_hessian``) and the coordinates give Σ_k G_k ∇²h_k
+(:meth:`~collocate.theory.coordinate_maps.Coordinates.h_curvature`: for y with J_y = Aᵀ it is ∂(A G_a)/∂q,
+``System.input_stiffness``; θ_u of eq. (11) is linear). Otherwise the Hessian is computed at any q (not only
+equilibria) by central finite differences of G in q, step h_k = ε^{1/3}·(domain width of q_k): error
+≈ h²|∂³G|/6 + ε|G|/h, i.e. relative ~1e-10 for smooth models (:func:`theta_hessian` can return the estimate
+of :func:`collocate.core.numeric.fd_jacobian_with_error`).
 Its Schur complement U_au U_uu⁻¹ U_ua − U_aa (:func:`schur_matrix`) is the matrix whose sup of λ_max is the
 α of Corollary 2 (:mod:`collocate.control.certificate`).
 
@@ -39,6 +46,8 @@ class CoordinatesLike(Protocol):
     def h_jacobian(self, q: Array) -> Array: ...
 
     def h_inverse(self, theta: Array, q_guess: Array | None = None, **kw: Any) -> Array: ...
+
+    def h_curvature(self, q: Array, w: Array) -> Array | None: ...
 
 
 def potential_gradient(system: System, q: Array) -> Array:
@@ -76,16 +85,26 @@ def theta_hessian(
 ) -> Array | tuple[Array, Array]:
     """∇²_θ U_θ at θ = h(q), shape (n, n), at any q.
 
+    Closed form J_h^{-T}(∇²U − Σ_k G_k ∇²h_k)J_h^{-1} (module docstring) when the system has
+    ``potential_hessian`` and the coordinates a curvature (:func:`_theta_hessian_analytic`); otherwise
     H = (∂G/∂q) J_h⁻¹ with G of :func:`theta_gradient` differentiated by central differences (step
-    ε^{1/3} × domain width), then symmetrized (the exact Hessian is symmetric; the skew part is FD error).
+    ε^{1/3} × domain width). Either is symmetrized (the exact Hessian is symmetric).
 
     Returns
     -------
     H : (n, n) array
     err : (n, n) array, only with ``with_error``
-        Entrywise error estimate of H (Richardson difference plus round-off bound, mapped through J_h⁻¹).
+        Entrywise error estimate of H: the Richardson difference plus round-off bound mapped through J_h⁻¹ (FD),
+        or the round-off bound ε·cond(J_h)²·|H| of the two solves with J_h (closed form).
     """
     q = np.asarray(q, dtype=float)
+    analytic = _theta_hessian_analytic(system, coords, q)
+    if analytic is not None:
+        H, Jh = analytic
+        if not with_error:
+            return H
+        cond = float(np.linalg.cond(Jh))
+        return H, np.finfo(float).eps * cond**2 * np.abs(H) + np.finfo(float).eps * float(np.max(np.abs(H)))
     step = default_fd_step(domain_scale(system.domain))
     f = lambda x: theta_gradient(system, coords, x)  # noqa: E731
     if with_error:
@@ -101,18 +120,44 @@ def theta_hessian(
     return H, np.abs(err) @ np.abs(np.linalg.inv(Jh))
 
 
+def _theta_hessian_analytic(system: System, coords: CoordinatesLike, q: Array) -> tuple[Array, Array] | None:
+    """(∇²_θU_θ, J_h) at h(q) in closed form, or None when ∇²U or Σ_k G_k ∇²h_k is not available.
+
+    Raises ``np.linalg.LinAlgError`` where J_h is singular, like the finite-difference path.
+    """
+    if system.potential_hessian is None:
+        return None
+    Jh = np.asarray(coords.h_jacobian(q), dtype=float)
+    G = np.linalg.solve(Jh.T, potential_gradient(system, q))
+    curv = coords.h_curvature(q, G)
+    if curv is None:
+        return None
+    inner = np.asarray(system.potential_hessian(q), dtype=float) - curv
+    X = np.linalg.solve(Jh.T, inner)  # J_h^{-T} (∇²U − Σ G_k ∇²h_k)
+    H = np.linalg.solve(Jh.T, X.T).T  # ... J_h^{-1}
+    return 0.5 * (H + H.T), Jh
+
+
 def potential_hessian(system: System, q: Array) -> Array:
-    """∇²U(q) in q coordinates, shape (n, n), by central differences of ∇U (symmetrized)."""
+    """∇²U(q) in q coordinates, shape (n, n): ``System.potential_hessian``, else central differences of ∇U
+    (symmetrized)."""
+    q = np.asarray(q, dtype=float)
+    if system.potential_hessian is not None:
+        return np.asarray(system.potential_hessian(q), dtype=float)
     step = default_fd_step(domain_scale(system.domain))
-    H = fd_jacobian(lambda x: potential_gradient(system, x), np.asarray(q, dtype=float), step)
+    H = fd_jacobian(lambda x: potential_gradient(system, x), q, step)
     return 0.5 * (H + H.T)
 
 
 def input_stiffness(system: System, q: Array, u: Array) -> Array:
-    """∂(A(q) u)/∂q = Σ_j ∂a_j/∂q u_j at fixed u, shape (n, n) (central differences)."""
+    """∂(A(q) u)/∂q = Σ_j ∂a_j/∂q u_j at fixed u, shape (n, n): ``System.input_stiffness``, else central
+    differences."""
     u = np.asarray(u, dtype=float)
+    q = np.asarray(q, dtype=float)
+    if system.input_stiffness is not None:
+        return np.asarray(system.input_stiffness(q, u), dtype=float)
     step = default_fd_step(domain_scale(system.domain))
-    return fd_jacobian(lambda x: actuation_matrix(system, x) @ u, np.asarray(q, dtype=float), step)
+    return fd_jacobian(lambda x: actuation_matrix(system, x) @ u, q, step)
 
 
 def schur_matrix(H: Array, n_a: int) -> Array:

@@ -1,0 +1,59 @@
+"""Analytic second derivatives of a linear-basis GVS rod: ∇²U(q) and the input stiffness ∂(A(q) u)/∂q.
+
+What the certificate of Cor. 2 and the linearizations need (``System.potential_hessian``,
+``System.input_stiffness``), in place of nested finite differences of the gradient:
+
+- ∇²U = K + ∇²U_g: the elastic part is the constant K = ∫ Φᵀ Σ Φ dX, gravity's Hessian comes from the
+  recursive kinematics differentiated once more (compiled: :mod:`collocate.soft.kernel_hessian`);
+- ∂(A u)/∂q at fixed u: A(q) u = Σ_p c_p Φ_pᵀ φ_a(ξ_p) over the actuation quadrature points (c_p = Σ_i W_ip s_i u_i,
+  s_i the sign convention of `collocate.soft.routing`), with φ_a = (d̃ t; t), t = τ/‖τ‖ and
+  τ = ν + d' − d̃ k (eq. (19)). With B_p = [−d̃_p, I₃] (∂τ/∂ξ) and ∂t/∂τ = (I − t tᵀ)/‖τ‖,
+
+      ∂φ_a/∂ξ = B_pᵀ (I − t tᵀ) B_p / ‖τ‖,   ∂(A u)/∂q = Σ_p (c_p/‖τ_p‖) (B_p Φ_p)ᵀ (I − t_p t_pᵀ) (B_p Φ_p),
+
+  symmetric, as it must be (A = ∇y, so ∂(A u)/∂q = Σ_i u_i ∇²y_i).
+
+Only linear bases have these (a nonlinear strain map would add ∂J_φ/∂q terms): the factory leaves the
+``System`` fields None otherwise, and :mod:`collocate.theory.potential` falls back to finite differences.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from collocate.soft.rod import Rod
+from collocate.soft.routing import wrench_and_length
+
+Array = np.ndarray
+
+
+def potential_hessian(rod: Rod, q: Array) -> Array:
+    """∇²U(q) = K + ∇²U_g(q), (n, n) in J per unit q², symmetric (linear bases only)."""
+    # Local on purpose (start-up speed, not a cycle): the compiled kernel imports numba (≈ 0.5 s).
+    from collocate.soft.kernel_hessian import gravity_hessian_kernel
+
+    a = rod.kernel_arrays
+    if a is None:
+        raise ValueError("analytic potential Hessian needs a linear strain basis")
+    Hg = gravity_hessian_kernel(np.ascontiguousarray(q, dtype=float), *a[:8], a[10])
+    H = rod.K + Hg
+    return 0.5 * (H + H.T)  # exact Hessian is symmetric; this removes round-off asymmetry only
+
+
+def input_stiffness(rod: Rod, q: Array, u: Array) -> Array:
+    """∂(A(q) u)/∂q at fixed u, (n, n) (linear bases only; see the module docstring)."""
+    if not rod.strain.linear:
+        raise ValueError("analytic input stiffness needs a linear strain basis")
+    q = np.asarray(q, dtype=float)
+    u = np.asarray(u, dtype=float).reshape(rod.m)
+    if not rod.m:
+        return np.zeros((rod.n, rod.n))
+    Phi = rod.Phi_act  # (P, 6, n)
+    xi = Phi @ q + rod.xi_star
+    phi_a, nrm = wrench_and_length(xi, rod.d_act, rod.dp_act, rod.dskew_act)
+    t = phi_a[:, 3:]  # unit tangents (P, 3)
+    c = rod.W_act.T @ (rod.sign_act * u)  # (P,)
+    X = Phi[:, 3:, :] - rod.dskew_act @ Phi[:, :3, :]  # B_p Φ_p = ∂τ/∂q, (P, 3, n)
+    PX = X - t[:, :, None] * np.einsum("pa,pai->pi", t, X)[:, None, :]
+    out = np.einsum("pai,paj->ij", X, (c / nrm)[:, None, None] * PX)
+    return 0.5 * (out + out.T)
