@@ -51,7 +51,8 @@ simulation:
     atol: 1.0e-8
     max_step: null        # s; null = no limit
     output_dt: 0.01       # s, uniform output grid
-    jacobian: fd          # fd (forward differences, N + 1 evaluations) or scipy (its adaptive num_jac)
+    jacobian: analytic    # analytic (the model's ∂bias/∂q̇, one LU of M, differences only in q: n + 1 dynamics calls),
+                          # fd (forward differences, N + 1 evaluations) or scipy (its adaptive num_jac)
 
 plot:
   window_length: 1.0      # s shown after each target step in Fig. 7 (the paper's 1-s sub-intervals)

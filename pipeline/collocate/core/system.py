@@ -110,6 +110,9 @@ class System:
     input_stiffness : callable (q, u) -> (n, n) array, or None
         ∂(A(q) u)/∂q at fixed u (= Σ_i u_i ∇²y_i when A = ∇y), when known analytically; None: central
         differences of A(q) u (:func:`collocate.theory.potential.input_stiffness`).
+    bias_velocity_jacobian : callable (q, q̇) -> (n, n) array, or None
+        ∂bias/∂q̇ (= ∂c/∂q̇ + D for linear damping) when known analytically (e.g. the compiled GVS kernel), for the
+        implicit solver's Jacobian; None: forward differences of ``dynamics`` in q̇.
     damping_matrix : callable q -> (n, n) array, or None
         D(q) with dissipation F = ½ q̇ᵀ D(q) q̇ (linear Rayleigh damping).
     actuation_coordinates : callable q -> (m,) array, or None
@@ -144,6 +147,7 @@ class System:
     potential_gradient: Callable[[Array], Array] | None = None
     potential_hessian: Callable[[Array], Array] | None = None
     input_stiffness: Callable[[Array, Array], Array] | None = None
+    bias_velocity_jacobian: Callable[[Array, Array], Array] | None = None
     damping_matrix: Callable[[Array], Array] | None = None
     actuation_coordinates: Callable[[Array], Array] | None = None
     symbolic: SymbolicModel | None = None

@@ -10,10 +10,24 @@ The state is x = (q, q̇, z[, y_o]): configuration, velocity, the controller's i
 Each evaluation makes exactly one ``System.dynamics(q, q̇)`` call (M, bias, A and, for thread-like
 actuators, y) and one controller call.
 
-Jacobian (``jacobian: fd`` of the solver settings): forward differences of the right-hand side, N + 1
-evaluations for N state components, with the exact [0 I 0 0] block of q̇; the (q̇, q̈, ż, ẏ_o) rows come
-from the differences. Step h_j = √ε · max(|x_j|, 1). The measurements behind choosing it over scipy's
-``num_jac`` are in ``benchmarks/bench_closed_loop.py``.
+Jacobian ∂ẋ/∂x, by the solver setting ``jacobian``:
+
+- ``analytic`` (default, :meth:`ClosedLoop.jacobian_analytic`): the structure of ẋ. With q̈ = M⁻¹(A u − bias),
+  only the q columns move M, A and y; for the others (one LU of M)
+
+      ∂q̈/∂q̇ = M⁻¹(A ∂u/∂q̇ − ∂bias/∂q̇),   ∂q̈/∂z = M⁻¹ A ∂u/∂z,   ∂q̈/∂y_o = M⁻¹ A ∂u/∂θ_a,   ∂ẏ_o/∂q̇ = Aᵀ,
+
+  with ∂bias/∂q̇ from the model (``System.bias_velocity_jacobian``, e.g. the compiled GVS kernel; else
+  forward differences of the dynamics in q̇) and the controller's derivatives by central differences of the
+  controller alone (no dynamics call: u and ż see q̇ through q̇ and θ̇_a = Aᵀq̇). The q columns are forward
+  differences of the whole right-hand side. Dynamics calls per Jacobian: n + 1 (+ n without the model's
+  ∂bias/∂q̇), against N + 1.
+- ``fd`` (:meth:`ClosedLoop.jacobian`): forward differences of the right-hand side, N + 1 evaluations for N
+  state components, with the exact [0 I 0 0] block of q̇; the test oracle of ``analytic``.
+- ``scipy``: scipy's own ``num_jac``.
+
+Step h_j = √ε · max(|x_j|, 1). Measurements: ``benchmarks/bench_closed_loop.py`` (fd vs num_jac) and
+``benchmarks/bench_jacobian.py`` (analytic vs fd).
 """
 
 from __future__ import annotations
@@ -22,12 +36,14 @@ from dataclasses import dataclass
 from typing import Callable, NamedTuple
 
 import numpy as np
+import scipy.linalg
 
 from collocate.control.contract import Controller, Measurement
 from collocate.core.system import Dynamics
 
 Array = np.ndarray
 _SQRT_EPS = float(np.sqrt(np.finfo(float).eps))
+_CBRT_EPS = float(np.cbrt(np.finfo(float).eps))
 
 
 class Stop(Exception):
@@ -114,6 +130,9 @@ class ClosedLoop:
         Coordinates and inputs.
     theta_a : ThetaA
         How θ_a is read; with source "online" the state carries m extra components ẏ_o = Aᵀq̇.
+    bias_velocity_jacobian : callable (q, q̇) -> (n, n), or None
+        ∂bias/∂q̇ of the model (``System.bias_velocity_jacobian``) for :meth:`jacobian_analytic`; None: forward
+        differences of ``dynamics`` in q̇.
 
     Attributes
     ----------
@@ -124,8 +143,9 @@ class ClosedLoop:
     """
 
     def __init__(self, dynamics: Callable[[Array, Array], Dynamics], controller: Controller, n: int, m: int,
-                 theta_a: ThetaA) -> None:
+                 theta_a: ThetaA, bias_velocity_jacobian: Callable[[Array, Array], Array] | None = None) -> None:
         self.dynamics, self.controller, self.n, self.m, self.theta_a = dynamics, controller, n, m, theta_a
+        self.bias_velocity_jacobian = bias_velocity_jacobian
         self.n_z = int(getattr(controller, "n_z", 0))
         self.online = theta_a.source == "online"
         self.i_z, self.i_o = 2 * n, 2 * n + self.n_z
@@ -182,5 +202,74 @@ class ClosedLoop:
         self.jac_fev += N + 1
         return J
 
+    def jacobian_analytic(self, t: float, x: Array, t_cap: float = np.inf) -> Array:
+        """∂ẋ/∂x (N, N) from the structure of ẋ (module docstring): q columns by forward differences, the q̇, z
+        and y_o columns through one LU of M, the model's ∂bias/∂q̇ and the controller's derivatives."""
+        n, N, i_z, i_o = self.n, self.size, self.i_z, self.i_o
+        calls0 = self.calls
+        ev = self.evaluate(t, x, t_cap)
+        J = np.zeros((N, N))
+        J[:n, n:2 * n] = np.eye(n)
+        for j in range(n):  # q moves M, bias, A, y and u: the whole right-hand side
+            xp = x.copy()
+            xp[j] += _SQRT_EPS * max(abs(x[j]), 1.0)
+            J[n:, j] = (self.rhs(t, xp, t_cap)[n:] - ev.xdot[n:]) / (xp[j] - x[j])
+        q, qd, z = x[:n], x[n:2 * n], x[i_z:i_o]
+        lu = scipy.linalg.lu_factor(ev.M)
+        A = ev.A
+        du, dzd = self._controller_columns(ev, x)
+        J[n:2 * n, n:] = scipy.linalg.lu_solve(lu, A @ du)
+        J[n:2 * n, n:2 * n] -= scipy.linalg.lu_solve(lu, self._bias_velocity(q, qd))
+        J[i_z:i_o, n:] = dzd
+        if self.online:
+            J[i_o:, n:2 * n] = A.T
+        self.jac_fev += self.calls - calls0
+        return J
+
+    def _bias_velocity(self, q: Array, qd: Array) -> Array:
+        """∂bias/∂q̇ (n, n): the model's, else forward differences of the dynamics (counted in ``calls``)."""
+        if self.bias_velocity_jacobian is not None:
+            return np.asarray(self.bias_velocity_jacobian(q, qd), dtype=float)
+        b0 = np.asarray(self.dynamics(q, qd).bias, dtype=float)
+        out = np.empty((self.n, self.n))
+        for j in range(self.n):
+            v = qd.copy()
+            v[j] += _SQRT_EPS * max(abs(qd[j]), 1.0)
+            out[:, j] = (np.asarray(self.dynamics(q, v).bias, dtype=float) - b0) / (v[j] - qd[j])
+        self.calls += self.n + 1
+        return out
+
+    def _controller_columns(self, ev: Evaluation, x: Array) -> tuple[Array, Array]:
+        """(∂u/∂x, ∂ż/∂x) over the q̇, z and y_o columns of x, (m, N − n) and (n_z, N − n), by central differences
+        of the controller alone (M, A and θ_a from q do not change along these columns). Central, step
+        ε^{1/3}·max(|x_j|, 1): the controller is cheap, and forward differences would leave errors of √ε·|u|
+        relative to derivatives that may be much smaller than u."""
+        n, i_z, i_o = self.n, self.i_z, self.i_o
+        meas, z0 = ev.meas, x[i_z:i_o]
+        cols = self.size - n
+        du, dzd = np.empty((self.m, cols)), np.empty((self.n_z, cols))
+        for c in range(cols):
+            j = n + c
+            h = _CBRT_EPS * max(abs(x[j]), 1.0)
+            out = []
+            for step in (h, -h):
+                mp, zp = meas, z0
+                if j < i_z:  # q̇_k: the controller sees q̇ and θ̇_a = Aᵀq̇
+                    k = j - n
+                    qd = meas.qdot.copy()
+                    qd[k] += step
+                    mp = meas._replace(qdot=qd, theta_a_dot=meas.theta_a_dot + step * ev.A[k])
+                elif j < i_o:
+                    zp = z0.copy()
+                    zp[j - i_z] += step
+                else:  # online θ_a
+                    th = meas.theta_a.copy()
+                    th[j - i_o] += step
+                    mp = meas._replace(theta_a=th)
+                u, zd = self.controller(mp, zp)
+                out.append((np.asarray(u, dtype=float).reshape(self.m), np.asarray(zd, dtype=float).reshape(self.n_z)))
+            du[:, c] = (out[0][0] - out[1][0]) / (2 * h)
+            dzd[:, c] = (out[0][1] - out[1][1]) / (2 * h)
+        return du, dzd
 
 __all__ = ["ClosedLoop", "Evaluation", "Stop", "ThetaA"]

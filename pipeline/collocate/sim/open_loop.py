@@ -124,7 +124,8 @@ def integrate(
     t_end = checked_horizon(t_end, st)
     q0, qdot0, dyn0 = initial_state(system, q0, qdot0)
     assert system.dynamics is not None  # initial_state refused a system without
-    loop = ClosedLoop(system.dynamics, _InputFunction(u_fn), system.n, system.m, ThetaA(system.m, "none"))
+    loop = ClosedLoop(system.dynamics, _InputFunction(u_fn), system.n, system.m, ThetaA(system.m, "none"),
+                      system.bias_velocity_jacobian)
     x0 = start_state(loop, q0, qdot0, np.zeros(0), np.zeros(0), system.valid_state)
     start = time.perf_counter()
     run = integrate_segments(loop, x0, np.zeros(0), output_grid(t_end, st.output_dt), st, system.valid_state,

@@ -105,7 +105,8 @@ def run_segment(loop: ClosedLoop, method: str, t_a: float, t_b: float, x_a: Arra
     """
     n = loop.n
     fun_s = lambda s_, x_: loop.rhs(t_a + s_, x_, t_b)  # noqa: E731
-    jac_s = (lambda s_, x_: loop.jacobian(t_a + s_, x_, t_b)) if st.jacobian == "fd" else None  # noqa: E731
+    jac_fn = {"fd": loop.jacobian, "analytic": loop.jacobian_analytic}.get(st.jacobian)
+    jac_s = None if jac_fn is None else (lambda s_, x_: jac_fn(t_a + s_, x_, t_b))  # noqa: E731
     extra = {} if st.first_step is None else {"first_step": st.first_step}
     solver = SOLVERS[method](fun_s, 0.0, x_a, t_b - t_a, rtol=st.rtol, atol=st.atol, max_step=st.max_step,
                              jac=jac_s, **extra)

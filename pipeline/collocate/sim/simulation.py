@@ -244,7 +244,7 @@ def simulate(
     z0 = np.broadcast_to(np.asarray(getattr(controller, "z0", 0.0), dtype=float), (n_z,)).copy()
     theta = _theta_a(theta_a_mode, y_fn, m, q0, dyn0)
     assert system.dynamics is not None  # initial_state refused a system without
-    loop = ClosedLoop(system.dynamics, controller, system.n, m, theta)
+    loop = ClosedLoop(system.dynamics, controller, system.n, m, theta, system.bias_velocity_jacobian)
     x0 = start_state(loop, q0, qdot0, z0, theta.initial(q0, dyn0), system.valid_state)
     start = time.perf_counter()
     run = integrate_segments(loop, x0, _switch_times(schedule, controller, t_end), output_grid(t_end, st.output_dt),

@@ -22,6 +22,9 @@ SOLVERS = {"BDF": BDF, "Radau": Radau}
 #: Most points of the uniform output grid (t_end / output_dt); each holds a state of 2n (+ controller) values.
 MAX_OUTPUT_POINTS = 1_000_000
 
+#: Jacobians the simulator can hand to the solver (``simulation.solver.jacobian``).
+JACOBIANS: tuple[str, ...] = ("analytic", "fd", "scipy")
+
 #: Keys of the solver config read by :func:`solver_settings`.
 SOLVER_KEYS: tuple[str, ...] = ("method", "rtol", "atol", "max_step", "output_dt", "jacobian", "first_step",
                                  "fallback")
@@ -40,8 +43,10 @@ class SolverSettings:
         Largest step (s); inf for none.
     output_dt : float
         Spacing (s) of the uniform output grid.
-    jacobian : {"fd", "scipy"}
-        Hand forward differences (with the exact q̇ block) or scipy's ``num_jac``.
+    jacobian : {"analytic", "fd", "scipy"}
+        The structured Jacobian (the model's ∂bias/∂q̇, one LU of M, forward differences only in q and of the
+        controller; :meth:`collocate.sim.closed_loop.ClosedLoop.jacobian_analytic`), hand forward differences
+        of the whole right-hand side (with the exact q̇ block), or scipy's ``num_jac``.
     first_step : float or None
         Initial step (s) after each (re)start; None lets scipy choose.
     fallback : {"BDF", "Radau"} or None
@@ -54,7 +59,7 @@ class SolverSettings:
     atol: float = 1e-8
     max_step: float = np.inf
     output_dt: float = 0.01
-    jacobian: str = "fd"
+    jacobian: str = "analytic"
     first_step: float | None = None
     fallback: str | None = "Radau"
 
@@ -72,8 +77,8 @@ def solver_settings(cfg: Mapping[str, Any] | None) -> SolverSettings:
     if method not in SOLVERS:
         raise ConfigError(f"solver.method must be one of {sorted(SOLVERS)}, got {method!r}")
     jac = str(cfg.get("jacobian", d.jacobian))
-    if jac not in ("fd", "scipy"):
-        raise ConfigError(f"solver.jacobian must be 'fd' or 'scipy', got {jac!r}")
+    if jac not in JACOBIANS:
+        raise ConfigError(f"solver.jacobian must be one of {', '.join(JACOBIANS)}, got {jac!r}")
     max_step = cfg.get("max_step", d.max_step)
     first = cfg.get("first_step", d.first_step)
     fallback = cfg.get("fallback", d.fallback)
@@ -115,5 +120,5 @@ def output_grid(t_end: float, dt: float) -> Array:
     return grid
 
 
-__all__ = ["MAX_OUTPUT_POINTS", "SOLVERS", "SOLVER_KEYS", "SolverSettings", "checked_horizon", "output_grid",
+__all__ = ["JACOBIANS", "MAX_OUTPUT_POINTS", "SOLVERS", "SOLVER_KEYS", "SolverSettings", "checked_horizon", "output_grid",
            "solver_settings"]

@@ -14,7 +14,7 @@ a cross-section moves as ∂p/∂q_i = v_i + ω_i × p with (ω_i; v_i) = S e_i,
 
     ∂²U_g/∂q_i∂q_j = −Σ_g m_g g_vecᵀ (∂v_i/∂q_j + ∂ω_i/∂q_j × p + ω_i × (v_j + ω_j × p)).
 
-Cost O(I n² ·6²) per call (I Magnus intervals); the elastic part K and the actuation term ∂(A u)/∂q are
+Cost O(I n² ·6²) per call (six complex tangents per interval: dT is linear in its direction) (I Magnus intervals); the elastic part K and the actuation term ∂(A u)/∂q are
 added by :meth:`collocate.soft.rod.Rod.potential_hessian` / :meth:`~collocate.soft.rod.Rod.input_stiffness`.
 Why hand-written: no library differentiates a GVS rod; tests compare with finite differences of τ_g.
 """
@@ -104,6 +104,7 @@ def gravity_hessian_kernel(q, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, grav
     e1 = np.empty(6)
     e2 = np.empty(6)
     dp = np.empty((3, n))
+    P = np.empty((6, 6, n))  # P[a] = dT[e_a] Ψ
     for k in range(I):
         hk = h[k]
         c = _C4 * hk * hk
@@ -135,16 +136,26 @@ def gravity_hessian_kernel(q, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, grav
         _Ad(g, AdG, False)
         _mm(T, Psi, TPsi)
         _mm(AdG, TPsi, B)
+        # dT is linear in its direction: dT[Ψ e_j] Ψ = Σ_a Ψ_aj (dT[e_a] Ψ), six complex tangents per interval
+        for a in range(6):
+            for b in range(6):
+                z[b] = Om[b] + (1j * _CSTEP if a == b else 0j)
+            _tangent(z, Tc, c1, c2, c3, c4)
+            for r in range(6):
+                for b in range(6):
+                    dT[r, b] = Tc[r, b].imag / _CSTEP
+            _mm(dT, Psi, P[a])
         for j in range(n):
             # ∂B/∂q_j = ad_{S e_j} B + Ad_g (dT[Ψ e_j] Ψ + T ∂Ψ/∂q_j)
             for a in range(6):
-                z[a] = Om[a] + 1j * _CSTEP * Psi[a, j]
                 e1[a] = Phi1[k, a, j]
                 e2[a] = Phi2[k, a, j]
-            _tangent(z, Tc, c1, c2, c3, c4)
-            for a in range(6):
-                for b in range(6):
-                    dT[a, b] = Tc[a, b].imag / _CSTEP
+            for r in range(6):
+                for i in range(n):
+                    acc = 0.0
+                    for a in range(6):
+                        acc += Psi[a, j] * P[a, r, i]
+                    inner[r, i] = acc
             _ad(e1, ad1)
             _ad(e2, ad2)
             for a in range(6):
@@ -153,7 +164,6 @@ def gravity_hessian_kernel(q, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, grav
                     for b in range(6):
                         acc += ad1[a, b] * Phi2[k, b, i] - ad2[a, b] * Phi1[k, b, i]
                     dPsi[a, i] = c * acc
-            _mm(dT, Psi, inner)
             _mm_add(T, dPsi, inner)
             for a in range(6):
                 e1[a] = S[a, j]

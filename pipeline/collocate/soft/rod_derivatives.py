@@ -57,3 +57,15 @@ def input_stiffness(rod: Rod, q: Array, u: Array) -> Array:
     PX = X - t[:, :, None] * np.einsum("pa,pai->pi", t, X)[:, None, :]
     out = np.einsum("pai,paj->ij", X, (c / nrm)[:, None, None] * PX)
     return 0.5 * (out + out.T)
+
+
+def bias_velocity_jacobian(rod: Rod, q: Array, qdot: Array) -> Array:
+    """∂bias/∂q̇ at (q, q̇), (n, n) in N s per unit q (linear bases only; :mod:`collocate.soft.kernel_velocity`)."""
+    # Local on purpose (start-up speed, not a cycle): the compiled kernel imports numba (≈ 0.5 s).
+    from collocate.soft.kernel_velocity import bias_velocity_kernel
+
+    a = rod.kernel_arrays
+    if a is None:
+        raise ValueError("analytic velocity Jacobian needs a linear strain basis")
+    return bias_velocity_kernel(np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qdot, dtype=float),
+                                *a[:7], a[9], a[10])

@@ -1,0 +1,114 @@
+"""The implicit solver's Jacobian (issue 12 item 2): the model's ∂bias/∂q̇ and the structured closed-loop Jacobian
+(``jacobian: analytic``) against forward differences of the whole right-hand side (``fd``, the oracle)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from collocate.control.laws import controllers
+from collocate.sim.closed_loop import ClosedLoop, ThetaA
+from collocate.sim.simulation import simulate
+from closed_loops import setup
+from shipped_systems import load
+
+RTOL = 1e-6
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+
+
+@pytest.mark.parametrize("name", ["soft_arm", "uniform_rod", "fluidic_rod"])
+def test_bias_velocity_jacobian_matches_central_differences(name: str) -> None:
+    """bias is quadratic in q̇ plus D q̇, so central differences are exact up to round-off: a sharp oracle."""
+    system = load(name)
+    rng = np.random.default_rng(7)
+    lo, hi = system.domain[:, 0], system.domain[:, 1]
+    for _ in range(3):
+        q = lo + (hi - lo) * rng.uniform(0.2, 0.8, system.n)
+        qd = rng.normal(size=system.n) * 0.3 * (hi - lo)
+        Jv = system.bias_velocity_jacobian(q, qd)
+        f = lambda v: system.dynamics(q, v).bias  # noqa: E731
+        h = 1e-3 * np.max(np.abs(qd))
+        Jc = np.stack([(f(qd + h * e) - f(qd - h * e)) / (2 * h) for e in np.eye(system.n)], axis=1)
+        assert _rel(Jv, Jc) <= 1e-9
+    assert load("pcc_soft").bias_velocity_jacobian is None  # nonlinear strain map: forward differences
+
+
+def _central(loop: ClosedLoop, t: float, x: np.ndarray) -> np.ndarray:
+    """Central differences of the whole right-hand side: the oracle (forward differences, ``jacobian: fd``, are
+    themselves off by ~1e-6 relative in the q̇ columns here). Step 1e-4: the columns compared (q̇, z, y_o) enter
+    quadratically (bias), linearly or through tanh, so the truncation error ~h² stays below the round-off
+    ε|ẋ|/h that a step of 1e-6 would leave (measured 1e-6 relative)."""
+    cols = []
+    for j in range(x.size):
+        h = 1e-4 * max(abs(x[j]), 1.0)
+        xp, xm = x.copy(), x.copy()
+        xp[j] += h
+        xm[j] -= h
+        cols.append((loop.rhs(t, xp) - loop.rhs(t, xm)) / (2 * h))
+    return np.stack(cols, axis=1)
+
+
+def _loops(name: str, controller: str, source: str):  # noqa: ANN202
+    steps = [{"t": 0.0, "u": [0.5, 0.2, 0.1]}, {"t": 0.5, "u": [0.1, 0.3, 0.2]}]
+    gains = {"k_p": 50.0, "k_d": 1.0, "k_i": 20.0, "gamma": 1.0}
+    system, syn, report, ctrl = setup(name, steps, gains, controller)
+    theta = ThetaA(system.m, source, syn.y, model_y=source == "online")
+    analytic = ClosedLoop(system.dynamics, ctrl, system.n, system.m, theta, system.bias_velocity_jacobian)
+    plain = ClosedLoop(system.dynamics, ctrl, system.n, system.m, theta)  # ∂bias/∂q̇ by differences too
+    return system, analytic, plain
+
+
+@pytest.mark.parametrize("controller,source", [("p_sati_d", "dynamics"), ("p_sati_d", "online"),
+                                               ("pd_plus", "y_fn"), ("pd_plus_q", "dynamics")])
+def test_structured_jacobian_matches_forward_differences(controller: str, source: str) -> None:
+    system, loop, plain = _loops("uniform_rod", controller, source)
+    rng = np.random.default_rng(11)
+    lo, hi = system.domain[:, 0], system.domain[:, 1]
+    for t in (0.1, 0.7):
+        q = lo + (hi - lo) * rng.uniform(0.3, 0.7, system.n)
+        qd = rng.normal(size=system.n) * 0.05 * (hi - lo)
+        z = rng.normal(size=loop.n_z) * 1e-3
+        online = loop.theta_a.of_q(q) + 1e-4 * rng.normal(size=system.m) if loop.online else np.zeros(0)
+        x = np.concatenate([q, qd, z, online])
+        calls = loop.calls
+        J = loop.jacobian_analytic(t, x)
+        assert loop.calls - calls == system.n + 1  # the q columns and the base point; no q̇/z/y_o evaluations
+        n = system.n
+        np.testing.assert_array_equal(J[:, :n], loop.jacobian(t, x)[:, :n])  # the q columns: the same differences
+        oracle = _central(loop, t, x)
+        assert _rel(J[:, n:], oracle[:, n:]) <= RTOL
+        # without the model's ∂bias/∂q̇: forward differences of the dynamics in q̇, accurate to ~√ε·|bias| only
+        assert _rel(plain.jacobian_analytic(t, x)[:, n:], oracle[:, n:]) <= 1e-5
+
+
+def test_structured_jacobian_of_a_rigid_system_uses_differences_of_the_dynamics_in_qdot() -> None:
+    system, syn, report, ctrl = setup("spring_mechanism", [{"t": 0.0, "q_d": [0.9, -0.5]}],
+                                      {"k_p": 200.0, "k_d": 10.0, "k_i": 200.0, "gamma": 1.0}, "p_sati_d",
+                                      np.array([[0.2, 1.4], [-1.2, 0.0]]))
+    assert system.bias_velocity_jacobian is None
+    loop = ClosedLoop(system.dynamics, ctrl, system.n, system.m, ThetaA(system.m, "y_fn", syn.y))
+    x = np.array([0.5, -0.3, 0.2, -0.1, 0.01, -0.02])
+    calls = loop.calls
+    J = loop.jacobian_analytic(0.2, x)
+    assert loop.calls - calls == 2 * system.n + 2
+    assert _rel(J[:, 2:], _central(loop, 0.2, x)[:, 2:]) <= 1e-5  # forward differences in q̇ (see above)
+
+
+def test_analytic_and_fd_jacobians_give_the_same_closed_loop_run() -> None:
+    """The Jacobian changes the Newton iterations only: the trajectories agree at the solver tolerance, and the
+    analytic one spends fewer dynamics calls on Jacobians."""
+    system, _, report, ctrl = setup("uniform_rod", [{"t": 0.0, "u": [0.5, 0.2, 0.1]}],
+                                    {"k_p": 50.0, "k_d": 1.0, "k_i": 20.0, "gamma": 1.0}, "p_sati_d")
+    base = {"rtol": 1e-8, "atol": 1e-10, "output_dt": 0.05}
+    runs = {jac: simulate(system, ctrl, report.schedule, "model", None, system.reference, np.zeros(system.n), 0.5,
+                          {**base, "jacobian": jac}, progress=False) for jac in ("analytic", "fd")}
+    a, f = runs["analytic"], runs["fd"]
+    assert a.status == f.status == "success"
+    scale = np.max(np.abs(f.q)) + 1e-12
+    assert np.max(np.abs(a.q - f.q)) <= 1e-5 * scale
+    assert a.jac_fev < f.jac_fev and a.dynamics_calls == 1 + a.nfev + a.jac_fev
