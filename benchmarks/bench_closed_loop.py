@@ -62,7 +62,7 @@ def setup() -> tuple:
 
 def run(system, syn, report, name: str, solver: dict, mode: str = "model"):
     ctrl = controllers()[name]({}, system, report.schedule, report.gains)
-    return simulate(system, ctrl, report.schedule, mode, syn.y, system.reference, np.zeros(system.n), T_END, solver,
+    return simulate(system, ctrl, report.schedule, mode, syn.coords.y, system.reference, np.zeros(system.n), T_END, solver,
                     progress=False)
 
 

@@ -112,3 +112,34 @@ def test_analytic_and_fd_jacobians_give_the_same_closed_loop_run() -> None:
     scale = np.max(np.abs(f.q)) + 1e-12
     assert np.max(np.abs(a.q - f.q)) <= 1e-5 * scale
     assert a.jac_fev < f.jac_fev and a.dynamics_calls == 1 + a.nfev + a.jac_fev
+
+
+@pytest.mark.parametrize("controller,cfg", [("p_sati_d", {}), ("p_sati_d", {"anti_windup": "clamp"}),
+                                            ("pd_plus", {}), ("pd_plus_q", {}), ("open_loop", {"u": [0.3, 0.2, 0.1]})])
+def test_controller_derivatives_match_central_differences_of_the_law(controller: str, cfg: dict) -> None:
+    """Each shipped law's ``derivatives`` (exact, clip slopes included) against the simulator's fallback, the
+    central differences of the law alone; the clamp anti-windup has none (its gate is differenced)."""
+    steps = [{"t": 0.0, "u": [0.5, 0.2, 0.1]}]
+    system, syn, report, _ = setup("uniform_rod", steps, {"k_p": 50.0, "k_d": 1.0, "k_i": 20.0, "gamma": 1.0},
+                                   controller)
+    ctrl = controllers()[controller](cfg, system, report.schedule, report.gains)
+    theta = ThetaA(system.m, "online", syn.y)
+    exact = ClosedLoop(system.dynamics, ctrl, system.n, system.m, theta)
+    # the same law without ``derivatives``: the closed loop falls back to differencing it
+    plain = ClosedLoop(system.dynamics, lambda meas, z: ctrl(meas, z), system.n, system.m, theta)
+    plain.n_z = exact.n_z
+    plain.i_o, plain.size = exact.i_o, exact.size
+    rng = np.random.default_rng(2)
+    q = system.reference + 0.02 * rng.normal(size=system.n)
+    x = np.concatenate([q, 0.1 * rng.normal(size=system.n), 0.01 * rng.normal(size=exact.n_z),
+                        theta.of_q(q) + 0.002 * rng.normal(size=system.m)])
+    ev = exact.evaluate(0.1, x)
+    got = exact._controller_columns(ev, x)
+    want = plain._controller_columns(ev, x)
+    has = getattr(ctrl, "derivatives", None)
+    if cfg.get("anti_windup") == "clamp":
+        assert has(ev.meas, x[exact.i_z:exact.i_o]) is None
+    else:
+        assert has(ev.meas, x[exact.i_z:exact.i_o]) is not None
+    for g, w in zip(got, want):
+        np.testing.assert_allclose(g, w, rtol=1e-6, atol=1e-6 * max(1.0, float(np.max(np.abs(w), initial=0.0))))

@@ -196,6 +196,10 @@ class NaNAfter:
         u, zd = self.inner(meas, z)
         return (np.full_like(u, np.nan) if meas.t > self.t_bad else u), zd
 
+    def derivatives(self, meas: Measurement, z: Array) -> Any:
+        """The wrapped law's (the solver's Jacobian then matches the unwrapped run until t_bad)."""
+        return self.inner.derivatives(meas, z)
+
 
 def test_nan_input_stops_with_the_partial_trajectory() -> None:
     system, syn, report, ctrl = setup(SPRING["name"], [{"t": 0.0, "q_d": [0.9, -0.5]}], SPRING["gains_cfg"],

@@ -133,8 +133,29 @@ class Measurement(NamedTuple):
     A: Array
 
 
+class ControllerDerivatives(NamedTuple):
+    """∂u and ∂ż of a controller at one measurement with respect to q̇ (directly, at fixed A), θ_a, θ̇_a and z.
+
+    The simulator's analytic Jacobian (:meth:`collocate.sim.closed_loop.ClosedLoop.jacobian_analytic`) chains
+    them with θ̇_a = Aᵀq̇; the dependence on q (through A(q), θ_a(q) and q itself) it differences with the
+    dynamics. Shapes: ``du_*`` (m, ·), ``dzd_*`` (n_z, ·) with · = n (q̇), m (θ_a, θ̇_a), n_z (z).
+    """
+
+    du_dqdot: Array
+    du_dtheta: Array
+    du_dtheta_dot: Array
+    du_dz: Array
+    dzd_dqdot: Array
+    dzd_dtheta: Array
+    dzd_dtheta_dot: Array
+    dzd_dz: Array
+
+
 class Controller(Protocol):
     """u = controller(meas, z) with integral state z of dimension ``n_z`` and ż returned alongside.
+
+    A law may also have ``derivatives(meas, z) -> ControllerDerivatives | None`` (exact derivatives for the
+    implicit solver's Jacobian; None or absent: the simulator differences the law itself).
 
     A law with a Lyapunov function also has ``lyapunov(meas, z, energy) -> float | None``: V at the state the
     measurement was taken in, given the system's energy H = ½ q̇ᵀMq̇ + U there (J); the simulator reports

@@ -13,13 +13,14 @@ actuators, y) and one controller call.
 Jacobian ∂ẋ/∂x, by the solver setting ``jacobian``:
 
 - ``analytic`` (default, :meth:`ClosedLoop.jacobian_analytic`): the structure of ẋ. With q̈ = M⁻¹(A u − bias),
-  only the q columns move M, A and y; for the others (one LU of M)
+  only the q columns move M, A and y; for the others (one solve with M for all columns)
 
       ∂q̈/∂q̇ = M⁻¹(A ∂u/∂q̇ − ∂bias/∂q̇),   ∂q̈/∂z = M⁻¹ A ∂u/∂z,   ∂q̈/∂y_o = M⁻¹ A ∂u/∂θ_a,   ∂ẏ_o/∂q̇ = Aᵀ,
 
   with ∂bias/∂q̇ from the model (``System.bias_velocity_jacobian``, e.g. the compiled GVS kernel; else
-  forward differences of the dynamics in q̇) and the controller's derivatives by central differences of the
-  controller alone (no dynamics call: u and ż see q̇ through q̇ and θ̇_a = Aᵀq̇). The q columns are forward
+  forward differences of the dynamics in q̇) and the controller's own derivatives
+  (:class:`~collocate.control.contract.ControllerDerivatives`; a law without them: central differences of the
+  controller alone, no dynamics call: u and ż see q̇ through q̇ and θ̇_a = Aᵀq̇). The q columns are forward
   differences of the whole right-hand side. Dynamics calls per Jacobian: n + 1 (+ n without the model's
   ∂bias/∂q̇), against N + 1.
 - ``fd`` (:meth:`ClosedLoop.jacobian`): forward differences of the right-hand side, N + 1 evaluations for N
@@ -36,7 +37,6 @@ from dataclasses import dataclass
 from typing import Callable, NamedTuple
 
 import numpy as np
-import scipy.linalg
 
 from collocate.control.contract import Controller, Measurement
 from collocate.core.system import Dynamics
@@ -204,7 +204,7 @@ class ClosedLoop:
 
     def jacobian_analytic(self, t: float, x: Array, t_cap: float = np.inf) -> Array:
         """∂ẋ/∂x (N, N) from the structure of ẋ (module docstring): q columns by forward differences, the q̇, z
-        and y_o columns through one LU of M, the model's ∂bias/∂q̇ and the controller's derivatives."""
+        and y_o columns through one solve with M, the model's ∂bias/∂q̇ and the controller's derivatives."""
         n, N, i_z, i_o = self.n, self.size, self.i_z, self.i_o
         calls0 = self.calls
         ev = self.evaluate(t, x, t_cap)
@@ -215,11 +215,13 @@ class ClosedLoop:
             xp[j] += _SQRT_EPS * max(abs(x[j]), 1.0)
             J[n:, j] = (self.rhs(t, xp, t_cap)[n:] - ev.xdot[n:]) / (xp[j] - x[j])
         q, qd, z = x[:n], x[n:2 * n], x[i_z:i_o]
-        lu = scipy.linalg.lu_factor(ev.M)
         A = ev.A
         du, dzd = self._controller_columns(ev, x)
-        J[n:2 * n, n:] = scipy.linalg.lu_solve(lu, A @ du)
-        J[n:2 * n, n:2 * n] -= scipy.linalg.lu_solve(lu, self._bias_velocity(q, qd))
+        rhs = A @ du
+        rhs[:, :n] -= self._bias_velocity(q, qd)
+        # one solve with all right-hand sides (numpy's LAPACK: scipy.linalg.lu_solve measured 20 ms per call here,
+        # its bundled BLAS threads competing on a loaded machine)
+        J[n:2 * n, n:] = np.linalg.solve(ev.M, rhs)
         J[i_z:i_o, n:] = dzd
         if self.online:
             J[i_o:, n:2 * n] = A.T
@@ -240,12 +242,19 @@ class ClosedLoop:
         return out
 
     def _controller_columns(self, ev: Evaluation, x: Array) -> tuple[Array, Array]:
-        """(∂u/∂x, ∂ż/∂x) over the q̇, z and y_o columns of x, (m, N − n) and (n_z, N − n), by central differences
-        of the controller alone (M, A and θ_a from q do not change along these columns). Central, step
+        """(∂u/∂x, ∂ż/∂x) over the q̇, z and y_o columns of x, (m, N − n) and (n_z, N − n): the controller's own
+        ``derivatives`` when it has them, else central differences of the controller alone (M, A and θ_a from q
+        do not change along these columns). Central, step
         ε^{1/3}·max(|x_j|, 1): the controller is cheap, and forward differences would leave errors of √ε·|u|
         relative to derivatives that may be much smaller than u."""
         n, i_z, i_o = self.n, self.i_z, self.i_o
         meas, z0 = ev.meas, x[i_z:i_o]
+        exact = getattr(self.controller, "derivatives", None)
+        d = None if exact is None else exact(meas, z0)
+        if d is not None:  # the law's own derivatives, chained with θ̇_a = Aᵀq̇
+            du = [d.du_dqdot + d.du_dtheta_dot @ ev.A.T, d.du_dz] + ([d.du_dtheta] if self.online else [])
+            dzd = [d.dzd_dqdot + d.dzd_dtheta_dot @ ev.A.T, d.dzd_dz] + ([d.dzd_dtheta] if self.online else [])
+            return np.hstack(du), np.hstack(dzd)
         cols = self.size - n
         du, dzd = np.empty((self.m, cols)), np.empty((self.n_z, cols))
         for c in range(cols):

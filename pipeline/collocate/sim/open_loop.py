@@ -85,6 +85,7 @@ def integrate(
     max_step: float = np.inf,
     t_eval: Array | None = None,
     output_dt: float | None = None,
+    jacobian: str = "analytic",
 ) -> Trajectory:
     """Integrate the equations of motion of ``system`` under inputs ``u_fn(t, q, q̇) -> (m,)``.
 
@@ -104,6 +105,8 @@ def integrate(
         Uniform output times from 0 to t_end (as ``numpy.linspace(0, t_end, k)``).
     output_dt : float or None
         Output spacing when ``t_eval`` is None (default t_end / 100).
+    jacobian : {"analytic", "fd", "scipy"}
+        The solver's Jacobian (:data:`collocate.sim.solver.JACOBIANS`).
 
     Returns
     -------
@@ -120,7 +123,7 @@ def integrate(
         output_dt = dt
     st = solver_settings({"method": method, "rtol": rtol, "atol": atol,
                           "max_step": None if np.isinf(max_step) else max_step,
-                          "output_dt": output_dt or t_end / 100.0})
+                          "output_dt": output_dt or t_end / 100.0, "jacobian": jacobian})
     t_end = checked_horizon(t_end, st)
     q0, qdot0, dyn0 = initial_state(system, q0, qdot0)
     assert system.dynamics is not None  # initial_state refused a system without

@@ -15,7 +15,7 @@ body twist at the interval's start node, Ω̇ = Ψ q̇, Ψ̇ q̇ = 2 √3 h²/12
                 + 2 √3 h²/12 T_l (ad_{ξ̇_1} Φ_2 − ad_{ξ̇_2} Φ_1) e_j,
 
 with J_l the body Jacobian at node l and dT the directional derivative of the tangent operator (complex step,
-exact to round-off). One call costs about two dynamics calls, against n for forward differences in q̇.
+exact to round-off; dT is linear in its direction, so six tangents per interval serve every column).
 Why hand-written: no library differentiates a GVS rod; tests compare with finite differences of the bias.
 """
 
@@ -65,6 +65,7 @@ def bias_velocity_kernel(q, qd, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, D,
     Ainv = np.empty((6, 6))
     T = np.empty((6, 6))
     dT = np.empty((6, 6))
+    dTa = np.empty((6, 6))
     Psi = np.empty((6, n))
     TPsi = np.empty((6, n))
     dinner = np.empty((6, n))
@@ -121,15 +122,22 @@ def bias_velocity_kernel(q, qd, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, D,
                 dinner[a, j] = -dinner[a, j]
         _ad(eta, adm)
         _mm_add(adm, TPsi, dinner)
-        _dT_matrix(Om, Omd, dT, Tc, c1, c2, c3, c4)
+        # dT is linear in its direction: with dT_a = dT[e_a] (six complex tangents per interval),
+        # dT[Ω̇] Ψ = Σ_a Ω̇_a dT_a Ψ and dT[Ψ e_j] Ω̇ = Σ_a Ψ_aj dT_a Ω̇
+        for r in range(6):
+            for b in range(6):
+                dT[r, b] = 0.0
+        for a in range(6):
+            for b in range(6):
+                e[b] = 1.0 if a == b else 0.0
+            _dT_matrix(Om, e, dTa, Tc, c1, c2, c3, c4)
+            _matvec(dTa, Omd, col)
+            for r in range(6):
+                for b in range(6):
+                    dT[r, b] += Omd[a] * dTa[r, b]
+                for j in range(n):
+                    dinner[r, j] += Psi[a, j] * col[r]
         _mm_add(dT, Psi, dinner)
-        for j in range(n):
-            for a in range(6):
-                e[a] = Psi[a, j]
-            _dT_matrix(Om, e, dT, Tc, c1, c2, c3, c4)
-            _matvec(dT, Omd, col)
-            for a in range(6):
-                dinner[a, j] += col[a]
         _ad(xd1, ad1)
         _ad(xd2, ad2)
         for a in range(6):

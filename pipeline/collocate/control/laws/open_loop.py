@@ -14,8 +14,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from collocate.control.contract import Gains, Measurement, Schedule
-from collocate.control.laws.shared import (EMPTY, InputLimits, Scheduled, frozen, limits_from_config,
+from collocate.control.contract import ControllerDerivatives, Gains, Measurement, Schedule
+from collocate.control.laws.shared import (EMPTY, derivatives, InputLimits, Scheduled, frozen, limits_from_config,
                                            register_controller, stacked)
 from collocate.core.settings import ConfigError, config_vector, to_plain
 from collocate.core.system import System
@@ -40,6 +40,10 @@ class OpenLoop(Scheduled):
 
     def __call__(self, meas: Measurement, z: Array) -> tuple[Array, Array]:
         return self.limits.apply(self.u[self.index(meas.t)].copy()), EMPTY
+
+    def derivatives(self, meas: Measurement, z: Array) -> ControllerDerivatives:
+        """The input does not depend on the state: all zero."""
+        return derivatives(self.u.shape[1], meas.qdot.size, 0)
 
 
 @register_controller("open_loop")

@@ -18,8 +18,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from collocate.control.contract import Gains, Measurement, Schedule
-from collocate.control.laws.shared import (EMPTY, InputLimits, Scheduled, frozen, limits_from_config,
+from collocate.control.contract import ControllerDerivatives, Gains, Measurement, Schedule
+from collocate.control.laws.shared import (EMPTY, InputLimits, Scheduled, derivatives, frozen, limits_from_config,
                                            register_controller, stacked)
 from collocate.core.settings import ConfigError, config_vector, to_plain
 from collocate.core.system import System
@@ -87,6 +87,18 @@ class PSatID(Scheduled):
             down = np.clip((u_raw - (lo - self.band_lower)) / self.band_lower, 0.0, 1.0)
             zd = zd * np.where(push > 0, up, np.where(push < 0, down, 1.0))
         return u, zd
+
+    def derivatives(self, meas: Measurement, z: Array) -> ControllerDerivatives | None:
+        """Exact ∂(u, ż) of (24): S = diag(clip slope), ∂u/∂θ_a = −S K_P, ∂u/∂θ̇_a = −S K_D, ∂u/∂z = S K_I/γ,
+        ∂ż/∂θ_a = −diag(1 − tanh² θ̃_a); None with ``clamp`` anti-windup (its gate: the simulator differences)."""
+        if self.anti_windup == "clamp" and not (self.limits.lower is None and self.limits.upper is None):
+            return None
+        e = self.theta_ad[self.index(meas.t)] - meas.theta_a
+        u_raw = self.K_P @ e - self.K_D @ meas.theta_a_dot + self.K_I_over_gamma @ z
+        S = self.limits.slope(u_raw)[:, None]
+        m, n = e.size, meas.qdot.size
+        return derivatives(m, n, self.n_z, du_dtheta=-S * self.K_P, du_dtheta_dot=-S * self.K_D,
+                           du_dz=S * self.K_I_over_gamma, dzd_dtheta=-np.diag(1.0 - np.tanh(e) ** 2))
 
 
 @register_controller("p_sati_d")

@@ -7,8 +7,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from collocate.control.contract import Gains, Measurement, Schedule
-from collocate.control.laws.shared import (EMPTY, InputLimits, Scheduled, frozen, limits_from_config,
+from collocate.control.contract import ControllerDerivatives, Gains, Measurement, Schedule
+from collocate.control.laws.shared import (EMPTY, InputLimits, Scheduled, derivatives, frozen, limits_from_config,
                                            register_controller, stacked)
 from collocate.core.settings import to_plain
 from collocate.core.system import System
@@ -41,6 +41,13 @@ class PDPlus(Scheduled):
         i = self.index(meas.t)
         u = self.u_ff[i] + self.K_P @ (self.theta_ad[i] - meas.theta_a) - self.K_D @ meas.theta_a_dot
         return self.limits.apply(u), EMPTY
+
+    def derivatives(self, meas: Measurement, z: Array) -> ControllerDerivatives:
+        """Exact ∂u of (23): ∂u/∂θ_a = −S K_P, ∂u/∂θ̇_a = −S K_D with S = diag(clip slope)."""
+        i = self.index(meas.t)
+        S = self.limits.slope(self.u_ff[i] + self.K_P @ (self.theta_ad[i] - meas.theta_a)
+                              - self.K_D @ meas.theta_a_dot)[:, None]
+        return derivatives(S.size, meas.qdot.size, 0, du_dtheta=-S * self.K_P, du_dtheta_dot=-S * self.K_D)
 
     def lyapunov(self, meas: Measurement, z: Array, energy: float) -> float:
         """V = H − u_ffᵀ(θ_a − θ_ad) + ½ θ̃_aᵀK_P θ̃_a (J), θ̃_a = θ_ad − θ_a, with the active target's θ_ad

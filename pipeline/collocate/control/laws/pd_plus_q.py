@@ -15,8 +15,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from collocate.control.contract import Gains, Measurement, Schedule
-from collocate.control.laws.shared import (EMPTY, InputLimits, Scheduled, frozen, limits_from_config,
+from collocate.control.contract import ControllerDerivatives, Gains, Measurement, Schedule
+from collocate.control.laws.shared import (EMPTY, InputLimits, Scheduled, derivatives, frozen, limits_from_config,
                                            register_controller)
 from collocate.core.settings import ConfigError, to_plain
 from collocate.core.system import System
@@ -55,6 +55,12 @@ class PDPlusQ(Scheduled):
         i = self.index(meas.t)
         u = self.u_ff[i] + meas.A.T @ (self.k_P * (self.q_d[i] - meas.q) - self.k_D * meas.qdot)
         return self.limits.apply(u), EMPTY
+
+    def derivatives(self, meas: Measurement, z: Array) -> ControllerDerivatives:
+        """Exact ∂u of (25) in q̇ at fixed A: −k_D S Aᵀ with S = diag(clip slope) (q moves A: differenced)."""
+        i = self.index(meas.t)
+        S = self.limits.slope(self.u_ff[i] + meas.A.T @ (self.k_P * (self.q_d[i] - meas.q) - self.k_D * meas.qdot))
+        return derivatives(S.size, meas.qdot.size, 0, du_dqdot=-self.k_D * S[:, None] * meas.A.T)
 
 
 @register_controller("pd_plus_q")

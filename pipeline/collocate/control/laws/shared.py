@@ -26,7 +26,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from collocate.control.contract import Controller, Gains, Schedule, active_index
+from collocate.control.contract import Controller, ControllerDerivatives, Gains, Schedule, active_index
 from collocate.core.registry import Registry
 from collocate.core.settings import ConfigError, config_vector
 from collocate.core.system import System
@@ -62,11 +62,25 @@ class InputLimits:
             return u
         return np.clip(u, self.lower, self.upper)
 
+    def slope(self, u_raw: Array) -> Array:
+        """∂ apply(u_raw)/∂u_raw: 1 where u_raw lies strictly inside its limits, 0 where it is clipped, (m,)."""
+        if self.lower is None and self.upper is None:
+            return np.ones(u_raw.shape)
+        lo, hi = self.bounds(u_raw.size)
+        return ((u_raw > lo) & (u_raw < hi)).astype(float)
+
     def bounds(self, m: int) -> tuple[Array, Array]:
         """(lower, upper) as (m,) arrays, ±inf where there is no limit."""
         lo = np.full(m, -np.inf) if self.lower is None else np.asarray(self.lower, dtype=float)
         hi = np.full(m, np.inf) if self.upper is None else np.asarray(self.upper, dtype=float)
         return lo, hi
+
+
+def derivatives(m: int, n: int, n_z: int, **parts: Array) -> ControllerDerivatives:
+    """A :class:`ControllerDerivatives` with the given parts and zeros elsewhere (shapes in its docstring)."""
+    cols = {"dqdot": n, "dtheta": m, "dtheta_dot": m, "dz": n_z}
+    return ControllerDerivatives(**{f"{out}_{c}": parts.get(f"{out}_{c}", np.zeros((rows, k)))
+                                    for out, rows in (("du", m), ("dzd", n_z)) for c, k in cols.items()})
 
 
 def input_limits(cfg: Mapping[str, Any], m: int, physical: Array | None = None) -> InputLimits:
@@ -157,5 +171,5 @@ def frozen(a: Array) -> Array:
     return a
 
 
-__all__ = ["EMPTY", "ControllerFactory", "InputLimits", "Scheduled", "controllers", "frozen", "input_limits",
+__all__ = ["EMPTY", "ControllerFactory", "InputLimits", "Scheduled", "controllers", "derivatives", "frozen", "input_limits",
            "limits_from_config", "physical_bounds", "register_controller", "stacked"]

@@ -1,0 +1,183 @@
+"""Benchmark of the implicit solver's Jacobians and of the certificate (run: ``python benchmarks/bench_jacobian.py
+[--repeats N] [--quick]``; issue 12 items 1–3).
+
+Side by side in one run, medians of ``--repeats`` (default 5) runs each:
+
+1. the 16-coordinate 3-s open loop of ``bench_soft.py`` (two-segment rod, two straight tendons, constant
+   tensions) with ``jacobian: analytic`` and ``jacobian: fd``: wall time, ratio (target ≤ 0.6), solver counts
+   and the largest difference of the trajectories (same accuracy: both at rtol 1e-6, atol 1e-8);
+2. the Section VII closed loop of ``bench_closed_loop.py`` (soft arm, P-satI-D (24) in y and PD+ (25) in q,
+   6 s, BDF, rtol 1e-6, atol 1e-8): the same columns per controller;
+3. the certificate: ``select_gains`` on the Section VII targets (256 samples, default refinement, as the
+   ``gains`` stage) with the analytic θ-Hessians and with the nested finite differences they replace, against
+   the simulate stage (both closed loops; target: gains ≤ 10 % of simulate);
+4. SUNDIALS CVODE through ``scikit-sundae`` when it is importable (an optional dependency; not installed:
+   the row says so) against scipy's BDF on the open loop, at the same tolerances.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_closed_loop as BCL  # noqa: E402
+import bench_soft as BS  # noqa: E402
+
+from collocate.control.certificate import select_gains  # noqa: E402
+from collocate.control.gain_spec import parse_gains  # noqa: E402
+from collocate.control.targets import StepSpec  # noqa: E402
+from collocate.models.registry import build_system  # noqa: E402
+from collocate.sim.open_loop import integrate  # noqa: E402
+
+TOL = {"rtol": 1e-6, "atol": 1e-8}
+
+
+def _row(label: str, runs: list, ref_q: np.ndarray | None) -> list[str]:
+    r = runs[0]
+    diff = "" if ref_q is None else f"{np.max(np.abs(r.q - ref_q)):.1e}"
+    return [label, r.status, f"{statistics.median(x.wall_time for x in runs):.3f}", str(r.steps), str(r.nfev),
+            str(r.njev), str(r.jac_fev), diff]
+
+
+HEADER = ["run", "status", "wall s (median)", "steps", "nfev", "njev", "jac fev", "max |Δq| vs fd"]
+
+
+def bench_open_loop(repeats: int) -> dict[str, float]:
+    s = build_system(BS._rod_cfg(1, 5, segments=2))
+    assert s.n == 16
+    s.dynamics(np.zeros(s.n), np.zeros(s.n))
+    s.bias_velocity_jacobian(np.zeros(s.n), np.zeros(s.n))  # compile/load the kernels outside the timing
+    u = np.array([1.0, 0.5])
+    runs = {jac: [integrate(s, lambda t, q, qd: u, np.zeros(s.n), np.zeros(s.n), (0.0, 3.0), jacobian=jac, **TOL)
+                  for _ in range(repeats)] for jac in ("fd", "analytic")}
+    rows = [_row(f"open loop n=16, {jac}", runs[jac], None if jac == "fd" else runs["fd"][0].q) for jac in runs]
+    BS._table("3-s open loop, 16 coordinates, BDF", HEADER, rows)
+    return {jac: statistics.median(x.wall_time for x in runs[jac]) for jac in runs}
+
+
+def bench_closed_loop(repeats: int, system, syn, report) -> dict[str, dict[str, float]]:  # noqa: ANN001
+    out: dict[str, dict[str, float]] = {}
+    rows = []
+    for name in ("p_sati_d", "pd_plus_q"):
+        runs = {jac: [BCL.run(system, syn, report, name, {"method": "BDF", **TOL, "jacobian": jac})
+                      for _ in range(repeats)] for jac in ("fd", "analytic")}
+        rows += [_row(f"{name}, {jac}", runs[jac], None if jac == "fd" else runs["fd"][0].q) for jac in runs]
+        out[name] = {jac: statistics.median(x.wall_time for x in runs[jac]) for jac in runs}
+    BS._table("6-s closed loop, Section VII, BDF", HEADER, rows)
+    return out
+
+
+def bench_certificate(repeats: int, system, syn, report) -> dict[str, float]:  # noqa: ANN001
+    steps = [StepSpec(t=2.0 * i, kind="q_d", value=np.array(q)) for i, q in enumerate(BCL.Q_D)]
+    spec = parse_gains(BCL.GAINS, system.m)
+    fd_system = dataclasses.replace(system, potential_hessian=None, input_stiffness=None)
+    fd_coords = dataclasses.replace(syn.coords, y_curvature_fn=None)
+    times: dict[str, list[float]] = {"analytic": [], "fd": []}
+    reports = {}
+    for _ in range(repeats):
+        for label, (sy, co) in {"analytic": (system, syn.coords), "fd": (fd_system, fd_coords)}.items():
+            t = time.perf_counter()
+            reports[label] = select_gains(sy, co, steps, spec, samples=256, horizon=BCL.T_END)
+            times[label].append(time.perf_counter() - t)
+    a, f = reports["analytic"], reports["fd"]
+    med = {k: statistics.median(v) for k, v in times.items()}
+    BS._table("certificate (select_gains, 256 samples, default refinement), Section VII", [
+        "θ-Hessian", "wall s (median)", "alpha", "min λ(U_uu)", "slowest rate 1/s"], [
+        [k, f"{med[k]:.3f}", f"{r.alpha:.6g}", f"{r.cond22_min_eig:.6g}", f"{np.nanmin(r.integral_rates):.6g}"]
+        for k, r in (("analytic", a), ("fd", f))])
+    return med
+
+
+def _cvode_run(system, syn, report, name: str, jac: str):  # noqa: ANN001, ANN202
+    """The Section VII closed loop segment by segment (targets 2 s apart, local time as the simulator does) with
+    CVODE's BDF and the same right-hand side and Jacobian: (wall s, final state, rhs calls, Jacobian calls)."""
+    from sksundae.cvode import CVODE  # optional (pip install scikit-sundae); main() checks it is there
+
+    from collocate.control.laws import controllers
+    from collocate.sim.closed_loop import ClosedLoop, ThetaA
+
+    ctrl = controllers()[name]({}, system, report.schedule, report.gains)
+    loop = ClosedLoop(system.dynamics, ctrl, system.n, system.m, ThetaA(system.m, "dynamics", syn.coords.y),
+                      system.bias_velocity_jacobian)
+    n_z = loop.n_z
+    x = np.concatenate([system.reference, np.zeros(system.n),
+                        np.broadcast_to(np.asarray(getattr(ctrl, "z0", 0.0), float), (n_z,))])
+    starts = [*report.schedule.starts, BCL.T_END]
+    njev = 0
+    t0 = time.perf_counter()
+    jac_of = loop.jacobian_analytic if jac == "analytic" else loop.jacobian
+
+    def segment(t_a: float, t_b: float):  # noqa: ANN202 - CVODE checks the callables' arity: no default args
+        def rhs(s_: float, y: np.ndarray, yp: np.ndarray) -> None:
+            yp[:] = loop.rhs(t_a + s_, y, t_b)
+
+        def jacfn(s_: float, y: np.ndarray, yp: np.ndarray, JJ: np.ndarray) -> None:
+            nonlocal njev
+            njev += 1
+            JJ[:, :] = jac_of(t_a + s_, np.array(y), t_b)
+
+        return rhs, jacfn
+
+    for t_a, t_b in zip(starts[:-1], starts[1:]):
+        rhs, jacfn = segment(t_a, t_b)
+        solver = CVODE(rhs, method="BDF", jacfn=jacfn, max_num_steps=1_000_000, **TOL)
+        res = solver.solve(np.array([0.0, t_b - t_a]), x)
+        if not res.success:
+            return time.perf_counter() - t0, None, loop.calls, njev, str(res.message)
+        x = np.asarray(res.y[-1], dtype=float)
+    return time.perf_counter() - t0, x, loop.calls, njev, "success"
+
+
+def bench_cvode(repeats: int, system, syn, report) -> None:  # noqa: ANN001
+    try:
+        import sksundae  # noqa: F401  (optional: pip install scikit-sundae)
+    except ImportError:
+        print("\nCVODE (scikit-sundae): not installed here, not compared (pip install scikit-sundae)")
+        return
+    rows = []
+    for name in ("p_sati_d", "pd_plus_q"):
+        ref = BCL.run(system, syn, report, name, {"method": "BDF", **TOL, "jacobian": "analytic"})
+        x_ref = np.concatenate([ref.q[-1], ref.qdot[-1]])
+        scale = float(np.max(np.abs(x_ref)))
+        for jac in ("analytic", "fd"):
+            runs = [_cvode_run(system, syn, report, name, jac) for _ in range(repeats)]
+            wall, x, calls, njev, status = runs[0]
+            d = "n/a" if x is None else f"{np.max(np.abs(x[:2 * system.n] - x_ref)) / scale:.1e}"
+            rows.append([f"{name}, CVODE {jac}", status, f"{statistics.median(r[0] for r in runs):.3f}", str(calls),
+                         str(njev), d])
+        rows.append([f"{name}, scipy BDF analytic", ref.status, f"{ref.wall_time:.3f}", str(ref.dynamics_calls),
+                     str(ref.njev), "0"])
+    BS._table("6-s closed loop, Section VII: SUNDIALS CVODE (scikit-sundae, BDF, dense) vs scipy BDF, rtol 1e-6",
+              ["run", "status", "wall s (median)", "rhs calls", "njev", "rel. |Δx(6 s)| vs scipy"], rows)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--quick", action="store_true", help="one repeat")
+    args = ap.parse_args()
+    repeats = 1 if args.quick else max(args.repeats, 1)
+    ol = bench_open_loop(repeats)
+    system, syn, report = BCL.setup()
+    cl = bench_closed_loop(repeats, system, syn, report)
+    cert = bench_certificate(repeats, system, syn, report)
+    bench_cvode(repeats, system, syn, report)
+    sim = sum(v["analytic"] for v in cl.values())
+    print("\nratios (analytic / fd, target ≤ 0.6):")
+    print(f"  open loop n=16: {ol['analytic'] / ol['fd']:.2f}")
+    for name, v in cl.items():
+        print(f"  closed loop {name}: {v['analytic'] / v['fd']:.2f}")
+    print(f"certificate: analytic {cert['analytic']:.3f} s vs nested FD {cert['fd']:.3f} s "
+          f"({cert['analytic'] / cert['fd']:.2f}×); gains / simulate (both loops, analytic Jacobian) = "
+          f"{cert['analytic']:.3f} / {sim:.3f} = {cert['analytic'] / sim:.1%} (target ≤ 10 %)")
+
+
+if __name__ == "__main__":
+    main()
