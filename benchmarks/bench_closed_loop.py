@@ -11,8 +11,9 @@ num_jac over the first 0.2 s (scipy's does not finish the 6-s run in 150 s); the
 1.2e-2 m for the PD+ in q); the P-satI-D holding the first target for 30 s (its slow integral mode); and the
 top of a cProfile of one run.
 
-Why the simulator's default Jacobian is the hand forward differences (``jacobian: fd``,
-:class:`collocate.sim.closed_loop.ClosedLoop`) rather than scipy's ``num_jac`` (``jacobian: scipy``,
+Why the hand forward differences (``jacobian: fd``, :class:`collocate.sim.closed_loop.ClosedLoop`; the
+default is now ``analytic``, its structured refinement, measured against ``fd`` in ``bench_jacobian.py``) rather
+than scipy's ``num_jac`` (``jacobian: scipy``,
 ≈ N evaluations plus retries when it refines steps): both scipy solvers reuse a Jacobian across steps and
 recompute it only when Newton's iteration converges slowly, so ``njev`` ≪ ``steps``. Measured on the
 Section VII soft arm (N = 38): over the first 0.2 s the hand FD needs 14 Jacobians (546 evaluations) and

@@ -52,6 +52,19 @@ def _tangent(z, out, a1, a2, a3, a4):  # noqa: ANN001, ANN202 - T(z) = I + f1 ad
 
 
 @_njit
+def _ad_add(x, Y, out, scale):  # noqa: ANN001, ANN202 - out += scale · ad_x Y column by column (cross products)
+    w0, w1, w2, v0, v1, v2 = x[0], x[1], x[2], x[3], x[4], x[5]
+    for i in range(Y.shape[1]):
+        a0, a1, a2, b0, b1, b2 = Y[0, i], Y[1, i], Y[2, i], Y[3, i], Y[4, i], Y[5, i]
+        out[0, i] += scale * (w1 * a2 - w2 * a1)
+        out[1, i] += scale * (w2 * a0 - w0 * a2)
+        out[2, i] += scale * (w0 * a1 - w1 * a0)
+        out[3, i] += scale * (v1 * a2 - v2 * a1 + w1 * b2 - w2 * b1)
+        out[4, i] += scale * (v2 * a0 - v0 * a2 + w2 * b0 - w0 * b2)
+        out[5, i] += scale * (v0 * a1 - v1 * a0 + w0 * b1 - w1 * b0)
+
+
+@_njit
 def _exp_pose(Om, E):  # noqa: ANN001, ANN202 - exp(Ω̂) (4, 4) in closed form / series (kernel.py's formulas)
     w0, w1, w2 = Om[0], Om[1], Om[2]
     fe = _coeffs(w0 * w0 + w1 * w1 + w2 * w2 + 0j, _EXP_COEFFS, 0)
@@ -84,7 +97,6 @@ def gravity_hessian_kernel(q, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, grav
     Om = np.empty(6)
     ad1 = np.empty((6, 6))
     ad2 = np.empty((6, 6))
-    adj = np.empty((6, 6))
     AdG = np.empty((6, 6))
     Psi = np.empty((6, n))
     dPsi = np.empty((6, n))
@@ -97,14 +109,16 @@ def gravity_hessian_kernel(q, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, grav
     dT = np.empty((6, 6))
     TPsi = np.empty((6, n))
     B = np.empty((6, n))
-    inner = np.empty((6, n))
     E = np.empty((4, 4))
     gn = np.empty((4, 4))
     z = np.empty(6, dtype=np.complex128)
     e1 = np.empty(6)
     e2 = np.empty(6)
     dp = np.empty((3, n))
-    P = np.empty((6, 6, n))  # P[a] = dT[e_a] Ψ
+    P = np.empty((6, 6, n))  # P[a] = Ad_g dT[e_a] Ψ
+    Pa = np.empty((6, n))
+    AT = np.empty((6, 6))
+    e3 = np.empty(6)
     for k in range(I):
         hk = h[k]
         c = _C4 * hk * hk
@@ -144,32 +158,28 @@ def gravity_hessian_kernel(q, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, grav
             for r in range(6):
                 for b in range(6):
                     dT[r, b] = Tc[r, b].imag / _CSTEP
-            _mm(dT, Psi, P[a])
+            _mm(dT, Psi, Pa)
+            _mm(AdG, Pa, P[a])  # Ad_g dT[e_a] Ψ
+        _mm(AdG, T, AT)
         for j in range(n):
-            # ∂B/∂q_j = ad_{S e_j} B + Ad_g (dT[Ψ e_j] Ψ + T ∂Ψ/∂q_j)
-            for a in range(6):
-                e1[a] = Phi1[k, a, j]
-                e2[a] = Phi2[k, a, j]
+            # ∂B/∂q_j = ad_{S e_j} B + Ad_g dT[Ψ e_j] Ψ + (Ad_g T) ∂Ψ/∂q_j
+            D = dS[j]
             for r in range(6):
                 for i in range(n):
                     acc = 0.0
                     for a in range(6):
                         acc += Psi[a, j] * P[a, r, i]
-                    inner[r, i] = acc
-            _ad(e1, ad1)
-            _ad(e2, ad2)
+                    D[r, i] += acc
             for a in range(6):
-                for i in range(n):
-                    acc = 0.0
-                    for b in range(6):
-                        acc += ad1[a, b] * Phi2[k, b, i] - ad2[a, b] * Phi1[k, b, i]
-                    dPsi[a, i] = c * acc
-            _mm_add(T, dPsi, inner)
-            for a in range(6):
-                e1[a] = S[a, j]
-            _ad(e1, adj)
-            _mm_add(adj, B, dS[j])
-            _mm_add(AdG, inner, dS[j])
+                e1[a] = Phi1[k, a, j]
+                e2[a] = Phi2[k, a, j]
+                e3[a] = S[a, j]
+            for i in range(n):
+                dPsi[:, i] = 0.0
+            _ad_add(e1, Phi2[k], dPsi, c)
+            _ad_add(e2, Phi1[k], dPsi, -c)
+            _mm_add(AT, dPsi, D)
+            _ad_add(e3, B, D, 1.0)
         for a in range(6):
             for i in range(n):
                 S[a, i] += B[a, i]
