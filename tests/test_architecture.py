@@ -23,6 +23,8 @@ LINT = Path(sys.executable).with_name("lint-imports")
 LAZY = {
     ("pipeline/collocate/soft/rod.py", "collocate.soft"),  # the kernel imports numba (≈ 0.5 s)
     ("pipeline/collocate/soft/rod.py", "collocate.soft.kernel"),
+    ("pipeline/collocate/soft/rod_derivatives.py", "collocate.soft.kernel_hessian"),  # numba, as rod.py's kernel
+    ("pipeline/collocate/soft/rod_derivatives.py", "collocate.soft.kernel_velocity"),
     ("cli/main.py", "collocate.report.sweep"),  # matplotlib, only for sweep-report
     ("cli/main.py", "collocate.report.plots"),
 }

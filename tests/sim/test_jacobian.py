@@ -143,3 +143,28 @@ def test_controller_derivatives_match_central_differences_of_the_law(controller:
         assert has(ev.meas, x[exact.i_z:exact.i_o]) is not None
     for g, w in zip(got, want):
         np.testing.assert_allclose(g, w, rtol=1e-6, atol=1e-6 * max(1.0, float(np.max(np.abs(w), initial=0.0))))
+
+
+def _cvode_or_bdf(method: str, monkeypatch: pytest.MonkeyPatch | None = None):  # noqa: ANN202
+    system, syn, report, ctrl = setup("uniform_rod", [{"t": 0.0, "u": [0.5, 0.2, 0.1]}, {"t": 0.3, "u": [0.1, 0.3, 0.2]}],
+                                      {"k_p": 50.0, "k_d": 1.0, "k_i": 20.0, "gamma": 1.0}, "p_sati_d")
+    return simulate(system, ctrl, report.schedule, "model", None, system.reference, np.zeros(system.n), 0.6,
+                    {"method": method, "rtol": 1e-8, "atol": 1e-10, "output_dt": 0.05}, progress=False)
+
+
+def test_cvode_agrees_with_scipy_bdf() -> None:
+    pytest.importorskip("sksundae")
+    a, b = _cvode_or_bdf("CVODE"), _cvode_or_bdf("BDF")
+    assert a.status == b.status == "success" and a.message == "reached t_end"
+    np.testing.assert_array_equal(a.t, b.t)
+    assert np.max(np.abs(a.q - b.q)) <= 1e-5 * np.max(np.abs(b.q))
+    assert a.dynamics_calls == 1 + a.nfev + a.jac_fev and a.njev >= 1
+
+
+def test_cvode_without_scikit_sundae_falls_back_to_bdf_and_says_so(monkeypatch: pytest.MonkeyPatch) -> None:
+    import collocate.sim.cvode as CV
+
+    monkeypatch.setattr(CV, "available", lambda: False)
+    r, b = _cvode_or_bdf("CVODE"), _cvode_or_bdf("BDF")
+    assert r.status == "success" and "scikit-sundae is not installed" in r.message and "used BDF" in r.message
+    np.testing.assert_array_equal(r.q, b.q)

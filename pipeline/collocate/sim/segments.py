@@ -1,6 +1,6 @@
 """Integration of the closed loop over the segments between input discontinuities.
 
-scipy's ``BDF`` or ``Radau`` solver objects are driven step by step (``solver.step()``), so that progress is
+scipy's ``BDF`` or ``Radau`` solver objects (or SUNDIALS CVODE, optional: :mod:`collocate.sim.cvode`) are driven step by step (``solver.step()``), so that progress is
 exact, every accepted step can be checked (non-finite state, ``System.valid_state``) and the run stopped
 with its partial trajectory. Outputs on the uniform grid come from each step's dense output. Steps of the
 schedule (and of an open-loop input schedule, ``controller.starts``) are discontinuities of u: the solver is
@@ -18,6 +18,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from collocate.sim import cvode
 from collocate.sim.closed_loop import ClosedLoop, Stop
 from collocate.sim.solver import SOLVERS, SolverSettings
 
@@ -49,6 +50,15 @@ class _Recorder:
                 self.xs.append(xn.copy() if tk >= t_now else np.asarray(dense(min(tk, t_now) - t_a), dtype=float))
             self.gi = j
         self.x, self.t_reached = xn.copy(), t_now
+
+    def sample(self, t: float, x: Array) -> None:
+        """A state at exactly time t (the CVODE path stops on the grid): stored when t is the next grid time; it
+        is the last state reached either way."""
+        if self.gi < self.grid.size and abs(float(self.grid[self.gi]) - t) <= 1e-12 * max(1.0, float(self.grid[-1])):
+            self.ts.append(float(self.grid[self.gi]))
+            self.xs.append(x.copy())
+            self.gi += 1
+        self.x, self.t_reached = x.copy(), t
 
 
 @dataclass(frozen=True)
@@ -103,6 +113,8 @@ def run_segment(loop: ClosedLoop, method: str, t_a: float, t_b: float, x_a: Arra
     (status, message)
         ("success", "reached t_end"), or the reason the segment stopped ("failed", "nan", "invalid").
     """
+    if method == "CVODE":
+        return cvode.run_cvode_segment(loop, t_a, t_b, x_a, st, rec, valid, bar)
     n = loop.n
     fun_s = lambda s_, x_: loop.rhs(t_a + s_, x_, t_b)  # noqa: E731
     jac_fn = {"fd": loop.jacobian, "analytic": loop.jacobian_analytic}.get(st.jacobian)
@@ -171,15 +183,19 @@ def integrate_segments(loop: ClosedLoop, x0: Array, switches: Array, grid: Array
     notes: list[str] = []
     bar = _progress_bar(progress, t_end)
     restarts = 0
+    method = st.method
+    if method == "CVODE" and not cvode.available():  # optional dependency: scipy's BDF instead, and say so
+        method = "BDF"
+        notes.append("CVODE requested but scikit-sundae is not installed (pip install scikit-sundae); used BDF")
     try:
         for seg in range(len(bounds) - 1):
             t_a, t_b = float(bounds[seg]), float(bounds[seg + 1])
             restarts += int(seg > 0)
             x_a, kept, gi_a = rec.x.copy(), len(rec.ts), rec.gi
-            status, message = run_segment(loop, st.method, t_a, t_b, x_a, st, rec, valid, bar)
-            if status == "failed" and st.fallback is not None and st.fallback != st.method:
+            status, message = run_segment(loop, method, t_a, t_b, x_a, st, rec, valid, bar)
+            if status == "failed" and st.fallback is not None and st.fallback != method:
                 # retry the whole segment from its start with the other implicit solver; say so
-                notes.append(f"{st.method} {message} (segment {t_a:g}–{t_b:g} s); retried with {st.fallback}")
+                notes.append(f"{method} {message} (segment {t_a:g}–{t_b:g} s); retried with {st.fallback}")
                 fallback_times.append(t_a)
                 del rec.ts[kept:], rec.xs[kept:]
                 rec.gi, rec.x, rec.t_reached = gi_a, x_a, t_a

@@ -19,6 +19,10 @@ Array = np.ndarray
 #: The implicit solvers the simulator can drive, by config name.
 SOLVERS = {"BDF": BDF, "Radau": Radau}
 
+#: ``simulation.solver.method`` values: scipy's solvers and SUNDIALS CVODE (optional scikit-sundae,
+#: :mod:`collocate.sim.cvode`; scipy's BDF when it is not installed).
+METHODS: tuple[str, ...] = (*SOLVERS, "CVODE")
+
 #: Most points of the uniform output grid (t_end / output_dt); each holds a state of 2n (+ controller) values.
 MAX_OUTPUT_POINTS = 1_000_000
 
@@ -36,7 +40,7 @@ class SolverSettings:
 
     Attributes
     ----------
-    method : {"BDF", "Radau"}
+    method : {"BDF", "Radau", "CVODE"}
     rtol, atol : float
         Relative and absolute tolerances of the solver (atol in the units of each state component).
     max_step : float
@@ -74,8 +78,8 @@ def solver_settings(cfg: Mapping[str, Any] | None) -> SolverSettings:
     cfg = {} if cfg is None else dict(cfg)
     d = SolverSettings()
     method = str(cfg.get("method", d.method))
-    if method not in SOLVERS:
-        raise ConfigError(f"solver.method must be one of {sorted(SOLVERS)}, got {method!r}")
+    if method not in METHODS:
+        raise ConfigError(f"solver.method must be one of {sorted(METHODS)}, got {method!r}")
     jac = str(cfg.get("jacobian", d.jacobian))
     if jac not in JACOBIANS:
         raise ConfigError(f"solver.jacobian must be one of {', '.join(JACOBIANS)}, got {jac!r}")
@@ -120,5 +124,5 @@ def output_grid(t_end: float, dt: float) -> Array:
     return grid
 
 
-__all__ = ["JACOBIANS", "MAX_OUTPUT_POINTS", "SOLVERS", "SOLVER_KEYS", "SolverSettings", "checked_horizon", "output_grid",
+__all__ = ["JACOBIANS", "MAX_OUTPUT_POINTS", "METHODS", "SOLVERS", "SOLVER_KEYS", "SolverSettings", "checked_horizon", "output_grid",
            "solver_settings"]
