@@ -11,8 +11,8 @@ Side by side in one run, medians of ``--repeats`` (default 5) runs each:
 3. the certificate: ``select_gains`` on the Section VII targets (256 samples, default refinement, as the
    ``gains`` stage) with the analytic θ-Hessians and with the nested finite differences they replace, against
    the simulate stage (both closed loops; target: gains ≤ 10 % of simulate);
-4. SUNDIALS CVODE through ``scikit-sundae`` when it is importable (an optional dependency; not installed:
-   the row says so) against scipy's BDF on the open loop, at the same tolerances.
+4. ``method: CVODE`` (SUNDIALS through the optional ``scikit-sundae``; not installed: the table says so)
+   against scipy's BDF on the Section VII closed loop, each with both Jacobians, at the same tolerances.
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ from collocate.control.certificate import select_gains  # noqa: E402
 from collocate.control.gain_spec import parse_gains  # noqa: E402
 from collocate.control.targets import StepSpec  # noqa: E402
 from collocate.models.registry import build_system  # noqa: E402
+from collocate.sim import cvode  # noqa: E402
 from collocate.sim.open_loop import integrate  # noqa: E402
 
 TOL = {"rtol": 1e-6, "atol": 1e-8}
@@ -55,8 +56,11 @@ def bench_open_loop(repeats: int) -> dict[str, float]:
     s.dynamics(np.zeros(s.n), np.zeros(s.n))
     s.bias_velocity_jacobian(np.zeros(s.n), np.zeros(s.n))  # compile/load the kernels outside the timing
     u = np.array([1.0, 0.5])
-    runs = {jac: [integrate(s, lambda t, q, qd: u, np.zeros(s.n), np.zeros(s.n), (0.0, 3.0), jacobian=jac, **TOL)
-                  for _ in range(repeats)] for jac in ("fd", "analytic")}
+    runs: dict[str, list] = {"fd": [], "analytic": []}
+    for _ in range(repeats):  # interleaved: the load of a shared machine drifts
+        for jac in runs:
+            runs[jac].append(integrate(s, lambda t, q, qd: u, np.zeros(s.n), np.zeros(s.n), (0.0, 3.0),
+                                       jacobian=jac, **TOL))
     rows = [_row(f"open loop n=16, {jac}", runs[jac], None if jac == "fd" else runs["fd"][0].q) for jac in runs]
     BS._table("3-s open loop, 16 coordinates, BDF", HEADER, rows)
     return {jac: statistics.median(x.wall_time for x in runs[jac]) for jac in runs}
@@ -66,8 +70,10 @@ def bench_closed_loop(repeats: int, system, syn, report) -> dict[str, dict[str, 
     out: dict[str, dict[str, float]] = {}
     rows = []
     for name in ("p_sati_d", "pd_plus_q"):
-        runs = {jac: [BCL.run(system, syn, report, name, {"method": "BDF", **TOL, "jacobian": jac})
-                      for _ in range(repeats)] for jac in ("fd", "analytic")}
+        runs: dict[str, list] = {"fd": [], "analytic": []}
+        for _ in range(repeats):  # interleaved
+            for jac in runs:
+                runs[jac].append(BCL.run(system, syn, report, name, {"method": "BDF", **TOL, "jacobian": jac}))
         rows += [_row(f"{name}, {jac}", runs[jac], None if jac == "fd" else runs["fd"][0].q) for jac in runs]
         out[name] = {jac: statistics.median(x.wall_time for x in runs[jac]) for jac in runs}
     BS._table("6-s closed loop, Section VII, BDF", HEADER, rows)
@@ -95,67 +101,26 @@ def bench_certificate(repeats: int, system, syn, report) -> dict[str, float]:  #
     return med
 
 
-def _cvode_run(system, syn, report, name: str, jac: str):  # noqa: ANN001, ANN202
-    """The Section VII closed loop segment by segment (targets 2 s apart, local time as the simulator does) with
-    CVODE's BDF and the same right-hand side and Jacobian: (wall s, final state, rhs calls, Jacobian calls)."""
-    from sksundae.cvode import CVODE  # optional (pip install scikit-sundae); main() checks it is there
-
-    from collocate.control.laws import controllers
-    from collocate.sim.closed_loop import ClosedLoop, ThetaA
-
-    ctrl = controllers()[name]({}, system, report.schedule, report.gains)
-    loop = ClosedLoop(system.dynamics, ctrl, system.n, system.m, ThetaA(system.m, "dynamics", syn.coords.y),
-                      system.bias_velocity_jacobian)
-    n_z = loop.n_z
-    x = np.concatenate([system.reference, np.zeros(system.n),
-                        np.broadcast_to(np.asarray(getattr(ctrl, "z0", 0.0), float), (n_z,))])
-    starts = [*report.schedule.starts, BCL.T_END]
-    njev = 0
-    t0 = time.perf_counter()
-    jac_of = loop.jacobian_analytic if jac == "analytic" else loop.jacobian
-
-    def segment(t_a: float, t_b: float):  # noqa: ANN202 - CVODE checks the callables' arity: no default args
-        def rhs(s_: float, y: np.ndarray, yp: np.ndarray) -> None:
-            yp[:] = loop.rhs(t_a + s_, y, t_b)
-
-        def jacfn(s_: float, y: np.ndarray, yp: np.ndarray, JJ: np.ndarray) -> None:
-            nonlocal njev
-            njev += 1
-            JJ[:, :] = jac_of(t_a + s_, np.array(y), t_b)
-
-        return rhs, jacfn
-
-    for t_a, t_b in zip(starts[:-1], starts[1:]):
-        rhs, jacfn = segment(t_a, t_b)
-        solver = CVODE(rhs, method="BDF", jacfn=jacfn, max_num_steps=1_000_000, **TOL)
-        res = solver.solve(np.array([0.0, t_b - t_a]), x)
-        if not res.success:
-            return time.perf_counter() - t0, None, loop.calls, njev, str(res.message)
-        x = np.asarray(res.y[-1], dtype=float)
-    return time.perf_counter() - t0, x, loop.calls, njev, "success"
-
-
 def bench_cvode(repeats: int, system, syn, report) -> None:  # noqa: ANN001
-    try:
-        import sksundae  # noqa: F401  (optional: pip install scikit-sundae)
-    except ImportError:
+    """``method: CVODE`` (the simulator's path, :mod:`collocate.sim.cvode`) against scipy's BDF, both Jacobians."""
+    if not cvode.available():
         print("\nCVODE (scikit-sundae): not installed here, not compared (pip install scikit-sundae)")
         return
     rows = []
     for name in ("p_sati_d", "pd_plus_q"):
-        ref = BCL.run(system, syn, report, name, {"method": "BDF", **TOL, "jacobian": "analytic"})
-        x_ref = np.concatenate([ref.q[-1], ref.qdot[-1]])
-        scale = float(np.max(np.abs(x_ref)))
-        for jac in ("analytic", "fd"):
-            runs = [_cvode_run(system, syn, report, name, jac) for _ in range(repeats)]
-            wall, x, calls, njev, status = runs[0]
-            d = "n/a" if x is None else f"{np.max(np.abs(x[:2 * system.n] - x_ref)) / scale:.1e}"
-            rows.append([f"{name}, CVODE {jac}", status, f"{statistics.median(r[0] for r in runs):.3f}", str(calls),
-                         str(njev), d])
-        rows.append([f"{name}, scipy BDF analytic", ref.status, f"{ref.wall_time:.3f}", str(ref.dynamics_calls),
-                     str(ref.njev), "0"])
+        runs: dict[tuple[str, str], list] = {(m, j): [] for m in ("BDF", "CVODE") for j in ("analytic", "fd")}
+        for _ in range(repeats):  # interleaved
+            for m, j in runs:
+                runs[(m, j)].append(BCL.run(system, syn, report, name, {"method": m, **TOL, "jacobian": j}))
+        ref = runs[("BDF", "analytic")][0]
+        scale = float(np.max(np.abs(ref.q)))
+        for (m, j), rs in runs.items():
+            r = rs[0]
+            rows.append([f"{name}, {m} {j}", r.status, f"{statistics.median(x.wall_time for x in rs):.3f}",
+                         str(r.dynamics_calls), str(r.njev), f"{np.max(np.abs(r.q - ref.q)) / scale:.1e}"])
     BS._table("6-s closed loop, Section VII: SUNDIALS CVODE (scikit-sundae, BDF, dense) vs scipy BDF, rtol 1e-6",
-              ["run", "status", "wall s (median)", "rhs calls", "njev", "rel. |Δx(6 s)| vs scipy"], rows)
+              ["run", "status", "wall s (median)", "dynamics calls", "njev", "max |Δq| / max |q| vs BDF analytic"],
+              rows)
 
 
 def main() -> None:

@@ -46,7 +46,7 @@ simulation:
                           # synthesized), closed_form, quadrature, model, or online (∫ Aᵀq̇ dt, as the paper)
   compare: true           # also simulate every controller of `baselines` on the same targets
   solver:
-    method: BDF           # BDF or Radau (implicit: soft rods are stiff)
+    method: CVODE         # CVODE (SUNDIALS, optional scikit-sundae: ≈ 2× faster on Sec. VII; BDF without it), BDF or Radau (implicit: soft rods are stiff)
     rtol: 1.0e-6
     atol: 1.0e-8
     max_step: null        # s; null = no limit

@@ -95,7 +95,7 @@ def test_structured_jacobian_of_a_rigid_system_uses_differences_of_the_dynamics_
     x = np.array([0.5, -0.3, 0.2, -0.1, 0.01, -0.02])
     calls = loop.calls
     J = loop.jacobian_analytic(0.2, x)
-    assert loop.calls - calls == 2 * system.n + 2
+    assert loop.calls - calls == 2 * system.n + 1  # never more than fd's N + 1
     assert _rel(J[:, 2:], _central(loop, 0.2, x)[:, 2:]) <= 1e-5  # forward differences in q̇ (see above)
 
 

@@ -22,7 +22,7 @@ Jacobian ∂ẋ/∂x, by the solver setting ``jacobian``:
   (:class:`~collocate.control.contract.ControllerDerivatives`; a law without them: central differences of the
   controller alone, no dynamics call: u and ż see q̇ through q̇ and θ̇_a = Aᵀq̇). The q columns are forward
   differences of the whole right-hand side. Dynamics calls per Jacobian: n + 1 (+ n without the model's
-  ∂bias/∂q̇), against N + 1.
+  ∂bias/∂q̇: never more than ``fd``), against N + 1.
 - ``fd`` (:meth:`ClosedLoop.jacobian`): forward differences of the right-hand side, N + 1 evaluations for N
   state components, with the exact [0 I 0 0] block of q̇; the test oracle of ``analytic``.
 - ``scipy``: scipy's own ``num_jac``.
@@ -109,6 +109,8 @@ class Evaluation(NamedTuple):
     M : (n, n) array
     meas : Measurement
         What the controller saw.
+    bias : (n,) array
+        c + ∂U/∂q + ∂F/∂q̇ of this evaluation's dynamics call.
     """
 
     xdot: Array
@@ -117,6 +119,7 @@ class Evaluation(NamedTuple):
     A: Array
     M: Array
     meas: Measurement
+    bias: Array
 
 
 class ClosedLoop:
@@ -171,7 +174,8 @@ class ClosedLoop:
         meas = Measurement(tc, q, qd, theta, thd, A)
         u, zd = self.controller(meas, z)
         u = np.asarray(u, dtype=float).reshape(m)
-        rhs = A @ u - np.asarray(dyn.bias, dtype=float)
+        bias = np.asarray(dyn.bias, dtype=float)
+        rhs = A @ u - bias
         if not (np.all(np.isfinite(rhs)) and np.all(np.isfinite(dyn.M)) and np.all(np.isfinite(zd))):
             raise Stop("nan", f"non-finite dynamics, input or integral rate at t = {t:.6g}")
         try:
@@ -181,7 +185,7 @@ class ClosedLoop:
         parts = [qd, qdd, np.asarray(zd, dtype=float).reshape(self.n_z)]
         if self.online:
             parts.append(thd)
-        return Evaluation(np.concatenate(parts), u, theta, A, np.asarray(dyn.M, dtype=float), meas)
+        return Evaluation(np.concatenate(parts), u, theta, A, np.asarray(dyn.M, dtype=float), meas, bias)
 
     def rhs(self, t: float, x: Array, t_cap: float = np.inf) -> Array:
         """ẋ at (t, x)."""
@@ -218,7 +222,7 @@ class ClosedLoop:
         A = ev.A
         du, dzd = self._controller_columns(ev, x)
         rhs = A @ du
-        rhs[:, :n] -= self._bias_velocity(q, qd)
+        rhs[:, :n] -= self._bias_velocity(q, qd, ev.bias)
         # one solve with all right-hand sides (numpy's LAPACK: scipy.linalg.lu_solve measured 20 ms per call here,
         # its bundled BLAS threads competing on a loaded machine)
         J[n:2 * n, n:] = np.linalg.solve(ev.M, rhs)
@@ -228,17 +232,17 @@ class ClosedLoop:
         self.jac_fev += self.calls - calls0
         return J
 
-    def _bias_velocity(self, q: Array, qd: Array) -> Array:
-        """∂bias/∂q̇ (n, n): the model's, else forward differences of the dynamics (counted in ``calls``)."""
+    def _bias_velocity(self, q: Array, qd: Array, b0: Array) -> Array:
+        """∂bias/∂q̇ (n, n): the model's, else forward differences of the dynamics from the base point's bias b0
+        (n calls, counted in ``calls``: with them a Jacobian costs 2n + 1 ≤ N + 1 evaluations, as ``fd``)."""
         if self.bias_velocity_jacobian is not None:
             return np.asarray(self.bias_velocity_jacobian(q, qd), dtype=float)
-        b0 = np.asarray(self.dynamics(q, qd).bias, dtype=float)
         out = np.empty((self.n, self.n))
         for j in range(self.n):
             v = qd.copy()
             v[j] += _SQRT_EPS * max(abs(qd[j]), 1.0)
             out[:, j] = (np.asarray(self.dynamics(q, v).bias, dtype=float) - b0) / (v[j] - qd[j])
-        self.calls += self.n + 1
+        self.calls += self.n
         return out
 
     def _controller_columns(self, ev: Evaluation, x: Array) -> tuple[Array, Array]:
