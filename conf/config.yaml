@@ -52,12 +52,13 @@ simulation:
                           # synthesized), closed_form, quadrature, model, or online (∫ Aᵀq̇ dt, as the paper)
   compare: true           # also simulate every controller of `baselines` on the same targets
   solver:
-    method: BDF           # BDF or Radau (implicit: soft rods are stiff)
+    method: CVODE         # CVODE (SUNDIALS, optional scikit-sundae: ≈ 2× faster on Sec. VII; BDF without it), BDF or Radau (implicit: soft rods are stiff)
     rtol: 1.0e-6
     atol: 1.0e-8
     max_step: null        # s; null = no limit
     output_dt: 0.01       # s, uniform output grid
-    jacobian: fd          # fd (forward differences, N + 1 evaluations) or scipy (its adaptive num_jac)
+    jacobian: analytic    # analytic (the model's ∂bias/∂q̇, one LU of M, differences only in q: n + 1 dynamics calls),
+                          # fd (forward differences, N + 1 evaluations) or scipy (its adaptive num_jac)
 
 plot:
   window_length: 1.0      # s shown after each target step in Fig. 7 (the paper's 1-s sub-intervals)

@@ -97,18 +97,10 @@ def actuation_fields(segments: tuple[Segment, ...], strain: StrainMap, actuators
     return {k: _frozen(np.asarray(v)) for k, v in out.items()}
 
 
-def kernel_args(backend: str, strain: StrainMap, fields: dict[str, Any], n: int, m: int) -> tuple | None:
-    """The compiled kernel's arguments for a linear basis when numba is there (``backend`` auto/numba), else None."""
-    # Local on purpose (start-up speed, not a cycle): the kernel module imports numba (≈ 0.5 s).
-    from collocate.soft import kernel
-
-    if backend not in ("auto", "numpy", "numba"):
-        raise ModelError(f"backend must be auto, numpy or numba, got {backend!r}")
-    if backend == "numpy" or not strain.linear:
-        return None
-    if not kernel.available():
-        if backend == "numba":
-            raise ModelError("backend numba requested but numba is not installed")
+def kernel_arrays(strain: StrainMap, fields: dict[str, Any], n: int, m: int) -> tuple | None:
+    """The arrays of the compiled kernels (dynamics, gravity Hessian, velocity Jacobian) for a linear basis;
+    None for a nonlinear map."""
+    if not strain.linear:
         return None
     f = fields
     nodes = f["X_nodes"].size
@@ -127,6 +119,23 @@ def kernel_args(backend: str, strain: StrainMap, fields: dict[str, Any], n: int,
     args = (f["Phi1"], f["Phi2"], f["h"], is_gauss, w_node, Ms_node, f["g0"], f["gravity"], f["K"], f["D"],
             f["xi_star"], *act)
     return tuple(np.ascontiguousarray(a) for a in args)
+
+
+def kernel_args(backend: str, arrays: tuple | None) -> tuple | None:
+    """The compiled dynamics kernel's arguments when it is used (a linear basis, numba there, ``backend``
+    auto/numba), else None (the numpy path)."""
+    # Local on purpose (start-up speed, not a cycle): the kernel module imports numba (≈ 0.5 s).
+    from collocate.soft import kernel
+
+    if backend not in ("auto", "numpy", "numba"):
+        raise ModelError(f"backend must be auto, numpy or numba, got {backend!r}")
+    if backend == "numpy" or arrays is None:
+        return None
+    if not kernel.available():
+        if backend == "numba":
+            raise ModelError("backend numba requested but numba is not installed")
+        return None
+    return arrays
 
 
 def discretize_rod(
@@ -173,8 +182,10 @@ def discretize_rod(
                                   g0=base_pose(base_rotation, base_position))
     fields |= grid_fields(segs, strain, L)
     fields |= actuation_fields(segs, strain, acts, L, actuator_points, ref)
-    args = kernel_args(backend, strain, fields, n, m)
-    return Rod(**fields, kernel_args=args, backend="numpy" if args is None else "numba")
+    arrays = kernel_arrays(strain, fields, n, m)
+    args = kernel_args(backend, arrays)
+    return Rod(**fields, kernel_args=args, kernel_arrays=arrays, backend="numpy" if args is None else "numba")
 
 
-__all__ = ["actuation_fields", "base_pose", "check_segments", "discretize_rod", "grid_fields", "kernel_args"]
+__all__ = ["actuation_fields", "base_pose", "check_segments", "discretize_rod", "grid_fields", "kernel_args",
+           "kernel_arrays"]

@@ -125,6 +125,9 @@ class Rod:
         Actuated rods only: actuation points (P,), weights (m, P), signs (m,), offsets d, d' (P, 3), d̃ and Φ there.
     xi_act_ref, tau_act_ref, nrm_act_ref : arrays or None
         ξ, τ and ‖τ‖ at the actuation points at q* (the zero of y).
+    kernel_arrays : tuple or None
+        The compiled kernels' arrays for a linear basis (also read by the Hessian and velocity-Jacobian
+        kernels of :mod:`collocate.soft.rod_derivatives`); None for a nonlinear map.
     kernel_args : tuple or None
         The compiled kernel's arguments (:mod:`collocate.soft.kernel`), None for the numpy path.
     """
@@ -165,6 +168,7 @@ class Rod:
     tau_act_ref: Array | None = None
     nrm_act_ref: Array | None = None
     kernel_args: tuple | None = field(default=None, repr=False)
+    kernel_arrays: tuple | None = field(default=None, repr=False)
     backend: str = "numpy"
 
     # ------------------------------------------------------------------ strain evaluation
@@ -345,8 +349,10 @@ class Rod:
         return self.gravity_potential(q) + self._elastic(q)[0]
 
     def potential_gradient(self, q: Array) -> Array:
-        """∂U/∂q = −τ_g + ∂U_K/∂q, (n,)."""
+        """∂U/∂q = −τ_g + ∂U_K/∂q, (n,): the compiled bias at rest when available (c(q, 0) = 0, D·0 = 0)."""
         q = np.asarray(q, dtype=float)
+        if self.kernel_args is not None:
+            return self.dynamics(q, np.zeros(self.n)).bias
         return self._elastic(q)[1] - self.gravity_force(q)
 
     def mass_matrix(self, q: Array, kin: Kinematics | None = None) -> Array:

@@ -15,8 +15,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from collocate.control.contract import Gains, Measurement, Schedule
-from collocate.control.laws.shared import (EMPTY, InputLimits, LimitSettings, Scheduled, frozen,
+from collocate.control.contract import ControllerDerivatives, Gains, Measurement, Schedule
+from collocate.control.laws.shared import (EMPTY, InputLimits, LimitSettings, Scheduled, derivatives, frozen,
                                            register_controller, stacked)
 from collocate.core.settings import ConfigError, config_numbers, sized, to_plain
 from collocate.core.system import System
@@ -41,6 +41,10 @@ class OpenLoop(Scheduled):
 
     def __call__(self, meas: Measurement, z: Array) -> tuple[Array, Array]:
         return self.limits.apply(self.u[self.index(meas.t)].copy()), EMPTY
+
+    def derivatives(self, meas: Measurement, z: Array) -> ControllerDerivatives:
+        """The input does not depend on the state: all zero."""
+        return derivatives(self.u.shape[1], meas.qdot.size, 0)
 
 
 def has_own_inputs(cfg: Mapping[str, Any]) -> bool:
