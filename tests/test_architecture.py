@@ -29,8 +29,6 @@ LAZY = {
     ("pipeline/collocate/soft/rod.py", "collocate.soft.kernel"),
     ("pipeline/collocate/soft/rod_derivatives.py", "collocate.soft.kernel_hessian"),  # numba, as rod.py's kernel
     ("pipeline/collocate/soft/rod_derivatives.py", "collocate.soft.kernel_velocity"),
-    ("cli/main.py", "collocate.report.sweep"),  # matplotlib, only for sweep-report
-    ("cli/main.py", "collocate.report.plots"),
 }
 
 

@@ -103,12 +103,12 @@ simulation:
   theta_a: auto
   compare: true
   solver:
-    method: BDF
+    method: CVODE
     rtol: 1.0e-06
     atol: 1.0e-08
     max_step: null
     output_dt: 0.01
-    jacobian: fd
+    jacobian: analytic
 plot:
   window_length: 1.0
   units: {}
