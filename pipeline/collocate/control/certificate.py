@@ -12,13 +12,12 @@ it locally (bounded Nelder–Mead from the best point); it is a lower estimate o
 abscissa and the smallest γ making it negative, a numerical, local certificate
 (:mod:`collocate.control.linearization`).
 
-:func:`select_gains` reads like Cor. 2: schedule and the targets' equilibria (:mod:`collocate.control.targets`)
-→ α and (22) over samples and targets (the θ-Hessian of :mod:`collocate.theory.potential`) → its local
-refinement → (21) → K_P (``auto`` = (α + margin) I, :mod:`collocate.control.gain_spec`) → the linearized
-(23)–(25) and γ̄ → holding inputs → the quasi-static integral rates of (24) → :class:`GainReport`. It takes
-typed values built at the edge (the ``gains`` stage): :class:`~collocate.control.targets.StepSpec` s from
-:func:`~collocate.control.targets.parse_steps` and a :class:`~collocate.control.gain_spec.GainSpec` from
-:func:`~collocate.control.gain_spec.parse_gains`, never a config mapping.
+:func:`select_gains` reads like Cor. 2: the schedule with the targets' equilibria → α, (22) and (21) over
+samples and targets (:func:`potential_conditions`, the θ-Hessian of :mod:`collocate.theory.potential`) → K_P
+(``auto`` = (α + margin) I; ``auto`` K_D, K_I from the actuated loop at the first target,
+:mod:`collocate.control.auto_gains`) → the linearized (23)–(25) and γ̄ → holding inputs → the quasi-static
+integral rates of (24) → :class:`GainReport`. It takes typed values built at the edge (``StepSpec`` s and a
+``GainSpec``), never a config mapping.
 """
 
 from __future__ import annotations
@@ -428,17 +427,11 @@ def select_gains(
     q0: Array | None = None,
     progress: bool | None = None,
 ) -> GainReport:
-    """Targets, gains and the certificates of Corollary 2 (README: "Gains, simulation, figures, sweeps").
-
-    Steps: the schedule with its equilibria → :func:`potential_conditions` (α, (22), (21)) → K_P ≻ αI
-    (``auto``: (α + margin) I, and K_D, K_I from the actuated loop at the first target: :func:`choose_gains`,
-    :mod:`collocate.control.auto_gains`) → the linearized (23)–(25) and γ̄ → holding inputs → the integral
-    rates of (24).
+    """Targets, gains and the certificates of Corollary 2, in the steps of the module docstring.
 
     Parameters
     ----------
-    system : System
-        With dynamics (M, D, ∇U).
+    system : System (with dynamics: M, D, ∇U)
     coords : Coordinates or SynthesisView
     steps : sequence of StepSpec or Schedule
         Parsed steps (:func:`~collocate.control.targets.parse_steps`, at the edge) or a ready Schedule.
@@ -485,7 +478,6 @@ def select_gains(
         bar.update()
     found = (Findings(notes=(OVERACTUATED_NOTE,) if system.m > system.n else ()) + f_potential + f_gains + f_stab
              + f_hold + f_rates)
-    gr = np.array([gains.gamma * 10.0 ** (-GAMMA_SCAN_DECADES), gains.gamma * 10.0 ** GAMMA_SCAN_DECADES])
     return GainReport(
         schedule=schedule, gains=gains, kp_auto=spec.K_P is None, alpha=float(survey.alpha),
         alpha_argmax=survey.alpha_argmax, alpha_source=survey.alpha_source, kp_margin=kp_margin,
@@ -493,7 +485,8 @@ def select_gains(
         cond22_argmin=survey.cond22_argmin, cond22_targets=survey.cond22_targets, cond21_min_eig=c21,
         cond21_argmin=c21_q, samples=Q, target_theta_hessian=survey.target_theta_hessian,
         pd_plus_abscissa=stability.pd_plus, pd_plus_q_abscissa=stability.pd_plus_q, sati_abscissa=stability.sati,
-        gamma_bar=stability.gamma_bar, gamma_range=gr, tip_distance=holding.tip_distance,
+        gamma_bar=stability.gamma_bar,
+        gamma_range=gains.gamma * 10.0 ** np.array([-GAMMA_SCAN_DECADES, GAMMA_SCAN_DECADES], dtype=float), tip_distance=holding.tip_distance,
         input_names=holding.input_names, input_kinds=holding.input_kinds, negative_holding=holding.negative_holding,
         tendon_stiffness=rates.tendon_stiffness, integral_rates=rates.integral_rates, rate_bound=rates.rate_bound,
         settle_tolerance=float(settle_tolerance), initial_error=rates.initial_error, settle_time=rates.settle_time,

@@ -307,6 +307,20 @@ def _complementary(n: int, rows: Sequence[int]) -> tuple[Callable[[Array], Array
     return theta_u, theta_u_jacobian
 
 
+def _y_curvature(system: System, cols: Sequence[int]) -> Callable[[Array, Array], Array] | None:
+    """Σ_k w_k ∇²g_k(q) = ∂(A_cols w)/∂q (since J_g = Aᵀ) from the model's input stiffness; None without it."""
+    input_stiffness = system.input_stiffness
+    if input_stiffness is None:
+        return None
+
+    def y_curvature(x: Array, w: Array) -> Array:
+        u = np.zeros(system.m)
+        u[list(cols)] = w
+        return input_stiffness(x, u)
+
+    return y_curvature
+
+
 def build_coordinates(
     system: System,
     y_source: str,
@@ -369,13 +383,7 @@ def build_coordinates(
         def y_jac_fn(x: Array) -> Array:  # J_g = Aᵀ by eq. (3) (verified by finite differences)
             return actuation_matrix(system, x)[:, cols].T
 
-        if system.input_stiffness is not None:
-            input_stiffness = system.input_stiffness
-
-            def y_curvature_fn(x: Array, w: Array) -> Array:  # Σ_k w_k ∇²g_k = ∂(A_cols w)/∂q since J_g = Aᵀ
-                u = np.zeros(system.m)
-                u[cols] = w
-                return input_stiffness(x, u)
+        y_curvature_fn = _y_curvature(system, cols)
 
     theta_u_fn: Callable[[Array], Array] | None = None
     theta_u_jac_fn: Callable[[Array], Array] | None = None
