@@ -122,3 +122,29 @@ def test_certificate_unchanged_with_analytic_hessians() -> None:
     np.testing.assert_allclose(new.tendon_stiffness, old.tendon_stiffness, rtol=tol)
     np.testing.assert_allclose(new.sati_abscissa, old.sati_abscissa, rtol=tol)
     assert new.violations == old.violations
+
+
+def test_stacked_theta_hessians_equal_the_per_sample_ones() -> None:
+    """theta_hessians (the survey's batch: stacked solves with J_h^T) gives theta_hessian's matrices bit for
+    bit; a sample with singular J_h is flagged (NaN) without spoiling the others, and the FD fallback (no
+    curvature) matches the per-sample FD path."""
+    system, syn = synthesized("uniform_rod")
+    rng = np.random.default_rng(11)
+    Q = np.stack([random_q(system, rng) for _ in range(6)])
+    H, ok = POT.theta_hessians(system, syn.coords, Q)
+    assert ok.all() and H.shape == (6, system.n, system.n)
+    assert np.array_equal(H, np.stack([POT.theta_hessian(system, syn.coords, q) for q in Q]))
+
+    bad = Q[2].copy()
+    jac = syn.coords.y_jac_fn
+    singular = dataclasses.replace(  # J_y = 0 at one sample: J_h singular there only
+        syn.coords, y_jac_fn=lambda q: np.zeros_like(np.asarray(jac(q))) if np.array_equal(q, bad) else jac(q))
+    H_s, ok_s = POT.theta_hessians(system, singular, Q)
+    assert ok_s.tolist() == [True, True, False, True, True, True]
+    assert np.all(np.isnan(H_s[2]))
+    assert np.array_equal(np.delete(H_s, 2, axis=0), np.delete(H, 2, axis=0))
+
+    fd_coords = dataclasses.replace(syn.coords, y_curvature_fn=None)
+    H_fd, ok_fd = POT.theta_hessians(system, fd_coords, Q[:2])
+    assert ok_fd.all()
+    assert np.array_equal(H_fd, np.stack([POT.theta_hessian(system, fd_coords, q) for q in Q[:2]]))

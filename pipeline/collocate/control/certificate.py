@@ -50,7 +50,7 @@ from collocate.core.progress import progress_bar
 from collocate.core.numeric import domain_scale, lambda_max, lambda_min, sample_box
 from collocate.core.system import System
 from collocate.theory.equilibria import range_residual
-from collocate.theory.potential import CoordinatesLike, n_actuated, schur_matrix, theta_hessian
+from collocate.theory.potential import CoordinatesLike, n_actuated, schur_matrix, theta_hessian, theta_hessians
 
 Array = np.ndarray
 
@@ -100,12 +100,11 @@ def survey_potential(system: System, coords: CoordinatesLike, Q: Array, schedule
     alpha, alpha_q, source, c22, c22_q = -np.inf, ref.copy(), "sample", np.inf, ref.copy()
     norms: list[float] = []
     notes: list[str] = []
-    for q in Q:
+    Hs, ok = theta_hessians(system, coords, Q)  # stacked over the samples (one solve per step, not per q)
+    for q, H, ok_q in zip(Q, Hs, ok):
         if tick is not None:
             tick()
-        try:
-            H = theta_hessian(system, coords, q)
-        except np.linalg.LinAlgError:
+        if not ok_q:
             notes.append(f"J_h singular at sample q = {q.tolist()}; skipped")
             continue
         lu = lambda_min(H[n_a:, n_a:])

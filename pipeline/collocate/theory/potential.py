@@ -138,6 +138,52 @@ def _theta_hessian_analytic(system: System, coords: CoordinatesLike, q: Array) -
     return 0.5 * (H + H.T), Jh
 
 
+def theta_hessians(system: System, coords: CoordinatesLike, Q: Array) -> tuple[Array, Array]:
+    """∇²_θU_θ at θ = h(q) for every sample q of Q (N, n), as :func:`theta_hessian` gives it for each.
+
+    In closed form the three solves with J_h^T (G, then both sides of ∇²U − Σ G_k ∇²h_k) are stacked over the
+    samples (one LAPACK call each instead of N); ∇²U, ∇U and the curvature stay one call per sample into the
+    model. Samples where J_h is singular, and models without the closed form, go through :func:`theta_hessian`
+    one at a time.
+
+    Returns
+    -------
+    H : (N, n, n) array
+        NaN where J_h is singular.
+    ok : (N,) bool array
+        False where J_h is singular (``np.linalg.LinAlgError``).
+    """
+    Q = np.asarray(Q, dtype=float).reshape(-1, system.n)
+    stacked = _theta_hessians_stacked(system, coords, Q) if system.potential_hessian is not None else None
+    if stacked is not None:
+        return stacked, np.ones(len(Q), dtype=bool)
+    H, ok = np.full((len(Q), system.n, system.n), np.nan), np.ones(len(Q), dtype=bool)
+    for i, q in enumerate(Q):
+        try:
+            H[i] = theta_hessian(system, coords, q)
+        except np.linalg.LinAlgError:
+            ok[i] = False
+    return H, ok
+
+
+def _theta_hessians_stacked(system: System, coords: CoordinatesLike, Q: Array) -> Array | None:
+    """The closed form of :func:`_theta_hessian_analytic` over the samples Q (N, n) with stacked solves; None
+    when some J_h is singular or the curvature is not available (the caller then goes sample by sample)."""
+    JhT = np.swapaxes(np.asarray(coords.h_jacobian(Q), dtype=float).reshape(len(Q), system.n, system.n), 1, 2)
+    grad = np.stack([potential_gradient(system, q) for q in Q])
+    try:
+        G = np.linalg.solve(JhT, grad[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        return None
+    curv = [coords.h_curvature(q, g) for q, g in zip(Q, G)]
+    if any(c is None for c in curv):
+        return None
+    inner = np.stack([np.asarray(system.potential_hessian(q), dtype=float) for q in Q]) - np.stack(curv)
+    X = np.linalg.solve(JhT, inner)  # J_h^{-T} (∇²U − Σ G_k ∇²h_k)
+    H = np.swapaxes(np.linalg.solve(JhT, np.swapaxes(X, 1, 2)), 1, 2)  # ... J_h^{-1}
+    return 0.5 * (H + np.swapaxes(H, 1, 2))
+
+
 def potential_hessian(system: System, q: Array) -> Array:
     """∇²U(q) in q coordinates, shape (n, n): ``System.potential_hessian``, else central differences of ∇U
     (symmetrized)."""
