@@ -190,6 +190,21 @@ def test_spring_mass_gamma_bar_against_routh_hurwitz() -> None:
     assert grid.shape[1] == 2 and np.all(np.diff(grid[:, 0]) > 0)
 
 
+def test_stacked_sati_matrices_and_gamma_scan_equal_the_per_gamma_ones() -> None:
+    """sati_matrices (γ̄'s scan, one stacked eigvals call) gives closed_loop_matrix at each γ bit for bit, and
+    the scanned abscissae are those of spectral_abscissa one γ at a time."""
+    system, syn = synthesized("uniform_rod")
+    tg = CL.target(system, syn.coords, {"t": 0.0, "u": [0.5, 0.2, 0.1]})
+    lin = L.linearize(system, tg.q_d, tg.u_ff)
+    K_P, K_D, K_I = 50.0 * np.eye(system.m), 1.0 * np.eye(system.m), 20.0 * np.eye(system.m)
+    gs = np.logspace(-4, 4, 17)
+    F = L.sati_matrices(lin, K_P, K_D, K_I, gs)
+    assert np.array_equal(F, np.stack([L.closed_loop_matrix(lin, K_P, K_D, K_I, g) for g in gs]))
+    _, grid = L.gamma_bar(lin, K_P, K_D, K_I, 1.0)
+    loop = [L.spectral_abscissa(L.closed_loop_matrix(lin, K_P, K_D, K_I, g)) for g in grid[:, 0]]
+    assert np.array_equal(grid[:, 1], np.array(loop))
+
+
 # --------------------------------------------------------------------------------------------------
 # Cross-check of the FD θ-Hessian with the exact chain rule on nonlinear models
 # --------------------------------------------------------------------------------------------------

@@ -91,6 +91,20 @@ def closed_loop_matrix(lin: Linearization, K_P: Array, K_D: Array, K_I: Array | 
     ])
 
 
+def sati_matrices(lin: Linearization, K_P: Array, K_D: Array, K_I: Array, gammas: Array) -> Array:
+    """:func:`closed_loop_matrix` of (24) for every γ of ``gammas`` (k,), shape (k, 2n + m, 2n + m).
+
+    Only the block M⁻¹A K_I/γ depends on γ: the matrix at γ = 1 is built once and that block divided by
+    each γ, which gives :func:`closed_loop_matrix`'s entries bit for bit (x/1 = x) without k solves with M.
+    """
+    n, m = lin.A.shape
+    base = closed_loop_matrix(lin, K_P, K_D, K_I, 1.0)
+    gammas = np.asarray(gammas, dtype=float).reshape(-1)
+    F = np.repeat(base[None], gammas.size, axis=0)
+    F[:, n:2 * n, 2 * n:] = base[None, n:2 * n, 2 * n:] / gammas[:, None, None]
+    return F
+
+
 def q_pd_matrix(lin: Linearization, k_P: float, k_D: float) -> Array:
     """State matrix of the q-space PD+ (25) linearized at q_d (when q_d is an equilibrium).
 
@@ -186,7 +200,7 @@ def gamma_bar(lin: Linearization, K_P: Array, K_D: Array, K_I: Array, gamma: flo
     """
     lo, hi = gamma * 10.0 ** (-decades), gamma * 10.0 ** decades
     gs = np.logspace(np.log10(lo), np.log10(hi), int(round(2 * decades * per_decade)) + 1)
-    sa = np.array([spectral_abscissa(closed_loop_matrix(lin, K_P, K_D, K_I, g)) for g in gs])
+    sa = np.max(np.linalg.eigvals(sati_matrices(lin, K_P, K_D, K_I, gs)).real, axis=-1)  # one stacked call
     grid = np.column_stack([gs, sa])
     unstable = np.nonzero(sa >= 0.0)[0]
     if unstable.size == 0:
