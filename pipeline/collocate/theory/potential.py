@@ -15,7 +15,8 @@ used when the model gives ∇²U (``System.potential_hessian``) and the coordina
 ``System.input_stiffness``; θ_u of eq. (11) is linear). Otherwise the Hessian is computed at any q (not only
 equilibria) by central finite differences of G in q, step h_k = ε^{1/3}·(domain width of q_k): error
 ≈ h²|∂³G|/6 + ε|G|/h, i.e. relative ~1e-10 for smooth models (:func:`theta_hessian` can return the estimate
-of :func:`collocate.core.numeric.fd_jacobian_with_error`).
+of :func:`collocate.core.numeric.fd_jacobian_with_error`). :func:`theta_hessians` gives the same matrices for
+a stack of samples (the certificate's survey), with the solves with J_h^T stacked.
 Its Schur complement U_au U_uu⁻¹ U_ua − U_aa (:func:`schur_matrix`) is the matrix whose sup of λ_max is the
 α of Corollary 2 (:mod:`collocate.control.certificate`).
 
@@ -43,7 +44,7 @@ class CoordinatesLike(Protocol):
 
     def h(self, q: Array) -> Array: ...
 
-    def h_jacobian(self, q: Array) -> Array: ...
+    def h_jacobian(self, q: Array) -> Array: ...  # q (n,) → (n, n), or (N, n) → (N, n, n) (theta_hessians)
 
     def h_inverse(self, theta: Array, q_guess: Array | None = None, **kw: Any) -> Array: ...
 
