@@ -24,3 +24,11 @@ reference:    # A has rank 2 here (sigma_min well away from 0)
   q1: "pi/6"
   q2: "pi/3"
   q3: "pi/4"
+# Joints and tip of the arm (relative angles, x right, y up, base at the origin): for Fig. 8 and the
+# animations; the end effector is the tip of link 3, where f_2 acts.
+kinematics:
+  points:
+    base: [0, 0]
+    joint2: ["l1*cos(q1)", "l1*sin(q1)"]
+    joint3: ["l1*cos(q1) + l2*cos(q1 + q2)", "l1*sin(q1) + l2*sin(q1 + q2)"]
+    tip: ["l1*cos(q1) + l2*cos(q1 + q2) + l3*cos(q1 + q2 + q3)", "l1*sin(q1) + l2*sin(q1 + q2) + l3*sin(q1 + q2 + q3)"]

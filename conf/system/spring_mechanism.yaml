@@ -38,6 +38,14 @@ reference:              # away from the singularities: s1 = sqrt(2)/2, c12 = 1
   q1: "pi/4"
   q2: "-pi/4"
 
+# Links in the vertical plane (x right, y up), base joint at the origin: for Fig. 8 and the animations. The
+# tip of link 2 is the end effector (its y is the second actuation coordinate, the elbow's x the first).
+kinematics:
+  points:
+    base: [0, 0]
+    elbow: ["l1*cos(q1)", "l1*sin(q1)"]
+    tip: ["l1*cos(q1) + l2*cos(q1 + q2)", "l1*sin(q1) + l2*sin(q1 + q2)"]
+
 # Default experiment: two steps of the carts' positions (actuation coordinates y = g(q), in m).
 experiment:
   units: {theta: m, q: rad, u: N}

@@ -26,3 +26,9 @@ domain:
   q: [0.05, 1.5]      # inside the q > 0 branch (rad)
 reference:
   q: 0.5
+# The phalanx as drawn (Fig. 4): the joint at the origin, a 0.05-m link at angle q (the rod of J above),
+# its tip the end effector; for Fig. 8 and the animations.
+kinematics:
+  points:
+    joint: [0, 0]
+    fingertip: ["0.05*cos(q)", "0.05*sin(q)"]

@@ -121,7 +121,11 @@ def test_p_sati_d_reaches_the_target_with_the_holding_input_in_its_integral() ->
     met = compute_metrics(r, report.schedule, system)
     w = met["window_0"]
     assert w["theta_error_ss"] < 1e-7 and 0 < w["settling_time"] < 15.0
-    assert w["tip_error_ss"] is None and met["summary"]["tip_error_ss_mean"] is None  # no tip_pose on this model
+    # the mechanism declares its links (kinematics:), so its tip error is measured; a model without a
+    # tip_pose has none
+    assert w["tip_error_ss"] < 1e-6
+    no_tip = compute_metrics(r, report.schedule, dataclasses.replace(system, tip_pose=None))
+    assert no_tip["window_0"]["tip_error_ss"] is None and no_tip["summary"]["tip_error_ss_mean"] is None
     assert json_safe(met) == met and json.loads(json.dumps(met, allow_nan=False)) == met
 
 

@@ -19,8 +19,9 @@ import sympy as sp
 from collocate.core.expressions import ExpressionError, parse_expression, symbol
 from collocate.models.lagrangian import check_mass_matrix, mass_matrix_from_kinetic_energy, system_from_model
 from collocate.core.system import ModelError, SymbolicModel, System
+from collocate.models.kinematics import with_kinematics
 from collocate.models.registry import register
-from collocate.models.yaml_system import check_actuation_at_reference, config_origin, parse_bounds
+from collocate.models.yaml_system import check_actuation_at_reference, config_origin, model_expression, parse_bounds
 from collocate.core.settings import to_plain
 
 
@@ -170,11 +171,12 @@ def cartesian_forces(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, 
     Config keys read: ``name``, ``description``, ``source``, ``parameters`` (subset of
     :data:`CARTESIAN_DEFAULTS`), ``forces`` (list of ``{link: 1..3, at: 0..1, direction: angle (rad)}``,
     default :data:`CARTESIAN_FORCES`), ``domain`` and ``reference`` (``{q1: [lo, hi], ...}``,
-    ``{q1: value, ...}``).
+    ``{q1: value, ...}``), ``kinematics`` (points of the links, :mod:`collocate.models.kinematics`).
     """
     cfg = to_plain(system_cfg)
     where = config_origin(cfg)
-    _check_keys(cfg, {"name", "description", "source", "factory", "parameters", "forces", "domain", "reference"}, where)
+    _check_keys(cfg, {"name", "description", "source", "factory", "parameters", "forces", "domain", "reference",
+                      "kinematics"}, where)
     coordinates = ("q1", "q2", "q3")
     q = tuple(symbol(c) for c in coordinates)
     qdot = tuple(symbol(f"{c}_dot") for c in coordinates)
@@ -208,6 +210,8 @@ def cartesian_forces(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, 
         extras={"points": _points(q, joints, values)},
         where=where,
     )
+    names = {**dict(zip(coordinates, q)), **p}
+    system = with_kinematics(system, cfg.get("kinematics"), lambda text, at: model_expression(text, names, at), where)
     check_actuation_at_reference(system, where)
     check_mass_matrix(system, where)
     return system

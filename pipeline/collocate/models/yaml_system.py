@@ -18,7 +18,8 @@ Every expression goes through the whitelist parser (:mod:`collocate.core.express
 ``theta_u`` (n − m expressions, the unactuated coordinates of Thm. 2), ``actuation_coordinates``
 (m expressions of g(q) when known; the check stage still verifies J_g = Aᵀ), ``description``,
 ``source`` (the file, for error messages), ``input_bounds`` (m pairs ``[lower, upper]`` of physical input
-limits, null for none; default unbounded). Without ``kinetic_energy``/``mass_matrix`` the model has
+limits, null for none; default unbounded), ``kinematics`` (named points of the links as expressions of
+q, for Fig. 8, the tip errors and the animations; :mod:`collocate.models.kinematics`). Without ``kinetic_energy``/``mass_matrix`` the model has
 only A(q) (``dynamics`` is None), which is all check and synthesis need.
 """
 
@@ -43,6 +44,7 @@ from collocate.models.lagrangian import (
 )
 from collocate.core.settings import to_plain
 from collocate.core.system import ModelError, SymbolicModel, System, parse_input_bounds
+from collocate.models.kinematics import with_kinematics
 from collocate.models.registry import register
 
 #: Keys a YAML system may have (others are rejected, to catch typos such as ``potential``).
@@ -50,7 +52,7 @@ YAML_KEYS: frozenset[str] = frozenset(
     {
         "name", "description", "source", "factory", "coordinates", "parameters", "kinetic_energy",
         "mass_matrix", "potential_energy", "dissipation", "damping_matrix", "actuation_matrix", "domain",
-        "reference", "theta_u", "actuation_coordinates", "input_bounds",
+        "reference", "theta_u", "actuation_coordinates", "input_bounds", "kinematics",
     }
 )
 
@@ -102,7 +104,14 @@ def _clip(expr: sp.Basic, limit: int = 60) -> str:
     return text if len(text) <= limit else f"{text[: limit - 10]}…"
 
 
-def _expr(text: Any, names: Mapping[str, sp.Symbol], where: str) -> sp.Expr:
+def model_expression(text: Any, names: Mapping[str, sp.Symbol], where: str) -> sp.Expr:
+    """One expression of a model file through the whitelist parser, its constants finite and real.
+
+    Raises
+    ------
+    ModelError
+        A refused token or a constant :func:`finite_real_expression` refuses; one line naming ``where``.
+    """
     try:
         expr = parse_expression(text, names, where)
     except ExpressionError as exc:
@@ -138,7 +147,7 @@ def _matrix(rows: Any, shape: tuple[int | None, int | None], names: Mapping[str,
     if width == 0:
         raise ModelError(f"{where}: has no columns (m = 0); a system needs at least one input")
     return sp.Matrix(
-        [[_expr(entry, names, f"{where}[{i}][{j}]") for j, entry in enumerate(row)] for i, row in enumerate(rows)]
+        [[model_expression(entry, names, f"{where}[{i}][{j}]") for j, entry in enumerate(row)] for i, row in enumerate(rows)]
     )
 
 
@@ -323,7 +332,7 @@ def _inertia(cfg: Mapping[str, Any], sym: _Symbols, where: str) -> sp.Matrix | N
     if cfg.get("kinetic_energy") is not None and cfg.get("mass_matrix") is not None:
         raise ModelError(f"{where}: give either kinetic_energy or mass_matrix, not both")
     if cfg.get("kinetic_energy") is not None:
-        T = _expr(cfg["kinetic_energy"], sym.names_qdot, f"{where}: kinetic_energy")
+        T = model_expression(cfg["kinetic_energy"], sym.names_qdot, f"{where}: kinetic_energy")
         return within_model_budget(mass_matrix_from_kinetic_energy, (T, sym.qdot, f"{where}: kinetic_energy"),
                                    f"{where}: kinetic_energy")
     if cfg.get("mass_matrix") is not None:
@@ -337,7 +346,7 @@ def _rayleigh(cfg: Mapping[str, Any], sym: _Symbols, where: str) -> sp.Expr | No
     if cfg.get("dissipation") is not None and cfg.get("damping_matrix") is not None:
         raise ModelError(f"{where}: give either dissipation or damping_matrix, not both")
     if cfg.get("dissipation") is not None:
-        return _expr(cfg["dissipation"], sym.names_qdot, f"{where}: dissipation")
+        return model_expression(cfg["dissipation"], sym.names_qdot, f"{where}: dissipation")
     if cfg.get("damping_matrix") is not None:
         D = _matrix(cfg["damping_matrix"], (n, n), sym.names_q, f"{where}: damping_matrix")
         if not (D - D.T).is_zero_matrix:
@@ -360,7 +369,7 @@ def _symbolic_model(cfg: Mapping[str, Any], sym: _Symbols, where: str) -> Symbol
     M = _inertia(cfg, sym, where)
     U = None
     if cfg.get("potential_energy") is not None:
-        U = _expr(cfg["potential_energy"], sym.names_q, f"{where}: potential_energy")
+        U = model_expression(cfg["potential_energy"], sym.names_q, f"{where}: potential_energy")
     F = _rayleigh(cfg, sym, where)
     return SymbolicModel(q=sym.q, qdot=sym.qdot, parameters=sym.values, A=A, M=M, U=U, F=F)
 
@@ -411,7 +420,7 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
 
     A short pipeline of named steps, each raising on its own fields, in the order the fields are
     reported: config keys → names and parameters (symbols) → A, M, U, F parsed → y and θ_u → domain
-    and reference → derived terms under the budget → System (with input bounds) → checks at q*.
+    and reference → derived terms under the budget → System (with input bounds, kinematics) → checks at q*.
 
     Parameters
     ----------
@@ -419,7 +428,7 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
         Keys read: ``name`` (required), ``description``, ``source``, ``coordinates`` (required),
         ``parameters``, ``kinetic_energy`` | ``mass_matrix``, ``potential_energy``, ``dissipation`` |
         ``damping_matrix``, ``actuation_matrix`` (required), ``domain`` (required), ``reference``,
-        ``theta_u``, ``actuation_coordinates``, ``input_bounds``; ``factory`` is ignored.
+        ``theta_u``, ``actuation_coordinates``, ``input_bounds``, ``kinematics``; ``factory`` is ignored.
     actuation_cfg : mapping or None
         Unused (analytic models carry their actuation in ``actuation_matrix``).
 
@@ -449,6 +458,8 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
     )
     if cfg.get("input_bounds") is not None:
         system = dataclasses.replace(system, input_bounds=parse_input_bounds(cfg["input_bounds"], m, where))
+    system = with_kinematics(system, cfg.get("kinematics"),
+                             lambda text, at: model_expression(text, sym.names_q, at), where)
     return _checked_at_reference(system, where)
 
 
@@ -457,4 +468,4 @@ def _column(items: Any, length: int, names: Mapping[str, sp.Symbol], where: str,
         raise ModelError(f"{where}: expected a list of {length} expressions")
     if len(items) != length:
         raise ModelError(f"{where}: has {len(items)} entries, expected {length} = {what}")
-    return sp.Matrix([_expr(e, names, f"{where}[{i}]") for i, e in enumerate(items)])
+    return sp.Matrix([model_expression(e, names, f"{where}[{i}]") for i, e in enumerate(items)])
