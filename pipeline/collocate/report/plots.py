@@ -1,19 +1,25 @@
 """Figures of closed-loop runs (paper Figs. 6–8, energy / Lyapunov function) and of sweeps.
 
 All figures are :class:`matplotlib.figure.Figure` objects (no pyplot: nothing registered in pyplot's
-global figure manager, nothing to leak between runs) drawn inside an ``rc_context`` with 8-pt fonts, sized
-for print: 3.5 in wide (one column) or 7 in (two columns). :func:`save_figure` writes PNG (200 dpi, Agg)
-and PDF with the time-dependent metadata removed (PNG ``Software``, PDF ``CreationDate``), so reruns give
-byte-identical files (tested).
+global figure manager, nothing to leak between runs) drawn inside :func:`collocate.report.style.style`
+(8-pt DejaVu Sans), sized for print: 3.5 in wide (one column) or 7 in (two columns).
+:func:`save_figure` writes a 300-dpi PNG and a vector PDF with the time-dependent metadata removed, so
+reruns give byte-identical files (tested). Colours: :mod:`collocate.report.style` (colour-blind safe; one
+colour per actuator in Figs. 6 and 7 and the animation, one per controller elsewhere); runs are titled by
+their law ("P-satI-D (24) in y", "PD+ (25) in q").
 
 File names written by :func:`plot_runs` in ``out_dir`` (each as ``.png`` and ``.pdf``):
 
-- ``fig6_inputs``: inputs u(t) of every run, one panel per run (Fig. 6);
-- ``fig7_coordinates_<label>``: per run, θ_a (targets dashed) and q (equilibrium q_d dashed) in each target
+- ``fig6_inputs``: inputs u(t) of every run, one row per run, the actuators named by the model; beside each,
+  the steady-state input of every target window (mean over its last 10 %), which the step spikes hide (Fig. 6);
+- ``fig7_coordinates_<label>``: per run, θ_a (targets dashed) and q (equilibrium q_d dashed), one row per
+  group of coordinates of one unit (a soft arm's tendon-derived and Legendre columns), in each target
   window's first ``window_length`` seconds (Fig. 7, the paper uses 1-s sub-intervals after each step);
-- ``fig8_frames_<label>``: per run, 3-D backbone frames per window, initial and final frame highlighted, the
-  target tip as a star (Fig. 8; only for systems with ``extras["backbone"]``, else skipped with a note);
-- ``energy``: H(t) of every run and, for runs whose controller has a Lyapunov function (PD+ (23)), V(t);
+- ``fig8_frames_<label>``: per run, 3-D frames per window (:mod:`collocate.report.scene`: the rod as a tapered
+  tube with its tendons, or the links of a rigid system), base frame, target tip as a star, the final tip
+  error written per window (Fig. 8; only for systems with ``extras["backbone"]``, else skipped with a note);
+- ``energy``: H(t) of every run and, for runs whose controller has a Lyapunov function (PD+ (23)),
+  V(t) − V(eq), V(eq) = U(q_d) of the active target (V's value at the target's equilibrium);
 - ``tip_error``: the Cartesian tip error of every run on a log axis against both references (the equilibrium
   with θ_ad solid, the requested q_d dashed), target steps marked (only for systems with a
   ``tip_pose``, else skipped with a note).
@@ -27,54 +33,19 @@ import re
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
-import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from collocate.control.contract import Schedule
-from collocate.sim.metrics import tip_errors
 from collocate.core.system import System
+from collocate.report.scene import body_at, draw_base_frame, draw_body, has_body, is_planar, scene_limits, set_cube
+from collocate.report.style import (COLUMN_WIDTH, DPI, PAGE_WIDTH, STYLE, coordinate_groups, input_names,
+                                    law_title, line_style, run_color, safe_name, save_figure, short_coordinate,
+                                    style)
+from collocate.sim.metrics import tip_errors
 
 Array = np.ndarray
-
-#: rcParams used for every figure (8-pt text: legible at column width).
-STYLE: dict[str, Any] = {
-    "font.size": 8, "axes.titlesize": 8, "axes.labelsize": 8, "xtick.labelsize": 8, "ytick.labelsize": 8,
-    "legend.fontsize": 8, "figure.titlesize": 8, "lines.linewidth": 1.0, "axes.grid": True, "grid.alpha": 0.3,
-    "grid.linewidth": 0.5, "legend.frameon": False, "savefig.bbox": "standard", "svg.hashsalt": "collocate",
-}
-DPI = 200
-COLUMN_WIDTH = 3.5
-PAGE_WIDTH = 7.0
-PNG_METADATA = {"Software": None}
-PDF_METADATA = {"CreationDate": None, "ModDate": None}
-
-
-def _style() -> Any:
-    return matplotlib.rc_context(STYLE)
-
-
-def _safe(label: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_-]", "_", label)
-
-
-def save_figure(fig: Figure, stem: str | Path, dpi: int = DPI) -> tuple[Path, Path]:
-    """Write ``stem.png`` (``dpi``) and ``stem.pdf`` without timestamps; returns both paths."""
-    stem = Path(stem)
-    stem.parent.mkdir(parents=True, exist_ok=True)
-    png, pdf = stem.with_suffix(".png"), stem.with_suffix(".pdf")
-    with _style():
-        fig.savefig(png, dpi=dpi, format="png", metadata=PNG_METADATA)
-        fig.savefig(pdf, format="pdf", metadata=PDF_METADATA)
-    return png, pdf
-
-
-def _colors(k: int) -> list[Any]:
-    import matplotlib.cm as cm
-
-    if k <= 10:
-        return [cm.tab10(i) for i in range(k)]
-    return [cm.viridis(x) for x in np.linspace(0.0, 0.95, k)]
 
 
 def _windows(schedule: Schedule, t_end: float, window_length: float | None) -> Iterator[tuple[int, float, float]]:
@@ -87,6 +58,22 @@ def _windows(schedule: Schedule, t_end: float, window_length: float | None) -> I
             yield i, t0, t1
 
 
+def steady_state(t: Array, values: Array, target_times: Sequence[float], fraction: float = 0.1) -> Array:
+    """Mean of ``values`` (k, m) over the last ``fraction`` of each target window, (windows, m)."""
+    starts = [float(s) for s in target_times] + [float(t[-1]) + 1e-12]
+    out = []
+    for t0, t1 in zip(starts[:-1], starts[1:]):
+        sel = (t >= t1 - fraction * (t1 - t0)) & (t < t1)
+        out.append(values[sel].mean(axis=0) if np.any(sel) else np.full(values.shape[1], np.nan))
+    return np.array(out)
+
+
+def _legend_right(ax: Any, handles: Sequence[Any] | None = None, ncol: int = 1) -> None:
+    """Legend outside the axes, to the right (never over the data)."""
+    kw = {"handles": handles} if handles is not None else {}
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), ncol=ncol, handlelength=1.4, borderaxespad=0.0, **kw)
+
+
 # --------------------------------------------------------------------------------------------------
 # Fig. 6: inputs
 # --------------------------------------------------------------------------------------------------
@@ -94,32 +81,46 @@ def _windows(schedule: Schedule, t_end: float, window_length: float | None) -> I
 
 def figure_inputs(runs: Sequence[tuple[str, Any]], input_names: Sequence[str] | None = None,
                   u_unit: str = "N") -> Figure:
-    """Fig. 6: u(t) of each run (one panel per run, shared time axis), 7 in wide.
+    """Fig. 6: u(t) of each run (one row per run, shared time axis) and its steady state per window, 7 in wide.
 
     Parameters
     ----------
     runs : sequence of (label, SimResult)
-    input_names : names of the m inputs (default u_1 … u_m)
+        Each needs ``t`` (k,), ``u`` (k, m) and ``target_times``.
+    input_names : names of the m inputs (default u1 … um), one colour each (:func:`line_style`)
     u_unit : unit of the inputs for the axis label
     """
-    with _style():
+    with style():
         k = len(runs)
-        fig = Figure(figsize=(PAGE_WIDTH, 1.2 + 1.5 * k))
-        axes = fig.subplots(k, 1, sharex=True, squeeze=False)[:, 0]
-        for ax, (label, r) in zip(axes, runs):
+        height = 1.0 + 1.55 * k
+        fig = Figure(figsize=(PAGE_WIDTH, height))
+        grid = fig.add_gridspec(k, 2, width_ratios=(4.2, 1.0), wspace=0.32, hspace=0.5)
+        main = [fig.add_subplot(grid[i, 0]) for i in range(k)]
+        side = [fig.add_subplot(grid[i, 1]) for i in range(k)]
+        for ax in main[1:]:
+            ax.sharex(main[0])
+        for ax, ss_ax, (label, r) in zip(main, side, runs):
             m = r.u.shape[1]
-            names = list(input_names) if input_names is not None else [f"$u_{{{j + 1}}}$" for j in range(m)]
-            for j, c in enumerate(_colors(m)):
-                ax.plot(r.t, r.u[:, j], color=c, label=names[j])
+            names = list(input_names) if input_names is not None else [f"u{j + 1}" for j in range(m)]
+            ss = steady_state(np.asarray(r.t), np.asarray(r.u), r.target_times)
+            for j in range(m):
+                c, ls = line_style(j)
+                ax.plot(r.t, r.u[:, j], color=c, ls=ls, label=names[j])
+                ss_ax.plot(np.arange(1, ss.shape[0] + 1), ss[:, j], color=c, ls=ls, marker="o", ms=3)
             for ts in r.target_times[1:]:
                 ax.axvline(ts, color="0.5", lw=0.6, ls=":")
             ax.set_ylabel(f"$u$ ({u_unit})")
-            ax.set_title(label)
-        axes[-1].set_xlabel("time (s)")
-        axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.12), ncol=min(8, runs[0][1].u.shape[1]),
-                       handlelength=1.5, columnspacing=1.0)
-        fig.subplots_adjust(left=0.09, right=0.98, bottom=0.5 / (1.2 + 1.5 * k), top=1 - 0.75 / (1.2 + 1.5 * k),
-                            hspace=0.45)
+            ax.set_title(law_title(label), loc="left")
+            ss_ax.set_xticks(np.arange(1, ss.shape[0] + 1))
+            ss_ax.set_xlim(0.6, ss.shape[0] + 0.4)
+            ss_ax.set_ylabel(f"$u$ ({u_unit})")
+            ss_ax.set_title("steady state", loc="left")
+        main[-1].set_xlabel("time (s)")
+        side[-1].set_xlabel("target (#)")
+        m0 = runs[0][1].u.shape[1]
+        main[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.16), ncol=min(9, m0), handlelength=1.5,
+                       columnspacing=1.0, borderaxespad=0.0)
+        fig.subplots_adjust(left=0.1, right=0.985, bottom=0.45 / height, top=1 - 0.72 / height)
     return fig
 
 
@@ -129,39 +130,53 @@ def figure_inputs(runs: Sequence[tuple[str, Any]], input_names: Sequence[str] | 
 
 
 def figure_coordinates(result: Any, schedule: Schedule, label: str = "", window_length: float | None = 1.0,
-                       theta_unit: str = "m", q_unit: str = "model units") -> Figure:
+                       theta_unit: str = "m", q_unit: str = "model units",
+                       coordinate_names: Sequence[str] | None = None,
+                       input_names: Sequence[str] | None = None, u_unit: str = "N") -> Figure:
     """Fig. 7: θ_a (targets θ_ad dashed) and q (equilibrium q_d dashed) in each target window, 7 in wide.
 
-    Columns are target windows [t_i, t_i + window_length] (the whole window if None); rows θ_a and q.
+    Columns are target windows [t_i, t_i + window_length] (the whole window if None); the first row is θ_a,
+    then one row per group of coordinates of one unit (:func:`coordinate_groups`), legends to the right.
     """
-    with _style():
+    m, n = result.theta_a.shape[1], result.q.shape[1]
+    # θ_a,j is actuator j's coordinate: named after it (t1, h1), or y_j where inputs are only numbered
+    a_names = [re.sub(r"^u(\d+)$", r"y\1", nm) for nm in input_names] if input_names is not None else \
+        [f"y{j + 1}" for j in range(m)]
+    q_names = list(coordinate_names) if coordinate_names is not None else [f"q{i + 1}" for i in range(n)]
+    groups = coordinate_groups(q_names, q_unit, u_unit)
+    rows = [(rf"$\theta_a$ ({theta_unit})", list(range(m)), a_names, "theta")] + [
+        (f"{title}\n({unit})" if title != "q" else f"$q$ ({unit})", idx, [short_coordinate(q_names[i]) for i in idx], "q")
+        for title, unit, idx in groups]
+    with style():
         wins = list(_windows(schedule, float(result.t[-1]), window_length))
         T = max(1, len(wins))
-        fig = Figure(figsize=(PAGE_WIDTH, 4.2))
-        axes = fig.subplots(2, T, squeeze=False)
-        m, n = result.theta_a.shape[1], result.q.shape[1]
-        cm_, cq = _colors(m), _colors(n)
+        height = 0.9 + 1.55 * len(rows)
+        fig = Figure(figsize=(PAGE_WIDTH, height))
+        axes = fig.subplots(len(rows), T, squeeze=False)
         for c, (i, t0, t1) in enumerate(wins):
             sel = (result.t >= t0 - 1e-12) & (result.t <= t1 + 1e-12)
-            tt = result.t[sel]
-            tg = schedule.targets[i]
-            ax = axes[0, c]
-            for j in range(m):
-                ax.plot(tt, result.theta_a[sel, j], color=cm_[j])
-                ax.axhline(float(np.asarray(tg.theta_ad)[j]), color=cm_[j], ls="--", lw=0.8)
-            ax.set_title(f"target {i + 1}: {t0:g}–{t1:g} s")
-            ax = axes[1, c]
-            for j in range(n):
-                ax.plot(tt, result.q[sel, j], color=cq[j])
-                ax.axhline(float(np.asarray(tg.q_d)[j]), color=cq[j], ls="--", lw=0.6)
-            for a in axes[:, c]:
-                a.set_xlim(t0, t1)
-            axes[1, c].set_xlabel("time (s)")
-        axes[0, 0].set_ylabel(rf"$\theta_a$ ({theta_unit})")
-        axes[1, 0].set_ylabel(f"$q$ ({q_unit})")
+            tt, tg = result.t[sel], schedule.targets[i]
+            for row, (ylabel, idx, names, kind) in enumerate(rows):
+                ax = axes[row, c]
+                values, target = (result.theta_a, tg.theta_ad) if kind == "theta" else (result.q, tg.q_d)
+                for j_local, j in enumerate(idx):
+                    col, ls = line_style(j_local)
+                    ax.plot(tt, values[sel, j], color=col, ls=ls, label=names[j_local])
+                    ax.axhline(float(np.asarray(target)[j]), color=col, ls="--", lw=0.7)
+                ax.set_xlim(t0, t1)
+            axes[0, c].set_title(f"target {i + 1}: {t0:g}–{t1:g} s")
+            axes[-1, c].set_xlabel("time (s)")
+        for row, (ylabel, idx, names, _) in enumerate(rows):
+            axes[row, 0].set_ylabel(ylabel)
+            handles = [Line2D([], [], color=line_style(j)[0], ls=line_style(j)[1], label=nm)
+                       for j, nm in enumerate(names)]
+            handles.append(Line2D([], [], color="0.3", ls="--", lw=0.7, label="target"))
+            _legend_right(axes[row, -1], handles, ncol=1 if len(handles) <= 6 else 2)
+        right = 0.86 if max(len(r[1]) for r in rows) <= 5 else 0.79
         if label:
-            fig.suptitle(label)
-        fig.subplots_adjust(left=0.1, right=0.98, bottom=0.11, top=0.88 if label else 0.93, wspace=0.3, hspace=0.3)
+            fig.suptitle(law_title(label), x=0.01, ha="left")
+        fig.subplots_adjust(left=0.1, right=right, bottom=0.45 / height, top=1 - 0.55 / height, wspace=0.3,
+                            hspace=0.35)
     return fig
 
 
@@ -171,52 +186,52 @@ def figure_coordinates(result: Any, schedule: Schedule, label: str = "", window_
 
 
 def figure_frames(result: Any, schedule: Schedule, system: System, label: str = "", frames: int = 6,
-                  window_length: float | None = None) -> Figure | None:
-    """Fig. 8: backbone shapes ``system.extras["backbone"](q) -> (k, 3)`` (m) at ``frames`` equally spaced
-    samples of each target window; the first frame blue, the last red, the others grey; the target tip
-    (``tip_pose(q_d)``) as a star. None when the system has no backbone."""
-    extras = system.extras or {}
-    backbone = extras.get("backbone")
-    if backbone is None:
+                  window_length: float | None = None, color: str | None = None) -> Figure | None:
+    """Fig. 8: the robot (:mod:`collocate.report.scene`) at ``frames`` equally spaced samples of each target
+    window; the first frame grey, the last in the run's colour with its tube and tendons, the others thin; the
+    target tip (``tip_pose(q_d)``) as a star and the final tip error per window in the title. None when the
+    system cannot be drawn (no ``extras["backbone"]``)."""
+    if not has_body(system):
         return None
+    color = color or run_color(0)
     tip_pose = system.tip_pose
-    with _style():
+    with style():
         wins = list(_windows(schedule, float(result.t[-1]), window_length))
         T = max(1, len(wins))
-        fig = Figure(figsize=(PAGE_WIDTH, 2.9))
-        shapes_all = []
+        fig = Figure(figsize=(PAGE_WIDTH, 3.1))
         axes = [fig.add_subplot(1, T, c + 1, projection="3d") for c in range(T)]
+        bodies, targets = [], []
         for ax, (i, t0, t1) in zip(axes, wins):
             idx = np.nonzero((result.t >= t0 - 1e-12) & (result.t <= t1 + 1e-12))[0]
             pick = np.unique(np.round(np.linspace(0, idx.size - 1, max(2, frames))).astype(int))
             for p_i, p in enumerate(pick):
-                B = np.asarray(backbone(result.q[idx[p]]), dtype=float)
-                shapes_all.append(B)
+                body = body_at(system, result.q[idx[p]])
+                bodies.append(body)
                 first, last = p_i == 0, p_i == pick.size - 1
-                color = "tab:blue" if first else ("tab:red" if last else "0.6")
-                ax.plot(B[:, 0], B[:, 1], B[:, 2], color=color, lw=1.4 if (first or last) else 0.7,
-                        label=("initial" if first else "final") if (first or last) else None)
+                draw_body(ax, body, "0.55" if first else color, highlight=first or last, tendons=last)
+            title = f"target {i + 1}: {t0:g}–{t1:g} s"
             if tip_pose is not None:
                 p_d = np.asarray(tip_pose(np.asarray(schedule.targets[i].q_d, dtype=float)), dtype=float)[:3, 3]
-                ax.scatter([p_d[0]], [p_d[1]], [p_d[2]], marker="*", s=40, color="k", label="target tip", depthshade=False)
-            ax.set_title(f"target {i + 1}: {t0:g}–{t1:g} s")
+                targets.append(p_d)
+                ax.scatter([p_d[0]], [p_d[1]], [p_d[2]], marker="*", s=50, color="k", depthshade=False, zorder=5)
+                if bodies[-1].tip is not None:
+                    title += f"\ntip error {1e3 * float(np.linalg.norm(bodies[-1].tip - p_d)):.3g} mm"
+            ax.set_title(title)
             ax.set_xlabel("x (m)", labelpad=-6)
             ax.set_ylabel("y (m)", labelpad=-6)
             ax.set_zlabel("z (m)", labelpad=-6)
             ax.tick_params(pad=-2)
-        if shapes_all:
-            P = np.vstack(shapes_all)
-            lo, hi = P.min(axis=0), P.max(axis=0)
-            mid, half = 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo)) * 1.05 + 1e-9
-            for ax in axes:
-                ax.set_xlim(mid[0] - half, mid[0] + half)
-                ax.set_ylim(mid[1] - half, mid[1] + half)
-                ax.set_zlim(mid[2] - half, mid[2] + half)
-                ax.set_box_aspect((1, 1, 1))
-        axes[0].legend(loc="upper left", bbox_to_anchor=(0.0, 1.25), ncol=3, handlelength=1.2)
+        centre, half = scene_limits(bodies, targets)
+        for ax in axes:
+            draw_base_frame(ax, 0.2 * half)
+            set_cube(ax, centre, half, is_planar(bodies))
+        handles = [Line2D([], [], color="0.55", lw=2, label="initial"), Line2D([], [], color=color, lw=2, label="final"),
+                   Line2D([], [], color=color, lw=0.6, alpha=0.45, label="intermediate"),
+                   Line2D([], [], color="k", marker="*", ls="", label="target tip (eq. of $\\theta_{ad}$)")]
+        fig.legend(handles=handles, loc="lower center", ncol=4, bbox_to_anchor=(0.5, 0.0), handlelength=1.4)
         if label:
-            fig.suptitle(label, x=0.98, ha="right")
-        fig.subplots_adjust(left=0.0, right=0.95, bottom=0.05, top=0.85, wspace=0.2)
+            fig.suptitle(law_title(label), x=0.01, ha="left")
+        fig.subplots_adjust(left=0.0, right=0.97, bottom=0.12, top=0.84, wspace=0.15)
     return fig
 
 
@@ -225,23 +240,40 @@ def figure_frames(result: Any, schedule: Schedule, system: System, label: str = 
 # --------------------------------------------------------------------------------------------------
 
 
-def figure_energy(runs: Sequence[tuple[str, Any]]) -> Figure:
-    """H(t) of every run; a second panel with V(t) for runs that have a Lyapunov function; 3.5 in wide."""
-    with _style():
+def _v_equilibrium(r: Any, schedule: Schedule | None, system: System | None) -> Array | None:
+    """V(eq) along the run, (k,): U(q_d) of the active target (V = H at θ̃_a = 0, q̇ = 0); None if unknown."""
+    if schedule is None or system is None or system.potential is None or getattr(r, "target_index", None) is None:
+        return None
+    U = np.array([float(system.potential(np.asarray(tg.q_d, dtype=float))) for tg in schedule.targets])
+    return U[np.asarray(r.target_index, dtype=int)]
+
+
+def figure_energy(runs: Sequence[tuple[str, Any]], schedule: Schedule | None = None,
+                  system: System | None = None) -> Figure:
+    """H(t) of every run; a second panel with V(t) for runs that have a Lyapunov function; 3.5 in wide.
+
+    With ``schedule`` and ``system`` V is drawn relative to its equilibrium value, V − V(eq), V(eq) = U(q_d)
+    of the active target (so it decays towards 0 and its jumps at target steps are the steps' own).
+    """
+    with style():
         with_v = [(lb, r) for lb, r in runs if r.lyapunov is not None]
         rows = 2 if with_v else 1
         fig = Figure(figsize=(COLUMN_WIDTH, 1.1 + 1.5 * rows))
         axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
-        cols = _colors(len(runs))
-        for (lb, r), c in zip(runs, cols):
-            axes[0].plot(r.t, r.energy, color=c, label=lb)
+        for k, (lb, r) in enumerate(runs):
+            axes[0].plot(r.t, r.energy, color=run_color(k), label=law_title(lb))
         axes[0].set_ylabel("$H$ (J)")
         axes[0].legend(loc="best")
+        shifted = False
+        for k, (lb, r) in enumerate(runs):
+            if r.lyapunov is None:
+                continue
+            v_eq = _v_equilibrium(r, schedule, system)
+            shifted = v_eq is not None
+            axes[1].plot(r.t, r.lyapunov if v_eq is None else r.lyapunov - v_eq, color=run_color(k),
+                         label=law_title(lb))
         if with_v:
-            for (lb, r), c in zip(runs, cols):
-                if r.lyapunov is not None:
-                    axes[1].plot(r.t, r.lyapunov, color=c, label=lb)
-            axes[1].set_ylabel("$V$ (J)")
+            axes[1].set_ylabel(r"$V - V(\mathrm{eq})$ (J)" if shifted else "$V$ (J)")
         axes[-1].set_xlabel("time (s)")
         fig.subplots_adjust(left=0.2, right=0.97, bottom=0.4 / (1.1 + 1.5 * rows), top=1 - 0.2 / (1.1 + 1.5 * rows),
                             hspace=0.15)
@@ -262,24 +294,25 @@ def figure_tip_error(runs: Sequence[tuple[str, Any]], schedule: Schedule, system
     if not errs:
         return None
     styles = {"equilibrium": ("-", r"eq($\theta_{ad}$)"), "requested": ("--", "$q_d$")}
-    with _style():
+    with style():
         fig = Figure(figsize=(PAGE_WIDTH, 2.8))
         ax = fig.subplots()
-        for (label, r, e), c in zip(errs, _colors(len(errs))):
+        for k, (label, r, e) in enumerate(errs):
+            c = run_color(k)
             for ref, (ls, name) in styles.items():
                 v = e[ref]
                 if not np.any(np.isfinite(v)):
                     continue
                 # a zero error cannot be drawn on the log axis: masked rather than clipped
-                ax.plot(r.t, np.where(v > 0, v, np.nan), color=c, ls=ls, label=f"{label} vs {name}")
+                ax.plot(r.t, np.where(v > 0, v, np.nan), color=c, ls=ls, label=f"{law_title(label)} vs {name}")
         for ts in np.asarray(errs[0][1].target_times)[1:]:
             ax.axvline(float(ts), color="0.5", lw=0.6, ls=":")
         ax.set_yscale("log")
         ax.set_xlim(float(errs[0][1].t[0]), max(float(r.t[-1]) for _, r, _ in errs))
         ax.set_xlabel("time (s)")
         ax.set_ylabel("tip error (m)")
-        ax.legend(loc="upper right", ncol=2)
-        fig.subplots_adjust(left=0.09, right=0.98, bottom=0.15, top=0.96)
+        ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.02), ncol=2, borderaxespad=0.0)
+        fig.subplots_adjust(left=0.09, right=0.98, bottom=0.15, top=0.8)
     return fig
 
 
@@ -302,10 +335,11 @@ def figure_sweep(rows: Sequence[Mapping[str, Any]], x: str, y: str, group: str =
             continue
         if np.isfinite(xf) and np.isfinite(yf) and not (logy and yf <= 0) and not (logx and xf <= 0):
             groups.setdefault(str(row.get(group, "")), []).append((xf, yf))
-    with _style():
+    with style():
         fig = Figure(figsize=(COLUMN_WIDTH, 2.6))
         ax = fig.subplots()
-        for (g, pts), c in zip(sorted(groups.items()), _colors(max(1, len(groups)))):
+        for k, (g, pts) in enumerate(sorted(groups.items())):
+            c = run_color(k)
             pts.sort()
             ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", ms=3, color=c, label=g)
         ax.set_xlabel(xlabel or x)
@@ -338,16 +372,19 @@ def plot_runs(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: Syste
     out = Path(out_dir)
     files: list[Path] = []
     notes: list[str] = []
-    files += save_figure(figure_inputs(runs, u_unit=u_unit), out / "fig6_inputs")
-    for label, r in runs:
-        files += save_figure(figure_coordinates(r, schedule, label, window_length, theta_unit, q_unit),
-                             out / f"fig7_coordinates_{_safe(label)}")
-        fig8 = figure_frames(r, schedule, system, label)
+    m = runs[0][1].u.shape[1]
+    names = input_names(system, m)
+    files += save_figure(figure_inputs(runs, names, u_unit=u_unit), out / "fig6_inputs")
+    for k, (label, r) in enumerate(runs):
+        files += save_figure(figure_coordinates(r, schedule, label, window_length, theta_unit, q_unit,
+                                                system.coordinates, names, u_unit),
+                             out / f"fig7_coordinates_{safe_name(label)}")
+        fig8 = figure_frames(r, schedule, system, label, color=run_color(k))
         if fig8 is None:
             notes.append(f"fig8 skipped for {label!r}: system {system.name!r} has no extras['backbone']")
         else:
-            files += save_figure(fig8, out / f"fig8_frames_{_safe(label)}")
-    files += save_figure(figure_energy(runs), out / "energy")
+            files += save_figure(fig8, out / f"fig8_frames_{safe_name(label)}")
+    files += save_figure(figure_energy(runs, schedule, system), out / "energy")
     tip = figure_tip_error(runs, schedule, system)
     if tip is None:
         notes.append(f"tip_error skipped: system {system.name!r} has no tip_pose")
@@ -357,4 +394,4 @@ def plot_runs(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: Syste
 
 
 __all__ = ["COLUMN_WIDTH", "DPI", "PAGE_WIDTH", "STYLE", "figure_coordinates", "figure_energy", "figure_frames",
-           "figure_inputs", "figure_sweep", "figure_tip_error", "plot_runs", "save_figure"]
+           "figure_inputs", "figure_sweep", "figure_tip_error", "plot_runs", "save_figure", "steady_state"]
