@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/collocate run
+	$(BIN)/collocate run plot.animation.enabled=true
 	@echo "Results: outputs/ (inspect one with: $(BIN)/collocate inspect outputs/<system>/<stage>.h5)"
 
 test: $(STAMP)

@@ -241,3 +241,14 @@ simulation:
 plot:
   window_length: 1.0
   units: {}
+  animation:
+    enabled: false
+    fps: 15
+    duration: null
+    gif_fps: 5
+    width: 960
+    height: 480
+    gif_scale: 0.5
+    formats:
+    - mp4
+    - gif

@@ -56,6 +56,15 @@ simulation:
 plot:
   window_length: 1.0      # s shown after each target step in Fig. 7 (the paper's 1-s sub-intervals)
   units: {}               # axis units {theta, q, u}; default the system's experiment.units, else m / N
+  animation:              # figures/animation.mp4|gif of the runs side by side (`make run` turns it on)
+    enabled: false        # off by default: rendering takes seconds to minutes
+    fps: 15               # frames per second of the MP4
+    duration: null        # s of video; null = real time (the simulated horizon)
+    gif_fps: 5            # frames per second of the GIF (a subsample of the MP4's frames)
+    width: 960            # px of the MP4 (multiple of 16)
+    height: 480
+    gif_scale: 0.5        # GIF size relative to the MP4
+    formats: [mp4, gif]
 
 # Hydra's own settings: no timestamped run folders (artifacts live at deterministic paths under
 # outputs/), no .hydra/ copies or log files in tracked folders; sweep jobs each get their own folder

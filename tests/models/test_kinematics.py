@@ -7,7 +7,7 @@ import pytest
 
 from collocate.core.system import ModelError
 from collocate.models.registry import build_system
-from tests.shipped_systems import load
+from shipped_systems import load
 
 TWO_LINK = {
     "name": "two_link",

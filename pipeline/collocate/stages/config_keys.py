@@ -47,7 +47,13 @@ SECTION_KEYS: Mapping[str, Mapping[str, Key]] = {
         # the simulator parses its solver settings itself (one place for their meaning): names only
         "solver": Key(dict, keys={name: Key() for name in SOLVER_KEYS}),
     },
-    "plot": {"window_length": Key(float), "units": Key(dict)},
+    "plot": {
+        "window_length": Key(float), "units": Key(dict),
+        # the fields of collocate.report.animation.AnimationSettings
+        "animation": Key(dict, keys={"enabled": Key(bool), "fps": Key(int), "duration": Key(float),
+                                     "gif_fps": Key(int), "width": Key(int), "height": Key(int),
+                                     "gif_scale": Key(float), "formats": Key(list)}),
+    },
 }
 
 
