@@ -352,6 +352,24 @@ def inspect_cmd(path: str, as_json: bool) -> None:
     _echo(text)
 
 
+@cli.command("report")
+@click.argument("path", type=click.Path(exists=True))
+def report_cmd(path: str) -> None:
+    """Rebuild report.md and report.html of a run from its artifacts (PATH: the folder or one of its .h5)."""
+    from collocate.report.run_report import write_report  # matplotlib, only for reports (start-up speed)
+
+    folder = Path(path) if Path(path).is_dir() else Path(path).parent
+    try:
+        written = write_report(folder)
+    except ArtifactError as exc:
+        _echo(f"error: {printable(exc)}", err=True)
+        sys.exit(EXIT_USAGE)
+    except StorageError as exc:
+        _echo(f"error: {printable(exc)}", err=True)
+        sys.exit(EXIT_FAILURE)
+    _echo("wrote " + " and ".join(printable(p) for p in written))
+
+
 @cli.command("sweep-report")
 @click.argument("sweep_dir", type=click.Path(exists=True, file_okay=False))
 @click.option("--x", "x_key", default=None, help="Swept key on the x axis (default: the first numeric one).")

@@ -25,6 +25,7 @@ LAZY = {
     ("pipeline/collocate/soft/rod.py", "collocate.soft.kernel"),
     ("cli/main.py", "collocate.report.sweep"),  # matplotlib, only for sweep-report
     ("cli/main.py", "collocate.report.plots"),
+    ("cli/main.py", "collocate.report.run_report"),  # matplotlib, only for `collocate report`
 }
 
 

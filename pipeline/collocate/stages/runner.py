@@ -274,6 +274,8 @@ def _execute_locked(
             schema.write_artifact(produced, path)
             art = schema.read_artifact(path, stage=stage, system=system)
         sync_exports(module, art, output_dir)
+        if recomputed and hasattr(module, "beside"):  # files kept beside, not in, the artifact (videos, report)
+            module.beside(config, needed, art, output_dir)
         inputs[stage] = art
         results.append(StageResult(stage, art, path, recomputed))
     return results
