@@ -76,10 +76,10 @@ def beside(config: Mapping[str, Any], inputs: Mapping[str, Artifact], artifact: 
         for video in animate(sim_results(inputs["simulate"]), schedule, system, settings):
             name = f"figures/{video.name}"
             write_bytes_atomic(video.data, output_dir / name, tmp_dir=output_dir)
-            print(f"  {name}: {video.frames} frames, {video.width}×{video.height} px, "
+            print(f"[plot] {name}: {video.frames} frames, {video.width}×{video.height} px, "
                   f"{len(video.data) / 1e6:.2f} MB, rendered and encoded in {video.seconds:.1f} s", flush=True)
             written.append(name)
     elif settings.enabled:
-        print(f"  no animation: system {system.name!r} has no kinematics to draw", flush=True)
+        print(f"[plot] no animation: system {system.name!r} has no kinematics to draw", flush=True)
     written += [p.name for p in write_report(output_dir)]
     return written
