@@ -36,7 +36,8 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
 
 def test_the_plot_stage_writes_the_animation_and_reports_its_encoding_time(run_dir: tuple[Path, str]) -> None:
     out, stdout = run_dir
-    assert re.search(r"\[plot\] figures/animation\.mp4: 4 frames, 320×160 px, .* encoded in [\d.]+ s", stdout)
+    assert re.search(r"\[plot\] figures/animation\.mp4: 4 frames, 320×160 px, .* encoded in [\d.]+ s "
+                     r"\(frames rendered in [\d.]+ s\)", stdout)
     frames = iio.imread(out / "figures/animation.gif", index=None)
     assert frames.shape[:3] == (2, 80, 160)
     # the videos are files beside the figures, not part of the artifact

@@ -86,7 +86,8 @@ class AnimationSettings:
 
 @dataclass(frozen=True)
 class Rendered:
-    """One encoded file: its bytes and what it holds (frames, pixels), the encoding time (s, not stored)."""
+    """One encoded file: its bytes and what it holds (frames, pixels); wall times (s, printed, never stored) of
+    its encoding and of rendering the frames (shared by every file of one :func:`animate` call)."""
 
     name: str
     data: bytes
@@ -94,6 +95,7 @@ class Rendered:
     width: int
     height: int
     seconds: float
+    render_seconds: float
 
     @property
     def sha256(self) -> str:
@@ -192,7 +194,6 @@ def animate(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: System,
     """Render the frames once and encode them as ``stem.<fmt>`` for each of ``settings.formats``.
 
     Returns the encoded files (bytes in memory: the caller writes them where they belong, atomically).
-    ``seconds`` of each is its encoding time plus its share of the rendering time.
     """
     start = time.perf_counter()
     frames = render_frames(runs, schedule, system, settings)
@@ -211,6 +212,5 @@ def animate(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: System,
                 encode_gif(sub, max(1, round(settings.fps / step)), settings.gif_scale, path)
                 used = len(sub)
                 h, w = (max(1, round(d * settings.gif_scale)) for d in frames[0].shape[:2])
-            share = render_time * used / len(frames)
-            written.append(Rendered(path.name, path.read_bytes(), used, w, h, share + time.perf_counter() - start))
+            written.append(Rendered(path.name, path.read_bytes(), used, w, h, time.perf_counter() - start, render_time))
     return written

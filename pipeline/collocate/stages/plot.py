@@ -77,7 +77,8 @@ def beside(config: Mapping[str, Any], inputs: Mapping[str, Artifact], artifact: 
             name = f"figures/{video.name}"
             write_bytes_atomic(video.data, output_dir / name, tmp_dir=output_dir)
             print(f"[plot] {name}: {video.frames} frames, {video.width}×{video.height} px, "
-                  f"{len(video.data) / 1e6:.2f} MB, rendered and encoded in {video.seconds:.1f} s", flush=True)
+                  f"{len(video.data) / 1e6:.2f} MB, encoded in {video.seconds:.1f} s "
+                  f"(frames rendered in {video.render_seconds:.1f} s)", flush=True)
             written.append(name)
     elif settings.enabled:
         print(f"[plot] no animation: system {system.name!r} has no kinematics to draw", flush=True)
