@@ -6,17 +6,22 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: run test test-fast bench install clean
 
+# One progress line; pip's own output goes to $(LOG) and is printed only when the install fails.
+LOG    := $(VENV)/install.log
+
 $(STAMP): pyproject.toml
-	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[all]"
-	touch $(STAMP)
+	@echo "Installing collocate and its dependencies into $(VENV)/ (about 1-2 minutes; log: $(LOG)) ..."
+	@$(PYTHON) -m venv $(VENV)
+	@$(BIN)/python -m pip install --quiet --upgrade pip > $(LOG) 2>&1 || { cat $(LOG); exit 1; }
+	@$(BIN)/python -m pip install --quiet -e ".[all]" >> $(LOG) 2>&1 || { cat $(LOG); exit 1; }
+	@touch $(STAMP)
+	@echo "Installed: $(BIN)/collocate (or \`source $(VENV)/bin/activate\` to have \`collocate\` on your PATH)"
 
 install: $(STAMP)
 
 run: $(STAMP)
 	$(BIN)/collocate run plot.animation.enabled=true
-	@echo "Results: outputs/ (inspect one with: $(BIN)/collocate inspect outputs/<system>/<stage>.h5)"
+	@echo "Results: outputs/soft_arm/default/ (list every run: $(BIN)/collocate runs; inspect one: $(BIN)/collocate inspect outputs/<system>/<key>/<stage>.h5)"
 
 test: $(STAMP)
 	$(BIN)/lint-imports --no-cache    # layer contracts of pyproject.toml [tool.importlinter]
@@ -29,6 +34,10 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_pipeline.py
 	$(BIN)/python benchmarks/bench_soft.py
 	$(BIN)/python benchmarks/bench_closed_loop.py
+	$(BIN)/python benchmarks/bench_startup.py
+	$(BIN)/python benchmarks/bench_scaling.py
+	$(BIN)/python benchmarks/bench_sweep.py
+	$(BIN)/python benchmarks/bench_jacobian.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info outputs/multirun

@@ -8,8 +8,14 @@ defaults:
   - override hydra/job_logging: none
   - _self_
 
-# Where stage artifacts go; null means outputs/<system.name> (multirun: the job's own folder).
+# Where stage artifacts go; null means outputs/<system.name>/<key>, the key a readable string of the command
+# line's setting overrides ("default" for none; collocate.stages.folders), so runs with other settings never
+# overwrite each other (multirun: the job's own folder under the sweep's).
 output_dir: null
+# The content-addressed artifact cache shared by sweep jobs and later runs (`collocate cache info|clear`):
+# a stage computed with the same settings, inputs and code is copied from it instead of recomputed.
+cache: true
+cache_dir: null           # null = outputs/.cache
 
 check:
   method: auto            # auto | symbolic | numeric
@@ -46,12 +52,13 @@ simulation:
                           # synthesized), closed_form, quadrature, model, or online (∫ Aᵀq̇ dt, as the paper)
   compare: true           # also simulate every controller of `baselines` on the same targets
   solver:
-    method: BDF           # BDF or Radau (implicit: soft rods are stiff)
+    method: CVODE         # CVODE (SUNDIALS, optional scikit-sundae: ≈ 2× faster on Sec. VII; BDF without it), BDF or Radau (implicit: soft rods are stiff)
     rtol: 1.0e-6
     atol: 1.0e-8
     max_step: null        # s; null = no limit
     output_dt: 0.01       # s, uniform output grid
-    jacobian: fd          # fd (forward differences, N + 1 evaluations) or scipy (its adaptive num_jac)
+    jacobian: analytic    # analytic (the model's ∂bias/∂q̇, one LU of M, differences only in q: n + 1 dynamics calls),
+                          # fd (forward differences, N + 1 evaluations) or scipy (its adaptive num_jac)
 
 plot:
   window_length: 1.0      # s shown after each target step in Fig. 7 (the paper's 1-s sub-intervals)
@@ -67,14 +74,15 @@ plot:
     formats: [mp4, gif]
 
 # Hydra's own settings: no timestamped run folders (artifacts live at deterministic paths under
-# outputs/), no .hydra/ copies or log files in tracked folders; sweep jobs each get their own folder
-# named by their overrides (deterministic too).
+# outputs/), no .hydra/ copies or log files in tracked folders; each sweep gets its own folder, named by its
+# overrides (COLLOCATE_SWEEP_KEY, set by `collocate ... -m`), and each of its jobs a subfolder named by the
+# job's overrides (deterministic too): a second sweep never overwrites the first one's multirun.yaml.
 hydra:
   run:
     dir: .
   output_subdir: null
   sweep:
-    dir: outputs/multirun
+    dir: outputs/multirun/${oc.env:COLLOCATE_SWEEP_KEY,default}
     subdir: ${hydra:job.override_dirname}
   job:
     chdir: false

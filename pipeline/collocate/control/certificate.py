@@ -23,12 +23,14 @@ typed values built at the edge (the ``gains`` stage): :class:`~collocate.control
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, replace
-from typing import Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import scipy.optimize
 
+from collocate.control.auto_gains import ActuatedLoop, actuated_loop, auto_kd, auto_ki
 from collocate.control.contract import Gains, Schedule
 from collocate.control.gain_report import GainReport
 from collocate.control.gain_spec import GainSpec, auto_kp
@@ -45,6 +47,7 @@ from collocate.control.linearization import (
     spectral_abscissa,
 )
 from collocate.control.targets import StepSpec, build_schedule, input_kinds, tip_distance
+from collocate.core.progress import progress_bar
 from collocate.core.numeric import domain_scale, lambda_max, lambda_min, sample_box
 from collocate.core.system import System
 from collocate.theory.equilibria import range_residual
@@ -88,16 +91,19 @@ class PotentialSurvey:
     stiffness_scale: float
 
 
-def survey_potential(system: System, coords: CoordinatesLike, Q: Array,
-                     schedule: Schedule) -> tuple[PotentialSurvey, Findings]:
+def survey_potential(system: System, coords: CoordinatesLike, Q: Array, schedule: Schedule,
+                     tick: Callable[[], Any] | None = None) -> tuple[PotentialSurvey, Findings]:
     """α = max λ_max(U_au U_uu⁻¹ U_ua − U_aa) and min λ_min(U_uu) (condition (22)) over the samples Q and the
-    targets' q_d, from the θ-Hessian ∇²_θU_θ (Cor. 2); the stiffness scale is the median of ‖Schur‖₂ over Q."""
+    targets' q_d, from the θ-Hessian ∇²_θU_θ (Cor. 2); the stiffness scale is the median of ‖Schur‖₂ over Q.
+    ``tick`` (a progress bar's update) is called once per sample."""
     n_a = n_actuated(system)
     ref = np.asarray(system.reference, float)
     alpha, alpha_q, source, c22, c22_q = -np.inf, ref.copy(), "sample", np.inf, ref.copy()
     norms: list[float] = []
     notes: list[str] = []
     for q in Q:
+        if tick is not None:
+            tick()
         try:
             H = theta_hessian(system, coords, q)
         except np.linalg.LinAlgError:
@@ -184,27 +190,56 @@ def check_damping(system: System, Q: Array) -> tuple[float, Array, Findings]:
     return float(c21), c21_q, Findings()
 
 
-def choose_gains(spec: GainSpec, survey: PotentialSurvey, m: int) -> tuple[Gains, float, Findings]:
-    """K_P (given, or ``auto`` = (α + margin) I, :func:`auto_kp`), K_P, K_D, K_I ≻ 0 and K_P ≻ αI (Cor. 2).
+def choose_gains(spec: GainSpec, survey: PotentialSurvey, m: int,
+                 loop: ActuatedLoop | None = None) -> tuple[Gains, float, Findings]:
+    """K_P (given, or ``auto`` = (α + margin) I, :func:`auto_kp`), ``auto`` K_D and K_I
+    (:mod:`collocate.control.auto_gains`, from the actuated loop at the first target), K_P, K_D, K_I ≻ 0 and
+    K_P ≻ αI (Cor. 2).
 
-    Returns the gains, the margin λ_min(K_P) − α and the findings."""
+    Returns the gains, the margin λ_min(K_P) − α and the findings (a note names each gain and its origin)."""
     alpha, notes, violations = survey.alpha, [], []
-    K_P = spec.K_P
+    K_P, K_D, K_I = spec.K_P, spec.K_D, spec.K_I
+    if (K_P is None or K_D is None or K_I is None) and loop is None:
+        raise ValueError("choose_gains: auto gains need the actuated loop at the first target")
     if K_P is None:
-        K_P = auto_kp(alpha, survey.stiffness_scale, spec.auto_margin) * np.eye(m)
+        assert loop is not None
+        scale = max(survey.stiffness_scale, loop.stiffness)
+        K_P = auto_kp(alpha, scale, spec.auto_margin) * np.eye(m)
         notes.append(f"K_P auto: k_P = max(alpha, 0) + {spec.auto_margin} * max(|alpha|, stiffness scale "
-                     f"{survey.stiffness_scale:.4g}) = {K_P[0, 0]:.6g}")
-    for name, K in (("K_P", K_P), ("K_D", spec.K_D)):
+                     f"{scale:.4g}) = {K_P[0, 0]:.6g} (scale: max of the Schur median {survey.stiffness_scale:.4g} "
+                     f"and m_a w0^2 = {loop.stiffness:.4g})")
+    k_P = lambda_min(K_P)
+    if K_D is None:
+        assert loop is not None
+        K_D = auto_kd(k_P, loop, spec.auto_damping_ratio) * np.eye(m)
+    if K_I is None:
+        assert loop is not None
+        K_I = auto_ki(k_P, loop, spec.gamma, spec.auto_rate_fraction) * np.eye(m)
+    origins = dict(spec.origins)
+    notes.append("gains: " + ", ".join(f"{name} = {_gain_text(K)} ({origins.get(key, 'override')})"
+                                       for key, name, K in (("k_p", "K_P", K_P), ("k_d", "K_D", K_D),
+                                                            ("k_i", "K_I", K_I)) if key in origins)
+                 + (f" (m_a = {loop.inertia:.4g}, w0^2 = {loop.omega_sq:.4g} 1/s^2)" if loop is not None and
+                    "auto" in origins.values() else ""))
+    for name, K in (("K_P", K_P), ("K_D", K_D)):
         if not np.allclose(K, K.T) or lambda_min(K) <= 0:
             violations.append(f"{name} is not symmetric positive definite (Cor. 2 requires {name} > 0)")
-    kp_margin = lambda_min(K_P) - alpha
+    kp_margin = k_P - alpha
     if kp_margin <= 0:
-        violations.append(f"K_P > alpha I violated: lambda_min(K_P) = {lambda_min(K_P):.6g} <= alpha = {alpha:.6g} "
+        violations.append(f"K_P > alpha I violated: lambda_min(K_P) = {k_P:.6g} <= alpha = {alpha:.6g} "
                           f"(attained at q = {np.round(survey.alpha_argmax, 6).tolist()}); the shaped potential is "
                           "not convex and the closed loop may have other equilibria")
-    if _has_integral(spec.K_I) and (not np.allclose(spec.K_I, spec.K_I.T) or lambda_min(spec.K_I) <= 0):
+    if _has_integral(K_I) and (not np.allclose(K_I, K_I.T) or lambda_min(K_I) <= 0):
         violations.append("K_I is not symmetric positive definite (Cor. 2 requires K_I > 0)")
-    return spec.gains(K_P), float(kp_margin), Findings(tuple(violations), tuple(notes))
+    return spec.gains(K_P, K_D, K_I), float(kp_margin), Findings(tuple(violations), tuple(notes))
+
+
+def _gain_text(K: Array) -> str:
+    """A gain matrix in one short word: its value when it is a multiple of I, else its eigenvalue range."""
+    d = float(K[0, 0])
+    if np.allclose(K, d * np.eye(K.shape[0]), rtol=0, atol=1e-12 * max(1.0, abs(d))):
+        return f"{d:.4g}"
+    return f"[{lambda_min(K):.4g}, {lambda_max(K):.4g}]"
 
 
 def _has_integral(K_I: Array) -> bool:
@@ -349,6 +384,35 @@ def _local_max_alpha(system: System, coords: CoordinatesLike, box: Array, q0: Ar
     return -float(res.fun), np.asarray(res.x, dtype=float)
 
 
+def with_residuals(system: System, schedule: Schedule) -> Schedule:
+    """The schedule with every target's equilibrium residual (:func:`range_residual` at q_d where the
+    schedule did not compute it at the requested configuration)."""
+    return Schedule(tuple(tg if tg.equilibrium_residual is not None
+                          else replace(tg, equilibrium_residual=range_residual(system, tg.q_d))
+                          for tg in schedule.targets))
+
+
+def potential_conditions(system: System, coords: CoordinatesLike, box: Array, Q: Array, schedule: Schedule,
+                         refine: int | None, tick: Callable[[], Any] | None = None
+                         ) -> tuple[PotentialSurvey, float, Array, Findings]:
+    """α and (22) over the samples and targets, refined locally, and (21): the potential's side of Cor. 2.
+
+    Returns the survey, min λ_min(D) over the samples and where, and the findings; ``tick`` is called once
+    per sample (a progress bar's update).
+    """
+    survey, f_survey = survey_potential(system, coords, Q, schedule, tick=tick)
+    survey, f_refine = refine_alpha(system, coords, box, survey, refine)
+    f_22 = check_alpha_and_22(system, coords, survey)
+    c21, c21_q, f_21 = check_damping(system, Q)
+    return survey, c21, c21_q, f_survey + f_refine + f_22 + f_21
+
+
+def _next_step(bar: Any, desc: str, done: int = 1) -> None:
+    """Count ``done`` finished steps on the progress bar and name the next one."""
+    bar.update(done)
+    bar.set_description(desc)
+
+
 def select_gains(
     system: System,
     coords: CoordinatesLike,
@@ -362,15 +426,14 @@ def select_gains(
     settle_tolerance: float = 1e-4,
     horizon: float | None = None,
     q0: Array | None = None,
+    progress: bool | None = None,
 ) -> GainReport:
-    """Targets, gains and the certificates of Corollary 2.
+    """Targets, gains and the certificates of Corollary 2 (README: "Gains, simulation, figures, sweeps").
 
-    The steps, in the order of Cor. 2: the schedule (each target's equilibrium,
-    :func:`~collocate.control.targets.build_schedule`) → α and (22) over samples and targets
-    (:func:`survey_potential`) → the local sup of α (:func:`refine_alpha`, :func:`check_alpha_and_22`) → (21)
-    (:func:`check_damping`) → K_P ≻ αI, ``auto`` = (α + margin) I (:func:`choose_gains`) → the linearized
-    (23)–(25) and γ̄ (:func:`linearized_stability`) → holding inputs (:func:`holding_inputs`) → the
-    quasi-static integral rates of (24) and the rate bound (:func:`integral_rate_report`) → the report.
+    Steps: the schedule with its equilibria → :func:`potential_conditions` (α, (22), (21)) → K_P ≻ αI
+    (``auto``: (α + margin) I, and K_D, K_I from the actuated loop at the first target: :func:`choose_gains`,
+    :mod:`collocate.control.auto_gains`) → the linearized (23)–(25) and γ̄ → holding inputs → the integral
+    rates of (24).
 
     Parameters
     ----------
@@ -378,25 +441,23 @@ def select_gains(
         With dynamics (M, D, ∇U).
     coords : Coordinates or SynthesisView
     steps : sequence of StepSpec or Schedule
-        The parsed schedule steps (:func:`~collocate.control.targets.parse_steps`, at the edge) or a ready Schedule.
+        Parsed steps (:func:`~collocate.control.targets.parse_steps`, at the edge) or a ready Schedule.
     spec : GainSpec
-        The parsed gains (:func:`~collocate.control.gain_spec.parse_gains`, at the edge); ``K_P`` None is ``auto``.
-    samples : int
-        Number N of Latin-hypercube samples of ``system.domain`` for (21), (22) and α.
-    seed : int
-        Seed of those samples.
+        Parsed gains (:func:`~collocate.control.gain_spec.parse_gains`); ``K_P`` None is ``auto``.
+    samples, seed : int
+        Latin-hypercube samples of ``domain`` for (21), (22) and α, and their seed.
     refine : int or None
-        Max function evaluations of the local refinement of α (default min(40·n, 200); 0 disables it;
-        each evaluation is one FD θ-Hessian, 2n gradient evaluations).
+        Evaluations of the local refinement of α (default min(40·n, 200); 0: none).
     domain : (n, 2) array, optional
-        Box sampled for (21), (22) and α (default ``system.domain``). Use a smaller box when the model's
-        domain contains singularities of J_h, near which ∇²_θU_θ (hence α) is unbounded.
+        Box sampled (default ``system.domain``; smaller where J_h is singular).
     settle_tolerance : float
         |θ̃_a| (units of θ_a) whose quasi-static settling time is reported per target.
     horizon : float or None
-        End time (s) of the schedule (the last target's window ends there); None: open-ended.
+        End time (s) of the last target's window; None: open-ended.
     q0 : (n,) array or None
         Initial configuration (default q*): the first step's error is θ_ad,1 − θ_a(q0).
+    progress : bool or None
+        tqdm bar over the samples and the later steps (None: only on a terminal, False: never).
 
     Returns
     -------
@@ -404,41 +465,46 @@ def select_gains(
     """
     if not isinstance(spec, GainSpec):  # config text is parsed at the edge (parse_gains), never here
         raise TypeError(f"select_gains: expected a GainSpec (see parse_gains), got {type(spec).__name__}")
-    schedule = steps if isinstance(steps, Schedule) else build_schedule(system, coords, steps)
-    found = Findings(notes=(OVERACTUATED_NOTE,) if system.m > system.n else ())
+    schedule = with_residuals(system, steps if isinstance(steps, Schedule) else build_schedule(system, coords, steps))
     box = np.asarray(system.domain if domain is None else domain, dtype=float)
     Q = sample_box(box, samples, seed=seed, method="lhs")
-    survey, f_survey = survey_potential(system, coords, Q, schedule)
-    survey, f_refine = refine_alpha(system, coords, box, survey, refine)
-    f_22 = check_alpha_and_22(system, coords, survey)
-    c21, c21_q, f_21 = check_damping(system, Q)
-    gains, kp_margin, f_gains = choose_gains(spec, survey, system.m)
-    resid = np.array([range_residual(system, tg.q_d) if tg.equilibrium_residual is None else tg.equilibrium_residual
-                      for tg in schedule.targets])
-    lins = [linearize(system, tg.q_d, tg.u_ff) for tg in schedule.targets]
-    stability, f_stab = linearized_stability(lins, gains, resid, schedule)
-    holding, f_hold = holding_inputs(system, schedule)
-    theta_a0 = np.asarray(coords.y(np.asarray(system.reference if q0 is None else q0, dtype=float)), dtype=float)
-    rates, f_rates = integral_rate_report(lins, gains, schedule, theta_a0[: system.m], settle_tolerance, horizon)
-    found = found + f_survey + f_refine + f_22 + f_21 + f_gains + f_stab + f_hold + f_rates
+    # one tick per sample of the survey (the bulk of the time), then one per later step
+    bar = progress_bar(progress, len(Q) + 2, "gains: survey of α, (22), (21)", unit="step")
+    with bar:
+        survey, c21, c21_q, f_potential = potential_conditions(system, coords, box, Q, schedule, refine, bar.update)
+        _next_step(bar, "gains: K_P, linearized loops, γ̄", done=0)
+        lins = [linearize(system, tg.q_d, tg.u_ff) for tg in schedule.targets]
+        auto = spec.K_P is None or spec.K_D is None or spec.K_I is None
+        gains, kp_margin, f_gains = choose_gains(spec, survey, system.m, actuated_loop(lins[0]) if auto else None)
+        resid = np.array([tg.equilibrium_residual for tg in schedule.targets], dtype=float)
+        stability, f_stab = linearized_stability(lins, gains, resid, schedule)
+        _next_step(bar, "gains: holding inputs, integral rates")
+        holding, f_hold = holding_inputs(system, schedule)
+        theta_a0 = np.asarray(coords.y(np.asarray(system.reference if q0 is None else q0, dtype=float)), dtype=float)
+        rates, f_rates = integral_rate_report(lins, gains, schedule, theta_a0[: system.m], settle_tolerance, horizon)
+        bar.update()
+    found = (Findings(notes=(OVERACTUATED_NOTE,) if system.m > system.n else ()) + f_potential + f_gains + f_stab
+             + f_hold + f_rates)
     gr = np.array([gains.gamma * 10.0 ** (-GAMMA_SCAN_DECADES), gains.gamma * 10.0 ** GAMMA_SCAN_DECADES])
     return GainReport(
         schedule=schedule, gains=gains, kp_auto=spec.K_P is None, alpha=float(survey.alpha),
         alpha_argmax=survey.alpha_argmax, alpha_source=survey.alpha_source, kp_margin=kp_margin,
         stiffness_scale=survey.stiffness_scale, cond22_min_eig=survey.cond22_min_eig,
         cond22_argmin=survey.cond22_argmin, cond22_targets=survey.cond22_targets, cond21_min_eig=c21,
-        cond21_argmin=c21_q, samples=Q, target_theta_hessian=survey.target_theta_hessian, equilibrium_residual=resid,
+        cond21_argmin=c21_q, samples=Q, target_theta_hessian=survey.target_theta_hessian,
         pd_plus_abscissa=stability.pd_plus, pd_plus_q_abscissa=stability.pd_plus_q, sati_abscissa=stability.sati,
         gamma_bar=stability.gamma_bar, gamma_range=gr, tip_distance=holding.tip_distance,
         input_names=holding.input_names, input_kinds=holding.input_kinds, negative_holding=holding.negative_holding,
         tendon_stiffness=rates.tendon_stiffness, integral_rates=rates.integral_rates, rate_bound=rates.rate_bound,
         settle_tolerance=float(settle_tolerance), initial_error=rates.initial_error, settle_time=rates.settle_time,
         window=rates.window, certificate=CERTIFICATE_TEXT, violations=found.violations, notes=found.notes,
+        gain_origin=json.dumps(dict(spec.origins), sort_keys=True),
     )
 
 
 __all__ = [
     "CERTIFICATE_TEXT", "HESSIAN_RTOL", "Findings", "Holding", "IntegralRates", "PotentialSurvey",
     "Stability", "check_alpha_and_22", "check_damping", "choose_gains", "holding_inputs", "integral_rate_report",
-    "linearized_stability", "refine_alpha", "select_gains", "survey_potential",
+    "linearized_stability", "potential_conditions", "refine_alpha", "select_gains", "survey_potential",
+    "with_residuals",
 ]

@@ -12,10 +12,12 @@ dissipation F and actuation matrix A. Units are SI; q is in the model's own gene
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, NamedTuple
+from typing import TYPE_CHECKING, Any, Callable, Mapping, NamedTuple, Sequence
 
 import numpy as np
-import sympy as sp
+
+if TYPE_CHECKING:  # annotations only: importing the System contract must not import sympy (start-up)
+    import sympy as sp
 
 Array = np.ndarray
 
@@ -90,7 +92,8 @@ class System:
     n_inputs : int
         m, the number of inputs (columns of A).
     domain : (n, 2) array
-        Lower and upper bound of each coordinate where numeric checks sample.
+        Lower and upper bound of each coordinate where numeric checks sample; where the model holds when
+        ``watch_domain`` is true: a simulation whose q leaves it stops with status ``"left_domain"``.
     reference : (n,) array
         q*, the reference configuration: integration constant of g (g(q*) = 0 unless the model says
         otherwise) and default guess for inverses.
@@ -103,6 +106,16 @@ class System:
         U(q) in J.
     potential_gradient : callable q -> (n,) array, or None
         ∂U/∂q.
+    potential_hessian : callable q -> (n, n) array, or None
+        ∇²U(q), symmetric, when the model has it analytically (e.g. a GVS rod: K + gravity's Hessian from the
+        recursive kinematics); None: :func:`collocate.theory.potential.potential_hessian` uses central
+        differences of ∂U/∂q.
+    input_stiffness : callable (q, u) -> (n, n) array, or None
+        ∂(A(q) u)/∂q at fixed u (= Σ_i u_i ∇²y_i when A = ∇y), when known analytically; None: central
+        differences of A(q) u (:func:`collocate.theory.potential.input_stiffness`).
+    bias_velocity_jacobian : callable (q, q̇) -> (n, n) array, or None
+        ∂bias/∂q̇ (= ∂c/∂q̇ + D for linear damping) when known analytically (e.g. the compiled GVS kernel), for the
+        implicit solver's Jacobian; None: forward differences of ``dynamics`` in q̇.
     damping_matrix : callable q -> (n, n) array, or None
         D(q) with dissipation F = ½ q̇ᵀ D(q) q̇ (linear Rayleigh damping).
     actuation_coordinates : callable q -> (m,) array, or None
@@ -123,6 +136,13 @@ class System:
     valid_state : callable q -> bool, or None
         False where q leaves the model's validity (e.g. a strain map's singular set): the simulator refuses
         such a q0 and stops a run that reaches one (status ``"invalid"``). None: every q is valid.
+    watch_domain : bool
+        True (default): ``domain`` is where the model holds (a rigid system's declared domain, e.g. a
+        pendulum's angle range) and the simulator watches it. False: ``domain`` is only a sampling box (a
+        soft rod's, sized by a bending angle) and ``valid_state`` alone says where the model holds.
+    periodic : tuple of (int, float) pairs
+        Angle coordinates (index, period; 2π unless the model says otherwise): q and q + period e_k are the
+        same configuration. ``h_inverse`` wraps them into the domain. Empty: no coordinate is an angle.
     """
 
     name: str
@@ -135,6 +155,9 @@ class System:
     dynamics: Callable[[Array, Array], Dynamics] | None = None
     potential: Callable[[Array], float] | None = None
     potential_gradient: Callable[[Array], Array] | None = None
+    potential_hessian: Callable[[Array], Array] | None = None
+    input_stiffness: Callable[[Array, Array], Array] | None = None
+    bias_velocity_jacobian: Callable[[Array, Array], Array] | None = None
     damping_matrix: Callable[[Array], Array] | None = None
     actuation_coordinates: Callable[[Array], Array] | None = None
     symbolic: SymbolicModel | None = None
@@ -142,6 +165,8 @@ class System:
     input_bounds: Array | None = None
     tip_pose: Callable[[Array], Array] | None = None
     valid_state: Callable[[Array], bool] | None = None
+    watch_domain: bool = True
+    periodic: tuple[tuple[int, float], ...] = ()
 
     @property
     def n(self) -> int:
@@ -156,6 +181,38 @@ class System:
 
 class ModelError(ValueError):
     """A model description is inconsistent (shapes, domain, mass matrix...). Message says where."""
+
+
+def parse_periodic(spec: Any, coordinates: Sequence[str], where: str) -> tuple[tuple[int, float], ...]:
+    """The angle coordinates of a config's ``periodic`` key: a list of coordinate names (period 2π) or a
+    mapping name → period (a positive number), as (index, period) pairs in coordinate order.
+
+    Raises
+    ------
+    ModelError
+        Not a list or mapping, an unknown or repeated name, a period that is not a positive finite number.
+    """
+    if spec is None:
+        return ()
+    if isinstance(spec, Mapping):
+        items = list(spec.items())
+    elif isinstance(spec, (list, tuple)):
+        items = [(name, 2.0 * np.pi) for name in spec]
+    else:
+        raise ModelError(f"{where}: periodic must be a list of coordinate names or a mapping name: period")
+    out: dict[int, float] = {}
+    for name, period in items:
+        if name not in coordinates or list(coordinates).index(name) in out:
+            raise ModelError(f"{where}: periodic: {name!r} is not a coordinate ({', '.join(coordinates)}) "
+                             "or is listed twice")
+        try:
+            value = float(period)
+        except (TypeError, ValueError):
+            value = np.nan
+        if not (np.isfinite(value) and value > 0):
+            raise ModelError(f"{where}: periodic.{name}: the period must be a positive number, got {period!r}")
+        out[list(coordinates).index(name)] = value
+    return tuple(sorted(out.items()))
 
 
 def parse_input_bounds(spec: Any, m: int, where: str) -> Array:

@@ -18,7 +18,9 @@ Every expression goes through the whitelist parser (:mod:`collocate.core.express
 ``theta_u`` (n − m expressions, the unactuated coordinates of Thm. 2), ``actuation_coordinates``
 (m expressions of g(q) when known; the check stage still verifies J_g = Aᵀ), ``description``,
 ``source`` (the file, for error messages), ``input_bounds`` (m pairs ``[lower, upper]`` of physical input
-limits, null for none; default unbounded), ``kinematics`` (named points of the links as expressions of
+limits, null for none; default unbounded), ``watch_domain`` (true, the default: ``domain`` is where the model
+holds and a simulation that leaves it stops with status ``left_domain``; false: it is only where the checks
+sample, e.g. revolute joints that may turn over), ``kinematics`` (named points of the links as expressions of
 q, for Fig. 8, the tip errors and the animations; :mod:`collocate.models.kinematics`). Without ``kinetic_energy``/``mass_matrix`` the model has
 only A(q) (``dynamics`` is None), which is all check and synthesis need.
 """
@@ -43,16 +45,16 @@ from collocate.models.lagrangian import (
     within_model_budget,
 )
 from collocate.core.settings import to_plain
-from collocate.core.system import ModelError, SymbolicModel, System, parse_input_bounds
+from collocate.core.system import ModelError, SymbolicModel, System, parse_input_bounds, parse_periodic
 from collocate.models.kinematics import with_kinematics
-from collocate.models.registry import register
+from collocate.models.registry import NOT_MODEL_KEYS, register
 
 #: Keys a YAML system may have (others are rejected, to catch typos such as ``potential``).
 YAML_KEYS: frozenset[str] = frozenset(
     {
         "name", "description", "source", "factory", "coordinates", "parameters", "kinetic_energy",
         "mass_matrix", "potential_energy", "dissipation", "damping_matrix", "actuation_matrix", "domain",
-        "reference", "theta_u", "actuation_coordinates", "input_bounds", "kinematics",
+        "reference", "theta_u", "actuation_coordinates", "input_bounds", "watch_domain", "periodic", "kinematics",
     }
 )
 
@@ -290,7 +292,7 @@ def _checked_config(system_cfg: Mapping[str, Any]) -> tuple[Mapping[str, Any], s
     where = config_origin(cfg)
     unknown = sorted(k for k in cfg if k not in YAML_KEYS and not str(k).startswith("_"))
     if unknown:
-        raise ModelError(f"{where}: unknown key(s) {unknown}; allowed: {', '.join(sorted(YAML_KEYS))}")
+        raise ModelError(f"{where}: unknown key(s) {unknown}; allowed: {', '.join(sorted(YAML_KEYS | NOT_MODEL_KEYS))}")
     name = cfg.get("name")
     if not name or not isinstance(name, str):
         raise ModelError(f"{where}: 'name' is required")
@@ -428,7 +430,8 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
         Keys read: ``name`` (required), ``description``, ``source``, ``coordinates`` (required),
         ``parameters``, ``kinetic_energy`` | ``mass_matrix``, ``potential_energy``, ``dissipation`` |
         ``damping_matrix``, ``actuation_matrix`` (required), ``domain`` (required), ``reference``,
-        ``theta_u``, ``actuation_coordinates``, ``input_bounds``, ``kinematics``; ``factory`` is ignored.
+        ``theta_u``, ``actuation_coordinates``, ``input_bounds``, ``periodic`` (angle coordinates: names, period
+        2π, or name: period), ``kinematics``; ``factory`` is ignored.
     actuation_cfg : mapping or None
         Unused (analytic models carry their actuation in ``actuation_matrix``).
 
@@ -458,6 +461,12 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
     )
     if cfg.get("input_bounds") is not None:
         system = dataclasses.replace(system, input_bounds=parse_input_bounds(cfg["input_bounds"], m, where))
+    watch = cfg.get("watch_domain", True)
+    if not isinstance(watch, bool):
+        raise ModelError(f"{where}: watch_domain must be true or false, got {watch!r}")
+    system = dataclasses.replace(system, watch_domain=watch)
+    if cfg.get("periodic") is not None:  # angle coordinates: h_inverse wraps them into the domain
+        system = dataclasses.replace(system, periodic=parse_periodic(cfg["periodic"], sym.coordinates, where))
     system = with_kinematics(system, cfg.get("kinematics"),
                              lambda text, at: model_expression(text, sym.names_q, at), where)
     return _checked_at_reference(system, where)

@@ -150,17 +150,19 @@ def render_frames(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: S
                 draw_base_frame(ax, 0.2 * half)
                 i = int(r.target_index[_sample(r, t)])
                 title = law_title(label)
-                if tips[i] is not None:
-                    ax.scatter(*([c] for c in tips[i]), marker="*", s=80, color="k", depthshade=False, zorder=5)
+                tip = tips[i] if 0 <= i < len(tips) else None  # i = −1: a run without targets (open loop)
+                if tip is not None:
+                    ax.scatter(*([c] for c in tip), marker="*", s=80, color="k", depthshade=False, zorder=5)
                     if body.tip is not None:
-                        title += f"\ntip error {1e3 * float(np.linalg.norm(body.tip - tips[i])):.3g} mm"
+                        title += f"\ntip error {1e3 * float(np.linalg.norm(body.tip - tip)):.3g} mm"
                 ax.set_title(title)
                 set_cube(ax, centre, half, planar)
                 ax.set_xlabel("x (m)", labelpad=-8)
                 ax.set_ylabel("y (m)", labelpad=-8)
                 ax.set_zlabel("z (m)", labelpad=-8)
                 ax.tick_params(pad=-3)
-            clock.set_text(f"t = {t:5.2f} s   (target {i + 1} of {len(schedule.targets)})")
+            clock.set_text(f"t = {t:5.2f} s   (target {i + 1} of {len(schedule.targets)})" if schedule.targets
+                           else f"t = {t:5.2f} s   (no targets)")
             canvas.draw()
             frames.append(np.asarray(canvas.buffer_rgba())[..., :3].copy())
     return frames

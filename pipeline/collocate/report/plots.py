@@ -17,19 +17,23 @@ File names written by :func:`plot_runs` in ``out_dir`` (each as ``.png`` and ``.
   window's first ``window_length`` seconds (Fig. 7, the paper uses 1-s sub-intervals after each step);
 - ``fig8_frames_<label>``: per run, 3-D frames per window (:mod:`collocate.report.scene`: the rod as a tapered
   tube with its tendons, or the links of a rigid system), base frame, target tip as a star, the final tip
-  error written per window (Fig. 8; only for systems with ``extras["backbone"]``, else skipped with a note);
+  error written per window (Fig. 8; only for systems with a backbone curve to draw, else skipped with a note);
 - ``energy``: H(t) of every run and, for runs whose controller has a Lyapunov function (PD+ (23)),
   V(t) − V(eq), V(eq) = U(q_d) of the active target (V's value at the target's equilibrium);
 - ``tip_error``: the Cartesian tip error of every run on a log axis against both references (the equilibrium
   with θ_ad solid, the requested q_d dashed), target steps marked (only for systems with a
-  ``tip_pose``, else skipped with a note).
+  ``tip_pose`` and runs with targets, else skipped with a note).
+
+A run without targets (an open loop on its own inputs, an empty :class:`Schedule`) has one window over the
+whole run ("no targets: t0–t1 s"), no target lines and no tip error. Units (``theta_unit``, ``q_unit``,
+``u_unit``) are one string per group or one per coordinate (:mod:`collocate.report.units`): lines of mixed
+units share a group's axis ("(see legend)") and each names its unit in the legend.
 
 ``<label>`` is the run label with characters other than letters, digits, ``-`` and ``_`` replaced by ``_``.
 """
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
@@ -38,17 +42,23 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from collocate.control.contract import Schedule
+from collocate.core.progress import progress_bar
 from collocate.core.system import System
 from collocate.report.scene import body_at, draw_base_frame, draw_body, has_body, is_planar, scene_limits, set_cube
-from collocate.report.style import (COLUMN_WIDTH, DPI, PAGE_WIDTH, STYLE, coordinate_groups, input_names,
-                                    law_title, line_style, run_color, safe_name, save_figure, short_coordinate,
-                                    style)
+from collocate.report.style import (COLUMN_WIDTH, DPI, PAGE_WIDTH, STYLE, UnitSpec, axis_label, coordinate_groups,
+                                    input_names, law_title, line_labels, line_style, per_line, run_color, safe_name,
+                                    save_figure, short_coordinate, style)
 from collocate.sim.metrics import tip_errors
 
 Array = np.ndarray
 
 
 def _windows(schedule: Schedule, t_end: float, window_length: float | None) -> Iterator[tuple[int, float, float]]:
+    """(target index, start, end) of each target's window; a schedule without targets (an open loop on its own
+    inputs) is one window over the whole run, index −1 (no step to zoom in after)."""
+    if not schedule.targets:
+        yield -1, 0.0, t_end
+        return
     starts = [float(tg.t_start) for tg in schedule.targets]
     for i, t0 in enumerate(starts):
         t1 = starts[i + 1] if i + 1 < len(starts) else t_end
@@ -58,9 +68,16 @@ def _windows(schedule: Schedule, t_end: float, window_length: float | None) -> I
             yield i, t0, t1
 
 
+def _window_title(i: int, t0: float, t1: float) -> str:
+    """``target i: t0–t1 s``, or ``no targets: ...`` for the one window of a run without them."""
+    return f"target {i + 1}: {t0:g}–{t1:g} s" if i >= 0 else f"no targets: {t0:g}–{t1:g} s"
+
+
 def steady_state(t: Array, values: Array, target_times: Sequence[float], fraction: float = 0.1) -> Array:
-    """Mean of ``values`` (k, m) over the last ``fraction`` of each target window, (windows, m)."""
-    starts = [float(s) for s in target_times] + [float(t[-1]) + 1e-12]
+    """Mean of ``values`` (k, m) over the last ``fraction`` of each target window, (windows, m); a run without
+    targets is one window from its start."""
+    times = [float(s) for s in target_times] or [float(t[0])]
+    starts = times + [float(t[-1]) + 1e-12]
     out = []
     for t0, t1 in zip(starts[:-1], starts[1:]):
         sel = (t >= t1 - fraction * (t1 - t0)) & (t < t1)
@@ -80,7 +97,7 @@ def _legend_right(ax: Any, handles: Sequence[Any] | None = None, ncol: int = 1) 
 
 
 def figure_inputs(runs: Sequence[tuple[str, Any]], input_names: Sequence[str] | None = None,
-                  u_unit: str = "N") -> Figure:
+                  u_unit: UnitSpec = "N") -> Figure:
     """Fig. 6: u(t) of each run (one row per run, shared time axis) and its steady state per window, 7 in wide.
 
     Parameters
@@ -88,7 +105,7 @@ def figure_inputs(runs: Sequence[tuple[str, Any]], input_names: Sequence[str] | 
     runs : sequence of (label, SimResult)
         Each needs ``t`` (k,), ``u`` (k, m) and ``target_times``.
     input_names : names of the m inputs (default u1 … um), one colour each (:func:`line_style`)
-    u_unit : unit of the inputs for the axis label
+    u_unit : unit of the inputs for the axis label, or one per input (mixed units go into the legend)
     """
     with style():
         k = len(runs)
@@ -101,7 +118,9 @@ def figure_inputs(runs: Sequence[tuple[str, Any]], input_names: Sequence[str] | 
             ax.sharex(main[0])
         for ax, ss_ax, (label, r) in zip(main, side, runs):
             m = r.u.shape[1]
-            names = list(input_names) if input_names is not None else [f"u{j + 1}" for j in range(m)]
+            units = per_line(u_unit, m)
+            names = line_labels(list(input_names) if input_names is not None else [f"u{j + 1}" for j in range(m)],
+                                units)
             ss = steady_state(np.asarray(r.t), np.asarray(r.u), r.target_times)
             for j in range(m):
                 c, ls = line_style(j)
@@ -109,11 +128,11 @@ def figure_inputs(runs: Sequence[tuple[str, Any]], input_names: Sequence[str] | 
                 ss_ax.plot(np.arange(1, ss.shape[0] + 1), ss[:, j], color=c, ls=ls, marker="o", ms=3)
             for ts in r.target_times[1:]:
                 ax.axvline(ts, color="0.5", lw=0.6, ls=":")
-            ax.set_ylabel(f"$u$ ({u_unit})")
+            ax.set_ylabel(axis_label("$u$", units))
             ax.set_title(law_title(label), loc="left")
             ss_ax.set_xticks(np.arange(1, ss.shape[0] + 1))
             ss_ax.set_xlim(0.6, ss.shape[0] + 0.4)
-            ss_ax.set_ylabel(f"$u$ ({u_unit})")
+            ss_ax.set_ylabel(axis_label("$u$", units))
             ss_ax.set_title("steady state", loc="left")
         main[-1].set_xlabel("time (s)")
         side[-1].set_xlabel("target (#)")
@@ -129,24 +148,36 @@ def figure_inputs(runs: Sequence[tuple[str, Any]], input_names: Sequence[str] | 
 # --------------------------------------------------------------------------------------------------
 
 
+def _coordinate_rows(m: int, n: int, theta_unit: UnitSpec, q_unit: UnitSpec, u_unit: UnitSpec,
+                     q_names: Sequence[str] | None, input_names: Sequence[str] | None
+                     ) -> list[tuple[str, list[int], list[str], str]]:
+    """Rows of Fig. 7: (y label, indices, legend entries, "theta" | "q"); θ_a first, then one row per group
+    of coordinates of one kind (:func:`coordinate_groups`), lines of mixed units labelled with their own."""
+    # θ_a,j is actuator j's coordinate: named after it (t1, h1), or y_j where inputs are only numbered
+    a_names = [nm if not (nm.startswith("u") and nm[1:].isdigit()) else f"y{nm[1:]}" for nm in input_names] \
+        if input_names is not None else [f"y{j + 1}" for j in range(m)]
+    th_units = per_line(theta_unit, m)
+    names = list(q_names) if q_names is not None else [f"q{i + 1}" for i in range(n)]
+    rows = [(axis_label(r"$\theta_a$", th_units), list(range(m)), line_labels(a_names, th_units), "theta")]
+    for title, units, idx in coordinate_groups(names, q_unit, u_unit):
+        ylabel = axis_label("$q$" if title == "q" else f"{title}\n", units).replace("\n (", "\n(")
+        rows.append((ylabel, idx, line_labels([short_coordinate(names[i]) for i in idx], units), "q"))
+    return rows
+
+
 def figure_coordinates(result: Any, schedule: Schedule, label: str = "", window_length: float | None = 1.0,
-                       theta_unit: str = "m", q_unit: str = "model units",
-                       coordinate_names: Sequence[str] | None = None,
-                       input_names: Sequence[str] | None = None, u_unit: str = "N") -> Figure:
+                       theta_unit: UnitSpec = "m", q_unit: UnitSpec = "model units",
+                       q_names: Sequence[str] | None = None,
+                       input_names: Sequence[str] | None = None, u_unit: UnitSpec = "N") -> Figure:
     """Fig. 7: θ_a (targets θ_ad dashed) and q (equilibrium q_d dashed) in each target window, 7 in wide.
 
-    Columns are target windows [t_i, t_i + window_length] (the whole window if None); the first row is θ_a,
-    then one row per group of coordinates of one unit (:func:`coordinate_groups`), legends to the right.
+    Columns are target windows [t_i, t_i + window_length] (the whole window if None; one window over the
+    whole run without targets); the first row is θ_a, then one row per group of coordinates of one kind
+    (:func:`coordinate_groups`), legends to the right. ``theta_unit`` / ``q_unit`` / ``u_unit``: one unit
+    per group or one per coordinate; mixed units label each line (names ``q_names``, default q1 … qn).
     """
     m, n = result.theta_a.shape[1], result.q.shape[1]
-    # θ_a,j is actuator j's coordinate: named after it (t1, h1), or y_j where inputs are only numbered
-    a_names = [re.sub(r"^u(\d+)$", r"y\1", nm) for nm in input_names] if input_names is not None else \
-        [f"y{j + 1}" for j in range(m)]
-    q_names = list(coordinate_names) if coordinate_names is not None else [f"q{i + 1}" for i in range(n)]
-    groups = coordinate_groups(q_names, q_unit, u_unit)
-    rows = [(rf"$\theta_a$ ({theta_unit})", list(range(m)), a_names, "theta")] + [
-        (f"{title}\n({unit})" if title != "q" else f"$q$ ({unit})", idx, [short_coordinate(q_names[i]) for i in idx], "q")
-        for title, unit, idx in groups]
+    rows = _coordinate_rows(m, n, theta_unit, q_unit, u_unit, q_names, input_names)
     with style():
         wins = list(_windows(schedule, float(result.t[-1]), window_length))
         T = max(1, len(wins))
@@ -155,28 +186,37 @@ def figure_coordinates(result: Any, schedule: Schedule, label: str = "", window_
         axes = fig.subplots(len(rows), T, squeeze=False)
         for c, (i, t0, t1) in enumerate(wins):
             sel = (result.t >= t0 - 1e-12) & (result.t <= t1 + 1e-12)
-            tt, tg = result.t[sel], schedule.targets[i]
-            for row, (ylabel, idx, names, kind) in enumerate(rows):
+            tt, tg = result.t[sel], (schedule.targets[i] if i >= 0 else None)
+            for row, (_, idx, _, kind) in enumerate(rows):
                 ax = axes[row, c]
-                values, target = (result.theta_a, tg.theta_ad) if kind == "theta" else (result.q, tg.q_d)
+                values = result.theta_a if kind == "theta" else result.q
                 for j_local, j in enumerate(idx):
                     col, ls = line_style(j_local)
-                    ax.plot(tt, values[sel, j], color=col, ls=ls, label=names[j_local])
-                    ax.axhline(float(np.asarray(target)[j]), color=col, ls="--", lw=0.7)
+                    ax.plot(tt, values[sel, j], color=col, ls=ls)
+                    if tg is not None:
+                        target = tg.theta_ad if kind == "theta" else tg.q_d
+                        ax.axhline(float(np.asarray(target)[j]), color=col, ls="--", lw=0.7)
                 ax.set_xlim(t0, t1)
-            axes[0, c].set_title(f"target {i + 1}: {t0:g}–{t1:g} s")
+            axes[0, c].set_title(_window_title(i, t0, t1))
             axes[-1, c].set_xlabel("time (s)")
+        wide = max(len(r[1]) for r in rows) > 5 or max(len(nm) for r in rows for nm in r[2]) > 9  # x (m)-style
+        right = 0.79 if wide else 0.86
+        fig.subplots_adjust(left=0.1, right=right, bottom=0.45 / height, top=1 - 0.55 / height, wspace=0.3,
+                            hspace=0.35)
         for row, (ylabel, idx, names, _) in enumerate(rows):
             axes[row, 0].set_ylabel(ylabel)
             handles = [Line2D([], [], color=line_style(j)[0], ls=line_style(j)[1], label=nm)
                        for j, nm in enumerate(names)]
-            handles.append(Line2D([], [], color="0.3", ls="--", lw=0.7, label="target"))
-            _legend_right(axes[row, -1], handles, ncol=1 if len(handles) <= 6 else 2)
-        right = 0.86 if max(len(r[1]) for r in rows) <= 5 else 0.79
+            # the row's legend belongs to its first axes, drawn right of the last column
+            box = axes[row, -1].get_position()
+            axes[row, 0].legend(handles=handles, loc="upper left", bbox_to_anchor=(box.x1 + 0.012, box.y1),
+                                bbox_transform=fig.transFigure, ncol=1 if len(handles) <= 6 else 2,
+                                handlelength=1.4, borderaxespad=0.0)
+        if schedule.targets:
+            fig.legend(handles=[Line2D([], [], color="0.3", ls="--", lw=0.7, label="target")], loc="upper right",
+                       bbox_to_anchor=(0.995, 1.0), handlelength=1.6, borderaxespad=0.2)
         if label:
             fig.suptitle(law_title(label), x=0.01, ha="left")
-        fig.subplots_adjust(left=0.1, right=right, bottom=0.45 / height, top=1 - 0.55 / height, wspace=0.3,
-                            hspace=0.35)
     return fig
 
 
@@ -189,8 +229,8 @@ def figure_frames(result: Any, schedule: Schedule, system: System, label: str = 
                   window_length: float | None = None, color: str | None = None) -> Figure | None:
     """Fig. 8: the robot (:mod:`collocate.report.scene`) at ``frames`` equally spaced samples of each target
     window; the first frame grey, the last in the run's colour with its tube and tendons, the others thin; the
-    target tip (``tip_pose(q_d)``) as a star and the final tip error per window in the title. None when the
-    system cannot be drawn (no ``extras["backbone"]``)."""
+    target tip (``tip_pose(q_d)``) as a star and the final tip error per window in the title (neither without
+    targets). None when the system cannot be drawn (no backbone curve)."""
     if not has_body(system):
         return None
     color = color or run_color(0)
@@ -209,8 +249,8 @@ def figure_frames(result: Any, schedule: Schedule, system: System, label: str = 
                 bodies.append(body)
                 first, last = p_i == 0, p_i == pick.size - 1
                 draw_body(ax, body, "0.55" if first else color, highlight=first or last, tendons=last)
-            title = f"target {i + 1}: {t0:g}–{t1:g} s"
-            if tip_pose is not None:
+            title = _window_title(i, t0, t1)
+            if tip_pose is not None and i >= 0:
                 p_d = np.asarray(tip_pose(np.asarray(schedule.targets[i].q_d, dtype=float)), dtype=float)[:3, 3]
                 targets.append(p_d)
                 ax.scatter([p_d[0]], [p_d[1]], [p_d[2]], marker="*", s=50, color="k", depthshade=False, zorder=5)
@@ -226,9 +266,10 @@ def figure_frames(result: Any, schedule: Schedule, system: System, label: str = 
             draw_base_frame(ax, 0.2 * half)
             set_cube(ax, centre, half, is_planar(bodies))
         handles = [Line2D([], [], color="0.55", lw=2, label="initial"), Line2D([], [], color=color, lw=2, label="final"),
-                   Line2D([], [], color=color, lw=0.6, alpha=0.45, label="intermediate"),
-                   Line2D([], [], color="k", marker="*", ls="", label="target tip (eq. of $\\theta_{ad}$)")]
-        fig.legend(handles=handles, loc="lower center", ncol=4, bbox_to_anchor=(0.5, 0.0), handlelength=1.4)
+                   Line2D([], [], color=color, lw=0.6, alpha=0.45, label="intermediate")]
+        if targets:
+            handles.append(Line2D([], [], color="k", marker="*", ls="", label="target tip (eq. of $\\theta_{ad}$)"))
+        fig.legend(handles=handles, loc="lower center", ncol=len(handles), bbox_to_anchor=(0.5, 0.0), handlelength=1.4)
         if label:
             fig.suptitle(law_title(label), x=0.01, ha="left")
         fig.subplots_adjust(left=0.0, right=0.97, bottom=0.12, top=0.84, wspace=0.15)
@@ -241,8 +282,10 @@ def figure_frames(result: Any, schedule: Schedule, system: System, label: str = 
 
 
 def _v_equilibrium(r: Any, schedule: Schedule | None, system: System | None) -> Array | None:
-    """V(eq) along the run, (k,): U(q_d) of the active target (V = H at θ̃_a = 0, q̇ = 0); None if unknown."""
-    if schedule is None or system is None or system.potential is None or getattr(r, "target_index", None) is None:
+    """V(eq) along the run, (k,): U(q_d) of the active target (V = H at θ̃_a = 0, q̇ = 0); None if unknown
+    (also without targets: nothing to be relative to)."""
+    if schedule is None or not schedule.targets or system is None or system.potential is None \
+            or getattr(r, "target_index", None) is None:
         return None
     U = np.array([float(system.potential(np.asarray(tg.q_d, dtype=float))) for tg in schedule.targets])
     return U[np.asarray(r.target_index, dtype=int)]
@@ -360,9 +403,12 @@ def figure_sweep(rows: Sequence[Mapping[str, Any]], x: str, y: str, group: str =
 
 
 def plot_runs(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: System, out_dir: str | Path, *,
-              window_length: float | None = 1.0, theta_unit: str = "m", q_unit: str = "model units",
-              u_unit: str = "N") -> dict[str, Any]:
+              window_length: float | None = 1.0, theta_unit: UnitSpec = "m", q_unit: UnitSpec = "model units",
+              u_unit: UnitSpec = "N", progress: bool | None = False) -> dict[str, Any]:
     """Write every figure of the module docstring for ``runs`` (label, SimResult) into ``out_dir``.
+
+    Units are one string per group or one per coordinate (:class:`collocate.report.units.Units`).
+    ``progress``: a tqdm bar over the figures, one tick per figure (None: only on a terminal, False: never).
 
     Returns
     -------
@@ -374,24 +420,32 @@ def plot_runs(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: Syste
     notes: list[str] = []
     m = runs[0][1].u.shape[1]
     names = input_names(system, m)
-    files += save_figure(figure_inputs(runs, names, u_unit=u_unit), out / "fig6_inputs")
-    for k, (label, r) in enumerate(runs):
-        files += save_figure(figure_coordinates(r, schedule, label, window_length, theta_unit, q_unit,
-                                                system.coordinates, names, u_unit),
-                             out / f"fig7_coordinates_{safe_name(label)}")
-        fig8 = figure_frames(r, schedule, system, label, color=run_color(k))
-        if fig8 is None:
-            notes.append(f"fig8 skipped for {label!r}: system {system.name!r} has no extras['backbone']")
-        else:
-            files += save_figure(fig8, out / f"fig8_frames_{safe_name(label)}")
-    files += save_figure(figure_energy(runs, schedule, system), out / "energy")
-    tip = figure_tip_error(runs, schedule, system)
-    if tip is None:
-        notes.append(f"tip_error skipped: system {system.name!r} has no tip_pose")
-    else:
-        files += save_figure(tip, out / "tip_error")
+    bar = progress_bar(progress, 3 + 2 * len(runs), "plot", unit="fig")
+
+    def save(fig: Figure | None, name: str) -> None:
+        if fig is not None:
+            files.extend(save_figure(fig, out / name))
+        bar.update()
+
+    with bar:
+        save(figure_inputs(runs, names, u_unit=u_unit), "fig6_inputs")
+        for k, (label, r) in enumerate(runs):
+            save(figure_coordinates(r, schedule, label, window_length, theta_unit, q_unit, system.coordinates,
+                                    names, u_unit), f"fig7_coordinates_{safe_name(label)}")
+            fig8 = figure_frames(r, schedule, system, label, color=run_color(k))
+            if fig8 is None:
+                notes.append(f"fig8 skipped for {label!r}: system {system.name!r} has no backbone curve to draw "
+                             "(Fig. 8 shows the robot's shape, e.g. a soft rod's centre line)")
+            save(fig8, f"fig8_frames_{safe_name(label)}")
+        save(figure_energy(runs, schedule, system), "energy")
+        tip = figure_tip_error(runs, schedule, system)
+        if tip is None:
+            why = "has no tip_pose" if system.tip_pose is None else "runs without targets (open loop on its own inputs)"
+            notes.append(f"tip_error skipped: system {system.name!r} {why}")
+        save(tip, "tip_error")
     return {"files": files, "notes": notes}
 
 
-__all__ = ["COLUMN_WIDTH", "DPI", "PAGE_WIDTH", "STYLE", "figure_coordinates", "figure_energy", "figure_frames",
-           "figure_inputs", "figure_sweep", "figure_tip_error", "plot_runs", "save_figure", "steady_state"]
+__all__ = ["COLUMN_WIDTH", "DPI", "PAGE_WIDTH", "STYLE", "UnitSpec", "figure_coordinates", "figure_energy",
+           "figure_frames", "figure_inputs", "figure_sweep", "figure_tip_error", "plot_runs", "save_figure",
+           "steady_state"]

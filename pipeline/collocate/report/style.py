@@ -99,27 +99,63 @@ _ANGULAR = ("torsion", "bend_y", "bend_z")
 _LINEAR = ("stretch", "shear_y", "shear_z")
 
 
-def coordinate_groups(coordinates: Sequence[str], q_unit: str, u_unit: str) -> list[tuple[str, str, list[int]]]:
-    """Coordinates split into groups of one unit each: (title, unit, indices).
+#: A unit for every coordinate of a group (one string), or one per coordinate (:mod:`collocate.report.units`).
+UnitSpec = str | Sequence[str]
+
+
+def per_line(units: UnitSpec, k: int) -> tuple[str, ...]:
+    """``units`` as one string per line (a single string, or a one-element list, applies to all k)."""
+    if isinstance(units, str):
+        return (units,) * k
+    out = tuple(str(u) for u in units)
+    return out * k if len(out) == 1 and k != 1 else out
+
+
+def axis_label(symbol: str, units: Sequence[str]) -> str:
+    """``symbol (unit)`` when the lines share one unit; with mixed units each line's legend entry names its
+    own, so the axis says so."""
+    return f"{symbol} ({units[0]})" if len(set(units)) == 1 else f"{symbol} (see legend)"
+
+
+def line_labels(names: Sequence[str], units: Sequence[str]) -> list[str]:
+    """Legend entries: the names alone when the units agree (the axis carries the unit), else ``name (unit)``."""
+    if len(set(units)) <= 1:
+        return list(names)
+    return [f"{name} ({unit})" for name, unit in zip(names, units)]
+
+
+def coordinate_groups(coordinates: Sequence[str], q_unit: UnitSpec,
+                      u_unit: UnitSpec) -> list[tuple[str, tuple[str, ...], list[int]]]:
+    """Coordinates split into groups of one kind each: (title, unit of each member, indices).
 
     A GVS model's coordinates are strain-basis columns (:mod:`collocate.soft.bases`): ``act_<name>`` columns
-    of Σ⁻¹Φ_a(X, q*) (ξ = Σ⁻¹Φ_a q, so q has the units of the input, ``u_unit``), and basis columns
-    ``s<k>_<mode>_...`` of an angular strain (1/m) or a linear one (dimensionless). Any other coordinate is
-    in ``q_unit`` (the experiment's units, e.g. rad).
+    of Σ⁻¹Φ_a(X, q*) (ξ = Σ⁻¹Φ_a q, so q has the units of the input, ``u_unit``; the j-th such column the
+    unit of input j when one is given per input), and basis columns ``s<k>_<mode>_...`` of an angular strain
+    (1/m) or a linear one (dimensionless). Any other coordinate is in its ``q_unit`` (one for all, or one per
+    coordinate: the experiment's units, e.g. m and rad of a cart-pole, then labelled per line).
     """
-    groups: dict[str, tuple[str, list[int]]] = {}
+    q_units = per_line(q_unit, len(coordinates))
+    n_act = sum(1 for name in coordinates if name.startswith("act_"))
+    u_units = per_line(u_unit, n_act) if n_act else ()
+    if len(u_units) != n_act:
+        u_units = (u_units[0] if u_units else "N",) * n_act
+    groups: dict[str, tuple[list[str], list[int]]] = {}
+    j_act = 0
     for i, name in enumerate(coordinates):
         mode = next((md for md in _ANGULAR + _LINEAR if f"_{md}_" in f"_{name}_"), None)
         if name.startswith("act_"):
-            key, unit = "tendon-derived (Σ⁻¹Φ_a)", u_unit
+            key, unit = "tendon-derived (Σ⁻¹Φ_a)", u_units[j_act]
+            j_act += 1
         elif mode in _ANGULAR:
             key, unit = "angular strain basis (Φ_u)", "1/m"
         elif mode in _LINEAR:
             key, unit = "linear strain basis (Φ_u)", "1"
         else:
-            key, unit = "q", q_unit
-        groups.setdefault(key, (unit, []))[1].append(i)
-    return [(key, unit, idx) for key, (unit, idx) in groups.items()]
+            key, unit = "q", q_units[i]
+        units, idx = groups.setdefault(key, ([], []))
+        units.append(unit)
+        idx.append(i)
+    return [(key, tuple(units), idx) for key, (units, idx) in groups.items()]
 
 
 def short_coordinate(name: str) -> str:

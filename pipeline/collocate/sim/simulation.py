@@ -8,8 +8,9 @@ recompute the outputs (u, θ_a, energy, the controller's Lyapunov function, tip 
 states — never accumulated inside the right-hand side.
 
 Failure never raises: a solver failure gives status ``"failed"``, a non-finite state, dynamics or input
-``"nan"``, a state rejected by ``System.valid_state(q) -> bool`` ``"invalid"``, and the partial
-trajectory (grid points up to the last accepted step) is returned with a message.
+``"nan"``, a state rejected by ``System.valid_state(q) -> bool`` ``"invalid"``, a configuration outside the
+model's domain ``"left_domain"`` (:mod:`collocate.sim.watch`; message with the time and the coordinate), and the
+partial trajectory (grid points up to the last accepted step) is returned with a message.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from collocate.core.system import Dynamics, ModelError, System
 from collocate.sim.closed_loop import ClosedLoop, Evaluation, Stop, ThetaA
 from collocate.sim.result import STATUSES, SimResult
 from collocate.sim.segments import Integration, integrate_segments
+from collocate.sim.watch import StateWatch
 from collocate.sim.solver import SOLVER_KEYS, SolverSettings, checked_horizon, output_grid, solver_settings
 
 Array = np.ndarray
@@ -70,9 +72,9 @@ def _theta_a(mode: str, y_fn: Callable[[Array], Array] | None, m: int, q0: Array
 
 
 def start_state(loop: ClosedLoop, q0: Array, qdot0: Array, z0: Array, online0: Array,
-                valid: Callable[[Array], bool] | None) -> Array:
+                watch: StateWatch | None) -> Array:
     """x0 = (q0, q̇0, z0, y_o0) after one right-hand-side evaluation there (counted): ModelError when it is
-    non-finite, M is singular or q0 is outside the model's validity."""
+    non-finite, M is singular or q0 is outside the model's validity or its watched domain."""
     x0 = np.concatenate([q0, qdot0, z0, online0])
     try:
         f_start = loop.rhs(0.0, x0)
@@ -80,8 +82,9 @@ def start_state(loop: ClosedLoop, q0: Array, qdot0: Array, z0: Array, online0: A
         raise ModelError(f"non-finite or singular initial state: {exc}") from None
     if not np.all(np.isfinite(f_start)) or not np.all(np.isfinite(x0)):
         raise ModelError("non-finite initial state")
-    if valid is not None and not bool(valid(q0)):
-        raise ModelError(f"initial configuration q0 = {q0.tolist()} is outside the model's validity")
+    hit = None if watch is None else watch.violation(q0)
+    if hit is not None:
+        raise ModelError(f"initial configuration q0 = {q0.tolist()}: {hit[1]}")
     return x0
 
 
@@ -163,8 +166,12 @@ def _result(system: System, controller: Controller, schedule: Schedule, loop: Cl
     t0 = time.perf_counter()
     n, m = system.n, system.m
     T, X = run.t, run.x
-    tidx = active_index(schedule.starts, T)
-    theta_ad_all = np.stack([np.asarray(tg.theta_ad, dtype=float).reshape(-1)[:m] for tg in schedule.targets])
+    if schedule.targets:
+        tidx = active_index(schedule.starts, T)
+        theta_ad_all = np.stack([np.asarray(tg.theta_ad, dtype=float).reshape(-1)[:m] for tg in schedule.targets])
+        theta_target = theta_ad_all[tidx]
+    else:  # a law on its own inputs (open loop): no target is ever active
+        tidx, theta_target = np.full(T.size, -1), np.full((T.size, m), np.nan)
     samples = _resample(loop, T, X)
     u_lo, u_hi, sat = _saturation(controller, loop, samples, X)
     Q, QD = X[:, :n], X[:, n:2 * n]
@@ -175,7 +182,7 @@ def _result(system: System, controller: Controller, schedule: Schedule, loop: Cl
     post = time.perf_counter() - t0
     return SimResult(
         t=T, q=Q.copy(), qdot=QD.copy(), z=loop.z(X).copy(), theta_a=samples.theta_a,
-        theta_a_target=theta_ad_all[tidx], target_index=tidx.astype(np.int64), u=samples.u, u_lower=u_lo,
+        theta_a_target=theta_target, target_index=tidx.astype(np.int64), u=samples.u, u_lower=u_lo,
         u_upper=u_hi, saturated=sat, tip=tip, energy=H, lyapunov=lyap, input_power=p_in, dissipated_power=p_diss,
         target_times=np.asarray(schedule.starts, dtype=float), segment_times=run.segment_times, fallback_times=run.fallback_times,
         t_reached=run.t_reached, status=run.status, message=run.message,
@@ -197,6 +204,7 @@ def simulate(
     t_end: float,
     solver_cfg: Mapping[str, Any] | SolverSettings | None = None,
     progress: bool | None = None,
+    label: str = "simulate",
 ) -> SimResult:
     """Simulate the closed loop from (q0, q̇0) over [0, t_end].
 
@@ -204,13 +212,14 @@ def simulate(
     ----------
     system : System
         With ``dynamics``; ``potential`` and ``damping_matrix`` are used for the energy outputs when present,
-        ``tip_pose`` (q -> (4, 4)) for the tip and ``valid_state`` (q -> bool) to stop runs leaving the
-        model's validity.
+        ``tip_pose`` (q -> (4, 4)) for the tip, and ``valid_state`` (q -> bool) and ``domain`` (when
+        ``watch_domain``) to stop runs leaving the model's validity or domain.
     controller : Controller
         ``u, ż = controller(Measurement, z)``; initial z is ``controller.z0`` (0 when absent); its
         ``lyapunov(meas, z, energy)``, when it has one, gives the result's ``lyapunov``.
     schedule : Schedule
-        Its targets' start times are the restart times; θ_ad of the active target is reported.
+        Its targets' start times are the restart times; θ_ad of the active target is reported. Empty for a
+        controller that reads no targets (an open loop on its own inputs): θ_a targets NaN, target index −1.
     theta_a_mode : {"closed_form", "quadrature", "model", "online"}
         How θ_a is obtained: ``y_fn(q)[:m]`` for "closed_form" and "quadrature"; for "model" the model's
         own y from the same dynamics call (``Dynamics.y``) when it agrees with ``y_fn`` at q0 (same columns
@@ -227,6 +236,8 @@ def simulate(
         Keys of :func:`collocate.sim.solver.solver_settings`.
     progress : bool or None
         tqdm progress bar over simulated time: None = only on a terminal, False = never (multirun workers).
+    label : str
+        The bar's description (the stage passes the run's controller label).
 
     Returns
     -------
@@ -244,11 +255,12 @@ def simulate(
     z0 = np.broadcast_to(np.asarray(getattr(controller, "z0", 0.0), dtype=float), (n_z,)).copy()
     theta = _theta_a(theta_a_mode, y_fn, m, q0, dyn0)
     assert system.dynamics is not None  # initial_state refused a system without
-    loop = ClosedLoop(system.dynamics, controller, system.n, m, theta)
-    x0 = start_state(loop, q0, qdot0, z0, theta.initial(q0, dyn0), system.valid_state)
+    loop = ClosedLoop(system.dynamics, controller, system.n, m, theta, system.bias_velocity_jacobian)
+    watch = StateWatch.of(system)
+    x0 = start_state(loop, q0, qdot0, z0, theta.initial(q0, dyn0), watch)
     start = time.perf_counter()
     run = integrate_segments(loop, x0, _switch_times(schedule, controller, t_end), output_grid(t_end, st.output_dt),
-                             st, system.valid_state, progress)
+                             st, watch, progress, label)
     wall = time.perf_counter() - start
     return _result(system, controller, schedule, loop, run, theta_a_mode, st, loop.calls, wall)
 

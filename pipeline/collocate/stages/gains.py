@@ -11,15 +11,20 @@ linearized spectral abscissae and γ̄, and the violated conditions.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 import numpy as np
 
 from collocate.control.certificate import select_gains
-from collocate.control.contract import Gains, Schedule, Target
-from collocate.control.gain_spec import parse_gains
+from collocate.artifacts.codec import from_payload, payload_artifact
+from collocate.control.contract import Gains, Schedule
+from collocate.control.gain_report import GainReport
+from collocate.core.stored import FLATTEN, stored
+from collocate.control.gain_spec import parse_gains, resolve_gains_config
 from collocate.control.targets import parse_steps
 from collocate.artifacts.schema import Artifact
+from collocate.core.progress import progress_option
 from collocate.core.settings import ConfigError, setting
 from collocate.stages.model import without_dynamics
 from collocate.stages.synthesize import require_verified
@@ -47,6 +52,11 @@ def targets_config(config: Mapping[str, Any]) -> list[Any]:
     return list(steps)
 
 
+def experiment_gains(config: Mapping[str, Any]) -> Any:
+    """The system's own gains per controller, ``system.experiment.gains`` (None when it declares none)."""
+    return ((config.get("system") or {}).get("experiment") or {}).get("gains")
+
+
 def inapplicable(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> str | None:
     """Gains need dynamics (M, ∇U, D: from the ``model`` input) and a target schedule."""
     missing = without_dynamics(inputs["model"])
@@ -57,10 +67,13 @@ def inapplicable(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> s
     return None
 
 
-def _storable(value: Any) -> Any:
-    if isinstance(value, np.ndarray) and value.dtype.kind in "US":
-        return [str(v) for v in value.tolist()]
-    return value
+@dataclass(frozen=True)
+class GainsPayload:
+    """``gains.h5``: the :class:`~collocate.control.gain_report.GainReport`'s fields (targets stacked along
+    a leading axis T, 0-based) and whether the certificate holds."""
+
+    report: GainReport = field(metadata={FLATTEN: True})
+    certified: bool = stored("no condition of Cor. 2 is violated")
 
 
 def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
@@ -75,12 +88,14 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     tol = setting(config, "gains.settle_tolerance", float, 1e-4)
     if not tol > 0:
         raise ConfigError(f"gains.settle_tolerance: must be > 0 (units of theta_a), got {tol!r}")
-    # the config is parsed here, at the edge: the certificate sees typed steps and gains only
+    # the config is parsed here, at the edge: the certificate sees typed steps and gains only; `auto` gains
+    # take the system's own experiment.gains when it declares them, else are derived for it
+    gains_cfg, origins = resolve_gains_config(config.get("controller") or {}, experiment_gains(config))
     report = select_gains(
         system,
         view,
         parse_steps(targets_config(config), system.n, system.m),
-        parse_gains(config.get("controller") or {}, system.m),
+        parse_gains(gains_cfg, system.m, origins),
         samples=samples,
         seed=setting(config, "gains.seed", int, 0),
         refine=setting(config, "gains.refine", int, None),
@@ -89,42 +104,13 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
         # The schedule's end: the experiment's t_end (part of the system section, which this stage depends
         # on; simulation.* is not, so that solver settings do not invalidate the gains).
         horizon=setting(config, "system.experiment.t_end", float, None),
+        progress=progress_option(),
     )
-    data = {k: _storable(v) for k, v in report.as_dict().items()}
-    data["violations"] = list(report.violations) or None
-    data["notes"] = list(report.notes) or None
-    data["certified"] = not report.violations
-    return Artifact(stage="gains", system=system.name, config=dump_config(config), data=data)
+    payload = GainsPayload(report, certified=not report.violations)
+    return payload_artifact("gains", system.name, dump_config(config), payload)
 
 
 def schedule_and_gains(artifact: Artifact) -> tuple[Schedule, Gains]:
     """The :class:`Schedule` and :class:`Gains` stored in a ``gains`` artifact."""
-    d = artifact.data
-
-    def row(key: str, i: int) -> np.ndarray | None:
-        r = np.asarray(d[key][i], dtype=float)
-        return None if np.all(np.isnan(r)) else r
-
-    targets = tuple(
-        Target(
-            t_start=float(d["t_start"][i]),
-            theta_ad=np.asarray(d["theta_ad"][i], dtype=float),
-            theta_ud=np.asarray(d["theta_ud"][i], dtype=float),
-            q_d=np.asarray(d["q_d"][i], dtype=float),
-            u_ff=np.asarray(d["u_ff"][i], dtype=float),
-            kind=str(d["kind"][i]),
-            q_requested=row("q_requested", i),
-            u_requested=row("u_requested", i),
-            equilibrium_residual=float(d["equilibrium_residual"][i]),
-        )
-        for i in range(len(d["t_start"]))
-    )
-    gains = Gains(
-        K_P=np.asarray(d["K_P"], dtype=float),
-        K_D=np.asarray(d["K_D"], dtype=float),
-        K_I=np.asarray(d["K_I"], dtype=float),
-        gamma=float(d["gamma"]),
-        k_P=float(d["k_P"]),
-        k_D=float(d["k_D"]),
-    )
-    return Schedule(targets), gains
+    report = from_payload(GainsPayload, artifact.data).report
+    return report.schedule, report.gains

@@ -2,8 +2,10 @@
 
 Renders every figure of :func:`collocate.report.plots.plot_runs` (PNG and PDF, timestamp-free) for all runs of
 the simulate artifact and stores the files' bytes in ``plot.h5``; they are exported as
-``figures/<name>.png|pdf`` beside it. Units of the axes: ``plot.units`` (default: the system's
-``experiment.units``, else tendon units m / N).
+``figures/<name>.png|pdf`` beside it, with the plot data as CSV tables (``plots/tip_error.csv``,
+``theta_a.csv``, ``inputs.csv``: :mod:`collocate.report.plot_data`, read by dvc's ``plots:``). Units of the
+axes: ``plot.units`` (default: the system's ``experiment.units``, else tendon units m / N), each group one
+unit or one per coordinate (:func:`collocate.report.units.config_units`).
 
 After the artifact is written, :func:`beside` (called by the runner) writes what is not kept in HDF5: the
 animation ``figures/animation.mp4|gif`` when ``plot.animation.enabled`` and the system can be drawn
@@ -14,55 +16,78 @@ animation ``figures/animation.mp4|gif`` when ``plot.animation.enabled`` and the 
 from __future__ import annotations
 
 import tempfile
-from dataclasses import fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
+from collocate.control.contract import Schedule
 from collocate.report.animation import AnimationSettings, animate
+from collocate.report.plot_data import plot_tables
 from collocate.report.plots import plot_runs
 from collocate.report.run_report import write_report
 from collocate.report.scene import has_body
-from collocate.artifacts.schema import Artifact
-from collocate.artifacts.schema import dump_config, write_bytes_atomic
+from collocate.report.units import config_units
+from collocate.artifacts.codec import payload_artifact
+from collocate.artifacts.schema import Artifact, dump_config, write_bytes_atomic
+from collocate.core.stored import stored
+from collocate.core.progress import progress_option
 from collocate.core.settings import setting
-from collocate.sim.simulation import SimResult
 from collocate.stages.gains import schedule_and_gains
+from collocate.stages.simulate import needs_gains, sim_results
 from collocate.stages.views import system_of
 
 NEEDS: tuple[str, ...] = ("synthesize", "gains", "simulate")
 SECTIONS: tuple[str, ...] = ("plot",)
-DEFAULT_UNITS = {"theta": "m", "q": "model units", "u": "N"}
+Array = np.ndarray
 
 
-def sim_results(artifact: Artifact) -> list[tuple[str, SimResult]]:
-    """The runs of a ``simulate`` artifact as (label, SimResult), fields the artifact omits as None."""
-    names = [f.name for f in fields(SimResult)]
-    runs = artifact.data["runs"]
-    return [(label, SimResult(**{k: runs[label].get(k) for k in names})) for label in artifact.data["labels"]]
+def needs(config: Mapping[str, Any]) -> tuple[str, ...]:
+    """``NEEDS``, without ``gains`` when the simulated controller ran without one (an open loop on its own
+    inputs: :func:`collocate.stages.simulate.needs_gains`)."""
+    return NEEDS if needs_gains(config) else tuple(name for name in NEEDS if name != "gains")
+
+
+@dataclass(frozen=True)
+class PlotPayload:
+    """``plot.h5``: the rendered figures' bytes (exported as ``figures/<name>``)."""
+
+    figures: Mapping[str, Array] = stored("the bytes of one figure file (PNG or PDF), by file name")
+    names: tuple[str, ...] = stored("the file names, sorted")
+    plot_data: Mapping[str, str] = stored("CSV text of the dvc plot tables (tip error, θ_a error, inputs), by file name")
+    notes: tuple[str, ...] = stored("figures skipped and why (absent: none)", default=())
 
 
 def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     """Render the figures; return the ``plot`` artifact holding their bytes (writes nothing it keeps)."""
     system = system_of(inputs["synthesize"])
-    schedule, _ = schedule_and_gains(inputs["gains"])
-    experiment = (config.get("system") or {}).get("experiment") or {}
-    units = {**DEFAULT_UNITS, **(experiment.get("units") or {}), **setting(config, "plot.units", dict, {})}
+    schedule = schedule_and_gains(inputs["gains"])[0] if "gains" in inputs else Schedule(())
+    units = config_units(config, system.coordinates, system.m)
+    runs = sim_results(inputs["simulate"])
     with tempfile.TemporaryDirectory() as tmp:
         out = plot_runs(
-            sim_results(inputs["simulate"]), schedule, system, tmp,
+            runs, schedule, system, tmp,
             window_length=setting(config, "plot.window_length", float, 1.0),
-            theta_unit=str(units["theta"]), q_unit=str(units["q"]), u_unit=str(units["u"]),
+            theta_unit=units.theta, q_unit=units.q, u_unit=units.u,
+            progress=progress_option(),
         )
         figures = {Path(p).name: np.frombuffer(Path(p).read_bytes(), dtype=np.uint8) for p in out["files"]}
-    data = {"figures": figures, "names": sorted(figures), "notes": list(out["notes"]) or None}
-    return Artifact(stage="plot", system=system.name, config=dump_config(config), data=data)
+    payload = PlotPayload(figures, tuple(sorted(figures)), plot_tables(runs, schedule, system), tuple(out["notes"]))
+    return payload_artifact("plot", system.name, dump_config(config), payload)
+
+
+#: Folders this stage owns: files there that the current plot.h5 does not export (a stale figure of another
+#: controller) are removed.
+OWNED_FOLDERS: tuple[str, ...] = ("figures", "plots")
 
 
 def exports(artifact: Artifact) -> dict[str, bytes]:
-    """``figures/<name>`` for every rendered figure."""
-    return {f"figures/{name}": np.asarray(blob, dtype=np.uint8).tobytes() for name, blob in artifact.data["figures"].items()}
+    """``figures/<name>`` for every rendered figure, and ``plots/<table>.csv`` (dvc's plots:
+    :mod:`collocate.report.plot_data`) when the artifact holds them."""
+    out = {f"figures/{name}": np.asarray(blob, dtype=np.uint8).tobytes() for name, blob in artifact.data["figures"].items()}
+    out.update({f"plots/{name}": str(text).encode() for name, text in (artifact.data.get("plot_data") or {}).items()})
+    return out
 
 
 def beside(config: Mapping[str, Any], inputs: Mapping[str, Artifact], artifact: Artifact, output_dir: Path) -> list[str]:
@@ -72,7 +97,7 @@ def beside(config: Mapping[str, Any], inputs: Mapping[str, Artifact], artifact: 
     written = []
     system = system_of(inputs["synthesize"])
     if settings.enabled and settings.formats and has_body(system):
-        schedule, _ = schedule_and_gains(inputs["gains"])
+        schedule = schedule_and_gains(inputs["gains"])[0] if "gains" in inputs else Schedule(())
         for video in animate(sim_results(inputs["simulate"]), schedule, system, settings):
             name = f"figures/{video.name}"
             write_bytes_atomic(video.data, output_dir / name, tmp_dir=output_dir)

@@ -13,87 +13,51 @@ from the first read to the last write, so concurrent runs in one folder take tur
 Under the lock, temporaries a killed run left behind are removed, and the files a stage exports beside
 its artifact (``metrics.json``, figures) are rewritten from the artifact whenever they differ from it
 (e.g. after a kill between the artifact's and the export's replacement).
+
+An artifact that must be produced is first looked up in the content-addressed artifact cache
+(:mod:`collocate.artifacts.cache`, ``outputs/.cache``; settings ``cache`` and ``cache_dir``), holding
+that entry's lock, and stored there when computed: the jobs of a sweep and later runs with the same
+upstream settings share model, check and synthesize. The target stage, and every stage under ``force``
+(``collocate run``), are computed (and stored), never looked up. An artifact stores the config sections
+it depends on (:func:`config_sections`), not the whole config, so that its bytes are a function of its
+cache key.
 """
 
 from __future__ import annotations
 
-import contextlib
-import fcntl
-import os
-import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterator, Mapping
+from typing import Any, Mapping
 
 import yaml
 
 from collocate.artifacts import schema
-from collocate.core.config_files import folder_name_problem
-from collocate.core.settings import ConfigError
-from collocate.stages import ORDER, stage_module
+from collocate.artifacts.cache import ArtifactCache, cache_key
+from collocate.artifacts.locking import LOCK_NAME, LOCK_TIMEOUT, folder_lock
+from collocate.core.settings import ConfigError, setting
+from collocate.stages import ORDER, required_stages, stage_module, stage_needs
 from collocate.stages.config_keys import check_config
-
-
-LOCK_NAME = ".collocate.lock"
-LOCK_TIMEOUT = 600.0  # seconds a run waits for another one in the same folder before failing "busy"
-_LOCK_POLL = 0.05  # seconds between attempts (flock has no timeout of its own)
-
-
-@contextlib.contextmanager
-def folder_lock(
-    folder: Path, timeout: float = LOCK_TIMEOUT, notify: Callable[[str], None] | None = None
-) -> Iterator[None]:
-    """Hold an exclusive ``fcntl.flock`` on ``<folder>/.collocate.lock`` for the ``with`` block.
-
-    The kernel releases the lock when the process dies (kill -9 included), so a stale lock file never
-    blocks anyone. When another process holds it, ``notify`` (default: one line on stderr) is called
-    once with "waiting for ...", and the lock is retried until ``timeout`` seconds have passed.
-
-    Raises
-    ------
-    schema.StorageError
-        Still busy after ``timeout`` seconds, or the lock file cannot be created.
-    """
-    lock_path = folder / LOCK_NAME
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW, 0o666)
-    except OSError as exc:
-        raise schema.StorageError(f"{lock_path}: cannot create the folder lock ({os.strerror(exc.errno or 0)})") from None
-    try:
-        deadline = time.monotonic() + timeout
-        told = False
-        while True:
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                break
-            except BlockingIOError:
-                if not told:
-                    message = f"waiting for {folder}: another collocate run holds {lock_path}"
-                    (notify or (lambda m: print(m, file=sys.stderr, flush=True)))(message)
-                    told = True
-                if time.monotonic() >= deadline:
-                    raise schema.StorageError(
-                        f"{folder}: busy, another collocate run has held {lock_path} for {timeout:g} s; "
-                        "try again when it has finished"
-                    ) from None
-                time.sleep(_LOCK_POLL)
-        yield
-    finally:
-        os.close(fd)  # closing the descriptor releases the lock
+from collocate.stages.folders import default_folder, output_folder  # noqa: F401 - where results land (re-exported)
 
 
 def sync_exports(module: Any, art: schema.Artifact, output_dir: Path) -> list[str]:
     """Rewrite the files ``module.exports(art)`` derives from an artifact wherever they are missing or
-    differ from it; return the names rewritten. Exports are a pure function of the artifact, so equal
-    bytes mean consistent."""
+    differ from it, and remove the files of the stage's ``OWNED_FOLDERS`` it does not export; return the
+    names rewritten or removed. Exports are a pure function of the artifact, so equal bytes mean consistent."""
     rewritten = []
-    for name, blob in (module.exports(art) if hasattr(module, "exports") else {}).items():
+    blobs = module.exports(art) if hasattr(module, "exports") else {}
+    for name, blob in blobs.items():
         target = output_dir / name
         if not target.is_file() or target.read_bytes() != blob:
             schema.write_bytes_atomic(blob, target, tmp_dir=output_dir)
             rewritten.append(name)
+    # a stage owns its export folders: what an earlier run left there (another controller's figures) goes
+    for owned in getattr(module, "OWNED_FOLDERS", ()):
+        folder = output_dir / owned
+        for path in sorted(folder.rglob("*")) if folder.is_dir() else []:
+            if path.is_file() and path.relative_to(output_dir).as_posix() not in blobs:
+                path.unlink()
+                rewritten.append(path.relative_to(output_dir).as_posix())
     return rewritten
 
 
@@ -111,12 +75,15 @@ def export_status(art: schema.Artifact) -> dict[str, str]:
 
 @dataclass(frozen=True)
 class StageResult:
-    """One stage's outcome: its artifact, where it lies, and whether it was recomputed."""
+    """One stage's outcome: its artifact, where it lies, whether it was (re)produced in this run
+    (``recomputed``: computed, or copied from the artifact cache, ``cached``) rather than reused as it
+    lay in the folder."""
 
     stage: str
     artifact: schema.Artifact
     path: Path
     recomputed: bool
+    cached: bool = False
 
 
 def config_sections(config: Mapping[str, Any], stage: str) -> dict[str, Any]:
@@ -128,43 +95,19 @@ def config_sections(config: Mapping[str, Any], stage: str) -> dict[str, Any]:
     return {k: config.get(k) for k in keys}
 
 
-def default_folder(config: Mapping[str, Any]) -> str:
-    """``<system>``, or ``<system>+<actuation>`` when an actuation routing is selected (so routings of
-    the same rod do not overwrite each other's artifacts).
-
-    Raises
-    ------
-    ConfigError
-        A name that is missing or could leave the output root (``/abs``, ``..``, ``.``, control
-        characters; see :func:`collocate.core.config_files.folder_name_problem`).
-    """
-    system = config.get("system")
-    name = system.get("name") if isinstance(system, Mapping) else None
-    problem = folder_name_problem(name)
-    if problem:
-        raise ConfigError(f"system.name {problem}")
-    actuation = config.get("actuation")
-    if isinstance(actuation, Mapping) and actuation.get("name"):
-        problem = folder_name_problem(actuation["name"])
-        if problem:
-            raise ConfigError(f"actuation.name {problem}")
-        name += f"+{actuation['name']}"
-    return str(name)
+def cache_from_config(config: Mapping[str, Any], root: Path) -> ArtifactCache | None:
+    """The artifact cache the top-level settings select: ``cache`` (default true) and ``cache_dir``
+    (default ``<root>/.cache``, ``root`` the output root, ``outputs/``); None when ``cache`` is false."""
+    if not setting(config, "cache", _strict_bool, True):
+        return None
+    return ArtifactCache(Path(setting(config, "cache_dir", str, str(root / ".cache"))))
 
 
-def output_folder(config: Mapping[str, Any], root: Path) -> Path:
-    """``root/<default_folder>``, checked to resolve inside ``root`` (a symlinked name cannot leave it).
-
-    Raises
-    ------
-    ConfigError
-        The folder would lie outside ``root``.
-    """
-    out = root / default_folder(config)
-    base = root.resolve()
-    if not out.resolve().is_relative_to(base):
-        raise ConfigError(f"output folder {out} resolves outside {base}; pass output_dir=... to write elsewhere")
-    return out
+def _strict_bool(value: Any) -> bool:
+    """A YAML boolean (``bool("false")`` would be True)."""
+    if not isinstance(value, bool):
+        raise TypeError(value)
+    return value
 
 
 def artifact_path(output_dir: Path, stage: str) -> Path:
@@ -182,7 +125,7 @@ def _current(path: Path, stage: str, system: str, config: Mapping[str, Any], cod
         return None
     art = schema.read_artifact(path, stage=stage, system=system)
     upstream = {}
-    for name in stage_module(stage).NEEDS:
+    for name in stage_needs(stage, config):
         up = artifact_path(path.parent, name)
         if up.is_file():
             upstream[name] = schema.read_artifact(up, stage=name, system=system)
@@ -199,9 +142,10 @@ def _current(path: Path, stage: str, system: str, config: Mapping[str, Any], cod
 
 def execute(
     config: Mapping[str, Any], target: str, output_dir: Path, force: bool = False, every: bool = False,
-    lock_timeout: float = LOCK_TIMEOUT,
+    lock_timeout: float = LOCK_TIMEOUT, cache: ArtifactCache | None = None,
 ) -> list[StageResult]:
-    """Bring every stage up to ``target`` up to date in ``output_dir`` and return their results.
+    """Bring ``target`` and every stage it needs under ``config`` (:func:`collocate.stages.required_stages`)
+    up to date in ``output_dir`` and return their results, in pipeline order.
 
     Parameters
     ----------
@@ -218,6 +162,9 @@ def execute(
         (e.g. gains for a model with A(q) only) instead of refusing.
     lock_timeout : float
         Seconds to wait for another run holding ``output_dir``'s lock (see :func:`folder_lock`).
+    cache : ArtifactCache or None
+        Where a stage that must be produced is looked up before it is computed (not ``target``, nor
+        anything with ``force``: those are computed, and stored) and stored after; None: no cache.
 
     Raises
     ------
@@ -233,21 +180,62 @@ def execute(
     check_config(config)
     with folder_lock(output_dir, lock_timeout):
         schema.remove_stale_temps(output_dir)
-        return _execute_locked(config, target, output_dir, force, every)
+        return _execute_locked(config, target, output_dir, force, every, cache)
+
+
+def _produce(
+    stage: str, module: Any, config: Mapping[str, Any], needed: Mapping[str, schema.Artifact], path: Path,
+    provenance: tuple[str, str], cache: ArtifactCache | None, lookup: bool,
+) -> bool:
+    """Write the artifact of ``module``'s stage to ``path``: from the cache when ``lookup`` and it holds
+    the entry, else computed (and stored in the cache). Return whether it came from the cache.
+
+    The stored config is the sections the stage depends on (:func:`config_sections`), so that the
+    artifact is a function of its cache key and jobs that differ only downstream share it.
+    """
+    code, git = provenance
+    text = schema.dump_config(config_sections(config, stage))
+    # the hash of the bytes each input was parsed from (not a re-read of its path)
+    hashes = {name: a.sha256 for name, a in needed.items() if a.sha256}
+
+    def compute() -> bytes:
+        produced = module.run(config, needed)
+        return schema.artifact_bytes(schema.Artifact(
+            stage=produced.stage, system=produced.system, config=text, data=produced.data,
+            attributes=produced.attributes, inputs=hashes,
+            package_version=schema.package_version(), git_revision=git, code_version=code,
+        ))
+
+    if cache is None:
+        schema.write_bytes_atomic(compute(), path)
+        return False
+    key = cache_key(stage, text, hashes, code, git)
+    with cache.locked(stage, key):
+        blob = cache.get(stage, key) if lookup else None
+        hit = blob is not None
+        if blob is None:
+            blob = compute()
+        # the run's own file first: its write failing is the error the user must see
+        schema.write_bytes_atomic(blob, path)
+        if not hit:
+            cache.put(stage, key, blob)
+    return hit
 
 
 def _execute_locked(
-    config: Mapping[str, Any], target: str, output_dir: Path, force: bool, every: bool
+    config: Mapping[str, Any], target: str, output_dir: Path, force: bool, every: bool,
+    cache: ArtifactCache | None,
 ) -> list[StageResult]:
     """:func:`execute`, with the folder lock held."""
     system = str(config["system"]["name"])
-    code = schema.code_version()
+    code, git = schema.code_version(), schema.git_revision()
     results: list[StageResult] = []
     inputs: dict[str, schema.Artifact] = {}
-    for stage in ORDER[: ORDER.index(target) + 1]:
+    # only what the target needs under this config (an open loop on its own inputs needs no gains stage)
+    for stage in required_stages(config, target):
         module = stage_module(stage)
         # a stage judges only the inputs it declares (every earlier stage applied, so they exist)
-        needed = {name: inputs[name] for name in module.NEEDS}
+        needed = {name: inputs[name] for name in stage_needs(stage, config)}
         why_not = module.inapplicable(config, needed) if hasattr(module, "inapplicable") else None
         if why_not:
             if every:
@@ -255,27 +243,16 @@ def _execute_locked(
             raise ConfigError(f"stage {stage!r} does not apply to system {system!r}: {why_not}")
         path = artifact_path(output_dir, stage)
         # An input recomputed in this run makes this stage out of date (not stale: we changed it).
-        rerun = force or stage == target or any(r.recomputed for r in results if r.stage in module.NEEDS)
+        rerun = force or stage == target or any(r.recomputed for r in results if r.stage in needed)
         art = None if rerun else _current(path, stage, system, config, code)
-        recomputed = art is None
+        recomputed, cached = art is None, False
         if art is None:
-            produced = module.run(config, needed)
-            produced = schema.Artifact(
-                stage=produced.stage,
-                system=produced.system,
-                config=produced.config,
-                data=produced.data,
-                # the hash of the bytes each input was parsed from (not a re-read of its path)
-                inputs={name: a.sha256 for name, a in needed.items() if a.sha256},
-                package_version=schema.package_version(),
-                git_revision=schema.git_revision(),
-                code_version=code,
-            )
-            schema.write_artifact(produced, path)
+            lookup = not (force or stage == target)  # what the user asked to recompute is computed
+            cached = _produce(stage, module, config, needed, path, (code, git), cache, lookup)
             art = schema.read_artifact(path, stage=stage, system=system)
         sync_exports(module, art, output_dir)
         if recomputed and hasattr(module, "beside"):  # files kept beside, not in, the artifact (videos, report)
             module.beside(config, needed, art, output_dir)
         inputs[stage] = art
-        results.append(StageResult(stage, art, path, recomputed))
+        results.append(StageResult(stage, art, path, recomputed, cached))
     return results

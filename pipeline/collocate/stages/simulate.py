@@ -5,27 +5,41 @@ Simulates the selected ``controller`` and, when ``simulation.compare`` is true, 
 :func:`collocate.sim.simulation.simulate`. The artifact holds one group per run under ``runs/<label>``
 (t, q, q̇, θ_a, θ_a targets, u, integral state, tip, energy, Lyapunov function, solver statistics, status)
 and their metrics, the selected controller's with the time its tip error falls below each baseline's
-(``crossing``, :func:`collocate.sim.metrics.crossing_times`); ``metrics.json`` (dvc metrics) is exported beside it.
-Wall-clock times are printed, never stored (reruns give byte-identical files).
+(``crossing``, :func:`collocate.sim.metrics.crossing_times`); ``metrics.json`` (all of them) and
+``metrics_summary.json`` (a few flat numbers per run, dvc's metrics) are exported beside it. Each run records
+the gains it used and their origin (``auto``, ``experiment``, ``override``).
+
+An open loop on its own inputs (``controller=open_loop`` with ``u`` or ``steps``) reads no targets and no gains:
+:func:`needs` leaves the ``gains`` stage out (it is not run), the run has an empty schedule, and the baselines,
+which regulate to targets, are not simulated (a note says so).
+
+Per run, one line on stderr gives the integration's wall time and step counts; wall-clock times are printed,
+never stored (reruns give byte-identical files).
 """
 
 from __future__ import annotations
 
 import json
-import os
-from dataclasses import fields
+import sys
+from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 import numpy as np
 
-from collocate.control.contract import Gains
+from collocate.artifacts.codec import from_payload, payload_artifact
+from collocate.control.contract import Gains, Schedule
+from collocate.control.targets import input_kinds
+from collocate.core.stored import FLATTEN, stored
+from collocate.core.system import System
 from collocate.control.laws import controllers
-from collocate.control.gain_spec import parse_gains
+from collocate.control.laws.open_loop import has_own_inputs
+from collocate.control.gain_spec import parse_gains, resolve_gains_config
 from collocate.sim.metrics import compute_metrics, crossing_times, json_safe
 from collocate.artifacts.schema import Artifact, dump_config
+from collocate.core.progress import progress_option
 from collocate.core.settings import ConfigError, choice, setting
 from collocate.sim.simulation import SimResult, simulate
-from collocate.stages.gains import schedule_and_gains
+from collocate.stages.gains import experiment_gains, schedule_and_gains
 from collocate.stages.model import without_dynamics
 from collocate.stages.synthesize import require_verified
 from collocate.stages.views import SynthesisView
@@ -33,9 +47,24 @@ from collocate.stages.views import SynthesisView
 NEEDS: tuple[str, ...] = ("model", "check", "synthesize", "gains")
 SECTIONS: tuple[str, ...] = ("simulation", "baselines")
 THETA_A = ("auto", "closed_form", "quadrature", "model", "online")
-_NOT_STORED = {"wall_time", "postprocess_time"}  # machine-dependent: printed, not written
-PROGRESS_ENV = "COLLOCATE_PROGRESS"  # "0": no progress bar (set by the CLI under multirun)
+#: Most backbone frames stored per run (equally spaced output samples; the rod's curve at each).
+BACKBONE_FRAMES = 200
+#: Points along the backbone of each stored frame.
+BACKBONE_POINTS = 60
+Array = np.ndarray
 
+
+
+def needs_gains(config: Mapping[str, Any]) -> bool:
+    """Whether the selected controller reads targets and certified gains: every law but an open loop on its own
+    inputs (``controller=open_loop`` with ``u`` or ``steps``)."""
+    ctrl = config.get("controller") or {}
+    return not (str(ctrl.get("name")) == "open_loop" and has_own_inputs(ctrl))
+
+
+def needs(config: Mapping[str, Any]) -> tuple[str, ...]:
+    """``NEEDS``, without ``gains`` when the controller needs no certificate (:func:`needs_gains`)."""
+    return NEEDS if needs_gains(config) else tuple(name for name in NEEDS if name != "gains")
 
 
 def inapplicable(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> str | None:
@@ -43,30 +72,96 @@ def inapplicable(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> s
     return without_dynamics(inputs["model"])
 
 
-def _baseline_gains(cfg: Mapping[str, Any], m: int, primary: Gains) -> Gains:
-    """Gains of a baseline controller from its own config (``k_p: auto`` takes the primary's K_P)."""
-    spec = parse_gains(cfg, m)
-    return spec.gains(primary.K_P if spec.K_P is None else spec.K_P)
+def _baseline_gains(cfg: Mapping[str, Any], m: int, primary: Gains,
+                    own: Any) -> tuple[Gains, dict[str, str]]:
+    """Gains of a baseline controller from its own config, else the system's ``experiment.gains`` for it
+    (``own``); an ``auto`` gain takes the selected controller's (certified) one. Returns the gains and the
+    origin of each."""
+    resolved, origins = resolve_gains_config(cfg, own)
+    spec = parse_gains(resolved, m, origins)
+    gains = spec.gains(primary.K_P if spec.K_P is None else spec.K_P,
+                       primary.K_D if spec.K_D is None else None, primary.K_I if spec.K_I is None else None)
+    return gains, origins
 
 
-def _runs(config: Mapping[str, Any], m: int, primary: Gains) -> list[tuple[str, Mapping[str, Any], Gains]]:
+@dataclass(frozen=True)
+class RunSpec:
+    """One run to simulate: its label, the law's name, its config section and typed settings."""
+
+    label: str
+    law: str
+    cfg: Mapping[str, Any]
+    settings: Any
+
+
+def run_specs(config: Mapping[str, Any]) -> list[RunSpec]:
+    """The selected controller and (``simulation.compare``) every baseline, each law's settings parsed
+    here, at the edge, before any model is built (a bad value is a ConfigError naming its key)."""
+    registry = controllers()
     ctrl = config.get("controller") or {}
-    runs = [(str(ctrl.get("name", "controller")), ctrl, primary)]
-    if setting(config, "simulation.compare", bool, True):
+    sections = [(str(ctrl.get("name", "controller")), "controller", ctrl)]
+    # baselines regulate to targets: none for an open loop on its own inputs (no targets, no gains)
+    if needs_gains(config) and setting(config, "simulation.compare", bool, True):
         for label, cfg in sorted((config.get("baselines") or {}).items()):
-            if cfg and str(label) != runs[0][0]:
-                runs.append((str(label), cfg, _baseline_gains(cfg, m, primary)))
-    return runs
+            if cfg and str(label) != sections[0][0]:
+                sections.append((str(label), f"baselines.{label}", cfg))
+    specs = []
+    for label, where, cfg in sections:
+        name = str(cfg.get("name", label))
+        if name not in registry:
+            raise ConfigError(f"controller {name!r} is not registered (known: {', '.join(sorted(registry))})")
+        specs.append(RunSpec(label, name, cfg, registry[name].settings(cfg, where)))
+    return specs
 
 
-def _encode(res: SimResult) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for f in fields(res):
-        if f.name in _NOT_STORED:
-            continue
-        value = getattr(res, f.name)
-        out[f.name] = value
-    return out
+@dataclass(frozen=True)
+class Backbone:
+    """``runs/<label>/backbone/``: the soft rod's shape at a subsample of the output times."""
+
+    index: Array = stored(f"(b,) output samples (0-based) of the frames: at most {BACKBONE_FRAMES}, equally spaced, "
+                          "first and last included")
+    points: Array = stored(f"(b, {BACKBONE_POINTS}, 3) backbone p(X) at equally spaced abscissae, base to tip", "m")
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """``runs/<label>/``: one closed-loop run, its metrics (JSON text, as ``metrics.json``) and backbone."""
+
+    result: SimResult = field(metadata={FLATTEN: True})
+    metrics_json: str = stored("the run's metrics as JSON (indices 0-based, windows in target order)")
+    gains: Gains | None = stored("the gains the run used (absent: an open loop without a certificate)", default=None)
+    gain_origin: str = stored('JSON {"k_p": origin, ...}: auto, experiment or override', default="{}")
+    backbone: Backbone | None = stored("backbone shapes (soft models only)", default=None)
+
+
+@dataclass(frozen=True)
+class SimulatePayload:
+    """``simulate.h5``: every run of the selected controller and its baselines on one schedule."""
+
+    labels: tuple[str, ...] = stored("run labels, the selected controller first")
+    runs: Mapping[str, RunRecord] = stored("one group per run, by label")
+    t_end: float = stored("simulated horizon", "s")
+    theta_a_mode: str = stored("simulation.theta_a: how the controllers read θ_a")
+    coordinate_names: tuple[str, ...] = stored("(n,) names of q (columns of runs/<label>/q)")
+    input_names: tuple[str, ...] = stored("(m,) names of the inputs (columns of runs/<label>/u)")
+    notes: tuple[str, ...] = stored("what was not simulated and why (absent: none)", default=())
+
+
+def backbone_frames(system: System, q: Array) -> Backbone | None:
+    """The backbone at up to BACKBONE_FRAMES equally spaced output samples (None: the model has none, or is
+    not a soft rod: a rigid system's ``kinematics:`` chain is redrawn from q, never stored)."""
+    extras = system.extras or {}
+    shape = extras.get("backbone")
+    if shape is None or "rod" not in extras or not len(q):
+        return None
+    index = np.unique(np.linspace(0, len(q) - 1, min(BACKBONE_FRAMES, len(q))).round().astype(np.int64))
+    return Backbone(index, np.stack([np.asarray(shape(q[i], BACKBONE_POINTS), dtype=float) for i in index]))
+
+
+def sim_results(artifact: Artifact) -> list[tuple[str, SimResult]]:
+    """The runs of a ``simulate`` artifact as (label, SimResult) (wall times, not stored, are 0)."""
+    payload = from_payload(SimulatePayload, artifact.data)
+    return [(label, payload.runs[label].result) for label in payload.labels]
 
 
 def _theta_a_mode(config: Mapping[str, Any], method: str) -> str:
@@ -79,9 +174,11 @@ def _theta_a_mode(config: Mapping[str, Any], method: str) -> str:
 def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     """Simulate the controller(s) on the model; return the ``simulate`` artifact (writes nothing)."""
     require_verified(inputs["synthesize"], "simulate")
+    specs = run_specs(config)
     view = SynthesisView.from_artifact(inputs["synthesize"])
     system = view.system
-    schedule, gains = schedule_and_gains(inputs["gains"])
+    # an open loop on its own inputs runs without the gains stage: no targets, no gains
+    schedule, gains = schedule_and_gains(inputs["gains"]) if "gains" in inputs else (Schedule(()), None)
     experiment = (config.get("system") or {}).get("experiment") or {}
     t_end = setting(config, "simulation.t_end", float, None)
     if t_end is None:  # (0 is not None: simulate() refuses it rather than running the experiment's horizon)
@@ -92,31 +189,50 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     q0 = vec("simulation.q0", np.asarray(system.reference, dtype=float))
     qdot0 = vec("simulation.qdot0", np.zeros(system.n))
     mode = _theta_a_mode(config, inputs["synthesize"].data["method"])
-    progress = False if os.environ.get(PROGRESS_ENV) == "0" else None
+    progress = progress_option()
     registry = controllers()
-    data: dict[str, Any] = {"labels": [], "runs": {}, "t_end": float(t_end), "theta_a_mode": mode}
     results: dict[str, SimResult] = {}
     metrics: dict[str, dict[str, Any]] = {}
-    for label, cfg, g in _runs(config, system.m, gains):
-        name = str(cfg.get("name", label))
-        if name not in registry:
-            raise ConfigError(f"controller {name!r} is not registered (known: {', '.join(sorted(registry))})")
-        controller = registry[name](cfg, system, schedule, g)
+    origin: dict[str, str] = {}
+    used: dict[str, Gains | None] = {}
+    primary_origin = str(inputs["gains"].data.get("gain_origin", "{}")) if "gains" in inputs else "{}"
+    for i, spec in enumerate(specs):
+        label = spec.label
+        if i == 0:
+            g, gain_origin = gains, primary_origin
+        else:
+            assert gains is not None  # baselines run only with a certified schedule (run_specs)
+            g, origins = _baseline_gains(spec.cfg, system.m, gains, experiment_gains(config))
+            gain_origin = json.dumps(origins, sort_keys=True)
+        controller = registry[spec.law].build(spec.settings, system, schedule, g)
         res = simulate(system, controller, schedule, mode, view.y, q0, qdot0, float(t_end),
-                       setting(config, "simulation.solver", dict, {}), progress=progress)
+                       setting(config, "simulation.solver", dict, {}), progress=progress, label=f"simulate {label}")
         met = compute_metrics(res, schedule, system)
         met.get("solver", {}).pop("wall_time", None)
-        data["labels"].append(label)
-        results[label], metrics[label] = res, met
+        _print_timing(label, res)
+        results[label], metrics[label], origin[label], used[label] = res, met, gain_origin, g
+    notes: tuple[str, ...] = ()
+    if gains is None and setting(config, "simulation.compare", bool, True) and config.get("baselines"):
+        notes = (f"baselines not simulated ({', '.join(sorted(map(str, config['baselines'])))}): the open "
+                 "loop runs on its own inputs, without targets or certified gains, which they regulate to",)
     # when the selected controller's tip error falls below each baseline's (per window and reference)
-    primary = data["labels"][0]
-    crossing = {b: crossing_times(results[primary], results[b], schedule, system) for b in data["labels"][1:]}
+    labels = list(results)
+    crossing = {b: crossing_times(results[labels[0]], results[b], schedule, system) for b in labels[1:]}
     if any(c is not None for c in crossing.values()):
-        metrics[primary]["crossing"] = json_safe({b: c for b, c in crossing.items() if c is not None})
-    for label in data["labels"]:
-        data["runs"][label] = {**_encode(results[label]),
-                               "metrics_json": json.dumps(json_safe(metrics[label]), sort_keys=True)}
-    return Artifact(stage="simulate", system=system.name, config=dump_config(config), data=data)
+        metrics[labels[0]]["crossing"] = json_safe({b: c for b, c in crossing.items() if c is not None})
+    runs = {label: RunRecord(results[label], json.dumps(json_safe(metrics[label]), sort_keys=True),
+                             used[label], origin[label], backbone_frames(system, results[label].q))
+            for label in labels}
+    payload = SimulatePayload(tuple(labels), runs, float(t_end), mode, tuple(system.coordinates),
+                              input_kinds(system)[0], notes)
+    return payload_artifact("simulate", system.name, dump_config(config), payload)
+
+
+def _print_timing(label: str, res: SimResult) -> None:
+    """One line on stderr: the integration's wall time (printed, never stored) and its step counts."""
+    print(f"simulate {label}: {res.t_reached:g} s simulated in {res.wall_time:.2f} s wall, {res.steps} steps, "
+          f"{res.nfev} f-evals, {res.njev} Jacobians, {res.nlu} LU decompositions ({res.status})",
+          file=sys.stderr, flush=True)
 
 
 def exports(artifact: Artifact) -> dict[str, bytes]:
@@ -127,4 +243,26 @@ def exports(artifact: Artifact) -> dict[str, bytes]:
     runs = artifact.data["runs"]
     doc: dict[str, Any] = {label: json.loads(runs[label]["metrics_json"]) for label in artifact.data["labels"]}
     doc["artifact"] = {"file": "simulate.h5", "digest": artifact.digest}
-    return {"metrics.json": (json.dumps(doc, indent=2, sort_keys=True) + "\n").encode()}
+    return {"metrics.json": (json.dumps(doc, indent=2, sort_keys=True) + "\n").encode(),
+            "metrics_summary.json": (json.dumps(summary_metrics(artifact), indent=2, sort_keys=True) + "\n").encode()}
+
+
+#: The numbers of ``metrics_summary.json`` per run (from its metrics' ``summary``), besides ``success``.
+SUMMARY_KEYS: tuple[str, ...] = ("tip_error_ss_mean", "tip_error_ss_requested_mean", "theta_error_ss_mean", "u_peak",
+                                 "t_reached")
+
+
+def summary_metrics(artifact: Artifact) -> dict[str, float]:
+    """A flat ``{"<label>.<name>": number}`` of a few named numbers per run (dvc's metrics): the mean
+    steady-state tip errors against eq(θ_ad) and q_d (m), |θ̃_a| (units of θ_a), the peak input, the time
+    reached (s) and ``success`` (1 or 0). Numbers a run does not have (no tip) are left out."""
+    out: dict[str, float] = {}
+    runs = artifact.data["runs"]
+    for label in artifact.data["labels"]:
+        summary = json.loads(runs[label]["metrics_json"]).get("summary") or {}
+        out[f"{label}.success"] = float(runs[label]["status"] == "success")
+        for key in SUMMARY_KEYS:
+            value = summary.get(key)
+            if isinstance(value, (int, float)) and np.isfinite(value):
+                out[f"{label}.{key}"] = float(value)
+    return out

@@ -11,6 +11,7 @@ e.g. tendon lengths); without a closed form J_g = Aᵀ by eq. (3).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping, Sequence
 
@@ -30,6 +31,10 @@ Y_SOURCES = ("symbolic", "quadrature", "model")
 
 class CoordinateInverseError(RuntimeError):
     """Newton's method for q = h⁻¹(θ) did not converge; the message gives the residual reached."""
+
+
+class DomainWarning(UserWarning):
+    """q = h⁻¹(θ) lies outside the model's domain (after wrapping the angle coordinates into it)."""
 
 
 def _batched(fn: Callable[[Array], Array], q: Array, n: int) -> Array:
@@ -66,6 +71,18 @@ class Coordinates:
         g and J_g at one configuration.
     theta_u_fn, theta_u_jac_fn : callables (n,) -> (n − n_a,), (n,) -> (n − n_a, n), or None
         θ_u and its Jacobian (None when n_a = n).
+    domain : (n, 2) array or None
+        The model's domain: :meth:`h_inverse` warns (:class:`DomainWarning`) when its answer leaves it.
+    periodic : tuple of (int, float) pairs
+        Angle coordinates (index, period, ``System.periodic``), wrapped into the domain by :meth:`h_inverse`.
+    names : tuple of str
+        The coordinates' names, for messages.
+    y_curvature_fn : callable ((n,), (n_y,)) -> (n, n), or None
+        Σ_k w_k ∇²g_k(q) (the second derivatives of y contracted with weights w), when known without finite
+        differences (J_g = Aᵀ and the model's ``System.input_stiffness``: Σ_k w_k ∇²g_k = ∂(A w)/∂q); None: not
+        available, :func:`collocate.theory.potential.theta_hessian` differentiates numerically.
+    theta_u_linear : bool
+        θ_u is linear in q (the complementary coordinates of eq. (11)), so its second derivatives vanish.
     """
 
     n: int
@@ -77,6 +94,11 @@ class Coordinates:
     y_jac_fn: Callable[[Array], Array] = field(repr=False)
     theta_u_fn: Callable[[Array], Array] | None = field(default=None, repr=False)
     theta_u_jac_fn: Callable[[Array], Array] | None = field(default=None, repr=False)
+    domain: Array | None = field(default=None, repr=False)
+    periodic: tuple[tuple[int, float], ...] = ()
+    names: tuple[str, ...] = ()
+    y_curvature_fn: Callable[[Array, Array], Array] | None = field(default=None, repr=False)
+    theta_u_linear: bool = False
 
     def y(self, q: Array) -> Array:
         """Actuation coordinates g(q), shape (..., n_y) for q of shape (..., n)."""
@@ -106,6 +128,15 @@ class Coordinates:
     def h_jacobian(self, q: Array) -> Array:
         """J_h(q), shape (..., n, n); eq. (12) for the complementary θ_u."""
         return _batched(self._Jh1, q, self.n)
+
+    def h_curvature(self, q: Array, w: Array) -> Array | None:
+        """Σ_k w_k ∇²h_k(q), shape (n, n), for one q (n,) and weights w (n,) on θ's components; None when h's
+        second derivatives are not known in closed form (then callers use finite differences)."""
+        if self.y_curvature_fn is None or (self.theta_u_fn is not None and not self.theta_u_linear):
+            return None
+        w_y = np.zeros(self.n_y)
+        w_y[: self.n_a] = np.asarray(w, dtype=float)[: self.n_a]
+        return np.asarray(self.y_curvature_fn(np.asarray(q, dtype=float), w_y), dtype=float)
 
     def _inverse1(self, theta: Array, q0: Array, tol: float, max_iter: int) -> Array:
         """Damped Newton on h₁(q) − θ (the project's one solver, :func:`collocate.core.newton.damped_newton`)
@@ -158,8 +189,38 @@ class Coordinates:
         guess = self.reference if q_guess is None else np.asarray(q_guess, dtype=float)
         guess = np.broadcast_to(guess, theta.shape)
         flat_t, flat_g = theta.reshape(-1, self.n), guess.reshape(-1, self.n)
-        out = np.stack([self._inverse1(t, g, tol, max_iter) for t, g in zip(flat_t, flat_g)])
+        out = np.stack([self._in_domain(self._inverse1(t, g, tol, max_iter), t) for t, g in zip(flat_t, flat_g)])
         return out.reshape(theta.shape)
+
+    def _in_domain(self, q: Array, theta: Array) -> Array:
+        """q with every angle coordinate wrapped into [lower, lower + period) of the domain when h takes the
+        same value there (h is periodic in that angle: θ = (y(q), θ_u) with y trigonometric and θ_u not the
+        angle itself); a warning when the answer still lies outside the domain.
+
+        Newton from a far guess converges to a solution that is correct modulo the period (e.g. q = [107.6,
+        −861.5] for angles of [−π, π]); wrapping gives the configuration the domain describes.
+        """
+        if self.domain is None:
+            return q
+        lo, hi = self.domain[:, 0], self.domain[:, 1]
+        wrapped = q.copy()
+        for k, period in self.periodic:
+            wrapped[k] = lo[k] + np.mod(q[k] - lo[k], period)
+        if self.periodic and not np.array_equal(wrapped, q):
+            # the same θ? componentwise, in θ's units (as the Newton tolerance), loose enough for the
+            # round-off of shifting q by many periods
+            limit = 1e-8 * (np.abs(theta) + np.abs(self._Jh1(q)) @ self.scale)
+            if np.all(np.abs(self._h1(wrapped) - theta) <= limit):
+                q = wrapped
+        slack = 1e-9 * self.scale
+        outside = [k for k in range(self.n) if not lo[k] - slack[k] <= q[k] <= hi[k] + slack[k]]
+        if outside:
+            where = ", ".join(f"{self.names[k] if k < len(self.names) else f'q{k + 1}'} = {q[k]:.6g} "
+                              f"(domain [{lo[k]:.6g}, {hi[k]:.6g}])" for k in outside)
+            warnings.warn(f"q = h⁻¹(θ) lies outside the model's domain (where the checks and the certificate "
+                          f"sample): {where}",
+                          DomainWarning, stacklevel=3)
+        return q
 
 
 
@@ -296,6 +357,7 @@ def build_coordinates(
         raise ValueError("θ_u is either the complementary coordinates or expressions, not both")
     values = {s: sp.Float(float(v)) for s, v in (parameters or {}).items()}
     cols = list(y_columns)
+    y_curvature_fn: Callable[[Array, Array], Array] | None = None
     if y_source == "symbolic":
         if y_expressions is None:
             raise ValueError("the symbolic source needs y_expressions")
@@ -306,6 +368,14 @@ def build_coordinates(
 
         def y_jac_fn(x: Array) -> Array:  # J_g = Aᵀ by eq. (3) (verified by finite differences)
             return actuation_matrix(system, x)[:, cols].T
+
+        if system.input_stiffness is not None:
+            input_stiffness = system.input_stiffness
+
+            def y_curvature_fn(x: Array, w: Array) -> Array:  # Σ_k w_k ∇²g_k = ∂(A_cols w)/∂q since J_g = Aᵀ
+                u = np.zeros(system.m)
+                u[cols] = w
+                return input_stiffness(x, u)
 
     theta_u_fn: Callable[[Array], Array] | None = None
     theta_u_jac_fn: Callable[[Array], Array] | None = None
@@ -318,12 +388,16 @@ def build_coordinates(
     return Coordinates(
         n=system.n, n_y=len(cols), n_a=n_a, reference=np.asarray(system.reference, dtype=float).copy(),
         scale=domain_scale(system.domain), y_fn=y_fn, y_jac_fn=y_jac_fn,
-        theta_u_fn=theta_u_fn, theta_u_jac_fn=theta_u_jac_fn,
+        theta_u_fn=theta_u_fn, theta_u_jac_fn=theta_u_jac_fn, y_curvature_fn=y_curvature_fn,
+        theta_u_linear=complementary_rows is not None,
+        domain=np.asarray(system.domain, dtype=float).copy(), periodic=tuple(system.periodic),
+        names=tuple(system.coordinates),
     )
 
 
 __all__ = [
     "CoordinateInverseError",
+    "DomainWarning",
     "Coordinates",
     "Y_SOURCES",
     "as_expr",

@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Mapping
 
 import numpy as np
 
-from collocate.control.contract import Gains, Measurement, Schedule
-from collocate.control.laws.shared import (EMPTY, InputLimits, Scheduled, frozen, limits_from_config,
+from collocate.control.contract import ControllerDerivatives, Gains, Measurement, Schedule
+from collocate.control.laws.shared import (EMPTY, InputLimits, LimitSettings, Scheduled, derivatives, frozen,
                                            register_controller, stacked)
-from collocate.core.settings import to_plain
 from collocate.core.system import System
 
 Array = np.ndarray
@@ -42,6 +40,13 @@ class PDPlus(Scheduled):
         u = self.u_ff[i] + self.K_P @ (self.theta_ad[i] - meas.theta_a) - self.K_D @ meas.theta_a_dot
         return self.limits.apply(u), EMPTY
 
+    def derivatives(self, meas: Measurement, z: Array) -> ControllerDerivatives:
+        """Exact ∂u of (23): ∂u/∂θ_a = −S K_P, ∂u/∂θ̇_a = −S K_D with S = diag(clip slope)."""
+        i = self.index(meas.t)
+        S = self.limits.slope(self.u_ff[i] + self.K_P @ (self.theta_ad[i] - meas.theta_a)
+                              - self.K_D @ meas.theta_a_dot)[:, None]
+        return derivatives(S.size, meas.qdot.size, 0, du_dtheta=-S * self.K_P, du_dtheta_dot=-S * self.K_D)
+
     def lyapunov(self, meas: Measurement, z: Array, energy: float) -> float:
         """V = H − u_ffᵀ(θ_a − θ_ad) + ½ θ̃_aᵀK_P θ̃_a (J), θ̃_a = θ_ad − θ_a, with the active target's θ_ad
         and u_ff: V̇ = −q̇ᵀDq̇ − θ̇_aᵀK_Dθ̇_a ≤ 0 between target steps (Cor. 2; the potential part is
@@ -52,13 +57,12 @@ class PDPlus(Scheduled):
 
 
 @register_controller("pd_plus")
-def pd_plus(cfg: Mapping[str, Any], system: System, schedule: Schedule, gains: Gains) -> PDPlus:
+def pd_plus(settings: LimitSettings, system: System, schedule: Schedule, gains: Gains) -> PDPlus:
     """PD+ with feedforward (23); needs the schedule's u_ff (from the model, computed once per target)."""
-    cfg = to_plain(cfg)
     return PDPlus(
         starts=schedule.starts, theta_ad=frozen(stacked(schedule, "theta_ad")),
         u_ff=frozen(stacked(schedule, "u_ff")), K_P=frozen(gains.K_P), K_D=frozen(gains.K_D),
-        limits=limits_from_config(cfg, system),
+        limits=settings.limits(system),
     )
 
 
