@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/collocate run
+	$(BIN)/collocate run plot.animation.enabled=true
 	@echo "Results: outputs/soft_arm/default/ (list every run: $(BIN)/collocate runs; inspect one: $(BIN)/collocate inspect outputs/<system>/<key>/<stage>.h5)"
 
 test: $(STAMP)

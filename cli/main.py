@@ -42,6 +42,7 @@ _MODULES: dict[str, str] = {
     "sweep": "collocate.report.sweep",
     "folders": "collocate.stages.folders",  # `runs`
     "plots": "collocate.report.plots",  # matplotlib (≈ 0.3 s)
+    "run_report": "collocate.report.run_report",  # `collocate report` (matplotlib)
 }
 
 #: Stages whose modules define ``exports`` (files written beside the artifact); a test keeps it in step.
@@ -182,6 +183,23 @@ def inspect_cmd(path: str, as_json: bool, include_binary: bool) -> None:
                 err=True,
             )
     _echo(text)
+
+
+@cli.command("report", short_help="Rebuild report.md and report.html of a run from its artifacts")
+@click.argument("path", type=click.Path(exists=True))
+def report_cmd(path: str) -> None:
+    """Rebuild report.md and report.html of a run from its artifacts (PATH: the folder or one of its .h5)."""
+    schema, printable = _load("schema"), _load("text").printable
+    folder = Path(path) if Path(path).is_dir() else Path(path).parent
+    try:
+        written = _load("run_report").write_report(folder)
+    except schema.ArtifactError as exc:
+        _echo(f"error: {printable(exc)}", err=True)
+        sys.exit(EXIT_USAGE)
+    except schema.StorageError as exc:
+        _echo(f"error: {printable(exc)}", err=True)
+        sys.exit(EXIT_FAILURE)
+    _echo("wrote " + " and ".join(printable(p) for p in written))
 
 
 @cli.group("cache", short_help="The shared artifact cache: info, clear")

@@ -33,6 +33,17 @@ system:
   reference:
     q1: pi/4
     q2: -pi/4
+  kinematics:
+    points:
+      base:
+      - 0
+      - 0
+      elbow:
+      - l1*cos(q1)
+      - l1*sin(q1)
+      tip:
+      - l1*cos(q1) + l2*cos(q1 + q2)
+      - l1*sin(q1) + l2*sin(q1 + q2)
   experiment:
     units:
       theta: m
@@ -112,3 +123,14 @@ simulation:
 plot:
   window_length: 1.0
   units: {}
+  animation:
+    enabled: false
+    fps: 15
+    duration: null
+    gif_fps: 5
+    width: 960
+    height: 480
+    gif_scale: 0.5
+    formats:
+    - mp4
+    - gif

@@ -6,6 +6,11 @@ the simulate artifact and stores the files' bytes in ``plot.h5``; they are expor
 ``theta_a.csv``, ``inputs.csv``: :mod:`collocate.report.plot_data`, read by dvc's ``plots:``). Units of the
 axes: ``plot.units`` (default: the system's ``experiment.units``, else tendon units m / N), each group one
 unit or one per coordinate (:func:`collocate.report.units.config_units`).
+
+After the artifact is written, :func:`beside` (called by the runner) writes what is not kept in HDF5: the
+animation ``figures/animation.mp4|gif`` when ``plot.animation.enabled`` and the system can be drawn
+(:mod:`collocate.report.animation`; its encoding time is printed), then ``report.md|html`` of the folder
+(:mod:`collocate.report.run_report`).
 """
 
 from __future__ import annotations
@@ -18,11 +23,14 @@ from typing import Any, Mapping
 import numpy as np
 
 from collocate.control.contract import Schedule
+from collocate.report.animation import AnimationSettings, animate
 from collocate.report.plot_data import plot_tables
 from collocate.report.plots import plot_runs
+from collocate.report.run_report import write_report
+from collocate.report.scene import has_body
 from collocate.report.units import config_units
 from collocate.artifacts.codec import payload_artifact
-from collocate.artifacts.schema import Artifact, dump_config
+from collocate.artifacts.schema import Artifact, dump_config, write_bytes_atomic
 from collocate.core.stored import stored
 from collocate.core.progress import progress_option
 from collocate.core.settings import setting
@@ -80,3 +88,24 @@ def exports(artifact: Artifact) -> dict[str, bytes]:
     out = {f"figures/{name}": np.asarray(blob, dtype=np.uint8).tobytes() for name, blob in artifact.data["figures"].items()}
     out.update({f"plots/{name}": str(text).encode() for name, text in (artifact.data.get("plot_data") or {}).items()})
     return out
+
+
+def beside(config: Mapping[str, Any], inputs: Mapping[str, Artifact], artifact: Artifact, output_dir: Path) -> list[str]:
+    """Write the animation (if enabled and drawable) and the run's report beside the artifacts; return their
+    names relative to ``output_dir``. Prints the encoding time of each video (not stored anywhere)."""
+    settings = AnimationSettings.from_config(config)
+    written = []
+    system = system_of(inputs["synthesize"])
+    if settings.enabled and settings.formats and has_body(system):
+        schedule = schedule_and_gains(inputs["gains"])[0] if "gains" in inputs else Schedule(())
+        for video in animate(sim_results(inputs["simulate"]), schedule, system, settings):
+            name = f"figures/{video.name}"
+            write_bytes_atomic(video.data, output_dir / name, tmp_dir=output_dir)
+            print(f"[plot] {name}: {video.frames} frames, {video.width}×{video.height} px, "
+                  f"{len(video.data) / 1e6:.2f} MB, encoded in {video.seconds:.1f} s "
+                  f"(frames rendered in {video.render_seconds:.1f} s)", flush=True)
+            written.append(name)
+    elif settings.enabled:
+        print(f"[plot] no animation: system {system.name!r} has no kinematics to draw", flush=True)
+    written += [p.name for p in write_report(output_dir)]
+    return written

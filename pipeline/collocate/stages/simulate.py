@@ -148,9 +148,11 @@ class SimulatePayload:
 
 
 def backbone_frames(system: System, q: Array) -> Backbone | None:
-    """The backbone at up to BACKBONE_FRAMES equally spaced output samples (None: the model has none)."""
-    shape = (system.extras or {}).get("backbone")
-    if shape is None or not len(q):
+    """The backbone at up to BACKBONE_FRAMES equally spaced output samples (None: the model has none, or is
+    not a soft rod: a rigid system's ``kinematics:`` chain is redrawn from q, never stored)."""
+    extras = system.extras or {}
+    shape = extras.get("backbone")
+    if shape is None or "rod" not in extras or not len(q):
         return None
     index = np.unique(np.linspace(0, len(q) - 1, min(BACKBONE_FRAMES, len(q))).round().astype(np.int64))
     return Backbone(index, np.stack([np.asarray(shape(q[i], BACKBONE_POINTS), dtype=float) for i in index]))
