@@ -15,7 +15,10 @@ import pytest
 import yaml
 
 from cli_runner import collocate
+from omegaconf import OmegaConf
+
 from collocate.artifacts.schema import read_artifact
+from collocate.models.registry import build_system
 from collocate.core.expressions import parse_number
 
 EXAMPLES_DIR = Path(__file__).resolve().parents[1] / "examples"
@@ -57,6 +60,35 @@ def test_example_runs_through_every_stage_with_sensible_gains(tmp_path: Path, sy
         q = np.asarray(r["q"])
         assert np.all(q >= domain[:, 0]) and np.all(q <= domain[:, 1]), label
     assert "fig6_inputs.png" in arts["plot"].data["names"]
+    # their kinematics: a Fig. 8 of the robot per run and the tip error (issue 11: rigid robots are drawn too)
+    assert {f"fig8_frames_{label}.png" for label in sim["labels"]} | {"tip_error.png"} <= set(arts["plot"].data["names"])
     assert "[simulate]" in res.stdout and "success" in res.stdout
     # the tables carry the experiment's units (θ_a in m, u in N: experiment.units of the system file)
     assert "|θ̃_a| per window (m)" in res.stdout and re.search(r"holding inputs: u1 \S+ N\b", res.stdout)
+
+
+def _example_system(name: str):
+    cfg = OmegaConf.to_container(OmegaConf.load(EXAMPLES_DIR / "system" / f"{name}.yaml"), resolve=True)
+    return build_system(cfg)
+
+
+def test_the_examples_kinematics_agree_with_their_mechanics() -> None:
+    """Two independent declarations of one geometry: the arm's drawn tip is the point its force acts on, the
+    declared actuation coordinates g(q) = p(q) (whose Jacobian is Aᵀ, checked by `synthesize`); the cart-pole's
+    bob moves with the velocity its kinetic energy assumes, T = (m_c ẋ² + m_p |ṗ_bob|²)/2, at random states."""
+    rng = np.random.default_rng(3)
+    arm = _example_system("two_link_arm")
+    y = arm.actuation_coordinates
+    for _ in range(20):
+        q = rng.uniform(arm.domain[:, 0], arm.domain[:, 1])
+        assert np.allclose(np.asarray(arm.tip_pose(q))[:2, 3], np.asarray(y(q)), atol=1e-12)
+    assert len(arm.extras["backbone"](q)) == 3  # base, elbow, tip
+    cart = _example_system("cartpole")
+    m_c, m_p = 1.0, 0.2
+    for _ in range(20):
+        q, qd = rng.uniform(cart.domain[:, 0], cart.domain[:, 1]), rng.normal(size=2)
+        h = 1e-6
+        bob = lambda s: np.asarray(cart.extras["backbone"](q + s * qd))[-1]  # noqa: E731
+        v_bob = (bob(h) - bob(-h)) / (2 * h)
+        kinetic = 0.5 * qd @ np.asarray(cart.dynamics(q, qd).M) @ qd
+        assert np.isclose(kinetic, 0.5 * m_c * qd[0] ** 2 + 0.5 * m_p * v_bob @ v_bob, rtol=1e-7)

@@ -29,6 +29,13 @@ domain:
   theta: [-1.5, 1.5]
 reference: {x: 0.0, theta: 0.0}
 
+# Drawn as the cart and the pendulum's bob (the point mass of the kinetic energy above):
+# bob = (x + l sin θ, −l cos θ), θ = 0 hanging down.
+kinematics:
+  points:
+    cart: ["x", 0]
+    bob: ["x + l*sin(theta)", "-l*cos(theta)"]
+
 # Moves the cart 0.3 m right, then 0.5 m left; the pendulum swings and settles (θ_a = x in m,
 # θ_u = theta in rad, u in N).
 experiment:

@@ -38,6 +38,14 @@ reference:                   # q*: link 1 along x, the elbow at a right angle: t
   q1: 0.0
   q2: "pi/2"
 
+# Drawn as a chain base → elbow → tip (Fig. 8, the tip error, the animations); the tip is the point the
+# force acts on, so it must equal the actuation coordinates g(q) above (a test checks it).
+kinematics:
+  points:
+    base: [0, 0]
+    elbow: ["l1*cos(q1)", "l1*sin(q1)"]
+    tip: ["l1*cos(q1) + l2*cos(q1 + q2)", "l1*sin(q1) + l2*sin(q1 + q2)"]
+
 # The experiment of `collocate run --config-dir examples system=two_link_arm` (and of the
 # experiment file examples/experiment/two_link_arm.yaml, which adds the gains): the tip moves
 # between three points of the workspace, 2 s apart. θ_a = g(q) − g(q*) is the tip's displacement from
