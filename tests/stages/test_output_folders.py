@@ -19,6 +19,9 @@ FAST = ("system=double_well", "gains.samples=16", "simulation.t_end=2")
 def test_run_key_is_readable_sorted_sanitised_and_bounded(tmp_path: Path) -> None:
     assert run_key([]) == run_key(["system=pcc", "output_dir=x", "hydra.job.chdir=true", "actuation=wavy"]) == "default"
     assert run_key(["controller=pd_plus_q"]) == "controller=pd_plus_q"
+    # videos beside the same figures (`make run`) and the cache's location do not make another folder
+    assert run_key(["plot.animation.enabled=true", "plot.animation.fps=10", "cache=false"]) == "default"
+    assert run_key(["plot.window_length=2"]) == "plot.window_length=2"  # a sibling key of plot still does
     assert run_key(["controller.k_p=2500", "+experiment=soft_arm_long"]) == "controller.k_p=2500,experiment=soft_arm_long"
     assert run_key(["b=1", "a=2"]) == run_key(["a=2", "b=1"]) == "a=2,b=1"
     assert run_key(["targets=[{t: 0, theta_a: [0.5]}]"]) == "targets=_t_0,_theta_a_0.5_"

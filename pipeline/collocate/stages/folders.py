@@ -31,9 +31,10 @@ DEFAULT_KEY = "default"
 KEY_MAX, KEY_CUT = 80, 60
 #: Environment variable carrying the sweep key to ``hydra.sweep.dir`` (conf/config.yaml).
 SWEEP_KEY_ENV = "COLLOCATE_SWEEP_KEY"
-#: Override keys that say which system or where, not how: not part of a key (the cache settings change
-#: where upstream artifacts come from, never their bytes).
-NOT_SETTINGS = ("system", "actuation", "output_dir", "cache", "cache_dir")
+#: Override keys (and their sub-keys) that say which system or where, not how: not part of a key. The cache
+#: settings change where upstream artifacts come from, never their bytes; ``plot.animation`` adds videos
+#: beside the same figures (``make run`` turns it on), so it shares the folder of the same settings.
+NOT_SETTINGS = ("system", "actuation", "output_dir", "cache", "cache_dir", "plot.animation")
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.,=+-]+")
 _KEY_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.,=+-]{0,99}")
 #: Command-line flags of hydra followed by a value that is not an override.
@@ -47,7 +48,8 @@ def _override_key(override: str) -> str:
 
 def _is_setting(override: str, skip: tuple[str, ...] = NOT_SETTINGS) -> bool:
     key = _override_key(override)
-    return not (key in skip or key == "hydra" or key.startswith(("hydra.", "hydra/")))
+    return not (key in skip or key.startswith(tuple(f"{k}." for k in skip)) or key == "hydra"
+                or key.startswith(("hydra.", "hydra/")))
 
 
 def run_key(overrides: Iterable[str], skip: tuple[str, ...] = NOT_SETTINGS) -> str:
