@@ -218,7 +218,7 @@ class ClosedLoop:
             xp = x.copy()
             xp[j] += _SQRT_EPS * max(abs(x[j]), 1.0)
             J[n:, j] = (self.rhs(t, xp, t_cap)[n:] - ev.xdot[n:]) / (xp[j] - x[j])
-        q, qd, z = x[:n], x[n:2 * n], x[i_z:i_o]
+        q, qd = x[:n], x[n:2 * n]
         A = ev.A
         du, dzd = self._controller_columns(ev, x)
         rhs = A @ du
