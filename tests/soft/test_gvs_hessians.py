@@ -148,3 +148,20 @@ def test_stacked_theta_hessians_equal_the_per_sample_ones() -> None:
     H_fd, ok_fd = POT.theta_hessians(system, fd_coords, Q[:2])
     assert ok_fd.all()
     assert np.array_equal(H_fd, np.stack([POT.theta_hessian(system, fd_coords, q) for q in Q[:2]]))
+
+
+@pytest.mark.parametrize("name", ["soft_arm", "uniform_rod"])
+def test_potential_derivatives_give_the_gradient_and_the_hessian_in_one_pass(name: str) -> None:
+    """System.potential_derivatives (one compiled pass): its ∇U is the dynamics kernel's bias at rest to round-off
+    (the gravity force paired with the spatial instead of the body Jacobian), its ∇²U is potential_hessian's bit
+    for bit and agrees with finite differences of that gradient."""
+    system = load(name)
+    rod = system.extras["rod"]()
+    rng = np.random.default_rng(21)
+    for _ in range(3):
+        q = random_q(system, rng, frac=0.8)
+        grad, H = system.potential_derivatives(q)
+        np.testing.assert_allclose(grad, rod.potential_gradient(q), rtol=0,
+                                   atol=1e-12 * np.max(np.abs(rod.potential_gradient(q))))
+        assert np.array_equal(H, system.potential_hessian(q))
+        assert _rel(H, _fd(lambda x: system.potential_derivatives(x)[0], q, system)) <= RTOL

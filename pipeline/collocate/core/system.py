@@ -110,6 +110,10 @@ class System:
         ∇²U(q), symmetric, when the model has it analytically (e.g. a GVS rod: K + gravity's Hessian from the
         recursive kinematics); None: :func:`collocate.theory.potential.potential_hessian` uses central
         differences of ∂U/∂q.
+    potential_derivatives : callable q -> ((n,) array, (n, n) array), or None
+        (∇U(q), ∇²U(q)) from one evaluation, when the model computes both in the same pass (a GVS rod: the
+        gravity force is on the way of its Hessian's recursion), for the certificate's samples; None:
+        ``potential_gradient`` and ``potential_hessian`` are called separately.
     input_stiffness : callable (q, u) -> (n, n) array, or None
         ∂(A(q) u)/∂q at fixed u (= Σ_i u_i ∇²y_i when A = ∇y), when known analytically; None: central
         differences of A(q) u (:func:`collocate.theory.potential.input_stiffness`).
@@ -156,6 +160,7 @@ class System:
     potential: Callable[[Array], float] | None = None
     potential_gradient: Callable[[Array], Array] | None = None
     potential_hessian: Callable[[Array], Array] | None = None
+    potential_derivatives: Callable[[Array], tuple[Array, Array]] | None = None
     input_stiffness: Callable[[Array, Array], Array] | None = None
     bias_velocity_jacobian: Callable[[Array, Array], Array] | None = None
     damping_matrix: Callable[[Array], Array] | None = None

@@ -27,17 +27,27 @@ from collocate.soft.routing import wrench_and_length
 Array = np.ndarray
 
 
-def potential_hessian(rod: Rod, q: Array) -> Array:
-    """∇²U(q) = K + ∇²U_g(q), (n, n) in J per unit q², symmetric (linear bases only)."""
+def potential_derivatives(rod: Rod, q: Array) -> tuple[Array, Array]:
+    """(∇U(q), ∇²U(q)) = (K q + ∇U_g, K + ∇²U_g) from one pass of the compiled recursion, (n,) in J per unit q
+    and (n, n) in J per unit q², the Hessian symmetric (linear bases only).
+
+    The gradient agrees with :meth:`~collocate.soft.rod.Rod.potential_gradient` (the bias at rest) to round-off:
+    the kernel pairs the spatial Jacobian with the gravity force, the dynamics kernel the body one."""
     # Local on purpose (start-up speed, not a cycle): the compiled kernel imports numba (≈ 0.5 s).
-    from collocate.soft.kernel_hessian import gravity_hessian_kernel
+    from collocate.soft.kernel_hessian import gravity_derivatives_kernel
 
     a = rod.kernel_arrays
     if a is None:
         raise ValueError("analytic potential Hessian needs a linear strain basis")
-    Hg = gravity_hessian_kernel(np.ascontiguousarray(q, dtype=float), *a[:8], a[10])
+    q = np.ascontiguousarray(q, dtype=float)
+    grad_g, Hg = gravity_derivatives_kernel(q, *a[:8], a[10])
     H = rod.K + Hg
-    return 0.5 * (H + H.T)  # exact Hessian is symmetric; this removes round-off asymmetry only
+    return rod.K @ q + grad_g, 0.5 * (H + H.T)  # exact Hessian is symmetric; this removes round-off asymmetry only
+
+
+def potential_hessian(rod: Rod, q: Array) -> Array:
+    """∇²U(q) = K + ∇²U_g(q), (n, n) in J per unit q², symmetric (linear bases only)."""
+    return potential_derivatives(rod, q)[1]
 
 
 def input_stiffness(rod: Rod, q: Array, u: Array) -> Array:

@@ -10,7 +10,8 @@ Differentiating G = J_h^{-T}∇U once more (∂J_h^{-T}/∂q_j = −J_h^{-T} (�
 
     ∇²_θ U_θ |_{θ = h(q)} = J_h^{-T} (∇²U(q) − Σ_k G_k ∇²h_k(q)) J_h^{-1},                   (chain rule)
 
-used when the model gives ∇²U (``System.potential_hessian``) and the coordinates give Σ_k G_k ∇²h_k
+used when the model gives ∇²U (``System.potential_hessian``; with ∇U from the same pass when it has
+``System.potential_derivatives``) and the coordinates give Σ_k G_k ∇²h_k
 (:meth:`~collocate.theory.coordinate_maps.Coordinates.h_curvature`: for y with J_y = Aᵀ it is ∂(A G_a)/∂q,
 ``System.input_stiffness``; θ_u of eq. (11) is linear). Otherwise the Hessian is computed at any q (not only
 equilibria) by central finite differences of G in q, step h_k = ε^{1/3}·(domain width of q_k): error
@@ -129,11 +130,12 @@ def _theta_hessian_analytic(system: System, coords: CoordinatesLike, q: Array) -
     if system.potential_hessian is None:
         return None
     Jh = np.asarray(coords.h_jacobian(q), dtype=float)
-    G = np.linalg.solve(Jh.T, potential_gradient(system, q))
+    grad, hess = _gradient_and_hessian(system, q)
+    G = np.linalg.solve(Jh.T, grad)
     curv = coords.h_curvature(q, G)
     if curv is None:
         return None
-    inner = np.asarray(system.potential_hessian(q), dtype=float) - curv
+    inner = hess - curv
     X = np.linalg.solve(Jh.T, inner)  # J_h^{-T} (∇²U − Σ G_k ∇²h_k)
     H = np.linalg.solve(Jh.T, X.T).T  # ... J_h^{-1}
     return 0.5 * (H + H.T), Jh
@@ -171,7 +173,8 @@ def _theta_hessians_stacked(system: System, coords: CoordinatesLike, Q: Array) -
     """The closed form of :func:`_theta_hessian_analytic` over the samples Q (N, n) with stacked solves; None
     when some J_h is singular or the curvature is not available (the caller then goes sample by sample)."""
     JhT = np.swapaxes(np.asarray(coords.h_jacobian(Q), dtype=float).reshape(len(Q), system.n, system.n), 1, 2)
-    grad = np.stack([potential_gradient(system, q) for q in Q])
+    derivs = [_gradient_and_hessian(system, q) for q in Q]
+    grad = np.stack([d[0] for d in derivs])
     try:
         G = np.linalg.solve(JhT, grad[..., None])[..., 0]
     except np.linalg.LinAlgError:
@@ -179,10 +182,20 @@ def _theta_hessians_stacked(system: System, coords: CoordinatesLike, Q: Array) -
     curv = [coords.h_curvature(q, g) for q, g in zip(Q, G)]
     if any(c is None for c in curv):
         return None
-    inner = np.stack([np.asarray(system.potential_hessian(q), dtype=float) for q in Q]) - np.stack(curv)
+    inner = np.stack([d[1] for d in derivs]) - np.stack(curv)
     X = np.linalg.solve(JhT, inner)  # J_h^{-T} (∇²U − Σ G_k ∇²h_k)
     H = np.swapaxes(np.linalg.solve(JhT, np.swapaxes(X, 1, 2)), 1, 2)  # ... J_h^{-1}
     return 0.5 * (H + np.swapaxes(H, 1, 2))
+
+
+def _gradient_and_hessian(system: System, q: Array) -> tuple[Array, Array]:
+    """(∇U(q), ∇²U(q)) of a model with ``potential_hessian``: one call of ``System.potential_derivatives`` when
+    the model has it (one compiled pass for a GVS rod), else the gradient and the Hessian separately."""
+    if system.potential_derivatives is not None:
+        grad, hess = system.potential_derivatives(q)
+    else:
+        grad, hess = potential_gradient(system, q), system.potential_hessian(q)  # type: ignore[misc]
+    return np.asarray(grad, dtype=float).reshape(system.n), np.asarray(hess, dtype=float)
 
 
 def potential_hessian(system: System, q: Array) -> Array:
