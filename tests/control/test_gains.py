@@ -205,6 +205,39 @@ def test_stacked_sati_matrices_and_gamma_scan_equal_the_per_gamma_ones() -> None
     assert np.array_equal(grid[:, 1], np.array(loop))
 
 
+@pytest.mark.parametrize("gains", [(50.0, 1.0, 20.0), (50.0, 0.05, 400.0), (5.0, 0.02, 900.0)])
+def test_gamma_bar_stopping_rule_keeps_the_reported_value(gains: tuple[float, float, float]) -> None:
+    """The bisection stops at GAMMA_BAR_RTOL once both ends of its bracket print alike at GAMMA_BAR_DIGITS: the
+    value equals the fixed 40 halvings (rtol = 0 never stops early) at every reported precision and to rtol, in
+    fewer solves; the top-down scan finds the full scan's largest unstable grid point."""
+    system, syn = synthesized("uniform_rod")
+    tg = CL.target(system, syn.coords, {"t": 0.0, "u": [0.5, 0.2, 0.1]})
+    lin = L.linearize(system, tg.q_d, tg.u_ff)
+    K_P, K_D, K_I = (g * np.eye(system.m) for g in gains)
+    calls: list[float] = []
+    abscissa = L.spectral_abscissa
+    count = lambda F: calls.append(0.0) or abscissa(F)  # noqa: E731
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(L, "spectral_abscissa", count)
+        fast, grid = L.gamma_bar(lin, K_P, K_D, K_I, 1.0)
+        n_fast = len(calls)
+        calls.clear()
+        full, _ = L.gamma_bar(lin, K_P, K_D, K_I, 1.0, rtol=0.0)
+        n_full = len(calls)
+    assert np.isfinite(full) and full > grid[0, 0]  # a crossing inside the scanned range: the bisection ran
+    assert n_full == 40 and n_fast < n_full
+    for d in L.GAMMA_BAR_DIGITS:
+        assert f"{fast:.{d}g}" == f"{full:.{d}g}"
+    assert abs(fast - full) <= L.GAMMA_BAR_RTOL * full
+    assert fast >= full  # both are the stable end of a bracket holding the crossing; the longer one is inside
+    gs = np.logspace(-4, 4, 81)
+    sa = np.max(np.linalg.eigvals(L.sati_matrices(lin, K_P, K_D, K_I, gs)).real, axis=-1)
+    k = int(np.nonzero(sa >= 0)[0][-1])
+    assert grid[0, 0] <= gs[k] < fast <= gs[k + 1]  # the scan reached the full scan's γ_u, γ̄ above it
+    assert np.array_equal(grid[:, 1], sa[gs.size - len(grid):])  # the scanned values equal the full scan's
+    assert full == pytest.approx(fast, rel=L.GAMMA_BAR_RTOL)
+
+
 # --------------------------------------------------------------------------------------------------
 # Cross-check of the FD θ-Hessian with the exact chain rule on nonlinear models
 # --------------------------------------------------------------------------------------------------

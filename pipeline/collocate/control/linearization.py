@@ -18,6 +18,13 @@ Array = np.ndarray
 #: Range of γ scanned for γ̄, relative to the configured γ: [1e-4 γ, 1e4 γ], 10 points per decade.
 GAMMA_SCAN_DECADES: float = 4.0
 GAMMA_SCAN_PER_DECADE: int = 10
+#: Points of the γ grid per stacked eigvals call of the top-down scan (:func:`gamma_bar`).
+GAMMA_SCAN_CHUNK: int = 10
+#: Relative width of the final γ̄ bracket (the stored γ̄ is within it of the exact crossing of the grid's bracket).
+GAMMA_BAR_RTOL: float = 1e-8
+#: Significant digits at which the reports print γ̄ (text summary 3, violations 4): the bisection runs until both
+#: ends of its bracket print the same at each of them.
+GAMMA_BAR_DIGITS: tuple[int, ...] = (3, 4)
 
 
 @dataclass(frozen=True)
@@ -179,16 +186,45 @@ def settle_time(e0: float, tol: float, rate: float) -> float:
     return float(np.log(abs(e0) / tol) / rate)
 
 
+def _reported_equal(x: float, y: float) -> bool:
+    """Whether x and y print the same at every precision a report gives γ̄ (:data:`GAMMA_BAR_DIGITS`)."""
+    return all(f"{x:.{d}g}" == f"{y:.{d}g}" for d in GAMMA_BAR_DIGITS)
+
+
+def _scan_top_down(lin: Linearization, K_P: Array, K_D: Array, K_I: Array, gs: Array) -> tuple[int, Array]:
+    """The largest index k with abscissa(γ_k) ≥ 0 (−1 if none) and the abscissae scanned (of gs[-len:]), from the top of the
+    grid ``gs`` down in chunks of :data:`GAMMA_SCAN_CHUNK` (one stacked eigvals call each), stopping at the
+    first chunk holding an unstable point: the points below it cannot change k. Each matrix's eigenvalues are
+    those of its own LAPACK call, so the scanned values equal a full scan's bit for bit."""
+    sa = np.full(gs.size, np.nan)
+    top = gs.size
+    while top > 0:
+        lo = max(top - GAMMA_SCAN_CHUNK, 0)
+        sa[lo:top] = np.max(np.linalg.eigvals(sati_matrices(lin, K_P, K_D, K_I, gs[lo:top])).real, axis=-1)
+        unstable = np.nonzero(sa[lo:top] >= 0.0)[0]
+        if unstable.size:
+            return lo + int(unstable[-1]), sa[lo:]
+        top = lo
+    return -1, sa
+
+
 def gamma_bar(lin: Linearization, K_P: Array, K_D: Array, K_I: Array, gamma: float, *,
               decades: float = GAMMA_SCAN_DECADES, per_decade: int = GAMMA_SCAN_PER_DECADE,
-              bisections: int = 40) -> tuple[float, Array]:
+              bisections: int = 40, rtol: float = GAMMA_BAR_RTOL) -> tuple[float, Array]:
     """Smallest γ for which the linearized (24) is stable for every scanned γ' ≥ γ.
 
-    γ is scanned on a log grid over [10^-decades γ_cfg, 10^decades γ_cfg] (``per_decade`` points per decade);
-    the largest unstable grid point γ_u is followed by bisection in log γ between γ_u and the next grid
-    point (final bracket ln(10)/per_decade · 2^-bisections in ln γ). Instability is abscissa ≥ 0. The
-    abscissa tends to 0⁻ as γ → ∞ (the integral modes are ≈ −eig(Aᵀ K⁻¹ A K_I)/γ), so large γ is
-    stabilizing, as in Cor. 2 (γ > γ̄).
+    γ is scanned on a log grid over [10^-decades γ_cfg, 10^decades γ_cfg] (``per_decade`` points per decade),
+    from the top down (:func:`_scan_top_down`); the largest unstable grid point γ_u is followed by bisection in
+    log γ between γ_u (unstable) and the next grid point (stable). Instability is abscissa ≥ 0. The abscissa
+    tends to 0⁻ as γ → ∞ (the integral modes are ≈ −eig(Aᵀ K⁻¹ A K_I)/γ), so large γ is stabilizing, as in
+    Cor. 2 (γ > γ̄).
+
+    **Stopping rule.** The bisection stops once the bracket [γ_a, γ_b] is narrower than ``rtol`` relative
+    (b − a ≤ ln(1 + rtol) in ln γ) and both ends print the same at every precision the reports use
+    (:data:`GAMMA_BAR_DIGITS`), or after ``bisections`` halvings (the earlier fixed count). The result γ_b
+    and every later iterate of a longer bisection lie in [γ_a, γ_b], and rounding to d significant digits is
+    monotone, so any value in the bracket prints as its ends do: the reported γ̄ is the one 40 halvings give,
+    and the stored one is within ``rtol`` of it (relative; ~25 halvings instead of 40 at 1e-8).
 
     Returns
     -------
@@ -196,20 +232,21 @@ def gamma_bar(lin: Linearization, K_P: Array, K_D: Array, K_I: Array, gamma: flo
         The lower end of the range if stable everywhere on it (γ̄ is then at most that), inf if unstable at
         its upper end.
     grid : (k, 2) array
-        Scanned (γ, spectral abscissa).
+        The scanned (γ, spectral abscissa), ascending in γ (the top of the grid down to the chunk of γ_u).
     """
     lo, hi = gamma * 10.0 ** (-decades), gamma * 10.0 ** decades
     gs = np.logspace(np.log10(lo), np.log10(hi), int(round(2 * decades * per_decade)) + 1)
-    sa = np.max(np.linalg.eigvals(sati_matrices(lin, K_P, K_D, K_I, gs)).real, axis=-1)  # one stacked call
-    grid = np.column_stack([gs, sa])
-    unstable = np.nonzero(sa >= 0.0)[0]
-    if unstable.size == 0:
+    k, sa = _scan_top_down(lin, K_P, K_D, K_I, gs)
+    grid = np.column_stack([gs[gs.size - sa.size:], sa])
+    if k < 0:
         return float(lo), grid
-    k = int(unstable[-1])
     if k == gs.size - 1:
         return float("inf"), grid
     a, b = np.log(gs[k]), np.log(gs[k + 1])  # unstable at a, stable at b
+    width = np.log1p(rtol)
     for _ in range(bisections):
+        if b - a <= width and _reported_equal(float(np.exp(a)), float(np.exp(b))):
+            break
         c = 0.5 * (a + b)
         if spectral_abscissa(closed_loop_matrix(lin, K_P, K_D, K_I, float(np.exp(c)))) >= 0.0:
             a = c
