@@ -165,3 +165,23 @@ def test_potential_derivatives_give_the_gradient_and_the_hessian_in_one_pass(nam
                                    atol=1e-12 * np.max(np.abs(rod.potential_gradient(q))))
         assert np.array_equal(H, system.potential_hessian(q))
         assert _rel(H, _fd(lambda x: system.potential_derivatives(x)[0], q, system)) <= RTOL
+
+
+def test_statics_newton_uses_the_closed_form_stiffness() -> None:
+    """The equilibria's Newton Jacobian ∂(∇U − A u)/∂q comes from ∇²U − ∂(A u)/∂q when the model has both (one
+    call each instead of 2n model evaluations); it agrees with finite differences, and the equilibrium it
+    converges to is the finite-difference Newton's within the solver's tolerance."""
+    from collocate.theory.equilibria import equilibrium_from_inputs, statics_stiffness
+
+    system = load("uniform_rod")
+    fd_system = dataclasses.replace(system, potential_hessian=None, input_stiffness=None)
+    step = default_fd_step(domain_scale(system.domain))
+    rng = np.random.default_rng(8)
+    q, u = random_q(system, rng, frac=0.5), rng.uniform(0.0, 2.0, system.m)
+    K = statics_stiffness(system, q, u, step)
+    K_fd = statics_stiffness(fd_system, q, u, step)
+    assert _rel(K, _fd(lambda x: POT.potential_gradient(system, x) - POT.actuation_matrix(system, x) @ u, q, system)) <= RTOL
+    assert _rel(K, K_fd) <= 1e-6
+    q_eq = equilibrium_from_inputs(system, u)
+    q_eq_fd = equilibrium_from_inputs(fd_system, u)
+    np.testing.assert_allclose(q_eq, q_eq_fd, rtol=0, atol=1e-9 * np.max(np.abs(q_eq_fd)))

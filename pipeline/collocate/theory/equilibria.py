@@ -19,6 +19,7 @@ from collocate.core.system import System
 from collocate.theory.potential import (
     CoordinatesLike,
     actuation_matrix,
+    input_stiffness,
     n_actuated,
     potential_gradient,
     potential_hessian,
@@ -65,6 +66,15 @@ def theta_scale(system: System, coords: CoordinatesLike, q: Array) -> Array:
     return np.abs(np.asarray(coords.h_jacobian(q), dtype=float)) @ domain_scale(system.domain)
 
 
+def statics_stiffness(system: System, q: Array, u: Array, step: Array) -> Array:
+    """∂(∇U(q) − A(q) u)/∂q at fixed u, (n, n): ∇²U − ∂(A u)/∂q from the model's closed forms when it has both
+    (one call each: a GVS rod's compiled recursion), else central differences of ∇U − A u with ``step``
+    (2n evaluations of the model)."""
+    if system.potential_hessian is not None and system.input_stiffness is not None:
+        return potential_hessian(system, q) - input_stiffness(system, q, u)
+    return fd_jacobian(lambda z: potential_gradient(system, z) - actuation_matrix(system, z) @ u, q, step)
+
+
 def _newton(residual: Callable[[Array], Array], jacobian: Callable[[Array], Array], x0: Array, tol: float,
             max_iter: int, what: str) -> Array:
     """:func:`~collocate.core.newton.damped_newton` on a scaled residual (‖r‖∞ ≤ tol: converged), least-squares
@@ -89,7 +99,8 @@ def equilibrium_from_theta(
 
     equivalent because A = J_hᵀ S (power invariance): A u = ∇U ⇔ J_h^{-T}∇U = (u; 0), i.e. u = [∂U_θ/∂θ]_a
     and [∂U_θ/∂θ]_u = 0. It needs no J_h⁻¹, so it also works where J_h is singular (straight rods). The
-    Jacobian [[∇²U − ∂(Au)/∂q, −A], [Aᵀ, 0]] uses central differences for the first block and J_g = Aᵀ.
+    Jacobian [[∇²U − ∂(Au)/∂q, −A], [Aᵀ, 0]] takes its first block from :func:`statics_stiffness` (the model's
+    closed forms, else central differences) and J_g = Aᵀ.
     The initial guess is projected first, q₀ = h⁻¹(θ_ad, θ_u(q_guess)) (default guess q*; q_guess itself if
     that inverse fails), u₀ = A(q₀)⁺∇U(q₀). Residual rows are scaled by |∇U| + |Au| + |∇²U|·widths and by
     |θ_ad| + the variation of g across the domain, so ``tol`` is relative.
@@ -144,7 +155,7 @@ def _solve_statics_for_theta(system: System, coords: CoordinatesLike, theta_ad: 
     def jacobian(x: Array) -> Array:
         q, u = x[:n], x[n:]
         A = actuation_matrix(system, q)
-        Kq = fd_jacobian(lambda z: potential_gradient(system, z) - actuation_matrix(system, z) @ u, q, step)
+        Kq = statics_stiffness(system, q, u, step)
         return np.block([[Kq / F_ref[:, None], -A / F_ref[:, None]], [A.T / th_ref[:, None], np.zeros((m, m))]])
 
     return _newton(residual, jacobian, np.concatenate([q0, u0]), tol, max_iter,
@@ -163,9 +174,9 @@ def equilibrium_from_inputs(
     width = domain_scale(system.domain)
     step = default_fd_step(width)
     f = lambda x: potential_gradient(system, x) - actuation_matrix(system, x) @ u  # noqa: E731
-    J0 = fd_jacobian(f, q0, step)
+    J0 = statics_stiffness(system, q0, u, step)
     ref = np.abs(potential_gradient(system, q0)) + np.abs(actuation_matrix(system, q0) @ u) + np.abs(J0) @ width
     ref = np.where(ref > 0, ref, 1.0)
 
-    return _newton(lambda q: f(q) / ref, lambda q: fd_jacobian(f, q, step) / ref[:, None], q0, tol, max_iter,
-                   f"equilibrium for u = {u.tolist()}")
+    return _newton(lambda q: f(q) / ref, lambda q: statics_stiffness(system, q, u, step) / ref[:, None], q0, tol,
+                   max_iter, f"equilibrium for u = {u.tolist()}")
