@@ -136,9 +136,15 @@ def test_stacked_theta_hessians_equal_the_per_sample_ones() -> None:
     assert np.array_equal(H, np.stack([POT.theta_hessian(system, syn.coords, q) for q in Q]))
 
     bad = Q[2].copy()
-    jac = syn.coords.y_jac_fn
-    singular = dataclasses.replace(  # J_y = 0 at one sample: J_h singular there only
-        syn.coords, y_jac_fn=lambda q: np.zeros_like(np.asarray(jac(q))) if np.array_equal(q, bad) else jac(q))
+    jac, derivs = syn.coords.y_jac_fn, syn.coords.y_derivatives_fn
+    assert syn.coords.h_derivatives(bad) is not None  # the one-pass (J_h, ∇²h) path is the one under test
+
+    def zero_at_bad(q, d):  # noqa: ANN001, ANN202
+        return (np.zeros_like(d[0]), d[1]) if np.array_equal(q, bad) else d
+
+    singular = dataclasses.replace(  # J_y = 0 at one sample: J_h singular there only (both places J_h is read)
+        syn.coords, y_jac_fn=lambda q: np.zeros_like(np.asarray(jac(q))) if np.array_equal(q, bad) else jac(q),
+        y_derivatives_fn=lambda q: zero_at_bad(q, derivs(q)))
     H_s, ok_s = POT.theta_hessians(system, singular, Q)
     assert ok_s.tolist() == [True, True, False, True, True, True]
     assert np.all(np.isnan(H_s[2]))
@@ -185,3 +191,26 @@ def test_statics_newton_uses_the_closed_form_stiffness() -> None:
     q_eq = equilibrium_from_inputs(system, u)
     q_eq_fd = equilibrium_from_inputs(fd_system, u)
     np.testing.assert_allclose(q_eq, q_eq_fd, rtol=0, atol=1e-9 * np.max(np.abs(q_eq_fd)))
+
+
+@pytest.mark.parametrize("name", ["soft_arm", "fluidic_rod"])
+def test_actuation_derivatives_and_h_derivatives_in_one_pass(name: str) -> None:
+    """System.actuation_derivatives gives A and every ∂a_i/∂q from one evaluation of the actuation points: A is
+    actuation_matrix's, Σ_i u_i ∂a_i/∂q is input_stiffness's (complex-step checked above), each ∂a_i/∂q exactly
+    symmetric; Coordinates.h_derivatives turns them into J_h (h_jacobian's) and the ∇²h_k whose G-weighted sum
+    is h_curvature's, to round-off."""
+    system, syn = synthesized(name)
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        q = random_q(system, rng, frac=0.6)
+        u = rng.uniform(0.0, 30.0, system.m)
+        A, dA = system.actuation_derivatives(q)
+        assert dA.shape == (system.m, system.n, system.n) and np.array_equal(dA, np.swapaxes(dA, 1, 2))
+        assert _rel(A, system.actuation_matrix(q)) <= 1e-13
+        assert _rel(np.einsum("i,ijk->jk", u, dA), system.input_stiffness(q, u)) <= 1e-11
+        Jh, Hh = syn.coords.h_derivatives(q)
+        assert _rel(Jh, syn.coords.h_jacobian(q)) <= 1e-13
+        G = rng.normal(size=system.n)
+        assert _rel(np.einsum("k,kij->ij", G[: Hh.shape[0]], Hh), syn.coords.h_curvature(q, G)) <= 1e-11
+    fd_coords = dataclasses.replace(syn.coords, y_curvature_fn=None)  # the FD path keeps no one-pass shortcut
+    assert fd_coords.h_derivatives(q) is None

@@ -117,6 +117,10 @@ class System:
     input_stiffness : callable (q, u) -> (n, n) array, or None
         ∂(A(q) u)/∂q at fixed u (= Σ_i u_i ∇²y_i when A = ∇y), when known analytically; None: central
         differences of A(q) u (:func:`collocate.theory.potential.input_stiffness`).
+    actuation_derivatives : callable q -> ((n, m) array, (m, n, n) array), or None
+        (A(q), ∂a_i/∂q for each column a_i) from one evaluation, when known analytically (a GVS rod's actuation
+        points: ∂a_i/∂q = ∇²y_i, symmetric); the certificate builds J_h and its curvature from it. None: A and
+        ``input_stiffness`` are called separately.
     bias_velocity_jacobian : callable (q, q̇) -> (n, n) array, or None
         ∂bias/∂q̇ (= ∂c/∂q̇ + D for linear damping) when known analytically (e.g. the compiled GVS kernel), for the
         implicit solver's Jacobian; None: forward differences of ``dynamics`` in q̇.
@@ -162,6 +166,7 @@ class System:
     potential_hessian: Callable[[Array], Array] | None = None
     potential_derivatives: Callable[[Array], tuple[Array, Array]] | None = None
     input_stiffness: Callable[[Array, Array], Array] | None = None
+    actuation_derivatives: Callable[[Array], tuple[Array, Array]] | None = None
     bias_velocity_jacobian: Callable[[Array, Array], Array] | None = None
     damping_matrix: Callable[[Array], Array] | None = None
     actuation_coordinates: Callable[[Array], Array] | None = None

@@ -277,3 +277,68 @@ def gravity_derivatives_kernel(q, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, 
         for i in range(j + 1, n):
             H[j, i] = H[i, j]
     return grad, H
+
+
+@_njit
+def actuation_derivatives_kernel(q, Phi_a, d_a, dp_a, W_a, sign, xs):  # noqa: ANN001, ANN201
+    """(A(q) (n, m), ∂a_i/∂q (m, n, n)) of thread-like actuators from one evaluation of the actuation points.
+
+    At point p, τ = ν + d' − d̃ k, t = τ/‖τ‖, φ_a = (d̃ t; t) (eq. (19)) and X_p = ∂τ/∂q = Φ_p[3:] − d̃ Φ_p[:3];
+    a_i = s_i Σ_p W_ip Φ_pᵀ φ_a,p and, since ∂φ_a/∂ξ = B_pᵀ(I − t tᵀ)B_p/‖τ‖ (:mod:`collocate.soft.rod_derivatives`),
+
+        ∂a_i/∂q = s_i Σ_p (W_ip/‖τ_p‖) (X_pᵀ X_p − b_p b_pᵀ),   b_p = X_pᵀ t_p,
+
+    symmetric (a_i = ∇y_i): only the triangle is summed, then mirrored. Points outside actuator i's span
+    (W_ip = 0) are skipped."""
+    n = q.size
+    m = W_a.shape[0]
+    P = Phi_a.shape[0]
+    A = np.zeros((n, m))
+    dA = np.zeros((m, n, n))
+    X = np.empty((3, n))
+    b = np.empty(n)
+    Gp = np.empty(n)
+    xi = np.empty(6)
+    tau = np.empty(3)
+    phi = np.empty(6)
+    for p in range(P):
+        for a in range(6):
+            acc = xs[a]
+            for j in range(n):
+                acc += Phi_a[p, a, j] * q[j]
+            xi[a] = acc
+        d = d_a[p]
+        tau[0] = xi[3] + dp_a[p, 0] + xi[1] * d[2] - xi[2] * d[1]
+        tau[1] = xi[4] + dp_a[p, 1] + xi[2] * d[0] - xi[0] * d[2]
+        tau[2] = xi[5] + dp_a[p, 2] + xi[0] * d[1] - xi[1] * d[0]
+        nrm = np.sqrt(tau[0] * tau[0] + tau[1] * tau[1] + tau[2] * tau[2])
+        t0, t1, t2 = tau[0] / nrm, tau[1] / nrm, tau[2] / nrm
+        phi[0] = d[1] * t2 - d[2] * t1
+        phi[1] = d[2] * t0 - d[0] * t2
+        phi[2] = d[0] * t1 - d[1] * t0
+        phi[3], phi[4], phi[5] = t0, t1, t2
+        for j in range(n):
+            acc = 0.0
+            for a in range(6):
+                acc += Phi_a[p, a, j] * phi[a]
+            Gp[j] = acc
+            X[0, j] = Phi_a[p, 3, j] + Phi_a[p, 1, j] * d[2] - Phi_a[p, 2, j] * d[1]
+            X[1, j] = Phi_a[p, 4, j] + Phi_a[p, 2, j] * d[0] - Phi_a[p, 0, j] * d[2]
+            X[2, j] = Phi_a[p, 5, j] + Phi_a[p, 0, j] * d[1] - Phi_a[p, 1, j] * d[0]
+            b[j] = X[0, j] * t0 + X[1, j] * t1 + X[2, j] * t2
+        for i in range(m):
+            w = W_a[i, p]
+            if w == 0.0:
+                continue
+            for j in range(n):
+                A[j, i] += sign[i] * w * Gp[j]
+            c = sign[i] * w / nrm
+            D = dA[i]
+            for j in range(n):
+                for k in range(j, n):
+                    D[j, k] += c * (X[0, j] * X[0, k] + X[1, j] * X[1, k] + X[2, j] * X[2, k] - b[j] * b[k])
+    for i in range(m):
+        for j in range(n):
+            for k in range(j + 1, n):
+                dA[i, k, j] = dA[i, j, k]
+    return A, dA

@@ -69,6 +69,21 @@ def input_stiffness(rod: Rod, q: Array, u: Array) -> Array:
     return 0.5 * (out + out.T)
 
 
+def actuation_derivatives(rod: Rod, q: Array) -> tuple[Array, Array]:
+    """(A(q) (n, m), ∂a_i/∂q = ∇²y_i (m, n, n)) from one compiled evaluation of the actuation points (linear bases
+    only): what J_h and its curvature Σ_i w_i ∇²y_i both need (:mod:`collocate.soft.kernel_hessian`).
+
+    Agrees with :meth:`~collocate.soft.rod.Rod.actuation_matrix` and :func:`input_stiffness` to round-off
+    (∂(A u)/∂q = Σ_i u_i ∂a_i/∂q)."""
+    # Local on purpose (start-up speed, not a cycle): the compiled kernel imports numba (≈ 0.5 s).
+    from collocate.soft.kernel_hessian import actuation_derivatives_kernel
+
+    a = rod.kernel_arrays
+    if a is None:
+        raise ValueError("analytic actuation derivatives need a linear strain basis")
+    return actuation_derivatives_kernel(np.ascontiguousarray(q, dtype=float), a[11], a[12], a[13], a[14], a[15], a[10])
+
+
 def bias_velocity_jacobian(rod: Rod, q: Array, qdot: Array) -> Array:
     """∂bias/∂q̇ at (q, q̇), (n, n) in N s per unit q (linear bases only; :mod:`collocate.soft.kernel_velocity`)."""
     # Local on purpose (start-up speed, not a cycle): the compiled kernel imports numba (≈ 0.5 s).

@@ -83,6 +83,9 @@ class Coordinates:
         available, :func:`collocate.theory.potential.theta_hessian` differentiates numerically.
     theta_u_linear : bool
         θ_u is linear in q (the complementary coordinates of eq. (11)), so its second derivatives vanish.
+    y_derivatives_fn : callable (n,) -> ((n_y, n), (n_y, n, n)), or None
+        (J_g, ∇²g_k stacked) from one evaluation of the model (J_g = Aᵀ and ``System.actuation_derivatives``),
+        the one-pass form of ``y_jac_fn`` and ``y_curvature_fn`` for :meth:`h_derivatives`; None: not available.
     """
 
     n: int
@@ -99,6 +102,7 @@ class Coordinates:
     names: tuple[str, ...] = ()
     y_curvature_fn: Callable[[Array, Array], Array] | None = field(default=None, repr=False)
     theta_u_linear: bool = False
+    y_derivatives_fn: Callable[[Array], tuple[Array, Array]] | None = field(default=None, repr=False)
 
     def y(self, q: Array) -> Array:
         """Actuation coordinates g(q), shape (..., n_y) for q of shape (..., n)."""
@@ -137,6 +141,21 @@ class Coordinates:
         w_y = np.zeros(self.n_y)
         w_y[: self.n_a] = np.asarray(w, dtype=float)[: self.n_a]
         return np.asarray(self.y_curvature_fn(np.asarray(q, dtype=float), w_y), dtype=float)
+
+    def h_derivatives(self, q: Array) -> tuple[Array, Array] | None:
+        """(J_h(q) (n, n), ∇²h_k(q) for the n_a actuated components (n_a, n, n)) from one evaluation of the
+        model, for one q (n,): Σ_k w_k ∇²h_k = Σ_{k < n_a} w_k ∇²h_k since θ_u is linear. None where
+        :meth:`h_curvature` has no closed form, or without the one-pass ``y_derivatives_fn`` (then callers use
+        :meth:`h_jacobian` and :meth:`h_curvature`)."""
+        if self.y_derivatives_fn is None or self.y_curvature_fn is None or (
+                self.theta_u_fn is not None and not self.theta_u_linear):
+            return None
+        q = np.asarray(q, dtype=float)
+        Jy, Hy = self.y_derivatives_fn(q)
+        Jy = np.asarray(Jy, dtype=float).reshape(self.n_y, self.n)[: self.n_a]
+        if self.theta_u_jac_fn is not None:
+            Jy = np.vstack([Jy, np.asarray(self.theta_u_jac_fn(q), float).reshape(self.n - self.n_a, self.n)])
+        return Jy, np.asarray(Hy, dtype=float)[: self.n_a]
 
     def _inverse1(self, theta: Array, q0: Array, tol: float, max_iter: int) -> Array:
         """Damped Newton on h₁(q) − θ (the project's one solver, :func:`collocate.core.newton.damped_newton`)
@@ -321,6 +340,21 @@ def _y_curvature(system: System, cols: Sequence[int]) -> Callable[[Array, Array]
     return y_curvature
 
 
+def _y_derivatives(system: System, cols: Sequence[int]) -> Callable[[Array], tuple[Array, Array]] | None:
+    """(J_g, ∇²g_k) = (A_colsᵀ, ∂a_k/∂q for k in cols) from the model's one-pass actuation derivatives; None
+    without them."""
+    derivatives = system.actuation_derivatives
+    if derivatives is None:
+        return None
+    idx = list(cols)
+
+    def y_derivatives(x: Array) -> tuple[Array, Array]:
+        A, dA = derivatives(x)
+        return np.asarray(A, dtype=float)[:, idx].T, np.asarray(dA, dtype=float)[idx]
+
+    return y_derivatives
+
+
 def build_coordinates(
     system: System,
     y_source: str,
@@ -372,6 +406,7 @@ def build_coordinates(
     values = {s: sp.Float(float(v)) for s, v in (parameters or {}).items()}
     cols = list(y_columns)
     y_curvature_fn: Callable[[Array, Array], Array] | None = None
+    y_derivatives_fn: Callable[[Array], tuple[Array, Array]] | None = None
     if y_source == "symbolic":
         if y_expressions is None:
             raise ValueError("the symbolic source needs y_expressions")
@@ -384,6 +419,7 @@ def build_coordinates(
             return actuation_matrix(system, x)[:, cols].T
 
         y_curvature_fn = _y_curvature(system, cols)
+        y_derivatives_fn = _y_derivatives(system, cols)
 
     theta_u_fn: Callable[[Array], Array] | None = None
     theta_u_jac_fn: Callable[[Array], Array] | None = None
@@ -397,6 +433,7 @@ def build_coordinates(
         n=system.n, n_y=len(cols), n_a=n_a, reference=np.asarray(system.reference, dtype=float).copy(),
         scale=domain_scale(system.domain), y_fn=y_fn, y_jac_fn=y_jac_fn,
         theta_u_fn=theta_u_fn, theta_u_jac_fn=theta_u_jac_fn, y_curvature_fn=y_curvature_fn,
+        y_derivatives_fn=y_derivatives_fn,
         theta_u_linear=complementary_rows is not None,
         domain=np.asarray(system.domain, dtype=float).copy(), periodic=tuple(system.periodic),
         names=tuple(system.coordinates),

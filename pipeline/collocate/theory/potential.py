@@ -13,7 +13,9 @@ Differentiating G = J_h^{-T}∇U once more (∂J_h^{-T}/∂q_j = −J_h^{-T} (�
 used when the model gives ∇²U (``System.potential_hessian``; with ∇U from the same pass when it has
 ``System.potential_derivatives``) and the coordinates give Σ_k G_k ∇²h_k
 (:meth:`~collocate.theory.coordinate_maps.Coordinates.h_curvature`: for y with J_y = Aᵀ it is ∂(A G_a)/∂q,
-``System.input_stiffness``; θ_u of eq. (11) is linear). Otherwise the Hessian is computed at any q (not only
+``System.input_stiffness``; θ_u of eq. (11) is linear; J_h and the ∇²h_k together from one evaluation of the
+model when the coordinates have :meth:`~collocate.theory.coordinate_maps.Coordinates.h_derivatives`).
+Otherwise the Hessian is computed at any q (not only
 equilibria) by central finite differences of G in q, step h_k = ε^{1/3}·(domain width of q_k): error
 ≈ h²|∂³G|/6 + ε|G|/h, i.e. relative ~1e-10 for smooth models (:func:`theta_hessian` can return the estimate
 of :func:`collocate.core.numeric.fd_jacobian_with_error`). :func:`theta_hessians` gives the same matrices for
@@ -50,6 +52,8 @@ class CoordinatesLike(Protocol):
     def h_inverse(self, theta: Array, q_guess: Array | None = None, **kw: Any) -> Array: ...
 
     def h_curvature(self, q: Array, w: Array) -> Array | None: ...
+
+    def h_derivatives(self, q: Array) -> tuple[Array, Array] | None: ...  # (J_h, ∇²h_k of θ_a) in one pass
 
 
 def potential_gradient(system: System, q: Array) -> Array:
@@ -129,10 +133,11 @@ def _theta_hessian_analytic(system: System, coords: CoordinatesLike, q: Array) -
     """
     if system.potential_hessian is None:
         return None
-    Jh = np.asarray(coords.h_jacobian(q), dtype=float)
+    derivs = coords.h_derivatives(q)
+    Jh = np.asarray(coords.h_jacobian(q), dtype=float) if derivs is None else derivs[0]
     grad, hess = _gradient_and_hessian(system, q)
     G = np.linalg.solve(Jh.T, grad)
-    curv = coords.h_curvature(q, G)
+    curv = coords.h_curvature(q, G) if derivs is None else _curvature(G, derivs[1])
     if curv is None:
         return None
     inner = hess - curv
@@ -172,20 +177,30 @@ def theta_hessians(system: System, coords: CoordinatesLike, Q: Array) -> tuple[A
 def _theta_hessians_stacked(system: System, coords: CoordinatesLike, Q: Array) -> Array | None:
     """The closed form of :func:`_theta_hessian_analytic` over the samples Q (N, n) with stacked solves; None
     when some J_h is singular or the curvature is not available (the caller then goes sample by sample)."""
-    JhT = np.swapaxes(np.asarray(coords.h_jacobian(Q), dtype=float).reshape(len(Q), system.n, system.n), 1, 2)
+    h_derivs = [coords.h_derivatives(q) for q in Q]
+    one_pass = all(d is not None for d in h_derivs)
+    Jh = np.stack([d[0] for d in h_derivs]) if one_pass else np.asarray(coords.h_jacobian(Q), dtype=float)  # type: ignore[index]
+    JhT = np.swapaxes(Jh.reshape(len(Q), system.n, system.n), 1, 2)
     derivs = [_gradient_and_hessian(system, q) for q in Q]
     grad = np.stack([d[0] for d in derivs])
     try:
         G = np.linalg.solve(JhT, grad[..., None])[..., 0]
     except np.linalg.LinAlgError:
         return None
-    curv = [coords.h_curvature(q, g) for q, g in zip(Q, G)]
+    curv = ([_curvature(g, d[1]) for g, d in zip(G, h_derivs)] if one_pass  # type: ignore[index]
+            else [coords.h_curvature(q, g) for q, g in zip(Q, G)])
     if any(c is None for c in curv):
         return None
     inner = np.stack([d[1] for d in derivs]) - np.stack(curv)
     X = np.linalg.solve(JhT, inner)  # J_h^{-T} (∇²U − Σ G_k ∇²h_k)
     H = np.swapaxes(np.linalg.solve(JhT, np.swapaxes(X, 1, 2)), 1, 2)  # ... J_h^{-1}
     return 0.5 * (H + np.swapaxes(H, 1, 2))
+
+
+def _curvature(G: Array, hessians: Array) -> Array:
+    """Σ_k G_k ∇²h_k over the actuated components (``hessians`` (n_a, n, n) from ``h_derivatives``; θ_u is
+    linear), shape (n, n); one call per sample in both the single and the stacked path (same bits)."""
+    return np.einsum("k,kij->ij", G[: hessians.shape[0]], hessians)
 
 
 def _gradient_and_hessian(system: System, q: Array) -> tuple[Array, Array]:
