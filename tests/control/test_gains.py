@@ -238,6 +238,32 @@ def test_gamma_bar_stopping_rule_keeps_the_reported_value(gains: tuple[float, fl
     assert full == pytest.approx(fast, rel=L.GAMMA_BAR_RTOL)
 
 
+def test_stacked_survey_spectra_equal_the_per_sample_ones() -> None:
+    """sample_spectra (the survey's stacked eigvalsh/solve) gives per sample λ_min(U_uu) and λ_max(Schur) as
+    lambda_min/lambda_max of schur_matrix one sample at a time (to round-off: the stacked matmul may sum in
+    another order), ‖Schur‖₂ as the 2-norm, and a singular U_uu gives λ_max = inf without a norm."""
+    from collocate.control.potential_survey import sample_spectra
+    from collocate.core.numeric import lambda_max, lambda_min, sample_box
+
+    system, syn = synthesized("uniform_rod")
+    n_a = POT.n_actuated(system)
+    Hs, ok = POT.theta_hessians(system, syn.coords, sample_box(system.domain, 8, seed=3, method="lhs"))
+    assert ok.all()
+    lu, a, norm, solved = sample_spectra(Hs, n_a)
+    assert solved.all()
+    for i, H in enumerate(Hs):
+        S = POT.schur_matrix(H, n_a)
+        assert lu[i] == lambda_min(H[n_a:, n_a:])
+        assert a[i] == pytest.approx(lambda_max(S), rel=1e-12, abs=1e-12 * np.max(np.abs(S)))
+        assert norm[i] == pytest.approx(np.linalg.norm(S, 2), rel=1e-12)
+    bad = Hs.copy()
+    bad[1, n_a:, n_a:] = 0.0  # U_uu singular at one sample only
+    lu_b, a_b, norm_b, solved_b = sample_spectra(bad, n_a)
+    assert solved_b.tolist() == [i != 1 for i in range(len(Hs))]
+    assert a_b[1] == np.inf and np.isnan(norm_b[1])
+    np.testing.assert_allclose(np.delete(a_b, 1), np.delete(a, 1), rtol=1e-12)
+
+
 # --------------------------------------------------------------------------------------------------
 # Cross-check of the FD θ-Hessian with the exact chain rule on nonlinear models
 # --------------------------------------------------------------------------------------------------

@@ -7,13 +7,15 @@ Schur complement (U_uu ≻ 0) ∇²U_cl ≻ 0 iff K_P ≻ U_au U_uu⁻¹ U_ua �
     α = sup_q λ_max(U_au U_uu⁻¹ U_ua − U_aa).
 
 We estimate the sup over seeded Latin-hypercube samples of ``System.domain`` and the targets, then refine
-it locally (bounded Nelder–Mead from the best point); it is a lower estimate of the true sup. The P-satI-D
+it locally (bounded Nelder–Mead from the best point; :mod:`collocate.control.potential_survey`, with (21) and
+(22)); it is a lower estimate of the true sup. The P-satI-D
 (24) has no closed-form γ̄ in the paper: we linearize the closed loop at each target and report the spectral
 abscissa and the smallest γ making it negative, a numerical, local certificate
 (:mod:`collocate.control.linearization`).
 
 :func:`select_gains` reads like Cor. 2: the schedule with the targets' equilibria → α, (22) and (21) over
-samples and targets (:func:`potential_conditions`, the θ-Hessian of :mod:`collocate.theory.potential`) → K_P
+samples and targets (:func:`~collocate.control.potential_survey.potential_conditions`, the θ-Hessian of
+:mod:`collocate.theory.potential`) → K_P
 (``auto`` = (α + margin) I; ``auto`` K_D, K_I from the actuated loop at the first target,
 :mod:`collocate.control.auto_gains`) → the linearized (23)–(25) and γ̄ → holding inputs → the quasi-static
 integral rates of (24) → :class:`GainReport`. It takes typed values built at the edge (``StepSpec`` s and a
@@ -24,14 +26,13 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, replace
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
-import scipy.optimize
 
 from collocate.control.auto_gains import ActuatedLoop, actuated_loop, auto_kd, auto_ki
 from collocate.control.contract import Gains, Schedule
-from collocate.control.gain_report import GainReport
+from collocate.control.gain_report import Findings, GainReport
 from collocate.control.gain_spec import GainSpec, auto_kp
 from collocate.control.linearization import (
     GAMMA_SCAN_DECADES,
@@ -45,17 +46,23 @@ from collocate.control.linearization import (
     settle_time,
     spectral_abscissa,
 )
+from collocate.control.potential_survey import (
+    HESSIAN_RTOL,
+    PotentialSurvey,
+    check_alpha_and_22,
+    check_damping,
+    potential_conditions,
+    refine_alpha,
+    survey_potential,
+)
 from collocate.control.targets import StepSpec, build_schedule, input_kinds, tip_distance
 from collocate.core.progress import progress_bar
-from collocate.core.numeric import domain_scale, lambda_max, lambda_min, sample_box
+from collocate.core.numeric import lambda_max, lambda_min, sample_box
 from collocate.core.system import System
 from collocate.theory.equilibria import range_residual
-from collocate.theory.potential import CoordinatesLike, n_actuated, schur_matrix, theta_hessian, theta_hessians
+from collocate.theory.potential import CoordinatesLike
 
 Array = np.ndarray
-
-#: Largest relative FD error estimate of ∇²_θU_θ accepted at a refined argmax of α.
-HESSIAN_RTOL: float = 1e-5
 
 CERTIFICATE_TEXT = (
     "numerical certificate: alpha is the largest Schur-complement eigenvalue over seeded domain samples "
@@ -63,129 +70,6 @@ CERTIFICATE_TEXT = (
     "for which the closed loop of (24) linearized at each target has negative spectral abscissa (local "
     "stability only; the paper gives no closed form)"
 )
-
-
-@dataclass(frozen=True)
-class Findings:
-    """Violated conditions and notes of one step of :func:`select_gains`, in the order they were found."""
-
-    violations: tuple[str, ...] = ()
-    notes: tuple[str, ...] = ()
-
-    def __add__(self, other: Findings) -> Findings:
-        return Findings(self.violations + other.violations, self.notes + other.notes)
-
-
-@dataclass(frozen=True)
-class PotentialSurvey:
-    """α and condition (22) over the samples and the targets (see :func:`survey_potential`)."""
-
-    alpha: float
-    alpha_argmax: Array
-    alpha_source: str
-    cond22_min_eig: float
-    cond22_argmin: Array
-    cond22_targets: Array
-    target_theta_hessian: Array
-    stiffness_scale: float
-
-
-def survey_potential(system: System, coords: CoordinatesLike, Q: Array, schedule: Schedule,
-                     tick: Callable[[], Any] | None = None) -> tuple[PotentialSurvey, Findings]:
-    """α = max λ_max(U_au U_uu⁻¹ U_ua − U_aa) and min λ_min(U_uu) (condition (22)) over the samples Q and the
-    targets' q_d, from the θ-Hessian ∇²_θU_θ (Cor. 2); the stiffness scale is the median of ‖Schur‖₂ over Q.
-    ``tick`` (a progress bar's update) is called once per sample."""
-    n_a = n_actuated(system)
-    ref = np.asarray(system.reference, float)
-    alpha, alpha_q, source, c22, c22_q = -np.inf, ref.copy(), "sample", np.inf, ref.copy()
-    norms: list[float] = []
-    notes: list[str] = []
-    Hs, ok = theta_hessians(system, coords, Q)  # stacked over the samples (one solve per step, not per q)
-    for q, H, ok_q in zip(Q, Hs, ok):
-        if tick is not None:
-            tick()
-        if not ok_q:
-            notes.append(f"J_h singular at sample q = {q.tolist()}; skipped")
-            continue
-        lu = lambda_min(H[n_a:, n_a:])
-        if lu < c22:
-            c22, c22_q = lu, q.copy()
-        try:
-            Sq = schur_matrix(H, n_a)
-            a = lambda_max(Sq)
-            norms.append(float(np.linalg.norm(Sq, 2)))
-        except np.linalg.LinAlgError:
-            a = np.inf
-        if a > alpha:
-            alpha, alpha_q = a, q.copy()
-    target_H = np.stack([theta_hessian(system, coords, tg.q_d) for tg in schedule.targets])
-    c22_t = np.array([lambda_min(H[n_a:, n_a:]) for H in target_H])
-    for tg, H, lu in zip(schedule.targets, target_H, c22_t):
-        if lu < c22:
-            c22, c22_q = float(lu), tg.q_d.copy()
-        a = lambda_max(schur_matrix(H, n_a))
-        if a > alpha:
-            alpha, alpha_q, source = a, tg.q_d.copy(), "target"
-    stiff = float(np.median(norms)) if norms else 1.0
-    survey = PotentialSurvey(alpha, alpha_q, source, float(c22), c22_q, c22_t, target_H, stiff)
-    return survey, Findings(notes=tuple(notes))
-
-
-def refine_alpha(system: System, coords: CoordinatesLike, box: Array, survey: PotentialSurvey,
-                 refine: int | None) -> tuple[PotentialSurvey, Findings]:
-    """Local refinement of the sup of α from its sampled argmax (:func:`_local_max_alpha`), kept only where the
-    FD θ-Hessian is reliable (relative error ≤ :data:`HESSIAN_RTOL`); else a violation (α may be unbounded)."""
-    max_evals = min(40 * system.n, 200) if refine is None else int(refine)
-    if max_evals <= 0 or not np.isfinite(survey.alpha):
-        return survey, Findings()
-    a_ref, q_ref = _local_max_alpha(system, coords, box, survey.alpha_argmax, n_actuated(system), max_evals)
-    if not a_ref > survey.alpha:
-        return survey, Findings()
-    H_ref, H_err = theta_hessian(system, coords, q_ref, with_error=True)
-    rel = float(np.max(H_err) / max(float(np.max(np.abs(H_ref))), np.finfo(float).tiny))
-    if rel <= HESSIAN_RTOL:
-        return replace(survey, alpha=a_ref, alpha_argmax=q_ref, alpha_source="refined"), Findings()
-    return survey, Findings(violations=(
-        f"local refinement of alpha reached q = {np.round(q_ref, 6).tolist()} where the FD "
-        f"theta-Hessian is unreliable (relative error {rel:.2g}; near a singularity of J_h?) "
-        f"with alpha = {a_ref:.4g}: alpha may be unbounded on this domain; kept the sampled "
-        f"{survey.alpha:.6g}; sample a smaller domain",))
-
-
-def check_alpha_and_22(system: System, coords: CoordinatesLike, survey: PotentialSurvey) -> Findings:
-    """α must be attained where J_h is well conditioned (else ∇²_θU_θ is unbounded); condition (22) U_uu ≻ 0
-    over the samples and at every target."""
-    violations: list[str] = []
-    alpha, alpha_q = survey.alpha, survey.alpha_argmax
-    cond_arg = float(np.linalg.cond(np.asarray(coords.h_jacobian(alpha_q), dtype=float)))
-    if not np.isfinite(alpha) or cond_arg > 1e6:
-        violations.append(f"alpha = {alpha:.4g} attained where J_h is (nearly) singular (cond {cond_arg:.3g} at q = "
-                          f"{np.round(alpha_q, 6).tolist()}): the theta-Hessian is unbounded on this domain; "
-                          "sample a smaller domain")
-    if n_actuated(system) < system.n:
-        if survey.cond22_min_eig <= 0:
-            violations.append(f"condition (22) violated: lambda_min(U_uu) = {survey.cond22_min_eig:.4g} <= 0 at q = "
-                              f"{np.round(survey.cond22_argmin, 6).tolist()} (alpha is then not a valid bound)")
-        bad_t = [i for i, v in enumerate(survey.cond22_targets) if v <= 0]
-        if bad_t:
-            violations.append(f"condition (22) violated at target(s) {bad_t}")
-    return Findings(violations=tuple(violations))
-
-
-def check_damping(system: System, Q: Array) -> tuple[float, Array, Findings]:
-    """Condition (21) D(q) ≻ 0: min over the samples of λ_min(D(q)) and where (NaN without a damping matrix)."""
-    c21, c21_q = np.nan, np.asarray(system.reference, float).copy()
-    if system.damping_matrix is None:
-        return float(c21), c21_q, Findings(notes=("no damping_matrix: condition (21) not checked",))
-    c21 = np.inf
-    for q in Q:
-        d = lambda_min(np.asarray(system.damping_matrix(q), dtype=float))
-        if d < c21:
-            c21, c21_q = d, q.copy()
-    if c21 <= 0:
-        return float(c21), c21_q, Findings(violations=(
-            f"condition (21) violated: lambda_min(D) = {c21:.4g} <= 0 at q = {np.round(c21_q, 6).tolist()}",))
-    return float(c21), c21_q, Findings()
 
 
 def choose_gains(spec: GainSpec, survey: PotentialSurvey, m: int,
@@ -362,47 +246,12 @@ OVERACTUATED_NOTE = (
 )
 
 
-def _local_max_alpha(system: System, coords: CoordinatesLike, box: Array, q0: Array, n_a: int,
-                  max_evals: int) -> tuple[float, Array]:
-    """Local maximization of λ_max(Schur) by bounded Nelder–Mead from q0 (derivative free: the
-    objective comes from FD Hessians, whose noise would spoil FD gradients)."""
-    bounds = [tuple(b) for b in box]
-
-    def neg(q: Array) -> float:
-        try:
-            H = theta_hessian(system, coords, q)
-            return -lambda_max(schur_matrix(H, n_a))
-        except (np.linalg.LinAlgError, ValueError, RuntimeError):
-            return np.inf
-
-    width = domain_scale(box)
-    res = scipy.optimize.minimize(neg, q0, method="Nelder-Mead", bounds=bounds,
-                                  options={"maxfev": max_evals, "xatol": 1e-7 * float(np.min(width)),
-                                           "fatol": 1e-12, "initial_simplex": np.vstack([q0, q0 + np.diag(0.02 * width)])})
-    return -float(res.fun), np.asarray(res.x, dtype=float)
-
-
 def with_residuals(system: System, schedule: Schedule) -> Schedule:
     """The schedule with every target's equilibrium residual (:func:`range_residual` at q_d where the
     schedule did not compute it at the requested configuration)."""
     return Schedule(tuple(tg if tg.equilibrium_residual is not None
                           else replace(tg, equilibrium_residual=range_residual(system, tg.q_d))
                           for tg in schedule.targets))
-
-
-def potential_conditions(system: System, coords: CoordinatesLike, box: Array, Q: Array, schedule: Schedule,
-                         refine: int | None, tick: Callable[[], Any] | None = None
-                         ) -> tuple[PotentialSurvey, float, Array, Findings]:
-    """α and (22) over the samples and targets, refined locally, and (21): the potential's side of Cor. 2.
-
-    Returns the survey, min λ_min(D) over the samples and where, and the findings; ``tick`` is called once
-    per sample (a progress bar's update).
-    """
-    survey, f_survey = survey_potential(system, coords, Q, schedule, tick=tick)
-    survey, f_refine = refine_alpha(system, coords, box, survey, refine)
-    f_22 = check_alpha_and_22(system, coords, survey)
-    c21, c21_q, f_21 = check_damping(system, Q)
-    return survey, c21, c21_q, f_survey + f_refine + f_22 + f_21
 
 
 def _next_step(bar: Any, desc: str, done: int = 1) -> None:

@@ -15,6 +15,17 @@ Array = np.ndarray
 
 
 @dataclass(frozen=True)
+class Findings:
+    """Violated conditions and notes of one step of :func:`select_gains`, in the order they were found."""
+
+    violations: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()
+
+    def __add__(self, other: Findings) -> Findings:
+        return Findings(self.violations + other.violations, self.notes + other.notes)
+
+
+@dataclass(frozen=True)
 class GainReport:
     """Outcome of :func:`select_gains` (all arrays, floats and strings: storable as HDF5 datasets/attrs).
 
