@@ -18,8 +18,8 @@ contractions with the 6-vector W_k, never the (6, n, n) tensor ∂S/∂q),
 
 using ∂Ad_g/∂q_j = ad_{S e_j} Ad_g (spatial twist of the variation). Each term is a pairing: with
 W̄ = Ad_gᵀ W and w̃ = Tᵀ W̄, (ad_s b)ᵀ W = (ad_sᵀ W)ᵀ b, (Ad_g dT[Ψ e_j] Ψ e_i)ᵀ W = Σ_a Ψ_aj ρ_aᵀ Ψ e_i with
-ρ_a = dT[e_a]ᵀ W̄ (the complex step of Ω ↦ T(Ω)ᵀ W̄ along e_a: six matrix-free applications, exact to
-round-off since T's closed form is analytic in Ω), and (Ad_g T ad_x y)ᵀ W = (ad_xᵀ w̃)ᵀ y. A forward sweep
+ρ_a = dT[e_a]ᵀ W̄ (matrix-free: the product rule on the powers of ad_Ωᵀ applied to W̄, the coefficients'
+derivatives f_p'(s) by the complex step on the scalar s, exact to round-off since f_p is analytic in s), and (Ad_g T ad_x y)ᵀ W = (ad_xᵀ w̃)ᵀ y. A forward sweep
 stores Ω, Ψ, T, Ad_g, B, S per interval and ∂p/∂q, p at the Gauss nodes (and accumulates ∇U_g); a backward
 sweep accumulates W, Z and the triangle i ≥ j of H (symmetric: filled by symmetry). Cost ≈ 27 I n²/2 products
 (I Magnus intervals), against 6²·2 I n² of differentiating S itself; the gradient comes on the way (the
@@ -93,19 +93,51 @@ def _adT_apply(x, w, out):  # noqa: ANN001, ANN202 - out = ad_xᵀ w = (−ω ×
 
 
 @_njit
-def _tangent_transpose_apply(z, w, out):  # noqa: ANN001, ANN202 - out = T(z)ᵀ w = w + Σ_p f_p (ad_zᵀ)^p w (complex z)
-    s = z[0] * z[0] + z[1] * z[1] + z[2] * z[2]
-    f = _coeffs(s, _TAN_COEFFS, 1)
-    v = np.empty(6, dtype=np.complex128)
-    t = np.empty(6, dtype=np.complex128)
+def _tangent_transpose_derivatives(Om, w, Rho):  # noqa: ANN001, ANN202 - Rho[a] = dT[e_a]ᵀ w, a = 0..5 (real)
+    """The rows ρ_a = dT_Ω[e_a]ᵀ w of T(Ω)ᵀ w = Σ_p f_p(s) (Xᵀ)^p w (X = ad_Ω, s = ω·ω, f_0 = 1) differentiated
+    along the unit twists: with v_r = (Xᵀ)^r w and D = ad_{e_a},
+
+        ρ_a = 2 ω_a Σ_p f_p'(s) v_p + Dᵀu_0 + Xᵀ(Dᵀu_1 + Xᵀ(Dᵀu_2 + Xᵀ Dᵀu_3)),   u_r = Σ_{p > r} f_p v_{p−1−r}
+
+    (product rule on (Xᵀ)^p, grouped by the power of Xᵀ left of D; ω_a = 0 for a ≥ 3). f_p' by the complex step
+    on the scalar s (f_p is analytic in s): one complex coefficient evaluation per interval, the rest real."""
+    s = Om[0] * Om[0] + Om[1] * Om[1] + Om[2] * Om[2]
+    fc = _coeffs(s + 0j, _TAN_COEFFS, 1)
+    fd = _coeffs(s + 1j * _CSTEP, _TAN_COEFFS, 1)
+    V = np.empty((5, 6))
     for i in range(6):
-        v[i] = w[i]
-        out[i] = w[i]
+        V[0, i] = w[i]
     for p in range(4):
-        _adT_apply(z, v, t)
+        _adT_apply(Om, V[p], V[p + 1])
+    f = np.empty(5)
+    f[0] = 1.0
+    wp = np.zeros(6)
+    for p in range(4):
+        f[p + 1] = fc[p].real
+        fpp = fd[p].imag / _CSTEP
         for i in range(6):
-            v[i] = t[i]
-            out[i] += f[p] * t[i]
+            wp[i] += fpp * V[p + 1, i]
+    U = np.zeros((4, 6))
+    for r in range(4):
+        for p in range(r + 1, 5):
+            for i in range(6):
+                U[r, i] += f[p] * V[p - 1 - r, i]
+    e = np.zeros(6)
+    t = np.empty(6)
+    x = np.empty(6)
+    y = np.empty(6)
+    for a in range(6):
+        e[:] = 0.0
+        e[a] = 1.0
+        _adT_apply(e, U[3], t)
+        for r in (2, 1, 0):  # t ← Dᵀu_r + Xᵀ t
+            _adT_apply(Om, t, x)
+            _adT_apply(e, U[r], y)
+            for i in range(6):
+                t[i] = y[i] + x[i]
+        ds = 2.0 * Om[a] if a < 3 else 0.0
+        for i in range(6):
+            Rho[a, i] = t[i] + ds * wp[i]
 
 
 @_njit
@@ -212,9 +244,6 @@ def gravity_derivatives_kernel(q, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, 
     wt = np.empty(6)
     Rho = np.empty((6, 6))
     M2 = np.empty((6, n))
-    z = np.empty(6, dtype=np.complex128)
-    wc = np.empty(6, dtype=np.complex128)
-    r = np.empty(6, dtype=np.complex128)
     u = np.empty(6)
     al = np.empty(6)
     be = np.empty(6)
@@ -243,14 +272,7 @@ def gravity_derivatives_kernel(q, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, 
             for b in range(6):
                 acc += T[k, b, a] * Wb[b]
             wt[a] = acc
-        for a in range(6):
-            wc[a] = Wb[a] + 0j
-        for a in range(6):  # ρ_a = dT[e_a]ᵀ W̄ by the complex step of Ω ↦ T(Ω)ᵀ W̄
-            for b in range(6):
-                z[b] = Om[k, b] + (1j * _CSTEP if a == b else 0j)
-            _tangent_transpose_apply(z, wc, r)
-            for b in range(6):
-                Rho[a, b] = r[b].imag / _CSTEP
+        _tangent_transpose_derivatives(Om[k], Wb, Rho)
         _mm(Rho, Psi[k], M2)  # M2[a, i] = ρ_a · Ψ e_i
         for j in range(n):
             for a in range(6):
