@@ -1,0 +1,197 @@
+"""Benchmark of the gains stage on Section VII against the simulate stage (run: ``python benchmarks/bench_gains.py
+[--repeats N] [--quick]``; issue 12: gains ≤ 10 % of simulate).
+
+The default ``collocate run`` config (soft arm, P-satI-D (24) with PD+ (25) in q as baseline, 6 s) is composed
+with hydra, model → check → synthesize are written to a temporary folder, and then, side by side and
+interleaved, medians of ``--repeats`` (default 5) warm runs, wall and CPU time (``time.process_time``, the
+figure to read on a shared machine):
+
+1. the gains stage's compute, ``stages.gains.run`` on those artifacts (rebuilding the model and coordinates
+   from them, as ``stages/runner._produce`` times it), and the simulate stage's, ``stages.simulate.run``
+   (both closed loops, the default solver), and their ratio;
+2. ``select_gains`` itself with the model's one-pass derivatives (``System.potential_derivatives``: ∇U with
+   ∇²U; ``System.actuation_derivatives``: A with every ∂a_i/∂q, so J_h and its curvature come from one
+   evaluation), with the same closed forms called separately (∇U from a dynamics call, J_h from A, the
+   curvature from ``input_stiffness``), and with the nested finite differences they replace; the
+   certificate's numbers of each (they agree to the FD error);
+3. the CPU time of each step of one gains run and the model calls per sample of the survey.
+
+Before (main 679c2a6, measured in the same session on the same loaded 2-core machine, ``gains.run`` warm on
+the same artifacts, medians of 7, three interleaved rounds against this branch): 457–461 ms CPU; this
+branch: 166–169 ms (0.36×). The lead's idle-machine figures at 679c2a6: gains 0.52 s, simulate 2.52 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import statistics
+import sys
+import tempfile
+import time
+import warnings
+from collections import Counter
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_soft as BS  # noqa: E402
+from bench_pipeline import compose  # noqa: E402
+
+import collocate.control.certificate as CERT  # noqa: E402
+import collocate.control.potential_survey as PS  # noqa: E402
+from collocate.artifacts.schema import read_artifact  # noqa: E402
+from collocate.control.gain_spec import parse_gains, resolve_gains_config  # noqa: E402
+from collocate.control.targets import parse_steps  # noqa: E402
+from collocate.core.numeric import sample_box  # noqa: E402
+from collocate.stages import gains as GAINS  # noqa: E402
+from collocate.stages import runner  # noqa: E402
+from collocate.stages import simulate as SIM  # noqa: E402
+from collocate.stages.views import SynthesisView  # noqa: E402
+from collocate.theory.potential import theta_hessians  # noqa: E402
+
+UPSTREAM = ("model", "check", "synthesize")
+
+
+def _timed(fn: Callable[[], Any]) -> tuple[float, float, Any]:
+    t, c = time.perf_counter(), time.process_time()
+    out = fn()
+    return time.perf_counter() - t, time.process_time() - c, out
+
+
+def _med(xs: list[float]) -> str:
+    return f"{statistics.median(xs) * 1e3:.1f}"
+
+
+def setup(folder: Path) -> tuple[dict, dict]:
+    config = compose("soft_arm", [])
+    runner.execute(config, "synthesize", folder, force=True)
+    return config, {s: read_artifact(folder / f"{s}.h5") for s in UPSTREAM}
+
+
+def variants(view: SynthesisView) -> dict[str, tuple]:
+    """(system, coordinates) of each way of computing the θ-Hessians."""
+    system = view.system
+    separate = dataclasses.replace(system, potential_derivatives=None, actuation_derivatives=None)
+    fd = dataclasses.replace(separate, potential_hessian=None, input_stiffness=None)
+    return {
+        "one pass": (system, view),
+        "separate calls": (separate, dataclasses.replace(view, y_derivatives_fn=None)),
+        "nested FD": (fd, dataclasses.replace(view, y_derivatives_fn=None, y_curvature_fn=None)),
+    }
+
+
+def bench_stages(repeats: int, config: dict, inputs: dict) -> tuple[float, float]:
+    """gains.run and simulate.run, interleaved; returns the CPU medians (s)."""
+    gains = GAINS.run(config, inputs)  # warm: numba's cache, imports
+    full = {**inputs, "gains": gains}
+    SIM.run(config, full)
+    times: dict[str, tuple[list[float], list[float]]] = {"gains": ([], []), "simulate": ([], [])}
+    for _ in range(repeats):
+        for name, fn in (("gains", lambda: GAINS.run(config, inputs)), ("simulate", lambda: SIM.run(config, full))):
+            w, c, _ = _timed(fn)
+            times[name][0].append(w)
+            times[name][1].append(c)
+    BS._table("Section VII stages (warm, in process)", ["stage", "wall ms (median)", "CPU ms (median)"],
+              [[k, _med(w), _med(c)] for k, (w, c) in times.items()])
+    return statistics.median(times["gains"][1]), statistics.median(times["simulate"][1])
+
+
+def bench_select_gains(repeats: int, config: dict, view: SynthesisView) -> None:
+    """select_gains with the one-pass derivatives, the same called separately, and nested FD."""
+    system = view.system
+    steps = parse_steps(GAINS.targets_config(config), system.n, system.m)
+    gains_cfg, origins = resolve_gains_config(config.get("controller") or {}, GAINS.experiment_gains(config))
+    spec = parse_gains(gains_cfg, system.m, origins)
+    horizon = float(config["system"]["experiment"]["t_end"])
+    cases = variants(view)
+    cpu: dict[str, list[float]] = {k: [] for k in cases}
+    reports = {}
+    for label, (sy, co) in cases.items():  # warm each path once
+        reports[label] = CERT.select_gains(sy, co, steps, spec, samples=256, horizon=horizon, progress=False)
+    for _ in range(repeats):
+        for label, (sy, co) in cases.items():
+            _, c, reports[label] = _timed(lambda: CERT.select_gains(sy, co, steps, spec, samples=256, horizon=horizon,
+                                                                    progress=False))
+            cpu[label].append(c)
+    ref = reports["one pass"]
+    BS._table("select_gains (256 samples, default refinement), Section VII", [
+        "θ-Hessians", "CPU ms (median)", "× one pass", "alpha", "min λ(U_uu)", "γ̄ target 1", "slowest rate 1/s"], [
+        [k, _med(cpu[k]), f"{statistics.median(cpu[k]) / statistics.median(cpu['one pass']):.2f}",
+         f"{r.alpha:.8g}", f"{r.cond22_min_eig:.6g}", f"{r.gamma_bar[0]:.6g}", f"{np.nanmin(r.integral_rates):.6g}"]
+        for k, r in reports.items()])
+    print(f"  relative alpha difference to nested FD: {abs(ref.alpha - reports['nested FD'].alpha) / abs(ref.alpha):.1e}")
+
+
+def bench_steps(config: dict, inputs: dict, view: SynthesisView) -> None:
+    """CPU time per step of one gains.run and the model calls per survey sample."""
+    spent: Counter[str] = Counter()
+    calls: Counter[str] = Counter()
+    patched: list[tuple[Any, str, Any]] = []
+
+    def wrap(mod: Any, name: str) -> None:
+        fn = getattr(mod, name)
+
+        def timed(*a: Any, **k: Any) -> Any:
+            c = time.process_time()
+            try:
+                return fn(*a, **k)
+            finally:
+                spent[name] += time.process_time() - c
+        patched.append((mod, name, fn))
+        setattr(mod, name, timed)
+
+    for name in ("survey_potential", "refine_alpha", "check_damping"):
+        wrap(PS, name)
+    for name in ("potential_conditions", "linearize", "linearized_stability", "holding_inputs", "integral_rate_report",
+                 "build_schedule", "with_residuals"):
+        wrap(CERT, name)
+    try:
+        _, c, _ = _timed(lambda: GAINS.run(config, inputs))
+    finally:
+        for mod, name, fn in reversed(patched):
+            setattr(mod, name, fn)
+    rows = [[k, f"{v * 1e3:.1f}"] for k, v in spent.most_common()]
+    BS._table(f"one gains.run: {c * 1e3:.1f} ms CPU, by step (nested: potential_conditions holds the first three)",
+              ["step", "CPU ms"], rows)
+
+    system = view.system
+
+    def counting(name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+        def f(*a: Any, **k: Any) -> Any:
+            calls[name] += 1
+            return fn(*a, **k)
+        return f
+
+    counted = dataclasses.replace(system, **{k: counting(k, getattr(system, k)) for k in (
+        "dynamics", "potential_derivatives", "potential_hessian", "input_stiffness", "actuation_matrix")})
+    coords = dataclasses.replace(view, **{k: counting(k, getattr(view, k)) for k in (
+        "y_derivatives_fn", "y_jac_fn", "y_curvature_fn")})
+    Q = sample_box(np.asarray(system.domain, float), 256, seed=0, method="lhs")
+    theta_hessians(counted, coords, Q)
+    print("  model calls per survey sample: " + ", ".join(f"{k} {v / len(Q):.3g}" for k, v in sorted(calls.items())))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--quick", action="store_true", help="one repeat")
+    args = ap.parse_args()
+    repeats = 1 if args.quick else max(args.repeats, 1)
+    os.environ["COLLOCATE_PROGRESS"] = "0"
+    warnings.simplefilter("ignore")  # the printed q_d lie outside the sampling box (DomainWarning): known, README
+    with tempfile.TemporaryDirectory() as tmp:
+        config, inputs = setup(Path(tmp))
+        view = SynthesisView.from_artifact(inputs["synthesize"])
+        gains_cpu, sim_cpu = bench_stages(repeats, config, inputs)
+        bench_select_gains(repeats, config, view)
+        bench_steps(config, inputs, view)
+    print(f"\ngains / simulate (CPU, medians) = {gains_cpu * 1e3:.1f} / {sim_cpu * 1e3:.1f} ms = {gains_cpu / sim_cpu:.1%} "
+          "(target ≤ 10 %); before (main 679c2a6, same machine, same session): gains.run 457–461 ms CPU")
+
+
+if __name__ == "__main__":
+    main()
