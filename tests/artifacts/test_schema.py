@@ -150,3 +150,46 @@ def test_schema_reexports_the_reader_error_and_bound():
     """Importers of schema keep working: one ArtifactError class, one bound, wherever imported from."""
     assert schema.ArtifactError is reader.ArtifactError
     assert schema.MAX_ARTIFACT_BYTES == reader.MAX_ARTIFACT_BYTES
+
+
+def _same_tree(a, b) -> None:
+    """Equal payload trees: the same keys, and values of the same type and value (arrays: dtype, shape)."""
+    assert sorted(a) == sorted(b)
+    for key in a:
+        x, y = a[key], b[key]
+        assert type(x) is type(y), key
+        if isinstance(x, dict):
+            _same_tree(x, y)
+        elif isinstance(x, np.ndarray):
+            assert x.dtype == y.dtype and x.shape == y.shape, key
+            np.testing.assert_array_equal(x, y)
+        else:
+            assert x == y, key
+
+
+def test_encode_artifact_returns_what_a_reader_parses_from_its_bytes(tmp_path):
+    """The runner keeps the artifact :func:`encode_artifact` returns instead of re-reading the file it
+    wrote: it must be what :func:`read_artifact` parses from those bytes, field by field."""
+    described = _artifact(attributes={"matrix": {"units": "m", "description": "a matrix"}}, code_version="1+abc")
+    blob, art = schema.encode_artifact(described)
+    assert blob == schema.artifact_bytes(described)
+    path = schema.write_bytes_atomic(blob, tmp_path / "check.h5")
+    read = schema.read_artifact(path)
+    for name in ("stage", "system", "config", "inputs", "attributes", "package_version", "git_revision",
+                 "code_version", "schema_version", "digest", "sha256"):
+        assert getattr(art, name) == getattr(read, name), name
+        assert type(getattr(art, name)) is type(getattr(read, name)), name
+    _same_tree(art.data, read.data)
+    assert art.path is None and read.path == path
+    parsed = schema.parse_artifact(blob, path)  # parsing the bytes is reading the file
+    assert (parsed.digest, parsed.sha256, parsed.path) == (read.digest, read.sha256, path)
+    _same_tree(parsed.data, read.data)
+
+
+def test_expect_identity_refuses_another_stage_or_system(tmp_path):
+    _, art = schema.encode_artifact(_artifact())
+    schema.expect_identity(art, tmp_path / "check.h5", "check", "toy")
+    with pytest.raises(ArtifactError, match="expected 'model'"):
+        schema.expect_identity(art, tmp_path / "check.h5", "model", None)
+    with pytest.raises(ArtifactError, match="describes system 'toy'"):
+        schema.expect_identity(art, tmp_path / "check.h5", None, "other")

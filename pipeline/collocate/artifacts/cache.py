@@ -122,21 +122,25 @@ class ArtifactCache:
     def get(self, stage: str, key: str) -> bytes | None:
         """The bytes of a verified entry, or None (missing, or refused and removed). Call it under
         :meth:`locked`."""
+        entry = self.get_entry(stage, key)
+        return None if entry is None else entry[0]
+
+    def get_entry(self, stage: str, key: str) -> tuple[bytes, schema.Artifact] | None:
+        """A verified entry as its bytes and the artifact parsed from them (read and parsed once), or None
+        (missing, or refused and removed). Call it under :meth:`locked`."""
         entry = self.entry_path(stage, key)
         if not entry.is_file():
             return None
         try:
-            blob = entry.read_bytes()
-            art = schema.read_artifact(entry, stage=stage)
-            if art.sha256 != hashlib.sha256(blob).hexdigest():
-                raise schema.ArtifactError(f"{entry}: changed while it was read")
+            blob = schema.read_bounded(entry, "it is recomputed")
+            art = schema.parse_artifact(blob, entry, stage=stage)
             if _entry_key(art) != key:
                 raise schema.ArtifactError(f"{entry}: its header and config belong under another key")
         except (schema.ArtifactError, OSError) as exc:
             self._say(f"cache entry refused and recomputed: {exc}")
             entry.unlink(missing_ok=True)
             return None
-        return blob
+        return blob, art
 
     def put(self, stage: str, key: str, blob: bytes) -> bool:
         """Store ``blob`` as the entry (atomically); call it under :meth:`locked`. Return whether it was

@@ -42,7 +42,7 @@ import hashlib
 import io
 import os
 import subprocess
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -281,8 +281,14 @@ def payload_digest(
     return digest.hexdigest()
 
 
-def artifact_bytes(artifact: Artifact) -> bytes:
-    """The HDF5 file of ``artifact`` as bytes (built in memory; deterministic), with its digest."""
+def encode_artifact(artifact: Artifact) -> tuple[bytes, Artifact]:
+    """The HDF5 file of ``artifact`` as bytes (built in memory; deterministic), with its digest, and the
+    artifact as :func:`read_artifact` parses those bytes: payload and attributes read back from the HDF5
+    file, ``digest`` and ``sha256`` set, ``path`` None.
+
+    The writer already reads the payload back to take its digest; returning it spares the runner a
+    second parse of every file it has just written (issue 12: each file parsed once).
+    """
     if artifact.stage not in STAGES:
         raise ValueError(f"unknown stage {artifact.stage!r}")
     buf = io.BytesIO()
@@ -300,13 +306,25 @@ def artifact_bytes(artifact: Artifact) -> bytes:
             inputs.attrs[stage] = artifact.inputs[stage]
         _write_tree(fh.create_group("data"), artifact.data, "data", artifact.attributes)
         # The digest is taken of the payload as HDF5 returns it, exactly what a reader will hash.
-        fh.attrs["digest"] = payload_digest(
-            artifact.stage, artifact.system, artifact.config, artifact.inputs,
-            read_tree(fh["data"], "data", [MAX_ARTIFACT_BYTES * 4]),
+        data = read_tree(fh["data"], "data", [MAX_ARTIFACT_BYTES * 4])
+        attributes = read_attributes(fh["data"], "", [MAX_ARTIFACT_BYTES * 4])
+        digest = payload_digest(
+            artifact.stage, artifact.system, artifact.config, artifact.inputs, data,
             artifact.package_version, artifact.git_revision, artifact.schema_version, artifact.code_version,
-            read_attributes(fh["data"], "", [MAX_ARTIFACT_BYTES * 4]),
+            attributes,
         )
-    return buf.getvalue()
+        fh.attrs["digest"] = digest
+    blob = buf.getvalue()
+    return blob, replace(
+        artifact, config=str(artifact.config), data=data, attributes=attributes,
+        inputs={k: str(v) for k, v in artifact.inputs.items()}, path=None, digest=digest,
+        sha256=hashlib.sha256(blob).hexdigest(),
+    )
+
+
+def artifact_bytes(artifact: Artifact) -> bytes:
+    """The HDF5 file of ``artifact`` as bytes (built in memory; deterministic), with its digest."""
+    return encode_artifact(artifact)[0]
 
 
 def write_artifact(artifact: Artifact, path: str | os.PathLike[str]) -> Path:
@@ -376,8 +394,7 @@ def read_artifact(path: str | os.PathLike[str], stage: str | None = None, system
 
     The file is read once; ``Artifact.sha256`` is the SHA-256 of exactly those bytes (what downstream
     artifacts record as their input), and the artifact is parsed from them. Steps: bounded bytes
-    (:func:`~collocate.artifacts.reader.read_bounded`) → header and checked members (:func:`_read_parts`)
-    → digest recomputed (:func:`payload_digest`) → stage and system.
+    (:func:`~collocate.artifacts.reader.read_bounded`) → :func:`parse_artifact`.
 
     Raises
     ------
@@ -387,8 +404,20 @@ def read_artifact(path: str | os.PathLike[str], stage: str | None = None, system
         mismatch, another stage or system. One line, naming the file and the stage to rerun.
     """
     p = Path(path)
-    rerun = _rerun(stage if stage is not None else (p.stem if p.stem in STAGES else None))
-    blob = read_bounded(p, rerun)
+    return parse_artifact(read_bounded(p, _rerun_of(p, stage)), p, stage, system)
+
+
+def _rerun_of(p: Path, stage: str | None) -> str:
+    return _rerun(stage if stage is not None else (p.stem if p.stem in STAGES else None))
+
+
+def parse_artifact(blob: bytes, path: str | os.PathLike[str], stage: str | None = None,
+                   system: str | None = None) -> Artifact:
+    """The artifact in ``blob`` (the bytes of the file at ``path``), checked as by :func:`read_artifact`:
+    header and checked members (:func:`_read_parts`) → digest recomputed (:func:`payload_digest`) →
+    stage and system (:func:`expect_identity`). ``path`` names the file in messages and in ``Artifact.path``."""
+    p = Path(path)
+    rerun = _rerun_of(p, stage)
     sha = hashlib.sha256(blob).hexdigest()
     head, version, config, inputs, data, attributes = _read_parts(blob, p, rerun)
     recomputed = payload_digest(
@@ -403,12 +432,18 @@ def read_artifact(path: str | os.PathLike[str], stage: str | None = None, system
         code_version=head["code_version"], schema_version=version,
         path=p, digest=head["digest"], sha256=sha,
     )
-    if stage is not None and art.stage != stage:
-        raise ArtifactError(f"{p}: is a {art.stage!r} artifact, expected {stage!r}; {rerun}")
-    if system is not None and art.system != system:
-        raise ArtifactError(f"{p}: describes system {art.system!r}, but the config selects {system!r}; {rerun} "
-                            "with this config (or `collocate run`, which rewrites every stage), or set another output_dir")
+    expect_identity(art, p, stage, system)
     return art
+
+
+def expect_identity(art: Artifact, path: Path, stage: str | None, system: str | None) -> None:
+    """Refuse (:class:`ArtifactError`) an artifact of another stage or system than expected (None: any)."""
+    rerun = _rerun_of(path, stage)
+    if stage is not None and art.stage != stage:
+        raise ArtifactError(f"{path}: is a {art.stage!r} artifact, expected {stage!r}; {rerun}")
+    if system is not None and art.system != system:
+        raise ArtifactError(f"{path}: describes system {art.system!r}, but the config selects {system!r}; {rerun} "
+                            "with this config (or `collocate run`, which rewrites every stage), or set another output_dir")
 
 
 def check_fresh(artifact: Artifact, upstream: Mapping[str, Artifact]) -> None:

@@ -25,7 +25,7 @@ cache key.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -186,9 +186,10 @@ def execute(
 def _produce(
     stage: str, module: Any, config: Mapping[str, Any], needed: Mapping[str, schema.Artifact], path: Path,
     provenance: tuple[str, str], cache: ArtifactCache | None, lookup: bool,
-) -> bool:
+) -> tuple[schema.Artifact, bool]:
     """Write the artifact of ``module``'s stage to ``path``: from the cache when ``lookup`` and it holds
-    the entry, else computed (and stored in the cache). Return whether it came from the cache.
+    the entry, else computed (and stored in the cache). Return it, as parsed from the bytes written
+    (``path`` set), and whether it came from the cache.
 
     The stored config is the sections the stage depends on (:func:`config_sections`), so that the
     artifact is a function of its cache key and jobs that differ only downstream share it.
@@ -198,28 +199,28 @@ def _produce(
     # the hash of the bytes each input was parsed from (not a re-read of its path)
     hashes = {name: a.sha256 for name, a in needed.items() if a.sha256}
 
-    def compute() -> bytes:
+    def compute() -> tuple[bytes, schema.Artifact]:
         produced = module.run(config, needed)
-        return schema.artifact_bytes(schema.Artifact(
+        return schema.encode_artifact(schema.Artifact(
             stage=produced.stage, system=produced.system, config=text, data=produced.data,
             attributes=produced.attributes, inputs=hashes,
             package_version=schema.package_version(), git_revision=git, code_version=code,
         ))
 
     if cache is None:
-        schema.write_bytes_atomic(compute(), path)
-        return False
+        blob, art = compute()
+        schema.write_bytes_atomic(blob, path)
+        return replace(art, path=path), False
     key = cache_key(stage, text, hashes, code, git)
     with cache.locked(stage, key):
-        blob = cache.get(stage, key) if lookup else None
-        hit = blob is not None
-        if blob is None:
-            blob = compute()
+        entry = cache.get_entry(stage, key) if lookup else None
+        hit = entry is not None
+        blob, art = entry if entry is not None else compute()
         # the run's own file first: its write failing is the error the user must see
         schema.write_bytes_atomic(blob, path)
         if not hit:
             cache.put(stage, key, blob)
-    return hit
+    return replace(art, path=path), hit
 
 
 def _execute_locked(
@@ -248,8 +249,9 @@ def _execute_locked(
         recomputed, cached = art is None, False
         if art is None:
             lookup = not (force or stage == target)  # what the user asked to recompute is computed
-            cached = _produce(stage, module, config, needed, path, (code, git), cache, lookup)
-            art = schema.read_artifact(path, stage=stage, system=system)
+            # parsed once: the artifact as written (or as the cache entry was verified), not re-read
+            art, cached = _produce(stage, module, config, needed, path, (code, git), cache, lookup)
+            schema.expect_identity(art, path, stage, system)
         sync_exports(module, art, output_dir)
         if recomputed and hasattr(module, "beside"):  # files kept beside, not in, the artifact (videos, report)
             module.beside(config, needed, art, output_dir)
