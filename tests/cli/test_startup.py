@@ -48,3 +48,10 @@ def test_inspect_of_a_check_imports_neither_sympy_scipy_nor_hydra(tmp_path):
 @pytest.mark.parametrize("stage", ORDER)
 def test_exporting_names_the_stages_with_exports(stage):
     assert (stage in EXPORTING) == hasattr(stage_module(stage), "exports")
+
+
+def test_systems_builds_no_model_and_loads_no_compiled_kernel(tmp_path):
+    """`collocate systems` reads n, m and the description from the files (the factories' outlines): no
+    numba kernel, no scipy, no hydra, no matplotlib (sympy and omegaconf remain: the config parsers import
+    them; h5py comes with the report module's artifact summaries)."""
+    assert set(_heavy_imports(["systems"], tmp_path)) <= {"sympy", "omegaconf", "h5py"}

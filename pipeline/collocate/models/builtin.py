@@ -20,7 +20,7 @@ from collocate.core.expressions import ExpressionError, parse_expression, symbol
 from collocate.models.lagrangian import check_mass_matrix, mass_matrix_from_kinetic_energy, system_from_model
 from collocate.core.system import ModelError, SymbolicModel, System
 from collocate.models.kinematics import with_kinematics
-from collocate.models.registry import NOT_MODEL_KEYS, register
+from collocate.models.registry import NOT_MODEL_KEYS, SystemOutline, register, register_outline
 from collocate.models.yaml_system import check_actuation_at_reference, config_origin, model_expression, parse_bounds
 from collocate.core.settings import to_plain
 
@@ -158,6 +158,34 @@ def _cartesian_force(
     return point.jacobian(q).T * d, (d.T * point)[0, 0]
 
 
+_CARTESIAN_KEYS = {"name", "description", "source", "factory", "parameters", "forces", "domain", "reference",
+                   "kinematics"}
+
+
+def _forces(cfg: Mapping[str, Any], where: str) -> list[Any]:
+    """The ``forces`` of ``cartesian_forces`` (default :data:`CARTESIAN_FORCES`): a non-empty list."""
+    forces = cfg.get("forces")
+    forces = list(CARTESIAN_FORCES) if forces is None else forces
+    if not isinstance(forces, (list, tuple)) or not forces:
+        raise ModelError(f"{where}: forces must be a non-empty list of {{link, at, direction}} (m = 0 is not a system)")
+    return list(forces)
+
+
+def _cartesian_description(cfg: Mapping[str, Any], forces: int) -> str:
+    return str(cfg.get("description") or f"planar 3-link arm, {forces} constant-direction Cartesian forces (Example 1)")
+
+
+@register_outline("cartesian_forces")
+def cartesian_forces_outline(system_cfg: Mapping[str, Any],
+                             actuation_cfg: Mapping[str, Any] | None = None) -> SystemOutline:
+    """n, m and description of Example 1: three joints, one input per force."""
+    cfg = to_plain(system_cfg)
+    where = config_origin(cfg)
+    _check_keys(cfg, _CARTESIAN_KEYS, where)
+    forces = len(_forces(cfg, where))
+    return SystemOutline(3, forces, _cartesian_description(cfg, forces))
+
+
 @register("cartesian_forces")
 def cartesian_forces(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] | None = None) -> System:
     """Example 1: planar three-link arm (n = 3) under m constant-direction Cartesian forces.
@@ -175,8 +203,7 @@ def cartesian_forces(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, 
     """
     cfg = to_plain(system_cfg)
     where = config_origin(cfg)
-    _check_keys(cfg, {"name", "description", "source", "factory", "parameters", "forces", "domain", "reference",
-                      "kinematics"}, where)
+    _check_keys(cfg, _CARTESIAN_KEYS, where)
     coordinates = ("q1", "q2", "q3")
     q = tuple(symbol(c) for c in coordinates)
     qdot = tuple(symbol(f"{c}_dot") for c in coordinates)
@@ -186,10 +213,7 @@ def cartesian_forces(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, 
     phi, joints = planar_chain_points(q, lengths)
     T, U = _rod_energies(q, qdot, lengths, masses, p["g"], joints)
     M = mass_matrix_from_kinetic_energy(T, qdot, f"{where}: kinetic energy").applyfunc(sp.expand)
-    forces = cfg.get("forces")
-    forces = list(CARTESIAN_FORCES) if forces is None else forces
-    if not isinstance(forces, (list, tuple)) or not forces:
-        raise ModelError(f"{where}: forces must be a non-empty list of {{link, at, direction}} (m = 0 is not a system)")
+    forces = _forces(cfg, where)
     columns, y = zip(*(_cartesian_force(force, q, phi, joints, lengths, f"{where}: forces[{i}]")
                        for i, force in enumerate(forces)))
     A = sp.Matrix.hstack(*columns)
@@ -199,10 +223,7 @@ def cartesian_forces(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, 
     system = system_from_model(
         model,
         name=str(cfg.get("name") or "cartesian_forces"),
-        description=str(
-            cfg.get("description")
-            or f"planar 3-link arm, {len(forces)} constant-direction Cartesian forces (Example 1)"
-        ),
+        description=_cartesian_description(cfg, len(forces)),
         coordinates=coordinates,
         domain=domain,
         reference=reference,
@@ -279,6 +300,31 @@ def _per_body(value: Any, bodies: int, where: str) -> list[Any]:
     return [value] * bodies
 
 
+_PCC_KEYS = {"name", "description", "source", "factory", "parameters", "bodies", "domain", "reference"}
+
+
+def _bodies(cfg: Mapping[str, Any], where: str) -> int:
+    """``bodies`` of the PCC robot (int ≥ 1, default 2)."""
+    bodies = cfg.get("bodies", 2)
+    if not isinstance(bodies, int) or isinstance(bodies, bool) or bodies < 1:
+        raise ModelError(f"{where}: bodies must be a positive integer, got {bodies!r}")
+    return bodies
+
+
+def _pcc_description(cfg: Mapping[str, Any], bodies: int) -> str:
+    return str(cfg.get("description") or f"PCC soft robot, {bodies} bodies, 3 tendons, A(q) of eq. (15) only (Example 5)")
+
+
+@register_outline("pcc")
+def pcc_outline(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] | None = None) -> SystemOutline:
+    """n, m and description of Example 5: three coordinates per body (κ, φ, δL), three tendons."""
+    cfg = to_plain(system_cfg)
+    where = config_origin(cfg)
+    _check_keys(cfg, _PCC_KEYS, where)
+    bodies = _bodies(cfg, where)
+    return SystemOutline(len(PCC_KINDS) * bodies, 3, _pcc_description(cfg, bodies))
+
+
 @register("pcc")
 def pcc(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] | None = None) -> System:
     """Example 5: PCC continuum robot with three tendons, A(q) of eq. (15) body by body (A only).
@@ -298,10 +344,8 @@ def pcc(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] | None =
     """
     cfg = to_plain(system_cfg)
     where = config_origin(cfg)
-    _check_keys(cfg, {"name", "description", "source", "factory", "parameters", "bodies", "domain", "reference"}, where)
-    bodies = cfg.get("bodies", 2)
-    if not isinstance(bodies, int) or isinstance(bodies, bool) or bodies < 1:
-        raise ModelError(f"{where}: bodies must be a positive integer, got {bodies!r}")
+    _check_keys(cfg, _PCC_KEYS, where)
+    bodies = _bodies(cfg, where)
     coordinates = tuple(f"{kind}_{i + 1}" for i in range(bodies) for kind in PCC_KINDS)
     q = tuple(symbol(c) for c in coordinates)
     qdot = tuple(symbol(f"{c}_dot") for c in coordinates)
@@ -331,10 +375,7 @@ def pcc(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] | None =
     system = system_from_model(
         model,
         name=str(cfg.get("name") or "pcc"),
-        description=str(
-            cfg.get("description")
-            or f"PCC soft robot, {bodies} bodies, 3 tendons, A(q) of eq. (15) only (Example 5)"
-        ),
+        description=_pcc_description(cfg, bodies),
         coordinates=coordinates,
         domain=domain_arr,
         reference=reference_arr,

@@ -47,7 +47,7 @@ from collocate.models.lagrangian import (
 from collocate.core.settings import to_plain
 from collocate.core.system import ModelError, SymbolicModel, System, parse_input_bounds, parse_periodic
 from collocate.models.kinematics import with_kinematics
-from collocate.models.registry import NOT_MODEL_KEYS, register
+from collocate.models.registry import NOT_MODEL_KEYS, SystemOutline, register, register_outline
 
 #: Keys a YAML system may have (others are rejected, to catch typos such as ``potential``).
 YAML_KEYS: frozenset[str] = frozenset(
@@ -133,8 +133,9 @@ def _number(text: Any, where: str) -> float:
     return value
 
 
-def _matrix(rows: Any, shape: tuple[int | None, int | None], names: Mapping[str, sp.Symbol], where: str) -> sp.Matrix:
-    """Matrix of expressions from a list of rows; ``None`` in ``shape`` means "any, at least 1"."""
+def matrix_shape(rows: Any, shape: tuple[int | None, int | None], where: str) -> tuple[int, int]:
+    """The (rows, columns) of a matrix given as a list of rows, checked against ``shape`` (``None``: any,
+    at least 1) without reading its entries."""
     n_rows, n_cols = shape
     if not isinstance(rows, (list, tuple)) or any(not isinstance(r, (list, tuple)) for r in rows):
         raise ModelError(f"{where}: expected a list of rows (a list of lists of expressions)")
@@ -148,6 +149,12 @@ def _matrix(rows: Any, shape: tuple[int | None, int | None], names: Mapping[str,
         raise ModelError(f"{where}: rows have {width} entries, expected {n_cols}")
     if width == 0:
         raise ModelError(f"{where}: has no columns (m = 0); a system needs at least one input")
+    return len(rows), width
+
+
+def _matrix(rows: Any, shape: tuple[int | None, int | None], names: Mapping[str, sp.Symbol], where: str) -> sp.Matrix:
+    """Matrix of expressions from a list of rows; ``None`` in ``shape`` means "any, at least 1"."""
+    matrix_shape(rows, shape, where)
     return sp.Matrix(
         [[model_expression(entry, names, f"{where}[{i}][{j}]") for j, entry in enumerate(row)] for i, row in enumerate(rows)]
     )
@@ -302,6 +309,28 @@ def _checked_config(system_cfg: Mapping[str, Any]) -> tuple[Mapping[str, Any], s
     return cfg, where
 
 
+def _coordinate_names(cfg: Mapping[str, Any], where: str) -> list[str]:
+    """The ``coordinates`` list (ModelError unless a non-empty list)."""
+    coordinates = cfg["coordinates"]
+    if isinstance(coordinates, str) or not isinstance(coordinates, (list, tuple)) or not coordinates:
+        raise ModelError(f"{where}: coordinates must be a non-empty list of names")
+    return list(coordinates)
+
+
+def _description(cfg: Mapping[str, Any]) -> str:
+    return str(cfg.get("description") or "")
+
+
+@register_outline("yaml")
+def yaml_outline(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] | None = None) -> SystemOutline:
+    """n, m and description of a YAML system: its coordinates and the columns of its ``actuation_matrix``
+    (entries not parsed)."""
+    cfg, where = _checked_config(system_cfg)
+    n = len(_coordinate_names(cfg, where))
+    m = matrix_shape(cfg["actuation_matrix"], (n, None), f"{where}: actuation_matrix")[1]
+    return SystemOutline(n, m, _description(cfg))
+
+
 def _symbols(cfg: Mapping[str, Any], where: str) -> _Symbols:
     """Step 2: names and parameters → the symbols of q, q̇ and the parameters with their values.
 
@@ -311,10 +340,7 @@ def _symbols(cfg: Mapping[str, Any], where: str) -> _Symbols:
         Coordinates not a non-empty list, parameters not a mapping, invalid / reserved / colliding
         names, a parameter value that is not a finite number.
     """
-    coordinates = cfg["coordinates"]
-    if isinstance(coordinates, str) or not isinstance(coordinates, (list, tuple)) or not coordinates:
-        raise ModelError(f"{where}: coordinates must be a non-empty list of names")
-    coordinates = list(coordinates)
+    coordinates = _coordinate_names(cfg, where)
     raw_params = cfg.get("parameters") or {}
     if not isinstance(raw_params, Mapping):
         raise ModelError(f"{where}: parameters must map names to numbers")
@@ -450,7 +476,7 @@ def yaml_system(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
     system = system_from_model(
         model,
         name=cfg["name"],
-        description=str(cfg.get("description") or ""),
+        description=_description(cfg),
         coordinates=sym.coordinates,
         domain=domain,
         reference=reference,

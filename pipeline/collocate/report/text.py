@@ -20,7 +20,7 @@ from collocate.artifacts.schema import Artifact
 from collocate.core.config_files import check_yaml_text, read_yaml_text
 from collocate.core.numeric import lambda_min
 from collocate.core.config_files import ConfigError
-from collocate.models.registry import build_system
+from collocate.models.registry import system_outline
 from collocate.report.units import config_input_units, unit_text
 
 JSON_FORMAT_VERSION = 1
@@ -459,7 +459,9 @@ def system_table(config_dir: Path | None = None) -> str:
 
     Each file is checked by :func:`collocate.core.config_files.check_yaml_text` before anything else reads
     it (no alias expansion, no interpolation, no tags): a bad file is listed with its one-line reason,
-    the others are still built. Every string from a file is escaped with :func:`printable`.
+    the others are still listed. n, m and the description come from each factory's outline of the file
+    (:func:`collocate.models.registry.system_outline`): no model is built, no expression parsed. Every
+    string from a file is escaped with :func:`printable`.
     """
     sources: dict[str, Any] = {}
     for p in sorted(files("collocate.conf").joinpath("system").iterdir(), key=lambda p: p.name):
@@ -474,8 +476,8 @@ def system_table(config_dir: Path | None = None) -> str:
             text = read_yaml_text(src) if isinstance(src, Path) else src.read_text()
             cfg = check_yaml_text(text, src, data=True)
             cfg = {**cfg, "source": str(src)}
-            system = build_system(cfg)
-            rows.append(f"{printable(name):<20} {system.n:>3} {system.m:>3}  {printable(system.description)}")
+            n, m, description = system_outline(cfg)  # read from the file: nothing is built (issue 12)
+            rows.append(f"{printable(name):<20} {n:>3} {m:>3}  {printable(description)}")
         except Exception as exc:  # noqa: BLE001 - a broken file is listed, not fatal
             rows.append(f"{printable(name):<20} {'?':>3} {'?':>3}  (cannot be built: {printable(exc)})")
     return "\n".join(rows)

@@ -31,84 +31,24 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from collocate.soft import rod_derivatives
-from collocate.soft.bases import BasisContext, LinearBasis, build_blocks
-from collocate.soft.geometry import Segment
+from collocate.soft.layout import build_segments, gvs_description, plain_config, rod_layout  # noqa: F401 - build_segments re-exported
 from collocate.soft.pcc import PCCMap
 from collocate.soft.discretization import discretize_rod
 from collocate.soft.rod import Rod
-from collocate.soft.routing import build_actuator
 from collocate.core.system import ModelError, System
 from collocate.models.registry import register
 
-_MATERIAL = ("density", "young", "poisson", "viscosity")
-
-
-def _plain(cfg: Any) -> Any:
-    """Resolved plain containers from OmegaConf nodes (or the input unchanged)."""
-    try:
-        from omegaconf import DictConfig, ListConfig, OmegaConf
-    except ImportError:  # pragma: no cover - omegaconf is a dependency
-        return cfg
-    if isinstance(cfg, (DictConfig, ListConfig)):
-        return OmegaConf.to_container(cfg, resolve=True)
-    return cfg
-
-
-def build_segments(cfg: Mapping[str, Any]) -> tuple[Segment, ...]:
-    """Segments in series from ``material`` defaults and the ``segments`` list."""
-    mat = dict(cfg.get("material", {}))
-    segs, x0 = [], 0.0
-    for i, s in enumerate(cfg.get("segments", [])):
-        spec = {**mat, **s}
-        missing = [k for k in ("length", "radius", *_MATERIAL) if k not in spec]
-        if missing:
-            raise ModelError(f"segment {i}: missing {', '.join(missing)}")
-        r = spec["radius"]
-        r0, r1 = (float(r[0]), float(r[1])) if isinstance(r, (list, tuple)) else (float(r), float(r))
-        segs.append(
-            Segment(
-                x0,
-                float(spec["length"]),
-                r0,
-                r1,
-                float(spec["density"]),
-                float(spec["young"]),
-                float(spec["poisson"]),
-                float(spec["viscosity"]),
-                int(spec.get("gauss_points", 8)),
-            )
-        )
-        x0 += float(spec["length"])
-    if not segs:
-        raise ModelError("a gvs system needs at least one segment")
-    return tuple(segs)
-
-
 def build_rod(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] | None = None) -> Rod:
-    """The `Rod` described by the configs (see module docstring)."""
-    cfg = _plain(system_cfg)
-    act_cfg = _plain(actuation_cfg) or {}
-    segments = build_segments(cfg)
-    L = segments[-1].end
-    own = [build_actuator(a, L, i) for i, a in enumerate(cfg.get("actuators", []) or [])]
-    basis_specs = cfg.get("basis_actuators")
-    basis_acts = own if basis_specs is None else [build_actuator(a, L, i) for i, a in enumerate(basis_specs)]
-    inputs = own
-    if act_cfg.get("actuators") is not None:
-        inputs = [build_actuator(a, L, i) for i, a in enumerate(act_cfg["actuators"])]
-    strain = cfg.get("strain")
-    if isinstance(strain, Mapping) and strain.get("map") == "pcc":
-        smap = PCCMap(segments)
-    elif isinstance(strain, list) and strain:
-        smap = LinearBasis(build_blocks(strain, BasisContext(segments, L, tuple(basis_acts))))
-    else:
-        raise ModelError("strain must be a list of basis blocks or {map: pcc}")
+    """The `Rod` described by the configs (see module docstring): its layout (:func:`rod_layout`)
+    discretized at its base pose."""
+    cfg = plain_config(system_cfg)
+    layout = rod_layout(cfg, actuation_cfg)
     base = cfg.get("base", {}) or {}
     R = Rotation.from_euler("xyz", base.get("rpy_deg", [0.0, 0.0, 0.0]), degrees=True).as_matrix()
     return discretize_rod(
-        segments,
-        smap,
-        inputs,
+        layout.segments,
+        layout.strain,
+        layout.inputs,
         gravity=cfg.get("gravity", [0.0, 0.0, -9.81]),
         base_rotation=R,
         base_position=np.asarray(base.get("position", [0.0, 0.0, 0.0]), dtype=float),
@@ -155,13 +95,10 @@ def _domain(rod: Rod, spec: Mapping[str, Any]) -> np.ndarray:
 @register("gvs")
 def gvs_factory(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] | None = None) -> System:
     """Build the GVS `System` (soft rods; see module docstring for the config keys)."""
-    cfg = _plain(system_cfg)
+    cfg = plain_config(system_cfg)
     rod = build_rod(cfg, actuation_cfg)
     name = str(cfg.get("name", "gvs"))
-    act_name = (_plain(actuation_cfg) or {}).get("name")
-    desc = str(cfg.get("description", "GVS Cosserat rod with thread-like actuators"))
-    if act_name:
-        desc += f" (actuation: {act_name})"
+    desc = gvs_description(cfg, actuation_cfg)
     return System(
         name=name,
         description=desc,
