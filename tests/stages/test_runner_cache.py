@@ -125,3 +125,44 @@ def test_two_concurrent_jobs_leave_one_valid_entry_per_key(tmp_path, config):
         assert blob is not None and blob == (tmp_path / "a" / f"{stage}.h5").read_bytes()
         assert blob == (tmp_path / "b" / f"{stage}.h5").read_bytes()
         schema.read_artifact(entries[0], stage=stage)
+
+
+def _sim_config(config, *extra: str) -> dict:
+    return _gains_config(config, "simulation.t_end=1.0", *extra)
+
+
+def test_simulate_runs_are_cached_one_by_one_and_give_the_same_bytes(tmp_path, config, capfd):
+    """A sweep's jobs share the baseline run (same law, gains, schedule, solver, system): the second job,
+    with another setting of the selected controller, simulates only that controller; its simulate.h5 has
+    the bytes of a run without any cache, and so does a job whose runs are all hits."""
+    cache = ArtifactCache(tmp_path / "cache", notify=lambda m: None)
+    runner.execute(_sim_config(config), "simulate", tmp_path / "a", cache=cache)
+    assert capfd.readouterr().err.count("from the artifact cache") == 0
+    # another job of the sweep: the selected controller's run misses, the baseline's is a hit
+    runner.execute(_sim_config(config, "controller.u_max=50.0"), "simulate", tmp_path / "b", cache=cache)
+    err = capfd.readouterr().err
+    assert "simulate pd_plus_q: 1 s simulated from the artifact cache" in err
+    assert "simulate pd_plus: 1 s simulated in" in err
+    # the same job again: the stage (the target) is computed, from two hits
+    runner.execute(_sim_config(config, "controller.u_max=50.0"), "simulate", tmp_path / "c", cache=cache)
+    assert capfd.readouterr().err.count("from the artifact cache") == 2
+    runner.execute(_sim_config(config, "controller.u_max=50.0"), "simulate", tmp_path / "plain")
+    plain = (tmp_path / "plain" / "simulate.h5").read_bytes()
+    assert (tmp_path / "b" / "simulate.h5").read_bytes() == plain
+    assert (tmp_path / "c" / "simulate.h5").read_bytes() == plain
+    assert (tmp_path / "c" / "metrics.json").read_bytes() == (tmp_path / "plain" / "metrics.json").read_bytes()
+    # `collocate run` (force) recomputes every run: nothing is looked up
+    runner.execute(_sim_config(config, "controller.u_max=50.0"), "simulate", tmp_path / "d", force=True, cache=cache)
+    assert "from the artifact cache" not in capfd.readouterr().err
+    assert (tmp_path / "d" / "simulate.h5").read_bytes() == plain
+
+
+@pytest.mark.parametrize("other", ["simulation.solver.rtol=1e-7", "controller.k_d=2.0", "simulation.q0=[0.1,0.0]"])
+def test_a_run_entry_misses_when_what_the_run_depends_on_changes(tmp_path, config, capfd, other):
+    """Solver settings, initial state, and the gains (the baseline's k_D follows the selected controller's
+    certified K_D): each a new run for both controllers."""
+    cache = ArtifactCache(tmp_path / "cache", notify=lambda m: None)
+    runner.execute(_sim_config(config), "simulate", tmp_path / "a", cache=cache)
+    capfd.readouterr()
+    runner.execute(_sim_config(config, other), "simulate", tmp_path / "b", cache=cache)
+    assert "from the artifact cache" not in capfd.readouterr().err

@@ -16,6 +16,11 @@ next holder of that entry's lock. An entry is verified on every hit — the arti
 one that fails (truncated, edited, misfiled) is removed, with one line on stderr, and recomputed.
 
 The store knows stage names only as strings (the runner computes the keys); it never runs a stage.
+
+Parts of a stage's result can be cached one by one (:class:`PartCache`; the simulate stage's runs, so that
+the baseline every job of a sweep simulates alike is simulated once): an entry of the stage's folder whose
+config is the part's key material, whose inputs are the hashes the part depends on and whose payload is
+the part, keyed, locked, stored and verified as any other entry.
 """
 
 from __future__ import annotations
@@ -26,13 +31,15 @@ import json
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterator, Mapping
+from typing import Any, Callable, Iterator, Mapping, TypeVar
 
 from collocate.artifacts import schema
+from collocate.artifacts.codec import encode, from_payload
 from collocate.artifacts.locking import LOCK_TIMEOUT, file_lock
 
 ENTRY_SUFFIX = ".h5"
 LOCK_SUFFIX = ".lock"
+T = TypeVar("T")
 
 
 def cache_key(stage: str, config_text: str, inputs: Mapping[str, str], code_version: str, git_revision: str) -> str:
@@ -184,3 +191,60 @@ class ArtifactCache:
                 except schema.StorageError:
                     busy += 1
         return removed, busy
+
+
+@dataclass(frozen=True)
+class PartCache:
+    """Parts of one stage's result (stored dataclasses, :mod:`collocate.artifacts.codec`) cached one by one
+    in ``cache``, for a stage that computes several independent ones (the simulate stage's runs).
+
+    Attributes
+    ----------
+    cache : ArtifactCache
+        The store; a part's entry lies in its stage's folder.
+    lookup : bool
+        Whether a part is looked up before it is computed (False under ``collocate run``, which
+        recomputes everything: parts are computed and stored).
+    code_version, git_revision : str
+        As the runner writes them in artifacts: part of the key and of the entry's header.
+    """
+
+    cache: ArtifactCache
+    lookup: bool
+    code_version: str
+    git_revision: str
+
+    def fetch(self, stage: str, system: str, material: Mapping[str, Any], inputs: Mapping[str, str],
+              cls: type[T], compute: Callable[[], T]) -> tuple[T, bool]:
+        """The part of class ``cls`` that ``material`` and ``inputs`` determine: the verified entry's payload
+        when ``lookup`` and it is stored, else ``compute()`` (then stored); and whether it was a hit.
+
+        Parameters
+        ----------
+        stage, system : str
+            The stage the part belongs to and the system (the entry's header).
+        material : mapping
+            Everything the part depends on besides ``inputs`` and the code, as plain YAML-able values (arrays
+            named by :func:`~collocate.artifacts.schema.tree_digest`): stored as the entry's config text.
+        inputs : mapping of str to str
+            SHA-256 of the input artifacts the part depends on, by stage name.
+        cls : type
+            The part's stored dataclass (the entry's payload is read back as one).
+        compute : callable
+            Computes the part on a miss; it runs holding the entry's lock, so a concurrent job needing the
+            same part waits for it and then hits.
+        """
+        text = schema.dump_config({"part": dict(material)})
+        key = cache_key(stage, text, inputs, self.code_version, self.git_revision)
+        with self.cache.locked(stage, key):
+            entry = self.cache.get_entry(stage, key) if self.lookup else None
+            if entry is not None:
+                return from_payload(cls, entry[1].data), True
+            value = compute()
+            data, attributes = encode(value)
+            self.cache.put(stage, key, schema.artifact_bytes(schema.Artifact(
+                stage=stage, system=system, config=text, data=data, attributes=attributes, inputs=dict(inputs),
+                package_version=schema.package_version(), git_revision=self.git_revision,
+                code_version=self.code_version,
+            )))
+        return value, False

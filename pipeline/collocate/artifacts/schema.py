@@ -258,6 +258,14 @@ def _hash_tree(digest: Any, tree: Mapping[str, Any]) -> None:
             put(b"b", arr.tobytes())
 
 
+def tree_digest(tree: Mapping[str, Any]) -> str:
+    """SHA-256 (hex) of a payload tree in the canonical encoding of :func:`payload_digest` (equal trees,
+    equal digests): how a cache key names arrays (a run's gains and schedule) in a few characters."""
+    digest = hashlib.sha256()
+    _hash_tree(digest, tree)
+    return digest.hexdigest()
+
+
 def payload_digest(
     stage: str, system: str, config: str, inputs: Mapping[str, str], data: Mapping[str, Any],
     package_version: str, git_revision: str, schema_version: int, code_version: str = "",

@@ -32,7 +32,7 @@ from typing import Any, Mapping
 import yaml
 
 from collocate.artifacts import schema
-from collocate.artifacts.cache import ArtifactCache, cache_key
+from collocate.artifacts.cache import ArtifactCache, PartCache, cache_key
 from collocate.artifacts.locking import LOCK_NAME, LOCK_TIMEOUT, folder_lock
 from collocate.core.settings import ConfigError, setting
 from collocate.stages import ORDER, required_stages, stage_module, stage_needs
@@ -185,11 +185,15 @@ def execute(
 
 def _produce(
     stage: str, module: Any, config: Mapping[str, Any], needed: Mapping[str, schema.Artifact], path: Path,
-    provenance: tuple[str, str], cache: ArtifactCache | None, lookup: bool,
+    provenance: tuple[str, str], cache: ArtifactCache | None, lookup: bool, force: bool = False,
 ) -> tuple[schema.Artifact, bool]:
     """Write the artifact of ``module``'s stage to ``path``: from the cache when ``lookup`` and it holds
     the entry, else computed (and stored in the cache). Return it, as parsed from the bytes written
     (``path`` set), and whether it came from the cache.
+
+    A stage with ``CACHED_PARTS`` (simulate: its runs) is given the cache for its parts too
+    (:class:`~collocate.artifacts.cache.PartCache`), looked up unless ``force`` (``collocate run``), also
+    when the stage itself is computed because it is the target.
 
     The stored config is the sections the stage depends on (:func:`config_sections`), so that the
     artifact is a function of its cache key and jobs that differ only downstream share it.
@@ -199,8 +203,10 @@ def _produce(
     # the hash of the bytes each input was parsed from (not a re-read of its path)
     hashes = {name: a.sha256 for name, a in needed.items() if a.sha256}
 
+    parts = None if cache is None or not getattr(module, "CACHED_PARTS", False) else PartCache(cache, not force, code, git)
+
     def compute() -> tuple[bytes, schema.Artifact]:
-        produced = module.run(config, needed)
+        produced = module.run(config, needed) if parts is None else module.run(config, needed, parts=parts)
         return schema.encode_artifact(schema.Artifact(
             stage=produced.stage, system=produced.system, config=text, data=produced.data,
             attributes=produced.attributes, inputs=hashes,
@@ -250,7 +256,7 @@ def _execute_locked(
         if art is None:
             lookup = not (force or stage == target)  # what the user asked to recompute is computed
             # parsed once: the artifact as written (or as the cache entry was verified), not re-read
-            art, cached = _produce(stage, module, config, needed, path, (code, git), cache, lookup)
+            art, cached = _produce(stage, module, config, needed, path, (code, git), cache, lookup, force)
             schema.expect_identity(art, path, stage, system)
         sync_exports(module, art, output_dir)
         if recomputed and hasattr(module, "beside"):  # files kept beside, not in, the artifact (videos, report)

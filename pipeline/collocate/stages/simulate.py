@@ -22,11 +22,12 @@ from __future__ import annotations
 import json
 import sys
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from collocate.artifacts.codec import from_payload, payload_artifact
+from collocate.artifacts.cache import PartCache
+from collocate.artifacts.codec import from_payload, payload_artifact, to_payload
 from collocate.control.contract import Gains, Schedule
 from collocate.control.targets import input_kinds
 from collocate.core.stored import FLATTEN, stored
@@ -35,7 +36,7 @@ from collocate.control.laws import controllers
 from collocate.control.laws.open_loop import has_own_inputs
 from collocate.control.gain_spec import parse_gains, resolve_gains_config
 from collocate.sim.metrics import compute_metrics, crossing_times, json_safe
-from collocate.artifacts.schema import Artifact, dump_config
+from collocate.artifacts.schema import Artifact, dump_config, tree_digest
 from collocate.core.progress import progress_option
 from collocate.core.settings import ConfigError, choice, setting
 from collocate.sim.simulation import SimResult, simulate
@@ -46,6 +47,8 @@ from collocate.stages.views import SynthesisView
 
 NEEDS: tuple[str, ...] = ("model", "check", "synthesize", "gains")
 SECTIONS: tuple[str, ...] = ("simulation", "baselines")
+#: The runner gives :func:`run` a :class:`PartCache` for its runs (:func:`cached_run`).
+CACHED_PARTS = True
 THETA_A = ("auto", "closed_form", "quadrature", "model", "online")
 #: Most backbone frames stored per run (equally spaced output samples; the rod's curve at each).
 BACKBONE_FRAMES = 200
@@ -171,8 +174,9 @@ def _theta_a_mode(config: Mapping[str, Any], method: str) -> str:
     return mode
 
 
-def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
-    """Simulate the controller(s) on the model; return the ``simulate`` artifact (writes nothing)."""
+def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact], parts: PartCache | None = None) -> Artifact:
+    """Simulate the controller(s) on the model; return the ``simulate`` artifact (writes nothing). With
+    ``parts``, each run is looked up in (and stored to) the artifact cache (:func:`cached_run`)."""
     require_verified(inputs["synthesize"], "simulate")
     specs = run_specs(config)
     view = SynthesisView.from_artifact(inputs["synthesize"])
@@ -204,12 +208,12 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
             assert gains is not None  # baselines run only with a certified schedule (run_specs)
             g, origins = _baseline_gains(spec.cfg, system.m, gains, experiment_gains(config))
             gain_origin = json.dumps(origins, sort_keys=True)
-        controller = registry[spec.law].build(spec.settings, system, schedule, g)
-        res = simulate(system, controller, schedule, mode, view.y, q0, qdot0, float(t_end),
-                       setting(config, "simulation.solver", dict, {}), progress=progress, label=f"simulate {label}")
+        solver = setting(config, "simulation.solver", dict, {})
+        res = cached_run(parts, inputs, spec, g, schedule, (mode, q0, qdot0, float(t_end), solver), lambda: simulate(
+            system, registry[spec.law].build(spec.settings, system, schedule, g), schedule, mode, view.y, q0, qdot0,
+            float(t_end), solver, progress=progress, label=f"simulate {label}"))
         met = compute_metrics(res, schedule, system)
         met.get("solver", {}).pop("wall_time", None)
-        _print_timing(label, res)
         results[label], metrics[label], origin[label], used[label] = res, met, gain_origin, g
     notes: tuple[str, ...] = ()
     if gains is None and setting(config, "simulation.compare", bool, True) and config.get("baselines"):
@@ -228,9 +232,37 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     return payload_artifact("simulate", system.name, dump_config(config), payload)
 
 
-def _print_timing(label: str, res: SimResult) -> None:
+def cached_run(parts: PartCache | None, inputs: Mapping[str, Artifact], spec: RunSpec, gains: Gains | None,
+               schedule: Schedule, settings: tuple[str, Array, Array, float, Mapping[str, Any]],
+               compute: Callable[[], SimResult]) -> SimResult:
+    """One run: ``compute()``, or (with ``parts``) its artifact-cache entry, and its line on stderr.
+
+    The key is everything the run's result depends on: the law and its config section, the gains it
+    uses and the schedule (their stored payloads, by digest), ``settings`` = (θ_a mode, q0, q̇0, t_end,
+    solver settings), the synthesis (whose hash covers the model, the check and the system's config) and
+    the code version: the baseline a sweep's jobs simulate alike is simulated once. A hit is the run read
+    back from its stored payload, which gives this stage's payload the same bytes as the run computed
+    (only the wall time, never stored, is 0).
+    """
+    if parts is None:
+        res, hit = compute(), False
+    else:
+        mode, q0, qdot0, t_end, solver = settings
+        material = {
+            "law": spec.law, "controller": dict(spec.cfg), "theta_a": mode, "q0": q0.tolist(), "qdot0": qdot0.tolist(),
+            "t_end": t_end, "solver": dict(solver), "schedule": tree_digest(to_payload(schedule)),
+            "gains": None if gains is None else tree_digest(to_payload(gains)),
+        }
+        hashes = {name: inputs[name].sha256 for name in ("model", "synthesize")}
+        res, hit = parts.fetch("simulate", inputs["synthesize"].system, material, hashes, SimResult, compute)
+    _print_timing(spec.label, res, hit)
+    return res
+
+
+def _print_timing(label: str, res: SimResult, cached: bool = False) -> None:
     """One line on stderr: the integration's wall time (printed, never stored) and its step counts."""
-    print(f"simulate {label}: {res.t_reached:g} s simulated in {res.wall_time:.2f} s wall, {res.steps} steps, "
+    how = "from the artifact cache" if cached else f"in {res.wall_time:.2f} s wall"
+    print(f"simulate {label}: {res.t_reached:g} s simulated {how}, {res.steps} steps, "
           f"{res.nfev} f-evals, {res.njev} Jacobians, {res.nlu} LU decompositions ({res.status})",
           file=sys.stderr, flush=True)
 
