@@ -5,7 +5,12 @@ For each command, medians of ``--repeat`` runs in a fresh interpreter: wall time
 time (user + system: what the command costs on an idle core, less sensitive to a loaded machine than the
 wall), and the slowest top-level imports from ``python -X importtime`` (cumulative, self included).
 
-Usage: python benchmarks/bench_startup.py [--repeat 5]
+Also ``collocate check`` of the Sec. VII arm in a fresh folder without the cache (start-up, model and
+check computed: what `collocate run` pays before its gains stage), and ``--before DIR`` measures another
+source tree side by side, command by command (``DIR`` as in bench_sweep.py: a ``pipeline/`` folder with
+``cli/`` and ``conf/`` moved into its ``collocate`` package; put first on PYTHONPATH), with the ratios.
+
+Usage: python benchmarks/bench_startup.py [--repeat 5] [--before DIR]
 """
 
 from __future__ import annotations
@@ -23,12 +28,13 @@ from pathlib import Path
 EXE = [sys.executable, "-m", "collocate"]
 
 
-def run(args: list[str], cwd: Path, importtime: bool = False) -> tuple[float, float, str]:
-    """(wall s, CPU s, stderr) of one ``collocate ARGS``."""
+def run(args: list[str], cwd: Path, importtime: bool = False, src: str | None = None) -> tuple[float, float, str]:
+    """(wall s, CPU s, stderr) of one ``collocate ARGS`` (``src``: a source tree first on PYTHONPATH)."""
+    env = {**os.environ, "MPLBACKEND": "Agg", **({"PYTHONPATH": src} if src else {})}
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     res = subprocess.run([sys.executable, *(["-X", "importtime"] if importtime else []), "-m", "collocate", *args],
-                         cwd=cwd, capture_output=True, text=True, env={**os.environ, "MPLBACKEND": "Agg"})
+                         cwd=cwd, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if res.returncode != 0:
@@ -51,17 +57,30 @@ def slowest_imports(stderr: str, top: int = 4) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--before", default=None, help="another source tree to measure side by side")
     args = parser.parse_args()
+    trees = {"after": None, **({"before": args.before} if args.before else {})}
     with tempfile.TemporaryDirectory(prefix="bench-startup-") as tmp:
         cwd = Path(tmp)
         run(["check", "system=double_well"], cwd)  # an artifact to inspect
-        commands = [["--help"], ["systems"], ["inspect", "outputs/double_well/check.h5"], ["cache", "info"]]
-        print(f"{'command':<42} {'wall (s)':>9} {'CPU (s)':>8}  slowest imports (s, cumulative)")
+        commands = [["--help"], ["systems"], ["inspect", "outputs/double_well/default/check.h5"], ["cache", "info"],
+                    ["check", "cache=false", "output_dir={fresh}"]]
+        print(f"{'command':<42} {'tree':<7} {'wall (s)':>9} {'CPU (s)':>8}  slowest imports (s, cumulative)")
         for command in commands:
-            runs = [run(command, cwd) for _ in range(args.repeat)]
-            imports = slowest_imports(run(command, cwd, importtime=True)[2])
-            print(f"{'collocate ' + ' '.join(command):<42} {statistics.median(r[0] for r in runs):9.2f} "
-                  f"{statistics.median(r[1] for r in runs):8.2f}  {imports}")
+            runs: dict[str, list[tuple[float, float, str]]] = {t: [] for t in trees}
+            for i in range(args.repeat):  # the trees alternate, run by run
+                for tree, src in trees.items():
+                    fresh = str(cwd / f"fresh-{tree}-{i}")
+                    runs[tree].append(run([a.format(fresh=fresh) for a in command], cwd, src=src))
+            medians = {t: (statistics.median(r[0] for r in v), statistics.median(r[1] for r in v)) for t, v in runs.items()}
+            for tree, src in trees.items():
+                imports = slowest_imports(run([a.format(fresh=str(cwd / f"imp-{tree}")) for a in command], cwd,
+                                              importtime=True, src=src)[2])
+                print(f"{'collocate ' + ' '.join(command).replace('output_dir={fresh}', '(soft_arm)'):<42} {tree:<7} "
+                      f"{medians[tree][0]:9.2f} {medians[tree][1]:8.2f}  {imports}")
+            if "before" in medians:
+                print(f"{'':<42} {'ratio':<7} {medians['after'][0] / medians['before'][0]:9.2f} "
+                      f"{medians['after'][1] / medians['before'][1]:8.2f}  (after / before)")
 
 
 if __name__ == "__main__":

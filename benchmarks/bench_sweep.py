@@ -12,7 +12,16 @@ Target (issue 12): sweep wall ≤ 2 × one job's wall on 2 cores. Measured, each
 - ``sweep, warm cache``: the same sweep again in a new folder, sharing the cache of the previous one
   (a later run: only gains and simulate are computed).
 
-Usage: python benchmarks/bench_sweep.py [--repeat 3] [--t-end S]   (``--t-end`` shortens simulation.t_end)
+Each simulate run is cached on its own too (``collocate.artifacts.cache.PartCache``): in the cold sweep the
+baseline pd_plus_q (25), which the three p_sati_d jobs simulate alike, is simulated once, not three times.
+
+``--before DIR`` measures another source tree side by side (interleaved, same rounds): ``DIR`` is a
+``pipeline/`` folder holding a ``collocate`` package with ``cli/`` and ``conf/`` moved inside it, e.g. of main:
+``git archive 679c2a6 pipeline cli conf | tar -x -C /tmp/m && mv /tmp/m/cli /tmp/m/conf /tmp/m/pipeline/collocate/``,
+then ``--before /tmp/m/pipeline``; it is put first on ``PYTHONPATH``. ``--quick`` leaves out the
+``cache=false`` sweep.
+
+Usage: python benchmarks/bench_sweep.py [--repeat 3] [--t-end S] [--before DIR] [--quick]
 """
 
 from __future__ import annotations
@@ -36,10 +45,13 @@ def _children_cpu() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def timed(args: list[str], cwd: Path) -> tuple[float, float]:
+def timed(args: list[str], cwd: Path, src: str | None = None) -> tuple[float, float]:
     """(wall s, CPU s) of ``collocate ARGS`` in ``cwd``, CPU summed over the command and the processes
-    it waited for (its sweep workers, sympy's workers); fails loudly on a non-zero exit."""
+    it waited for (its sweep workers, sympy's workers); fails loudly on a non-zero exit. ``src``: a
+    source tree put first on PYTHONPATH (``--before``)."""
     env = {**os.environ, "MPLBACKEND": "Agg", "COLLOCATE_PROGRESS": "0"}
+    if src:
+        env["PYTHONPATH"] = os.pathsep.join([src, *filter(None, [os.environ.get("PYTHONPATH")])])
     t0, c0 = time.perf_counter(), _children_cpu()
     res = subprocess.run([*EXE, *args], cwd=cwd, capture_output=True, text=True, env=env)
     wall, cpu = time.perf_counter() - t0, _children_cpu() - c0
@@ -48,37 +60,54 @@ def timed(args: list[str], cwd: Path) -> tuple[float, float]:
     return wall, cpu
 
 
-def measure(extra: list[str], repeat: int) -> dict[str, tuple[float, float]]:
-    """Median (wall, CPU) of each case over ``repeat`` rounds."""
-    walls: dict[str, list[tuple[float, float]]] = {}
+Medians = dict[str, tuple[float, float]]
+
+
+def measure(extra: list[str], repeat: int, trees: dict[str, str | None], quick: bool) -> dict[str, Medians]:
+    """Median (wall, CPU) of each case over ``repeat`` rounds, per source tree (label → PYTHONPATH entry or
+    None for the installed one); within a round the trees alternate case by case."""
+    walls: dict[str, dict[str, list[tuple[float, float]]]] = {t: {} for t in trees}
     for _ in range(repeat):
         with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp:
-            root = Path(tmp)
+            for tree, src in trees.items():
+                (Path(tmp) / tree).mkdir()
             cases = [
-                ("single", root / "single", ["simulate", "cache=false", *extra]),
-                ("sweep, cache=false", root / "nocache", ["simulate", *SWEEP, "cache=false", *extra]),
-                ("sweep, cold cache", root / "cold", ["simulate", *SWEEP, f"cache_dir={root / 'cache'}", *extra]),
-                ("sweep, warm cache", root / "warm", ["simulate", *SWEEP, f"cache_dir={root / 'cache'}", *extra]),
+                ("single", "single", ["simulate", "cache=false", *extra]),
+                *([] if quick else [("sweep, cache=false", "nocache", ["simulate", *SWEEP, "cache=false", *extra])]),
+                ("sweep, cold cache", "cold", ["simulate", *SWEEP, "cache_dir={root}/cache", *extra]),
+                ("sweep, warm cache", "warm", ["simulate", *SWEEP, "cache_dir={root}/cache", *extra]),
             ]
-            for name, cwd, args in cases:
-                cwd.mkdir()
-                walls.setdefault(name, []).append(timed(args, cwd))
-                print(f"  {name:<20} {walls[name][-1][0]:7.1f} s wall {walls[name][-1][1]:7.1f} s CPU", flush=True)
-    return {name: (statistics.median(w for w, _ in v), statistics.median(c for _, c in v)) for name, v in walls.items()}
+            for name, folder, args in cases:
+                for tree, src in trees.items():
+                    root = Path(tmp) / tree
+                    (root / folder).mkdir()
+                    w = timed([a.format(root=root) for a in args], root / folder, src)
+                    walls[tree].setdefault(name, []).append(w)
+                    print(f"  {tree:<7} {name:<20} {w[0]:7.1f} s wall {w[1]:7.1f} s CPU", flush=True)
+    return {tree: {name: (statistics.median(w for w, _ in v), statistics.median(c for _, c in v))
+                   for name, v in cases_.items()} for tree, cases_ in walls.items()}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--t-end", type=float, default=None, help="simulation.t_end (default: the experiment's 6 s)")
+    parser.add_argument("--before", default=None, help="another source tree to measure side by side (see above)")
+    parser.add_argument("--quick", action="store_true", help="leave out the cache=false sweep")
     args = parser.parse_args()
     extra = [] if args.t_end is None else [f"simulation.t_end={args.t_end}"]
+    trees: dict[str, str | None] = {"after": None, **({"before": args.before} if args.before else {})}
     print(f"6-job sweep (2 controllers × 3 k_p, joblib), {os.cpu_count()} cores, medians of {args.repeat}")
-    med = measure(extra, args.repeat)
-    single, single_cpu = med["single"]
-    print(f"\n{'case':<20} {'wall (s)':>9} {'× single':>9} {'CPU (s)':>9} {'× single':>9}")
-    for name, (wall, cpu) in med.items():
-        print(f"{name:<20} {wall:9.1f} {wall / single:9.2f} {cpu:9.1f} {cpu / single_cpu:9.2f}")
+    med = measure(extra, args.repeat, trees, args.quick)
+    for tree, cases in med.items():
+        single, single_cpu = cases["single"]
+        print(f"\n{tree}: {'case':<20} {'wall (s)':>9} {'× single':>9} {'CPU (s)':>9} {'× single':>9}")
+        for name, (wall, cpu) in cases.items():
+            print(f"{'':<{len(tree) + 2}}{name:<20} {wall:9.1f} {wall / single:9.2f} {cpu:9.1f} {cpu / single_cpu:9.2f}")
+    if "before" in med:
+        print("\nafter / before (wall, CPU): " + ", ".join(
+            f"{name} {w / med['before'][name][0]:.2f}, {c / med['before'][name][1]:.2f}"
+            for name, (w, c) in med["after"].items()))
     print("target: sweep wall ≤ 2 × single (on 2 idle cores the sweep's wall is about its CPU / 2)")
 
 

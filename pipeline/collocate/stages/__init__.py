@@ -9,7 +9,9 @@ this config reads, e.g. no ``gains`` for an open loop on its own inputs: a stage
 stage does not apply to this system, e.g. no dynamics, judged from its own ``NEEDS`` only: the runner
 passes it nothing else) and ``exports(artifact) -> {file name: bytes}`` (files
 written beside the artifact, e.g. ``metrics.json``; a pure function of the artifact, so the runner can
-rewrite an export that differs from it).
+rewrite an export that differs from it). A module with ``CACHED_PARTS = True`` (simulate) takes
+``run(config, inputs, parts=...)``: a :class:`~collocate.artifacts.cache.PartCache` through which it
+caches parts of its result one by one (its runs); the runner passes it whenever the artifact cache is on.
 """
 
 from __future__ import annotations
