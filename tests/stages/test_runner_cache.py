@@ -166,3 +166,16 @@ def test_a_run_entry_misses_when_what_the_run_depends_on_changes(tmp_path, confi
     capfd.readouterr()
     runner.execute(_sim_config(config, other), "simulate", tmp_path / "b", cache=cache)
     assert "from the artifact cache" not in capfd.readouterr().err
+
+
+def test_a_soft_run_from_the_cache_keeps_its_backbone_and_bytes(tmp_path, config, capfd):
+    """The Sec. VII arm (short horizon): a run entry holds the backbone frames too; all-hit job = uncached bytes."""
+    cfg = config("system=soft_arm", "simulation.t_end=0.05", "gains.samples=8")
+    cache = ArtifactCache(tmp_path / "cache", notify=lambda m: None)
+    runner.execute(cfg, "simulate", tmp_path / "a", cache=cache)
+    runner.execute(cfg, "simulate", tmp_path / "b", cache=cache)
+    assert capfd.readouterr().err.count("from the artifact cache") == 2
+    runner.execute(cfg, "simulate", tmp_path / "plain")
+    art = schema.read_artifact(tmp_path / "b" / "simulate.h5")
+    assert all("backbone" in art.data["runs"][label] for label in art.data["labels"])
+    assert (tmp_path / "b" / "simulate.h5").read_bytes() == (tmp_path / "plain" / "simulate.h5").read_bytes()

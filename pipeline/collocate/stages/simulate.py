@@ -199,6 +199,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact], parts: PartCa
     metrics: dict[str, dict[str, Any]] = {}
     origin: dict[str, str] = {}
     used: dict[str, Gains | None] = {}
+    backbones: dict[str, Backbone | None] = {}
     primary_origin = str(inputs["gains"].data.get("gain_origin", "{}")) if "gains" in inputs else "{}"
     for i, spec in enumerate(specs):
         label = spec.label
@@ -209,9 +210,10 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact], parts: PartCa
             g, origins = _baseline_gains(spec.cfg, system.m, gains, experiment_gains(config))
             gain_origin = json.dumps(origins, sort_keys=True)
         solver = setting(config, "simulation.solver", dict, {})
-        res = cached_run(parts, inputs, spec, g, schedule, (mode, q0, qdot0, float(t_end), solver), lambda: simulate(
-            system, registry[spec.law].build(spec.settings, system, schedule, g), schedule, mode, view.y, q0, qdot0,
-            float(t_end), solver, progress=progress, label=f"simulate {label}"))
+        part = cached_run(parts, inputs, spec, g, schedule, (mode, q0, qdot0, float(t_end), solver), lambda: RunPart.of(
+            system, simulate(system, registry[spec.law].build(spec.settings, system, schedule, g), schedule, mode,
+                             view.y, q0, qdot0, float(t_end), solver, progress=progress, label=f"simulate {label}")))
+        res, backbones[label] = part.result, part.backbone
         met = compute_metrics(res, schedule, system)
         met.get("solver", {}).pop("wall_time", None)
         results[label], metrics[label], origin[label], used[label] = res, met, gain_origin, g
@@ -225,27 +227,39 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact], parts: PartCa
     if any(c is not None for c in crossing.values()):
         metrics[labels[0]]["crossing"] = json_safe({b: c for b, c in crossing.items() if c is not None})
     runs = {label: RunRecord(results[label], json.dumps(json_safe(metrics[label]), sort_keys=True),
-                             used[label], origin[label], backbone_frames(system, results[label].q))
+                             used[label], origin[label], backbones[label])
             for label in labels}
     payload = SimulatePayload(tuple(labels), runs, float(t_end), mode, tuple(system.coordinates),
                               input_kinds(system)[0], notes)
     return payload_artifact("simulate", system.name, dump_config(config), payload)
 
 
+@dataclass(frozen=True)
+class RunPart:
+    """One run as the artifact cache stores it: its result and its backbone frames (a function of the run)."""
+
+    result: SimResult = field(metadata={FLATTEN: True})
+    backbone: Backbone | None = stored("backbone shapes (soft models only)", default=None)
+
+    @classmethod
+    def of(cls, system: System, result: SimResult) -> RunPart:
+        return cls(result, backbone_frames(system, result.q))
+
+
 def cached_run(parts: PartCache | None, inputs: Mapping[str, Artifact], spec: RunSpec, gains: Gains | None,
                schedule: Schedule, settings: tuple[str, Array, Array, float, Mapping[str, Any]],
-               compute: Callable[[], SimResult]) -> SimResult:
+               compute: Callable[[], RunPart]) -> RunPart:
     """One run: ``compute()``, or (with ``parts``) its artifact-cache entry, and its line on stderr.
 
     The key is everything the run's result depends on: the law and its config section, the gains it
     uses and the schedule (their stored payloads, by digest), ``settings`` = (θ_a mode, q0, q̇0, t_end,
     solver settings), the synthesis (whose hash covers the model, the check and the system's config) and
     the code version: the baseline a sweep's jobs simulate alike is simulated once. A hit is the run read
-    back from its stored payload, which gives this stage's payload the same bytes as the run computed
-    (only the wall time, never stored, is 0).
+    back from its stored payload (with its backbone frames, which cost as much as a tenth of the run), which
+    gives this stage's payload the same bytes as the run computed (only the wall time, never stored, is 0).
     """
     if parts is None:
-        res, hit = compute(), False
+        part, hit = compute(), False
     else:
         mode, q0, qdot0, t_end, solver = settings
         material = {
@@ -254,9 +268,9 @@ def cached_run(parts: PartCache | None, inputs: Mapping[str, Artifact], spec: Ru
             "gains": None if gains is None else tree_digest(to_payload(gains)),
         }
         hashes = {name: inputs[name].sha256 for name in ("model", "synthesize")}
-        res, hit = parts.fetch("simulate", inputs["synthesize"].system, material, hashes, SimResult, compute)
-    _print_timing(spec.label, res, hit)
-    return res
+        part, hit = parts.fetch("simulate", inputs["synthesize"].system, material, hashes, RunPart, compute)
+    _print_timing(spec.label, part.result, hit)
+    return part
 
 
 def _print_timing(label: str, res: SimResult, cached: bool = False) -> None:
