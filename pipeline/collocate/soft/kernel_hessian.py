@@ -84,6 +84,69 @@ def _exp_pose(Om, E):  # noqa: ANN001, ANN202 - exp(Ω̂) (4, 4) in closed form 
 
 
 @_njit
+def _magnus_step(k, q, Phi1, Phi2, h, xs, xi1, xi2, ad1, ad2, Om, Psi):  # noqa: ANN001, ANN201, PLR0913
+    """The Zanna strains ξ_1, ξ_2 of interval k (into xi1, xi2; ad_ξ into ad1, ad2), its Magnus step
+    Ω = h/2 (ξ_1 + ξ_2) + √3 h²/12 ad_{ξ_1} ξ_2 and Ψ = ∂Ω/∂q (linear basis); returns c = √3 h²/12.
+
+    The forward pass shared by the derivative kernels (this one, :mod:`collocate.soft.kernel_velocity`,
+    :mod:`collocate.soft.kernel_position`); the dynamics kernel keeps its own (fused with the velocities)."""
+    n = q.size
+    hk = h[k]
+    c = _C4 * hk * hk
+    for a in range(6):
+        s1 = xs[a]
+        s2 = xs[a]
+        for j in range(n):
+            s1 += Phi1[k, a, j] * q[j]
+            s2 += Phi2[k, a, j] * q[j]
+        xi1[a], xi2[a] = s1, s2
+    _ad(xi1, ad1)
+    _ad(xi2, ad2)
+    for a in range(6):
+        acc = 0.5 * hk * (xi1[a] + xi2[a])
+        for b in range(6):
+            acc += c * ad1[a, b] * xi2[b]
+        Om[a] = acc
+        for j in range(n):
+            acc = 0.5 * hk * (Phi1[k, a, j] + Phi2[k, a, j])
+            for b in range(6):
+                acc += c * (ad1[a, b] * Phi2[k, b, j] - ad2[a, b] * Phi1[k, b, j])
+            Psi[a, j] = acc
+    return c
+
+
+@_njit
+def _jacobian_step_tangent(k, Phi1, Phi2, c, Psi, T, dTs, AdG, S, B, dS, P, Pa, AT, dPsi, e1, e2, e3):  # noqa: ANN001, ANN201, PLR0913
+    """dS[j] += ∂B_k/∂q_j for every j (module docstring): the tangent of the spatial Jacobian's increment
+    B_k = Ad_{g_k} T Ψ, with S = S_k (before the increment), dTs[a] = dT[e_a] and work arrays P, Pa, AT, dPsi,
+    e1..e3. Shared with :mod:`collocate.soft.kernel_position`."""
+    n = Psi.shape[1]
+    for a in range(6):
+        _mm(dTs[a], Psi, Pa)
+        _mm(AdG, Pa, P[a])  # Ad_g dT[e_a] Ψ
+    _mm(AdG, T, AT)
+    for j in range(n):
+        # ∂B/∂q_j = ad_{S e_j} B + Ad_g dT[Ψ e_j] Ψ + (Ad_g T) ∂Ψ/∂q_j
+        D = dS[j]
+        for r in range(6):
+            for i in range(n):
+                acc = 0.0
+                for a in range(6):
+                    acc += Psi[a, j] * P[a, r, i]
+                D[r, i] += acc
+        for a in range(6):
+            e1[a] = Phi1[k, a, j]
+            e2[a] = Phi2[k, a, j]
+            e3[a] = S[a, j]
+        for i in range(n):
+            dPsi[:, i] = 0.0
+        _ad_add(e1, Phi2[k], dPsi, c)
+        _ad_add(e2, Phi1[k], dPsi, -c)
+        _mm_add(AT, dPsi, D)
+        _ad_add(e3, B, D, 1.0)
+
+
+@_njit
 def gravity_hessian_kernel(q, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, grav, xs):  # noqa: ANN001, ANN201, PLR0913, PLR0915
     """∇²U_g(q), (n, n), of a linear-basis rod; arguments are the `Rod`'s precomputed arrays (kernel.py)."""
     I = h.size
@@ -106,7 +169,7 @@ def gravity_hessian_kernel(q, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, grav
     c3 = np.empty((6, 6), dtype=np.complex128)
     c4 = np.empty((6, 6), dtype=np.complex128)
     T = np.empty((6, 6))
-    dT = np.empty((6, 6))
+    dTs = np.empty((6, 6, 6))  # dTs[a] = dT[e_a]
     TPsi = np.empty((6, n))
     B = np.empty((6, n))
     E = np.empty((4, 4))
@@ -120,27 +183,7 @@ def gravity_hessian_kernel(q, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, grav
     AT = np.empty((6, 6))
     e3 = np.empty(6)
     for k in range(I):
-        hk = h[k]
-        c = _C4 * hk * hk
-        for a in range(6):
-            s1 = xs[a]
-            s2 = xs[a]
-            for j in range(n):
-                s1 += Phi1[k, a, j] * q[j]
-                s2 += Phi2[k, a, j] * q[j]
-            xi1[a], xi2[a] = s1, s2
-        _ad(xi1, ad1)
-        _ad(xi2, ad2)
-        for a in range(6):
-            acc = 0.5 * hk * (xi1[a] + xi2[a])
-            for b in range(6):
-                acc += c * ad1[a, b] * xi2[b]
-            Om[a] = acc
-            for j in range(n):
-                acc = 0.5 * hk * (Phi1[k, a, j] + Phi2[k, a, j])
-                for b in range(6):
-                    acc += c * (ad1[a, b] * Phi2[k, b, j] - ad2[a, b] * Phi1[k, b, j])
-                Psi[a, j] = acc
+        c = _magnus_step(k, q, Phi1, Phi2, h, xs, xi1, xi2, ad1, ad2, Om, Psi)
         for a in range(6):
             z[a] = Om[a] + 0j
         _tangent(z, Tc, c1, c2, c3, c4)
@@ -157,29 +200,8 @@ def gravity_hessian_kernel(q, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, grav
             _tangent(z, Tc, c1, c2, c3, c4)
             for r in range(6):
                 for b in range(6):
-                    dT[r, b] = Tc[r, b].imag / _CSTEP
-            _mm(dT, Psi, Pa)
-            _mm(AdG, Pa, P[a])  # Ad_g dT[e_a] Ψ
-        _mm(AdG, T, AT)
-        for j in range(n):
-            # ∂B/∂q_j = ad_{S e_j} B + Ad_g dT[Ψ e_j] Ψ + (Ad_g T) ∂Ψ/∂q_j
-            D = dS[j]
-            for r in range(6):
-                for i in range(n):
-                    acc = 0.0
-                    for a in range(6):
-                        acc += Psi[a, j] * P[a, r, i]
-                    D[r, i] += acc
-            for a in range(6):
-                e1[a] = Phi1[k, a, j]
-                e2[a] = Phi2[k, a, j]
-                e3[a] = S[a, j]
-            for i in range(n):
-                dPsi[:, i] = 0.0
-            _ad_add(e1, Phi2[k], dPsi, c)
-            _ad_add(e2, Phi1[k], dPsi, -c)
-            _mm_add(AT, dPsi, D)
-            _ad_add(e3, B, D, 1.0)
+                    dTs[a, r, b] = Tc[r, b].imag / _CSTEP
+        _jacobian_step_tangent(k, Phi1, Phi2, c, Psi, T, dTs, AdG, S, B, dS, P, Pa, AT, dPsi, e1, e2, e3)
         for a in range(6):
             for i in range(n):
                 S[a, i] += B[a, i]

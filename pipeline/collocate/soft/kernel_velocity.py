@@ -23,8 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from collocate.soft.kernel import _C4, _CSTEP, _Ad, _ad, _matvec, _mm, _mm_add, _mv_add, _njit
-from collocate.soft.kernel_hessian import _exp_pose, _tangent
+from collocate.soft.kernel import _CSTEP, _Ad, _ad, _matvec, _mm, _mm_add, _mv_add, _njit
+from collocate.soft.kernel_hessian import _exp_pose, _magnus_step, _tangent
 
 
 @_njit
@@ -36,6 +36,16 @@ def _dT_matrix(Om, d, out, Tc, c1, c2, c3, c4):  # noqa: ANN001, ANN202, PLR0913
     for a in range(6):
         for b in range(6):
             out[a, b] = Tc[a, b].imag / _CSTEP
+
+
+@_njit
+def _strain_rates(k, qd, Phi1, Phi2, xd1, xd2):  # noqa: ANN001, ANN202 - ξ̇ = Φ q̇ at the Zanna points of interval k
+    for a in range(6):
+        v1, v2 = 0.0, 0.0
+        for j in range(qd.size):
+            v1 += Phi1[k, a, j] * qd[j]
+            v2 += Phi2[k, a, j] * qd[j]
+        xd1[a], xd2[a] = v1, v2
 
 
 @_njit
@@ -82,28 +92,8 @@ def bias_velocity_kernel(q, qd, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, D,
     gn = np.empty((4, 4))
     col = np.empty(6)
     for k in range(I):
-        hk = h[k]
-        c = _C4 * hk * hk
-        for a in range(6):
-            s1, s2, v1, v2 = xs[a], xs[a], 0.0, 0.0
-            for j in range(n):
-                s1 += Phi1[k, a, j] * q[j]
-                s2 += Phi2[k, a, j] * q[j]
-                v1 += Phi1[k, a, j] * qd[j]
-                v2 += Phi2[k, a, j] * qd[j]
-            xi1[a], xi2[a], xd1[a], xd2[a] = s1, s2, v1, v2
-        _ad(xi1, ad1)
-        _ad(xi2, ad2)
-        for a in range(6):
-            acc = 0.5 * hk * (xi1[a] + xi2[a])
-            for b in range(6):
-                acc += c * ad1[a, b] * xi2[b]
-            Om[a] = acc
-            for j in range(n):
-                acc = 0.5 * hk * (Phi1[k, a, j] + Phi2[k, a, j])
-                for b in range(6):
-                    acc += c * (ad1[a, b] * Phi2[k, b, j] - ad2[a, b] * Phi1[k, b, j])
-                Psi[a, j] = acc
+        c = _magnus_step(k, q, Phi1, Phi2, h, xs, xi1, xi2, ad1, ad2, Om, Psi)
+        _strain_rates(k, qd, Phi1, Phi2, xd1, xd2)
         for a in range(6):
             z[a] = Om[a] + 0j
         _tangent(z, Tc, c1, c2, c3, c4)

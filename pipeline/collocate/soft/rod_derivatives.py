@@ -69,3 +69,17 @@ def bias_velocity_jacobian(rod: Rod, q: Array, qdot: Array) -> Array:
         raise ValueError("analytic velocity Jacobian needs a linear strain basis")
     return bias_velocity_kernel(np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qdot, dtype=float),
                                 *a[:7], a[9], a[10])
+
+
+def inverse_dynamics_position_jacobian(rod: Rod, q: Array, qdot: Array, qddot: Array) -> Array:
+    """∂(M(q) q̈ + bias(q, q̇))/∂q at fixed q̇, q̈, (n, n) in N per unit q (linear bases only;
+    :mod:`collocate.soft.kernel_position`)."""
+    # Local on purpose (start-up speed, not a cycle): the compiled kernel imports numba (≈ 0.5 s).
+    from collocate.soft.kernel_position import inverse_dynamics_position_kernel
+
+    a = rod.kernel_arrays
+    if a is None:
+        raise ValueError("analytic position Jacobian needs a linear strain basis")
+    f = np.ascontiguousarray
+    return inverse_dynamics_position_kernel(f(q, dtype=float), f(qdot, dtype=float), f(qddot, dtype=float),
+                                            *a[:9], a[10])
