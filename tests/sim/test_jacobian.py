@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from collocate.control.laws import controllers
-from collocate.sim.closed_loop import ClosedLoop, ThetaA
+from collocate.sim.closed_loop import ClosedLoop, PositionDerivatives, ThetaA
 from collocate.sim.simulation import simulate
 from closed_loops import setup
 from shipped_systems import load
@@ -53,12 +53,16 @@ def _central(loop: ClosedLoop, t: float, x: np.ndarray) -> np.ndarray:
     return np.stack(cols, axis=1)
 
 
-def _loops(name: str, controller: str, source: str):  # noqa: ANN202
+def _loops(name: str, controller: str, source: str, position: bool = False):  # noqa: ANN202
     steps = [{"t": 0.0, "u": [0.5, 0.2, 0.1]}, {"t": 0.5, "u": [0.1, 0.3, 0.2]}]
+    if name == "soft_arm":  # eight tendons
+        steps = [{"t": 0.0, "u": [2.0, 1.0, 0.5, 1.5, 0.2, 1.0, 0.3, 0.4]},
+                 {"t": 0.5, "u": [0.5, 2.0, 1.0, 0.2, 1.5, 0.4, 0.6, 0.1]}]
     gains = {"k_p": 50.0, "k_d": 1.0, "k_i": 20.0, "gamma": 1.0}
     system, syn, report, ctrl = setup(name, steps, gains, controller)
     theta = ThetaA(system.m, source, syn.y, model_y=source == "online")
-    analytic = ClosedLoop(system.dynamics, ctrl, system.n, system.m, theta, system.bias_velocity_jacobian)
+    analytic = ClosedLoop(system.dynamics, ctrl, system.n, system.m, theta, system.bias_velocity_jacobian,
+                          PositionDerivatives.of(system) if position else None)
     plain = ClosedLoop(system.dynamics, ctrl, system.n, system.m, theta)  # ∂bias/∂q̇ by differences too
     return system, analytic, plain
 
@@ -168,3 +172,70 @@ def test_cvode_without_scikit_sundae_falls_back_to_bdf_and_says_so(monkeypatch: 
     r, b = _cvode_or_bdf("CVODE"), _cvode_or_bdf("BDF")
     assert r.status == "success" and "scikit-sundae is not installed" in r.message and "used BDF" in r.message
     np.testing.assert_array_equal(r.q, b.q)
+
+
+@pytest.mark.parametrize("name", ["uniform_rod", "soft_arm"])
+@pytest.mark.parametrize("controller,source", [("pd_plus", "dynamics"), ("p_sati_d", "dynamics"),
+                                               ("p_sati_d", "online"), ("pd_plus_q", "dynamics"),
+                                               ("open_loop", "dynamics")])
+def test_closed_form_q_columns_match_differences_of_the_whole_right_hand_side(name: str, controller: str,
+                                                                              source: str) -> None:
+    """With the model's ∂(M q̈ + bias)/∂q and ∂A/∂q (``PositionDerivatives``) and the law's q and A parts, every
+    column of the analytic Jacobian is closed form (one dynamics call), for (23), (24) (θ_a from the model's y or
+    online), (25) and the open loop. Oracles of the q columns: for the q̈ rows, differences of
+    A(q)u(q) − bias(q, q̇) − M(q) q̈₀ at the base point's q̈₀, whose q-derivative is M ∂q̈/∂q (no solve with M: the
+    soft arm's M is ill-conditioned enough that differences of q̈ itself carry ~1e-6 of round-off); for the z and
+    y_o rows, differences of ẋ. The other columns are those of the difference path (same formulas, one solve)."""
+    system, loop, _ = _loops(name, controller, source, position=True)
+    assert loop.position is not None
+    differenced = ClosedLoop(loop.dynamics, loop.controller, loop.n, loop.m, loop.theta_a, loop.bias_velocity_jacobian)
+    n = system.n
+    rng = np.random.default_rng(13)
+    lo, hi = system.domain[:, 0], system.domain[:, 1]
+    for t in (0.1, 0.7):
+        q = lo + (hi - lo) * rng.uniform(0.3, 0.7, n)
+        qd = rng.normal(size=n) * 0.05 * (hi - lo)
+        z = rng.normal(size=loop.n_z) * 1e-3
+        online = loop.theta_a.of_q(q) + 1e-4 * rng.normal(size=system.m) if loop.online else np.zeros(0)
+        x = np.concatenate([q, qd, z, online])
+        calls = loop.calls
+        J = loop.jacobian_analytic(t, x)
+        assert loop.calls - calls == 1  # the base point only
+        ev = loop.evaluate(t, x)
+        qdd0 = ev.xdot[n:2 * n]
+
+        def residual(xp: np.ndarray) -> np.ndarray:
+            e = loop.evaluate(t, xp)
+            return np.concatenate([e.A @ e.u - e.bias - e.M @ qdd0, e.xdot[2 * n:]])
+
+        cols = []
+        for j in range(n):
+            e = np.zeros(x.size)
+            e[j] = 1e-4 * max(abs(x[j]), 1.0)  # small: no input limit (clip kink) within the stencil
+            f = [residual(x + k * e) for k in (2, 1, -1, -2)]
+            cols.append((-f[0] + 8 * f[1] - 8 * f[2] + f[3]) / (12 * e[j]))
+        oracle = np.stack(cols, axis=1)
+        assert _rel(ev.M @ J[n:2 * n, :n], oracle[:n]) <= RTOL
+        if J.shape[0] > 2 * n:
+            assert _rel(J[2 * n:, :n], oracle[n:]) <= RTOL
+        np.testing.assert_allclose(J[:, n:], differenced.jacobian_analytic(t, x)[:, n:], rtol=0,
+                                   atol=1e-10 * np.max(np.abs(J[:, n:])))
+
+
+def test_q_columns_fall_back_to_differences_without_the_law_s_or_the_model_s_q_derivatives() -> None:
+    """A law without q/A parts (clamp anti-windup: no derivatives at all), a θ_a read through y_fn, or a model
+    without ``inverse_dynamics_jacobian`` keep the forward differences in q (n + 1 dynamics calls)."""
+    system, syn, report, _ = setup("uniform_rod", [{"t": 0.0, "u": [0.5, 0.2, 0.1]}],
+                                   {"k_p": 50.0, "k_d": 1.0, "k_i": 20.0, "gamma": 1.0}, "p_sati_d")
+    clamp = controllers()["p_sati_d"]({"anti_windup": "clamp"}, system, report.schedule, report.gains)
+    plain = controllers()["p_sati_d"]({}, system, report.schedule, report.gains)
+    pos = PositionDerivatives.of(system)
+    x = np.concatenate([system.reference + 0.01, 0.1 * np.ones(system.n), 0.01 * np.ones(system.m)])
+    for ctrl, source, p in ((clamp, "dynamics", pos), (plain, "y_fn", pos), (plain, "dynamics", None)):
+        loop = ClosedLoop(system.dynamics, ctrl, system.n, system.m, ThetaA(system.m, source, syn.y),
+                          system.bias_velocity_jacobian, p)
+        calls = loop.calls
+        J = loop.jacobian_analytic(0.1, x)
+        assert loop.calls - calls == system.n + 1
+        np.testing.assert_array_equal(J[:, :system.n], loop.jacobian(0.1, x)[:, :system.n])
+    assert PositionDerivatives.of(load("spring_mechanism")) is None

@@ -139,11 +139,14 @@ class Measurement(NamedTuple):
 
 
 class ControllerDerivatives(NamedTuple):
-    """∂u and ∂ż of a controller at one measurement with respect to q̇ (directly, at fixed A), θ_a, θ̇_a and z.
+    """∂u and ∂ż of a controller at one measurement with respect to q̇ (directly, at fixed A), θ_a, θ̇_a and z,
+    and optionally q and A themselves.
 
     The simulator's analytic Jacobian (:meth:`collocate.sim.closed_loop.ClosedLoop.jacobian_analytic`) chains
-    them with θ̇_a = Aᵀq̇; the dependence on q (through A(q), θ_a(q) and q itself) it differences with the
-    dynamics. Shapes: ``du_*`` (m, ·), ``dzd_*`` (n_z, ·) with · = n (q̇), m (θ_a, θ̇_a), n_z (z).
+    them with θ̇_a = Aᵀq̇. Shapes: ``du_*`` (m, ·), ``dzd_*`` (n_z, ·) with · = n (q̇, q), m (θ_a, θ̇_a), n_z (z);
+    ``du_dA`` (m, n, m) and ``dzd_dA`` (n_z, n, m), entry [i, k, l] = ∂u_i/∂A_kl. The q and A parts are the direct
+    dependence, at fixed θ_a and θ̇_a (e.g. (25)'s k_P(q_d − q) and Aᵀ(q)); None (a law that does not give them):
+    the simulator differences the right-hand side in q instead, which needs no knowledge of the law.
     """
 
     du_dqdot: Array
@@ -154,6 +157,10 @@ class ControllerDerivatives(NamedTuple):
     dzd_dtheta: Array
     dzd_dtheta_dot: Array
     dzd_dz: Array
+    du_dq: Array | None = None
+    du_dA: Array | None = None
+    dzd_dq: Array | None = None
+    dzd_dA: Array | None = None
 
 
 class Controller(Protocol):

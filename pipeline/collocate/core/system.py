@@ -116,6 +116,13 @@ class System:
     bias_velocity_jacobian : callable (q, q̇) -> (n, n) array, or None
         ∂bias/∂q̇ (= ∂c/∂q̇ + D for linear damping) when known analytically (e.g. the compiled GVS kernel), for the
         implicit solver's Jacobian; None: forward differences of ``dynamics`` in q̇.
+    inverse_dynamics_jacobian : callable (q, q̇, q̈) -> (n, n) array, or None
+        ∂(M(q) q̈ + bias(q, q̇))/∂q at fixed q̇, q̈ (the position Jacobian of the inverse dynamics) when known
+        analytically (e.g. the compiled GVS kernel), for the implicit solver's Jacobian; None: the solver differences
+        the right-hand side in q.
+    actuation_jacobian : callable q -> (n, m, n) array, or None
+        ∂A/∂q, entry [k, i, j] = ∂A_ki/∂q_j, when known analytically; with ``inverse_dynamics_jacobian`` it gives the
+        solver's q columns (∂(A u)/∂q at fixed u and the controller's dependence on A(q) and θ̇_a = Aᵀq̇).
     damping_matrix : callable q -> (n, n) array, or None
         D(q) with dissipation F = ½ q̇ᵀ D(q) q̇ (linear Rayleigh damping).
     actuation_coordinates : callable q -> (m,) array, or None
@@ -158,6 +165,8 @@ class System:
     potential_hessian: Callable[[Array], Array] | None = None
     input_stiffness: Callable[[Array, Array], Array] | None = None
     bias_velocity_jacobian: Callable[[Array, Array], Array] | None = None
+    inverse_dynamics_jacobian: Callable[[Array, Array, Array], Array] | None = None
+    actuation_jacobian: Callable[[Array], Array] | None = None
     damping_matrix: Callable[[Array], Array] | None = None
     actuation_coordinates: Callable[[Array], Array] | None = None
     symbolic: SymbolicModel | None = None

@@ -34,11 +34,11 @@ Step h_j = √ε · max(|x_j|, 1). Measurements: ``benchmarks/bench_closed_loop.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, NamedTuple
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
-from collocate.control.contract import Controller, Measurement
+from collocate.control.contract import Controller, ControllerDerivatives, Measurement
 from collocate.core.system import Dynamics
 
 Array = np.ndarray
@@ -122,6 +122,28 @@ class Evaluation(NamedTuple):
     bias: Array
 
 
+class PositionDerivatives(NamedTuple):
+    """What the q columns of the analytic Jacobian need from the model (``System.inverse_dynamics_jacobian`` and
+    ``System.actuation_jacobian``).
+
+    Attributes
+    ----------
+    inverse_dynamics : callable (q, q̇, q̈) -> (n, n)
+        ∂(M(q) q̈ + bias(q, q̇))/∂q at fixed q̇, q̈.
+    actuation : callable q -> (n, m, n)
+        ∂A/∂q, entry [k, i, j] = ∂A_ki/∂q_j.
+    """
+
+    inverse_dynamics: Callable[[Array, Array, Array], Array]
+    actuation: Callable[[Array], Array]
+
+    @classmethod
+    def of(cls, system: Any) -> PositionDerivatives | None:
+        """The system's (a ``System``), or None when it lacks either."""
+        idj, aj = getattr(system, "inverse_dynamics_jacobian", None), getattr(system, "actuation_jacobian", None)
+        return None if idj is None or aj is None else cls(idj, aj)
+
+
 class ClosedLoop:
     """ẋ = f(t, x) of the closed loop M q̈ + bias = A u, u = controller(meas, z) (module docstring).
 
@@ -136,6 +158,9 @@ class ClosedLoop:
     bias_velocity_jacobian : callable (q, q̇) -> (n, n), or None
         ∂bias/∂q̇ of the model (``System.bias_velocity_jacobian``) for :meth:`jacobian_analytic`; None: forward
         differences of ``dynamics`` in q̇.
+    position : PositionDerivatives or None
+        The model's ∂(M q̈ + bias)/∂q and ∂A/∂q for the q columns of :meth:`jacobian_analytic`; None (or a θ_a read
+        through ``y_fn``, or a law without q and A derivatives): forward differences of the right-hand side in q.
 
     Attributes
     ----------
@@ -146,9 +171,12 @@ class ClosedLoop:
     """
 
     def __init__(self, dynamics: Callable[[Array, Array], Dynamics], controller: Controller, n: int, m: int,
-                 theta_a: ThetaA, bias_velocity_jacobian: Callable[[Array, Array], Array] | None = None) -> None:
+                 theta_a: ThetaA, bias_velocity_jacobian: Callable[[Array, Array], Array] | None = None,
+                 position: PositionDerivatives | None = None) -> None:
         self.dynamics, self.controller, self.n, self.m, self.theta_a = dynamics, controller, n, m, theta_a
         self.bias_velocity_jacobian = bias_velocity_jacobian
+        # the q columns in closed form need θ_a's own q-derivative: Aᵀ for the model's y (J_y = Aᵀ), none online
+        self.position = position if theta_a.source in ("dynamics", "online", "none") else None
         self.n_z = int(getattr(controller, "n_z", 0))
         self.online = theta_a.source == "online"
         self.i_z, self.i_o = 2 * n, 2 * n + self.n_z
@@ -207,30 +235,60 @@ class ClosedLoop:
         return J
 
     def jacobian_analytic(self, t: float, x: Array, t_cap: float = np.inf) -> Array:
-        """∂ẋ/∂x (N, N) from the structure of ẋ (module docstring): q columns by forward differences, the q̇, z
-        and y_o columns through one solve with M, the model's ∂bias/∂q̇ and the controller's derivatives."""
+        """∂ẋ/∂x (N, N) from the structure of ẋ (module docstring): the q̇, z and y_o columns through the model's
+        ∂bias/∂q̇ and the controller's derivatives, the q columns in closed form when the model and the law give
+        their q-derivatives (:meth:`_position_columns`), else by forward differences; one solve with M."""
         n, N, i_z, i_o = self.n, self.size, self.i_z, self.i_o
         calls0 = self.calls
         ev = self.evaluate(t, x, t_cap)
         J = np.zeros((N, N))
         J[:n, n:2 * n] = np.eye(n)
-        for j in range(n):  # q moves M, bias, A, y and u: the whole right-hand side
-            xp = x.copy()
-            xp[j] += _SQRT_EPS * max(abs(x[j]), 1.0)
-            J[n:, j] = (self.rhs(t, xp, t_cap)[n:] - ev.xdot[n:]) / (xp[j] - x[j])
         q, qd = x[:n], x[n:2 * n]
         A = ev.A
-        du, dzd = self._controller_columns(ev, x)
+        d = self._law_derivatives(ev, x)
+        du, dzd = self._controller_columns(ev, x, d)
         rhs = A @ du
         rhs[:, :n] -= self._bias_velocity(q, qd, ev.bias)
+        position = None if d is None or d.du_dq is None else self.position
+        if position is not None:  # q columns: M ∂q̈/∂q = ∂(A u)/∂q|_u + A ∂u/∂q − ∂(M q̈ + bias)/∂q|_{q̈}
+            dA = np.asarray(position.actuation(q), dtype=float)
+            du_q, dzd_q, dthd = self._position_columns(ev, d, dA)
+            rhs = np.hstack([np.einsum("kij,i->kj", dA, ev.u) + A @ du_q
+                             - np.asarray(position.inverse_dynamics(q, qd, ev.xdot[n:2 * n]), dtype=float), rhs])
+            J[i_z:i_o, :n] = dzd_q
+            if self.online:
+                J[i_o:, :n] = dthd
+        else:
+            for j in range(n):  # q moves M, bias, A, y and u: the whole right-hand side
+                xp = x.copy()
+                xp[j] += _SQRT_EPS * max(abs(x[j]), 1.0)
+                J[n:, j] = (self.rhs(t, xp, t_cap)[n:] - ev.xdot[n:]) / (xp[j] - x[j])
         # one solve with all right-hand sides (numpy's LAPACK: scipy.linalg.lu_solve measured 20 ms per call here,
         # its bundled BLAS threads competing on a loaded machine)
-        J[n:2 * n, n:] = np.linalg.solve(ev.M, rhs)
+        sol = np.linalg.solve(ev.M, rhs)
+        if position is not None:
+            J[n:2 * n, :n] = sol[:, :n]
+        J[n:2 * n, n:] = sol[:, -(N - n):]
         J[i_z:i_o, n:] = dzd
         if self.online:
             J[i_o:, n:2 * n] = A.T
         self.jac_fev += self.calls - calls0
         return J
+
+    def _position_columns(self, ev: Evaluation, d: ControllerDerivatives, dA: Array) -> tuple[Array, Array, Array]:
+        """(∂u/∂q, ∂ż/∂q, ∂θ̇_a/∂q), (m, n), (n_z, n), (m, n): the law's direct q and A parts chained with
+        ∂θ̇_a/∂q = Σ_k q̇_k ∂A_k·/∂q and ∂θ_a/∂q = Aᵀ for the model's y (J_y = Aᵀ; online θ_a is a state)."""
+        qd = ev.meas.qdot
+        dthd = np.einsum("k,klj->lj", qd, dA)
+        dth = ev.A.T if self.theta_a.source == "dynamics" else None
+        out = []
+        for dq, dAu, dtheta, dtheta_dot in ((d.du_dq, d.du_dA, d.du_dtheta, d.du_dtheta_dot),
+                                            (d.dzd_dq, d.dzd_dA, d.dzd_dtheta, d.dzd_dtheta_dot)):
+            total = dq + dtheta_dot @ dthd + np.einsum("ikl,klj->ij", dAu, dA)
+            if dth is not None:
+                total = total + dtheta @ dth
+            out.append(total)
+        return out[0], out[1], dthd
 
     def _bias_velocity(self, q: Array, qd: Array, b0: Array) -> Array:
         """∂bias/∂q̇ (n, n): the model's, else forward differences of the dynamics from the base point's bias b0
@@ -245,7 +303,13 @@ class ClosedLoop:
         self.calls += self.n
         return out
 
-    def _controller_columns(self, ev: Evaluation, x: Array) -> tuple[Array, Array]:
+    def _law_derivatives(self, ev: Evaluation, x: Array) -> ControllerDerivatives | None:
+        """The law's own derivatives at this evaluation (None: it has none, or not here)."""
+        exact = getattr(self.controller, "derivatives", None)
+        return None if exact is None else exact(ev.meas, x[self.i_z:self.i_o])
+
+    def _controller_columns(self, ev: Evaluation, x: Array,
+                            d: ControllerDerivatives | None = None) -> tuple[Array, Array]:
         """(∂u/∂x, ∂ż/∂x) over the q̇, z and y_o columns of x, (m, N − n) and (n_z, N − n): the controller's own
         ``derivatives`` when it has them, else central differences of the controller alone (M, A and θ_a from q
         do not change along these columns). Central, step
@@ -253,8 +317,7 @@ class ClosedLoop:
         relative to derivatives that may be much smaller than u."""
         n, i_z, i_o = self.n, self.i_z, self.i_o
         meas, z0 = ev.meas, x[i_z:i_o]
-        exact = getattr(self.controller, "derivatives", None)
-        d = None if exact is None else exact(meas, z0)
+        d = self._law_derivatives(ev, x) if d is None else d
         if d is not None:  # the law's own derivatives, chained with θ̇_a = Aᵀq̇
             du = [d.du_dqdot + d.du_dtheta_dot @ ev.A.T, d.du_dz] + ([d.du_dtheta] if self.online else [])
             dzd = [d.dzd_dqdot + d.dzd_dtheta_dot @ ev.A.T, d.dzd_dz] + ([d.dzd_dtheta] if self.online else [])
@@ -285,4 +348,4 @@ class ClosedLoop:
             dzd[:, c] = (out[0][1] - out[1][1]) / (2 * h)
         return du, dzd
 
-__all__ = ["ClosedLoop", "Evaluation", "Stop", "ThetaA"]
+__all__ = ["ClosedLoop", "Evaluation", "PositionDerivatives", "Stop", "ThetaA"]

@@ -18,7 +18,7 @@ import numpy as np
 
 from collocate.control.contract import Measurement
 from collocate.core.system import ModelError, System
-from collocate.sim.closed_loop import ClosedLoop, ThetaA
+from collocate.sim.closed_loop import ClosedLoop, PositionDerivatives, ThetaA
 from collocate.sim.segments import integrate_segments
 from collocate.sim.simulation import initial_state, start_state
 from collocate.sim.solver import checked_horizon, output_grid, solver_settings
@@ -130,7 +130,7 @@ def integrate(
     q0, qdot0, dyn0 = initial_state(system, q0, qdot0)
     assert system.dynamics is not None  # initial_state refused a system without
     loop = ClosedLoop(system.dynamics, _InputFunction(u_fn), system.n, system.m, ThetaA(system.m, "none"),
-                      system.bias_velocity_jacobian)
+                      system.bias_velocity_jacobian, PositionDerivatives.of(system))
     watch = StateWatch.of(system)
     x0 = start_state(loop, q0, qdot0, np.zeros(0), np.zeros(0), watch)
     start = time.perf_counter()

@@ -24,7 +24,7 @@ import numpy as np
 from collocate.control.contract import Controller, Schedule, active_index
 from collocate.core.settings import ConfigError
 from collocate.core.system import Dynamics, ModelError, System
-from collocate.sim.closed_loop import ClosedLoop, Evaluation, Stop, ThetaA
+from collocate.sim.closed_loop import ClosedLoop, Evaluation, PositionDerivatives, Stop, ThetaA
 from collocate.sim.result import STATUSES, SimResult
 from collocate.sim.segments import Integration, integrate_segments
 from collocate.sim.watch import StateWatch
@@ -255,7 +255,8 @@ def simulate(
     z0 = np.broadcast_to(np.asarray(getattr(controller, "z0", 0.0), dtype=float), (n_z,)).copy()
     theta = _theta_a(theta_a_mode, y_fn, m, q0, dyn0)
     assert system.dynamics is not None  # initial_state refused a system without
-    loop = ClosedLoop(system.dynamics, controller, system.n, m, theta, system.bias_velocity_jacobian)
+    loop = ClosedLoop(system.dynamics, controller, system.n, m, theta, system.bias_velocity_jacobian,
+                      PositionDerivatives.of(system))
     watch = StateWatch.of(system)
     x0 = start_state(loop, q0, qdot0, z0, theta.initial(q0, dyn0), watch)
     start = time.perf_counter()

@@ -177,6 +177,9 @@ def gvs_factory(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
         potential_hessian=partial(rod_derivatives.potential_hessian, rod) if rod.strain.linear else None,
         input_stiffness=partial(rod_derivatives.input_stiffness, rod) if rod.strain.linear else None,
         bias_velocity_jacobian=partial(rod_derivatives.bias_velocity_jacobian, rod) if rod.strain.linear else None,
+        inverse_dynamics_jacobian=(partial(rod_derivatives.inverse_dynamics_position_jacobian, rod)
+                                   if rod.strain.linear else None),
+        actuation_jacobian=partial(rod_derivatives.actuation_jacobian, rod) if rod.strain.linear else None,
         damping_matrix=rod.damping_matrix,
         actuation_coordinates=rod.actuation_coordinates,
         symbolic=None,

@@ -1,7 +1,8 @@
 """Analytic second derivatives of a linear-basis GVS rod: ∇²U(q) and the input stiffness ∂(A(q) u)/∂q.
 
-What the certificate of Cor. 2 and the linearizations need (``System.potential_hessian``,
-``System.input_stiffness``), in place of nested finite differences of the gradient:
+What the certificate of Cor. 2, the linearizations and the solver's Jacobian need (``System.potential_hessian``,
+``System.input_stiffness``, ``System.actuation_jacobian``, ``System.bias_velocity_jacobian``,
+``System.inverse_dynamics_jacobian``), in place of finite differences:
 
 - ∇²U = K + ∇²U_g: the elastic part is the constant K = ∫ Φᵀ Σ Φ dX, gravity's Hessian comes from the
   recursive kinematics differentiated once more (compiled: :mod:`collocate.soft.kernel_hessian`);
@@ -44,19 +45,38 @@ def input_stiffness(rod: Rod, q: Array, u: Array) -> Array:
     """∂(A(q) u)/∂q at fixed u, (n, n) (linear bases only; see the module docstring)."""
     if not rod.strain.linear:
         raise ValueError("analytic input stiffness needs a linear strain basis")
-    q = np.asarray(q, dtype=float)
     u = np.asarray(u, dtype=float).reshape(rod.m)
     if not rod.m:
         return np.zeros((rod.n, rod.n))
+    X, PX, nrm = _tangent_projections(rod, q)
+    c = rod.W_act.T @ (rod.sign_act * u)  # (P,)
+    out = np.einsum("pai,paj->ij", X, (c / nrm)[:, None, None] * PX)
+    return 0.5 * (out + out.T)
+
+
+def _tangent_projections(rod: Rod, q: Array) -> tuple[Array, Array, Array]:
+    """(X_p = B_p Φ_p = ∂τ_p/∂q (P, 3, n), (I − t_p t_pᵀ) X_p (P, 3, n), ‖τ_p‖ (P,)) at the actuation points."""
+    q = np.asarray(q, dtype=float)
     Phi = rod.Phi_act  # (P, 6, n)
     xi = Phi @ q + rod.xi_star
     phi_a, nrm = wrench_and_length(xi, rod.d_act, rod.dp_act, rod.dskew_act)
     t = phi_a[:, 3:]  # unit tangents (P, 3)
-    c = rod.W_act.T @ (rod.sign_act * u)  # (P,)
-    X = Phi[:, 3:, :] - rod.dskew_act @ Phi[:, :3, :]  # B_p Φ_p = ∂τ/∂q, (P, 3, n)
+    X = Phi[:, 3:, :] - rod.dskew_act @ Phi[:, :3, :]
     PX = X - t[:, :, None] * np.einsum("pa,pai->pi", t, X)[:, None, :]
-    out = np.einsum("pai,paj->ij", X, (c / nrm)[:, None, None] * PX)
-    return 0.5 * (out + out.T)
+    return X, PX, nrm
+
+
+def actuation_jacobian(rod: Rod, q: Array) -> Array:
+    """∂A/∂q (n, m, n), entry [k, i, j] = ∂A_ki/∂q_j (linear bases only): column i of A is
+    s_i Σ_p W_ip Φ_pᵀ φ_a(ξ_p), so ∂A e_i/∂q = s_i Σ_p (W_ip/‖τ_p‖) (B_p Φ_p)ᵀ (I − t_p t_pᵀ) (B_p Φ_p) (module
+    docstring; ∂(A u)/∂q = Σ_i u_i ∂A e_i/∂q is :func:`input_stiffness`)."""
+    if not rod.strain.linear:
+        raise ValueError("analytic actuation Jacobian needs a linear strain basis")
+    if not rod.m:
+        return np.zeros((rod.n, 0, rod.n))
+    X, PX, nrm = _tangent_projections(rod, q)
+    G = np.einsum("pak,paj->pkj", X, PX)  # (P, n, n)
+    return np.einsum("ip,pkj->kij", rod.sign_act[:, None] * rod.W_act / nrm, G)
 
 
 def bias_velocity_jacobian(rod: Rod, q: Array, qdot: Array) -> Array:

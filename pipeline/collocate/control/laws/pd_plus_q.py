@@ -60,10 +60,15 @@ class PDPlusQ(Scheduled):
         return self.limits.apply(u), EMPTY
 
     def derivatives(self, meas: Measurement, z: Array) -> ControllerDerivatives:
-        """Exact ∂u of (25) in q̇ at fixed A: −k_D S Aᵀ with S = diag(clip slope) (q moves A: differenced)."""
+        """Exact ∂u of (25) with S = diag(clip slope) and w = k_P(q_d − q) − k_D q̇: in q̇ and q at fixed A,
+        −k_D S Aᵀ and −k_P S Aᵀ; in A, ∂u_i/∂A_kl = S_i δ_il w_k."""
         i = self.index(meas.t)
-        S = self.limits.slope(self.u_ff[i] + meas.A.T @ (self.k_P * (self.q_d[i] - meas.q) - self.k_D * meas.qdot))
-        return derivatives(S.size, meas.qdot.size, 0, du_dqdot=-self.k_D * S[:, None] * meas.A.T)
+        w = self.k_P * (self.q_d[i] - meas.q) - self.k_D * meas.qdot
+        S = self.limits.slope(self.u_ff[i] + meas.A.T @ w)
+        SA = S[:, None] * meas.A.T
+        du_dA = np.zeros((S.size, w.size, S.size))
+        du_dA[np.arange(S.size), :, np.arange(S.size)] = S[:, None] * w
+        return derivatives(S.size, meas.qdot.size, 0, du_dqdot=-self.k_D * SA, du_dq=-self.k_P * SA, du_dA=du_dA)
 
 
 @dataclass(frozen=True)

@@ -102,9 +102,10 @@ class InputLimits:
 
 
 def derivatives(m: int, n: int, n_z: int, **parts: Array) -> ControllerDerivatives:
-    """A :class:`ControllerDerivatives` with the given parts and zeros elsewhere (shapes in its docstring)."""
-    cols = {"dqdot": n, "dtheta": m, "dtheta_dot": m, "dz": n_z}
-    return ControllerDerivatives(**{f"{out}_{c}": parts.get(f"{out}_{c}", np.zeros((rows, k)))
+    """A :class:`ControllerDerivatives` with the given parts and zeros elsewhere (shapes in its docstring), the
+    direct q and A parts included: a law using this helper declares every dependence it has."""
+    cols = {"dqdot": (n,), "dtheta": (m,), "dtheta_dot": (m,), "dz": (n_z,), "dq": (n,), "dA": (n, m)}
+    return ControllerDerivatives(**{f"{out}_{c}": parts.get(f"{out}_{c}", np.zeros((rows, *k)))
                                     for out, rows in (("du", m), ("dzd", n_z)) for c, k in cols.items()})
 
 
