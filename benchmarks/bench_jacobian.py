@@ -1,8 +1,12 @@
 """Benchmark of the implicit solver's Jacobians and of the certificate (run: ``python benchmarks/bench_jacobian.py
 [--repeats N] [--quick]``; issue 12 items 1–3).
 
-Side by side in one run, medians of ``--repeats`` (default 5) runs each:
+Side by side in one run, medians of ``--repeats`` (default 5) runs each. ``analytic`` is the closed-form Jacobian
+(q columns from ``System.inverse_dynamics_jacobian`` and ``actuation_jacobian``, one dynamics call), ``analytic,
+q by fd`` the same with the q columns by forward differences (the model's position derivatives removed: the path
+before them, n + 1 dynamics calls), ``fd`` forward differences of the whole right-hand side (N + 1 calls):
 
+0. one Jacobian at states along the Section VII closed loop (CPU time per call; the issue's per-Jacobian ratio);
 1. the 16-coordinate 3-s open loop of ``bench_soft.py`` (two-segment rod, two straight tendons, constant
    tensions) with ``jacobian: analytic`` and ``jacobian: fd``: wall time, ratio (target ≤ 0.6), solver counts
    and the largest difference of the trajectories (same accuracy: both at rtol 1e-6, atol 1e-8);
@@ -12,7 +16,8 @@ Side by side in one run, medians of ``--repeats`` (default 5) runs each:
    ``gains`` stage) with the analytic θ-Hessians and with the nested finite differences they replace, against
    the simulate stage (both closed loops; target: gains ≤ 10 % of simulate);
 4. ``method: CVODE`` (SUNDIALS through the optional ``scikit-sundae``; not installed: the table says so)
-   against scipy's BDF on the Section VII closed loop, each with both Jacobians, at the same tolerances.
+   against scipy's BDF on the Section VII closed loop, each with the three Jacobians, at the same tolerances
+   (whether an exact Jacobian saves CVODE Newton failures: its Jacobian and right-hand-side counts).
 """
 
 from __future__ import annotations
@@ -32,9 +37,11 @@ import bench_soft as BS  # noqa: E402
 
 from collocate.control.certificate import select_gains  # noqa: E402
 from collocate.control.gain_spec import parse_gains  # noqa: E402
+from collocate.control.laws import controllers  # noqa: E402
 from collocate.control.targets import StepSpec  # noqa: E402
 from collocate.models.registry import build_system  # noqa: E402
 from collocate.sim import cvode  # noqa: E402
+from collocate.sim.closed_loop import ClosedLoop, PositionDerivatives, ThetaA  # noqa: E402
 from collocate.sim.open_loop import integrate  # noqa: E402
 
 TOL = {"rtol": 1e-6, "atol": 1e-8}
@@ -50,17 +57,65 @@ def _row(label: str, runs: list, ref_q: np.ndarray | None) -> list[str]:
 HEADER = ["run", "status", "wall s (median)", "steps", "nfev", "njev", "jac fev", "max |Δq| vs fd"]
 
 
+JACOBIANS = ("fd", "analytic, q by fd", "analytic")
+
+
+def _without_q_derivatives(system):  # noqa: ANN001, ANN202 - the path before the closed-form q columns
+    return dataclasses.replace(system, inverse_dynamics_jacobian=None, actuation_jacobian=None)
+
+
+def _variant(label: str) -> dict:
+    return {"jacobian": "fd" if label == "fd" else "analytic"}
+
+
+def bench_one_jacobian(repeats: int, system, syn, report) -> dict[str, float]:  # noqa: ANN001
+    """CPU time of one Jacobian at 20 states of the P-satI-D and PD+ in q runs (a BDF run's samples)."""
+    rows, med = [], {}
+    for name in ("p_sati_d", "pd_plus_q"):
+        res = BCL.run(system, syn, report, name, {"method": "BDF", **TOL, "jacobian": "analytic"})
+        ctrl = controllers()[name]({}, system, report.schedule, report.gains)
+        theta = ThetaA(system.m, "dynamics", syn.coords.y, True)
+        loops = {lab: ClosedLoop(system.dynamics, ctrl, system.n, system.m, theta, system.bias_velocity_jacobian,
+                                 None if lab != "analytic" else PositionDerivatives.of(system)) for lab in JACOBIANS}
+        idx = np.linspace(0, res.t.size - 1, 20).astype(int)
+        xs = [np.concatenate([res.q[i], res.qdot[i], res.z[i]]) for i in idx]
+        times: dict[str, list[float]] = {lab: [] for lab in JACOBIANS}
+        for _ in range(repeats):  # interleaved
+            for lab, loop in loops.items():
+                f = loop.jacobian if lab == "fd" else loop.jacobian_analytic
+                t0 = time.process_time()
+                for i, x in zip(idx, xs):
+                    f(float(res.t[i]), x)
+                times[lab].append((time.process_time() - t0) / len(xs))
+        d = system.dynamics
+        t0 = time.process_time()
+        for x in xs:
+            d(x[:system.n], x[system.n:2 * system.n])
+        t_dyn = (time.process_time() - t0) / len(xs)
+        J = {lab: loops[lab].jacobian(0.1, xs[10]) if lab == "fd" else loops[lab].jacobian_analytic(0.1, xs[10])
+             for lab in JACOBIANS}
+        for lab in JACOBIANS:
+            m = statistics.median(times[lab])
+            med[f"{name} {lab}"] = m
+            rows.append([f"{name}, {lab}", f"{1e3 * m:.2f}", f"{m / t_dyn:.1f}",
+                         f"{np.max(np.abs(J[lab] - J['analytic'])) / np.max(np.abs(J['analytic'])):.1e}"])
+    BS._table("one Jacobian, Section VII closed loop (CPU ms per call, median; N = 38 states, n = 15)",
+              ["jacobian", "ms", "dynamics calls' worth", "max |ΔJ| / max |J| vs analytic"], rows)
+    return med
+
+
 def bench_open_loop(repeats: int) -> dict[str, float]:
     s = build_system(BS._rod_cfg(1, 5, segments=2))
     assert s.n == 16
     s.dynamics(np.zeros(s.n), np.zeros(s.n))
     s.bias_velocity_jacobian(np.zeros(s.n), np.zeros(s.n))  # compile/load the kernels outside the timing
+    s.inverse_dynamics_jacobian(np.zeros(s.n), np.zeros(s.n), np.zeros(s.n))
     u = np.array([1.0, 0.5])
-    runs: dict[str, list] = {"fd": [], "analytic": []}
+    runs: dict[str, list] = {jac: [] for jac in JACOBIANS}
     for _ in range(repeats):  # interleaved: the load of a shared machine drifts
-        for jac in runs:
+        for jac in runs:  # "q by fd": the inputs may be feedback, so the solver differences them (and q) in q
             runs[jac].append(integrate(s, lambda t, q, qd: u, np.zeros(s.n), np.zeros(s.n), (0.0, 3.0),
-                                       jacobian=jac, **TOL))
+                                       time_only=jac == "analytic", **_variant(jac), **TOL))
     rows = [_row(f"open loop n=16, {jac}", runs[jac], None if jac == "fd" else runs["fd"][0].q) for jac in runs]
     BS._table("3-s open loop, 16 coordinates, BDF", HEADER, rows)
     return {jac: statistics.median(x.wall_time for x in runs[jac]) for jac in runs}
@@ -70,10 +125,11 @@ def bench_closed_loop(repeats: int, system, syn, report) -> dict[str, dict[str, 
     out: dict[str, dict[str, float]] = {}
     rows = []
     for name in ("p_sati_d", "pd_plus_q"):
-        runs: dict[str, list] = {"fd": [], "analytic": []}
+        runs: dict[str, list] = {jac: [] for jac in JACOBIANS}
         for _ in range(repeats):  # interleaved
             for jac in runs:
-                runs[jac].append(BCL.run(system, syn, report, name, {"method": "BDF", **TOL, "jacobian": jac}))
+                sy = _without_q_derivatives(system) if jac == "analytic, q by fd" else system
+                runs[jac].append(BCL.run(sy, syn, report, name, {"method": "BDF", **TOL, **_variant(jac)}))
         rows += [_row(f"{name}, {jac}", runs[jac], None if jac == "fd" else runs["fd"][0].q) for jac in runs]
         out[name] = {jac: statistics.median(x.wall_time for x in runs[jac]) for jac in runs}
     BS._table("6-s closed loop, Section VII, BDF", HEADER, rows)
@@ -108,18 +164,19 @@ def bench_cvode(repeats: int, system, syn, report) -> None:  # noqa: ANN001
         return
     rows = []
     for name in ("p_sati_d", "pd_plus_q"):
-        runs: dict[tuple[str, str], list] = {(m, j): [] for m in ("BDF", "CVODE") for j in ("analytic", "fd")}
+        runs: dict[tuple[str, str], list] = {(m, j): [] for m in ("BDF", "CVODE") for j in JACOBIANS}
         for _ in range(repeats):  # interleaved
             for m, j in runs:
-                runs[(m, j)].append(BCL.run(system, syn, report, name, {"method": m, **TOL, "jacobian": j}))
+                sy = _without_q_derivatives(system) if j == "analytic, q by fd" else system
+                runs[(m, j)].append(BCL.run(sy, syn, report, name, {"method": m, **TOL, **_variant(j)}))
         ref = runs[("BDF", "analytic")][0]
         scale = float(np.max(np.abs(ref.q)))
         for (m, j), rs in runs.items():
             r = rs[0]
             rows.append([f"{name}, {m} {j}", r.status, f"{statistics.median(x.wall_time for x in rs):.3f}",
-                         str(r.dynamics_calls), str(r.njev), f"{np.max(np.abs(r.q - ref.q)) / scale:.1e}"])
+                         str(r.dynamics_calls), str(r.nfev), str(r.njev), f"{np.max(np.abs(r.q - ref.q)) / scale:.1e}"])
     BS._table("6-s closed loop, Section VII: SUNDIALS CVODE (scikit-sundae, BDF, dense) vs scipy BDF, rtol 1e-6",
-              ["run", "status", "wall s (median)", "dynamics calls", "njev", "max |Δq| / max |q| vs BDF analytic"],
+              ["run", "status", "wall s (median)", "dynamics calls", "nfev", "njev", "max |Δq| / max |q| vs BDF analytic"],
               rows)
 
 
@@ -129,16 +186,20 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="one repeat")
     args = ap.parse_args()
     repeats = 1 if args.quick else max(args.repeats, 1)
-    ol = bench_open_loop(repeats)
     system, syn, report = BCL.setup()
+    one = bench_one_jacobian(repeats, system, syn, report)
+    ol = bench_open_loop(repeats)
     cl = bench_closed_loop(repeats, system, syn, report)
     cert = bench_certificate(repeats, system, syn, report)
     bench_cvode(repeats, system, syn, report)
     sim = sum(v["analytic"] for v in cl.values())
-    print("\nratios (analytic / fd, target ≤ 0.6):")
-    print(f"  open loop n=16: {ol['analytic'] / ol['fd']:.2f}")
+    print("\nratios to fd (target ≤ 0.6), analytic (before: q by fd):")
+    for name in ("p_sati_d", "pd_plus_q"):
+        print(f"  one Jacobian, {name}: {one[f'{name} analytic'] / one[f'{name} fd']:.2f} "
+              f"(before {one[f'{name} analytic, q by fd'] / one[f'{name} fd']:.2f})")
+    print(f"  open loop n=16: {ol['analytic'] / ol['fd']:.2f} (before {ol['analytic, q by fd'] / ol['fd']:.2f})")
     for name, v in cl.items():
-        print(f"  closed loop {name}: {v['analytic'] / v['fd']:.2f}")
+        print(f"  closed loop {name}: {v['analytic'] / v['fd']:.2f} (before {v['analytic, q by fd'] / v['fd']:.2f})")
     print(f"certificate: analytic {cert['analytic']:.3f} s vs nested FD {cert['fd']:.3f} s "
           f"({cert['analytic'] / cert['fd']:.2f}×); gains / simulate (both loops, analytic Jacobian) = "
           f"{cert['analytic']:.3f} / {sim:.3f} = {cert['analytic'] / sim:.1%} (target ≤ 10 %)")

@@ -16,7 +16,8 @@ from typing import Callable
 
 import numpy as np
 
-from collocate.control.contract import Measurement
+from collocate.control.contract import ControllerDerivatives, Measurement
+from collocate.control.laws.shared import derivatives
 from collocate.core.system import ModelError, System
 from collocate.sim.closed_loop import ClosedLoop, PositionDerivatives, ThetaA
 from collocate.sim.segments import integrate_segments
@@ -71,8 +72,15 @@ class _InputFunction:
     name: str = "input_function"
     n_z: int = 0
 
+    time_only: bool = False
+
     def __call__(self, meas: Measurement, z: Array) -> tuple[Array, Array]:
         return np.asarray(self.u_fn(meas.t, meas.q, meas.qdot), dtype=float), np.zeros(0)
+
+    def derivatives(self, meas: Measurement, z: Array) -> ControllerDerivatives | None:
+        """All zero for inputs of time only (the solver's Jacobian is then closed form in q too); None for
+        feedback u(t, q, q̇), which the solver differences."""
+        return derivatives(meas.A.shape[1], meas.qdot.size, 0) if self.time_only else None
 
 
 def integrate(
@@ -88,6 +96,7 @@ def integrate(
     t_eval: Array | None = None,
     output_dt: float | None = None,
     jacobian: str = "analytic",
+    time_only: bool = False,
 ) -> Trajectory:
     """Integrate the equations of motion of ``system`` under inputs ``u_fn(t, q, q̇) -> (m,)``.
 
@@ -109,6 +118,8 @@ def integrate(
         Output spacing when ``t_eval`` is None (default t_end / 100).
     jacobian : {"analytic", "fd", "scipy"}
         The solver's Jacobian (:data:`collocate.sim.solver.JACOBIANS`).
+    time_only : bool
+        ``u_fn`` reads t only (no feedback): the analytic Jacobian needs no differences of u in q or q̇.
 
     Returns
     -------
@@ -129,7 +140,7 @@ def integrate(
     t_end = checked_horizon(t_end, st)
     q0, qdot0, dyn0 = initial_state(system, q0, qdot0)
     assert system.dynamics is not None  # initial_state refused a system without
-    loop = ClosedLoop(system.dynamics, _InputFunction(u_fn), system.n, system.m, ThetaA(system.m, "none"),
+    loop = ClosedLoop(system.dynamics, _InputFunction(u_fn, time_only=time_only), system.n, system.m, ThetaA(system.m, "none"),
                       system.bias_velocity_jacobian, PositionDerivatives.of(system))
     watch = StateWatch.of(system)
     x0 = start_state(loop, q0, qdot0, np.zeros(0), np.zeros(0), watch)

@@ -45,6 +45,9 @@ from collocate.soft.kernel_velocity import _strain_rates
 _C_SERIES_S = 4.0
 _C_TERMS = 16
 _C_MAX = 10  # c_0 … c_9: f_4'' needs c_9
+#: 1/(2i + k)! (k, i) of the series and 1/k! of the recurrence, tabulated once (numba reads them as constants)
+_C_TABLE = np.array([[1.0 / math.factorial(2 * i + k) for i in range(_C_TERMS)] for k in range(_C_MAX)])
+_INV_FACT = np.array([1.0 / math.factorial(k) for k in range(_C_MAX)])
 
 
 @_njit
@@ -53,14 +56,14 @@ def _c_functions(s, out):  # noqa: ANN001, ANN202 - c_k(s) = Σ_i (−s)^i/(2i +
         for k in range(_C_MAX):
             acc = 0.0
             for i in range(_C_TERMS - 1, -1, -1):  # Horner in −s
-                acc = acc * (-s) + 1.0 / math.gamma(2 * i + k + 1)
+                acc = acc * (-s) + _C_TABLE[k, i]
             out[k] = acc
         return
     t = math.sqrt(s)
     out[0] = math.cos(t)
     out[1] = math.sin(t) / t
     for k in range(_C_MAX - 2):
-        out[k + 2] = (1.0 / math.gamma(k + 1) - out[k]) / s
+        out[k + 2] = (_INV_FACT[k] - out[k]) / s
 
 
 @_njit
