@@ -10,6 +10,7 @@ import pytest
 
 from collocate.control.laws import controllers
 from collocate.sim.closed_loop import ClosedLoop, PositionDerivatives, ThetaA
+from collocate.sim.open_loop import integrate
 from collocate.sim.simulation import simulate
 from closed_loops import setup
 from shipped_systems import load
@@ -239,3 +240,16 @@ def test_q_columns_fall_back_to_differences_without_the_law_s_or_the_model_s_q_d
         assert loop.calls - calls == system.n + 1
         np.testing.assert_array_equal(J[:, :system.n], loop.jacobian(0.1, x)[:, :system.n])
     assert PositionDerivatives.of(load("spring_mechanism")) is None
+
+
+def test_open_loop_inputs_of_time_only_get_closed_form_q_columns() -> None:
+    """``integrate(time_only=True)``: u(t) has zero derivatives, so every Jacobian costs one dynamics call; the
+    trajectory is the one of the differenced Jacobian to the solver's tolerance."""
+    system = load("uniform_rod")
+    u = np.array([0.5, 0.2, 0.1])
+    runs = {flag: integrate(system, lambda t, q, qd: u, system.reference, np.zeros(system.n), (0.0, 0.3),
+                            rtol=1e-8, atol=1e-10, time_only=flag) for flag in (False, True)}
+    closed, differenced = runs[True], runs[False]
+    assert closed.status == differenced.status == "success"
+    assert closed.jac_fev == closed.njev and differenced.jac_fev == (system.n + 1) * differenced.njev
+    assert np.max(np.abs(closed.q - differenced.q)) <= 1e-5 * np.max(np.abs(differenced.q))

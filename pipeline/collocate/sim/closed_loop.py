@@ -12,17 +12,21 @@ actuators, y) and one controller call.
 
 Jacobian ∂ẋ/∂x, by the solver setting ``jacobian``:
 
-- ``analytic`` (default, :meth:`ClosedLoop.jacobian_analytic`): the structure of ẋ. With q̈ = M⁻¹(A u − bias),
-  only the q columns move M, A and y; for the others (one solve with M for all columns)
+- ``analytic`` (default, :meth:`ClosedLoop.jacobian_analytic`): the structure of ẋ. With M q̈ = A u − bias,
 
+      ∂q̈/∂q = M⁻¹(∂(A u)/∂q|_u + A ∂u/∂q − ∂(M q̈ + bias)/∂q|_{q̇, q̈}),
       ∂q̈/∂q̇ = M⁻¹(A ∂u/∂q̇ − ∂bias/∂q̇),   ∂q̈/∂z = M⁻¹ A ∂u/∂z,   ∂q̈/∂y_o = M⁻¹ A ∂u/∂θ_a,   ∂ẏ_o/∂q̇ = Aᵀ,
 
-  with ∂bias/∂q̇ from the model (``System.bias_velocity_jacobian``, e.g. the compiled GVS kernel; else
-  forward differences of the dynamics in q̇) and the controller's own derivatives
-  (:class:`~collocate.control.contract.ControllerDerivatives`; a law without them: central differences of the
-  controller alone, no dynamics call: u and ż see q̇ through q̇ and θ̇_a = Aᵀq̇). The q columns are forward
-  differences of the whole right-hand side. Dynamics calls per Jacobian: n + 1 (+ n without the model's
-  ∂bias/∂q̇: never more than ``fd``), against N + 1.
+  (one solve with M for all columns), the first from differentiating M(q) q̈ = A(q) u − bias(q, q̇) at fixed
+  q̇ and q̈: the model's inverse-dynamics position Jacobian and ∂A/∂q (:class:`PositionDerivatives`, e.g. the
+  compiled GVS kernels) with the law's total ∂u/∂q = ∂u/∂q|_direct + ∂u/∂θ_a Aᵀ + ∂u/∂θ̇_a ∂(Aᵀq̇)/∂q +
+  ∂u/∂A · ∂A/∂q (θ_a = the model's y, J_y = Aᵀ; online θ_a is a state, ∂ẏ_o/∂q = ∂(Aᵀq̇)/∂q). ∂bias/∂q̇ is the
+  model's (``System.bias_velocity_jacobian``; else forward differences of the dynamics in q̇), the controller's
+  derivatives its own (:class:`~collocate.control.contract.ControllerDerivatives`; a law without them: central
+  differences of the controller alone, no dynamics call: u and ż see q̇ through q̇ and θ̇_a = Aᵀq̇). Without the
+  model's position derivatives, with θ_a read through ``y_fn`` or a law without its q and A parts the q columns
+  are forward differences of the whole right-hand side. Dynamics calls per Jacobian: 1 (closed-form q columns),
+  else n + 1 (+ n without the model's ∂bias/∂q̇: never more than ``fd``), against N + 1.
 - ``fd`` (:meth:`ClosedLoop.jacobian`): forward differences of the right-hand side, N + 1 evaluations for N
   state components, with the exact [0 I 0 0] block of q̇; the test oracle of ``analytic``.
 - ``scipy``: scipy's own ``num_jac``.
