@@ -29,6 +29,7 @@ LAZY = {
     ("pipeline/collocate/soft/rod.py", "collocate.soft.kernel"),
     ("pipeline/collocate/soft/rod_derivatives.py", "collocate.soft.kernel_hessian"),  # numba, as rod.py's kernel
     ("pipeline/collocate/soft/rod_derivatives.py", "collocate.soft.kernel_velocity"),
+    ("pipeline/collocate/soft/rod_derivatives.py", "collocate.soft.kernel_position"),
 }
 
 

@@ -253,7 +253,8 @@ class ClosedLoop:
         du, dzd = self._controller_columns(ev, x, d)
         rhs = A @ du
         rhs[:, :n] -= self._bias_velocity(q, qd, ev.bias)
-        position = None if d is None or d.du_dq is None else self.position
+        given = d is not None and all(p is not None for p in (d.du_dq, d.du_dA, d.dzd_dq, d.dzd_dA))
+        position = self.position if given else None
         if position is not None:  # q columns: M ∂q̈/∂q = ∂(A u)/∂q|_u + A ∂u/∂q − ∂(M q̈ + bias)/∂q|_{q̈}
             dA = np.asarray(position.actuation(q), dtype=float)
             du_q, dzd_q, dthd = self._position_columns(ev, d, dA)

@@ -180,6 +180,27 @@ def _tangent_curvature(Om, v, pw, f0, f1, f2, out):  # noqa: ANN001, ANN202, PLR
 
 
 @_njit
+def _add_wrench_tangent(n, S, dS, J, dF, Fs, out):  # noqa: ANN001, ANN202, PLR0913
+    """out[i, j] += (δS e_i)ᵀ F^s + (J e_i)ᵀ δF_j + (ad_{S e_i} S e_j)ᵀ F^s (module docstring)."""
+    # W[:, i] = ad_{S e_i}ᵀ F^s: (F^s_m × ω_i + F^s_f × v_i; F^s_f × ω_i)
+    W = np.empty((6, n))
+    for i in range(n):
+        w0, w1, w2, v0, v1, v2 = S[0, i], S[1, i], S[2, i], S[3, i], S[4, i], S[5, i]
+        W[0, i] = Fs[1] * w2 - Fs[2] * w1 + Fs[4] * v2 - Fs[5] * v1
+        W[1, i] = Fs[2] * w0 - Fs[0] * w2 + Fs[5] * v0 - Fs[3] * v2
+        W[2, i] = Fs[0] * w1 - Fs[1] * w0 + Fs[3] * v1 - Fs[4] * v0
+        W[3, i] = Fs[4] * w2 - Fs[5] * w1
+        W[4, i] = Fs[5] * w0 - Fs[3] * w2
+        W[5, i] = Fs[3] * w1 - Fs[4] * w0
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for a in range(6):
+                acc += dS[j, a, i] * Fs[a] + J[a, i] * dF[a, j] + W[a, i] * S[a, j]
+            out[i, j] += acc
+
+
+@_njit
 def _gauss_point(n, wk, Msk, grav, g, S, dS, Sq, Sd, dSd, eta, dEta, qdd, Ainv, out):  # noqa: ANN001, ANN202, PLR0913, PLR0915
     """out += ∂(J_gᵀ F_g)/∂q at a Gauss node (module docstring): pose g, spatial S, its tangents dS, twists."""
     J = np.empty((6, n))
@@ -245,22 +266,58 @@ def _gauss_point(n, wk, Msk, grav, g, S, dS, Sq, Sd, dSd, eta, dEta, qdd, Ainv, 
             dF[a, j] = wk * (Msk[a] * dEd[a, j] - dF[a, j])
         for a in range(3):
             dF[3 + a, j] -= wk * Msk[3] * (g[0, a] * gx[0] + g[1, a] * gx[1] + g[2, a] * gx[2])
-    # W[:, i] = ad_{S e_i}ᵀ F^s: (F^s_m × ω_i + F^s_f × v_i; F^s_f × ω_i)
-    W = np.empty((6, n))
-    for i in range(n):
-        w0, w1, w2, v0, v1, v2 = S[0, i], S[1, i], S[2, i], S[3, i], S[4, i], S[5, i]
-        W[0, i] = Fs[1] * w2 - Fs[2] * w1 + Fs[4] * v2 - Fs[5] * v1
-        W[1, i] = Fs[2] * w0 - Fs[0] * w2 + Fs[5] * v0 - Fs[3] * v2
-        W[2, i] = Fs[0] * w1 - Fs[1] * w0 + Fs[3] * v1 - Fs[4] * v0
-        W[3, i] = Fs[4] * w2 - Fs[5] * w1
-        W[4, i] = Fs[5] * w0 - Fs[3] * w2
-        W[5, i] = Fs[3] * w1 - Fs[4] * w0
-    for i in range(n):
-        for j in range(n):
+    _add_wrench_tangent(n, S, dS, J, dF, Fs, out)
+
+
+@_njit
+def _coriolis_tangent(k, c, Phi1, Phi2, Om, Psi, Omd, TOmd, xd1, xd2, eta, dEta, T, dTs, pw, f0, f1, f2, AdG, S,  # noqa: ANN001, ANN202, PLR0913
+                      dSd, iota, tmp, vec, mat, matn):
+    """ι_k = ad_η TΩ̇ + dT[Ω̇] Ω̇ + T Ψ̇q̇ of interval k (into iota, Ad_{g_k} ι_k into tmp) and dSd += δ(Ad_{g_k} ι_k)
+    for every direction q_j (module docstring), S = S_k; vec, mat, matn are work arrays."""
+    n = Psi.shape[1]
+    p2, col = vec[0], vec[3]
+    DTo, P1, P2, H2, adm = mat[0], mat[1], mat[2], mat[3], mat[4]
+    dOmd, dI, X = matn[0], matn[1], matn[2]
+    _ad(xd1, adm)
+    _matvec(adm, xd2, p2)
+    for a in range(6):
+        p2[a] *= 2.0 * c  # Ψ̇ q̇
+    for r in range(6):
+        for b in range(6):
             acc = 0.0
             for a in range(6):
-                acc += dS[j, a, i] * Fs[a] + J[a, i] * dF[a, j] + W[a, i] * S[a, j]
-            out[i, j] += acc
+                acc += Omd[a] * dTs[a, r, b]
+            DTo[r, b] = acc  # dT[Ω̇]
+    for a in range(6):
+        _matvec(dTs[a], Omd, col)
+        _matvec(dTs[a], p2, tmp)
+        for r in range(6):
+            P1[r, a] = col[r]  # ∂(T Ω̇)/∂Ω at fixed Ω̇
+            P2[r, a] = tmp[r]
+    # ι = ad_η TΩ̇ + dT[Ω̇] Ω̇ + T Ψ̇q̇
+    _ad(eta, adm)
+    _matvec(adm, TOmd, iota)
+    _mv_add(DTo, Omd, iota)
+    _mv_add(T, p2, iota)
+    # δΩ̇ (6, n)
+    for j in range(n):
+        dOmd[:, j] = 0.0
+    _ad_add(xd1, Phi2[k], dOmd, c)
+    _ad_add(xd2, Phi1[k], dOmd, -c)
+    _tangent_curvature(Om, Omd, pw, f0, f1, f2, H2)
+    # δι = −ad_{TΩ̇} δη + ad_η (P1 Ψ + T δΩ̇) + H2 Ψ + P1 δΩ̇ + dT[Ω̇] δΩ̇ + P2 Ψ
+    _mm(P1, Psi, X)
+    _mm_add(T, dOmd, X)
+    _mm(adm, X, dI)
+    _ad_add(TOmd, dEta, dI, -1.0)
+    _mm_add(H2, Psi, dI)
+    _mm_add(P1, dOmd, dI)
+    _mm_add(DTo, dOmd, dI)
+    _mm_add(P2, Psi, dI)
+    # δ(Ad_g ι) = ad_{σ_j} Ad_g ι + Ad_g δι = −ad_{Ad_g ι} S + Ad_g δι   (S = S_k)
+    _matvec(AdG, iota, tmp)
+    _mm_add(AdG, dI, dSd)
+    _ad_add(tmp, S, dSd, -1.0)
 
 
 @_njit
@@ -302,46 +359,8 @@ def inverse_dynamics_position_kernel(q, qd, qdd, Phi1, Phi2, h, is_gauss, w_node
         _mm(AdG, TPsi, B)
         _matvec(Psi, qd, Omd)
         _matvec(T, Omd, TOmd)
-        _ad(xd1, adm)
-        _matvec(adm, xd2, p2)
-        for a in range(6):
-            p2[a] *= 2.0 * c  # Ψ̇ q̇
-        for r in range(6):
-            for b in range(6):
-                acc = 0.0
-                for a in range(6):
-                    acc += Omd[a] * dTs[a, r, b]
-                DTo[r, b] = acc  # dT[Ω̇]
-        for a in range(6):
-            _matvec(dTs[a], Omd, col)
-            _matvec(dTs[a], p2, tmp)
-            for r in range(6):
-                P1[r, a] = col[r]  # ∂(T Ω̇)/∂Ω at fixed Ω̇
-                P2[r, a] = tmp[r]
-        # ι = ad_η TΩ̇ + dT[Ω̇] Ω̇ + T Ψ̇q̇
-        _ad(eta, adm)
-        _matvec(adm, TOmd, iota)
-        _mv_add(DTo, Omd, iota)
-        _mv_add(T, p2, iota)
-        # δΩ̇ (6, n)
-        for j in range(n):
-            dOmd[:, j] = 0.0
-        _ad_add(xd1, Phi2[k], dOmd, c)
-        _ad_add(xd2, Phi1[k], dOmd, -c)
-        _tangent_curvature(Om, Omd, pw, f0, f1, f2, H2)
-        # δι = −ad_{TΩ̇} δη + ad_η (P1 Ψ + T δΩ̇) + H2 Ψ + P1 δΩ̇ + dT[Ω̇] δΩ̇ + P2 Ψ
-        _mm(P1, Psi, X)
-        _mm_add(T, dOmd, X)
-        _mm(adm, X, dI)
-        _ad_add(TOmd, dEta, dI, -1.0)
-        _mm_add(H2, Psi, dI)
-        _mm_add(P1, dOmd, dI)
-        _mm_add(DTo, dOmd, dI)
-        _mm_add(P2, Psi, dI)
-        # δ(Ad_g ι) = ad_{σ_j} Ad_g ι + Ad_g δι = −ad_{Ad_g ι} S + Ad_g δι   (S = S_k)
-        _matvec(AdG, iota, tmp)
-        _mm_add(AdG, dI, dSd)
-        _ad_add(tmp, S, dSd, -1.0)
+        _coriolis_tangent(k, c, Phi1, Phi2, Om, Psi, Omd, TOmd, xd1, xd2, eta, dEta, T, dTs, pw, f0, f1, f2, AdG, S,
+                          dSd, iota, tmp, v6[7:], m6[6:], m6n[3:6])
         _jacobian_step_tangent(k, Phi1, Phi2, c, Psi, T, dTs, AdG, S, B, dS, P, Pa, AT, dPsi, e1, e2, e3)
         for a in range(6):
             Sd[a] += tmp[a]
