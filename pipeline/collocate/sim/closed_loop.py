@@ -38,12 +38,12 @@ Step h_j = √ε · max(|x_j|, 1). Measurements: ``benchmarks/bench_closed_loop.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable, NamedTuple
+from typing import Callable, NamedTuple
 
 import numpy as np
 
 from collocate.control.contract import Controller, ControllerDerivatives, Measurement
-from collocate.core.system import Dynamics
+from collocate.core.system import Dynamics, System
 
 Array = np.ndarray
 _SQRT_EPS = float(np.sqrt(np.finfo(float).eps))
@@ -142,9 +142,9 @@ class PositionDerivatives(NamedTuple):
     actuation: Callable[[Array], Array]
 
     @classmethod
-    def of(cls, system: Any) -> PositionDerivatives | None:
-        """The system's (a ``System``), or None when it lacks either."""
-        idj, aj = getattr(system, "inverse_dynamics_jacobian", None), getattr(system, "actuation_jacobian", None)
+    def of(cls, system: System) -> PositionDerivatives | None:
+        """The system's, or None when it lacks either."""
+        idj, aj = system.inverse_dynamics_jacobian, system.actuation_jacobian
         return None if idj is None or aj is None else cls(idj, aj)
 
 
