@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from collocate.soft.kernel import _C4, _CSTEP, _Ad, _ad, _coeffs, _mm, _njit
+from collocate.soft.kernel import _C4, _CSTEP, _Ad, _ad, _coeffs, _mm, _mm_add, _njit
 from collocate.soft.lie import _EXP_COEFFS, _TAN_COEFFS
 
 
@@ -78,6 +78,85 @@ def _exp_pose(Om, E):  # noqa: ANN001, ANN202 - exp(Ω̂) (4, 4) in closed form 
         E[i, 3] = Om[3 + i]
         for j in range(3):
             E[i, 3] += (fb * W[i, j] + fc * W2[i, j]) * Om[3 + j]
+
+
+@_njit
+def _ad_add(x, Y, out, scale):  # noqa: ANN001, ANN202 - out += scale · ad_x Y column by column (cross products)
+    w0, w1, w2, v0, v1, v2 = x[0], x[1], x[2], x[3], x[4], x[5]
+    for i in range(Y.shape[1]):
+        a0, a1, a2, b0, b1, b2 = Y[0, i], Y[1, i], Y[2, i], Y[3, i], Y[4, i], Y[5, i]
+        out[0, i] += scale * (w1 * a2 - w2 * a1)
+        out[1, i] += scale * (w2 * a0 - w0 * a2)
+        out[2, i] += scale * (w0 * a1 - w1 * a0)
+        out[3, i] += scale * (v1 * a2 - v2 * a1 + w1 * b2 - w2 * b1)
+        out[4, i] += scale * (v2 * a0 - v0 * a2 + w2 * b0 - w0 * b2)
+        out[5, i] += scale * (v0 * a1 - v1 * a0 + w0 * b1 - w1 * b0)
+
+
+
+@_njit
+def _magnus_step(k, q, Phi1, Phi2, h, xs, xi1, xi2, ad1, ad2, Om, Psi):  # noqa: ANN001, ANN201, PLR0913
+    """The Zanna strains ξ_1, ξ_2 of interval k (into xi1, xi2; ad_ξ into ad1, ad2), its Magnus step
+    Ω = h/2 (ξ_1 + ξ_2) + √3 h²/12 ad_{ξ_1} ξ_2 and Ψ = ∂Ω/∂q (linear basis); returns c = √3 h²/12.
+
+    The forward pass shared by the derivative kernels (this one, :mod:`collocate.soft.kernel_velocity`,
+    :mod:`collocate.soft.kernel_position`); the dynamics kernel keeps its own (fused with the velocities)."""
+    n = q.size
+    hk = h[k]
+    c = _C4 * hk * hk
+    for a in range(6):
+        s1 = xs[a]
+        s2 = xs[a]
+        for j in range(n):
+            s1 += Phi1[k, a, j] * q[j]
+            s2 += Phi2[k, a, j] * q[j]
+        xi1[a], xi2[a] = s1, s2
+    _ad(xi1, ad1)
+    _ad(xi2, ad2)
+    for a in range(6):
+        acc = 0.5 * hk * (xi1[a] + xi2[a])
+        for b in range(6):
+            acc += c * ad1[a, b] * xi2[b]
+        Om[a] = acc
+        for j in range(n):
+            acc = 0.5 * hk * (Phi1[k, a, j] + Phi2[k, a, j])
+            for b in range(6):
+                acc += c * (ad1[a, b] * Phi2[k, b, j] - ad2[a, b] * Phi1[k, b, j])
+            Psi[a, j] = acc
+    return c
+
+
+
+@_njit
+def _jacobian_step_tangent(k, Phi1, Phi2, c, Psi, T, dTs, AdG, S, B, dS, P, Pa, AT, dPsi, e1, e2, e3):  # noqa: ANN001, ANN201, PLR0913
+    """dS[j] += ∂B_k/∂q_j for every j (module docstring): the tangent of the spatial Jacobian's increment
+    B_k = Ad_{g_k} T Ψ, with S = S_k (before the increment), dTs[a] = dT[e_a] and work arrays P, Pa, AT, dPsi,
+    e1..e3. Shared with :mod:`collocate.soft.kernel_position`."""
+    n = Psi.shape[1]
+    for a in range(6):
+        _mm(dTs[a], Psi, Pa)
+        _mm(AdG, Pa, P[a])  # Ad_g dT[e_a] Ψ
+    _mm(AdG, T, AT)
+    for j in range(n):
+        # ∂B/∂q_j = ad_{S e_j} B + Ad_g dT[Ψ e_j] Ψ + (Ad_g T) ∂Ψ/∂q_j
+        D = dS[j]
+        for r in range(6):
+            for i in range(n):
+                acc = 0.0
+                for a in range(6):
+                    acc += Psi[a, j] * P[a, r, i]
+                D[r, i] += acc
+        for a in range(6):
+            e1[a] = Phi1[k, a, j]
+            e2[a] = Phi2[k, a, j]
+            e3[a] = S[a, j]
+        for i in range(n):
+            dPsi[:, i] = 0.0
+        _ad_add(e1, Phi2[k], dPsi, c)
+        _ad_add(e2, Phi1[k], dPsi, -c)
+        _mm_add(AT, dPsi, D)
+        _ad_add(e3, B, D, 1.0)
+
 
 
 @_njit
@@ -174,27 +253,7 @@ def _forward(q, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, grav, xs, Om, Psi,
     E = np.empty((4, 4))
     gn = np.empty((4, 4))
     for k in range(I):
-        hk = h[k]
-        c = _C4 * hk * hk
-        for a in range(6):
-            s1 = xs[a]
-            s2 = xs[a]
-            for j in range(n):
-                s1 += Phi1[k, a, j] * q[j]
-                s2 += Phi2[k, a, j] * q[j]
-            xi1[a], xi2[a] = s1, s2
-        _ad(xi1, ad1)
-        _ad(xi2, ad2)
-        for a in range(6):
-            acc = 0.5 * hk * (xi1[a] + xi2[a])
-            for b in range(6):
-                acc += c * ad1[a, b] * xi2[b]
-            Om[k, a] = acc
-            for j in range(n):
-                acc = 0.5 * hk * (Phi1[k, a, j] + Phi2[k, a, j])
-                for b in range(6):
-                    acc += c * (ad1[a, b] * Phi2[k, b, j] - ad2[a, b] * Phi1[k, b, j])
-                Psi[k, a, j] = acc
+        _magnus_step(k, q, Phi1, Phi2, h, xs, xi1, xi2, ad1, ad2, Om[k], Psi[k])
         _tangent_real(Om[k], T[k])
         _Ad(g, AdG[k], False)
         _mm(T[k], Psi[k], TPsi)

@@ -1,7 +1,8 @@
 """Analytic second derivatives of a linear-basis GVS rod: ∇²U(q) and the input stiffness ∂(A(q) u)/∂q.
 
-What the certificate of Cor. 2 and the linearizations need (``System.potential_hessian``,
-``System.input_stiffness``), in place of nested finite differences of the gradient:
+What the certificate of Cor. 2, the linearizations and the solver's Jacobian need (``System.potential_hessian``,
+``System.input_stiffness``, ``System.actuation_jacobian``, ``System.bias_velocity_jacobian``,
+``System.inverse_dynamics_jacobian``), in place of finite differences:
 
 - ∇²U = K + ∇²U_g: the elastic part is the constant K = ∫ Φᵀ Σ Φ dX, gravity's Hessian comes from the
   recursive kinematics differentiated once more (compiled: :mod:`collocate.soft.kernel_hessian`);
@@ -54,19 +55,40 @@ def input_stiffness(rod: Rod, q: Array, u: Array) -> Array:
     """∂(A(q) u)/∂q at fixed u, (n, n) (linear bases only; see the module docstring)."""
     if not rod.strain.linear:
         raise ValueError("analytic input stiffness needs a linear strain basis")
-    q = np.asarray(q, dtype=float)
     u = np.asarray(u, dtype=float).reshape(rod.m)
     if not rod.m:
         return np.zeros((rod.n, rod.n))
+    X, PX, nrm = _tangent_projections(rod, q)
+    c = rod.W_act.T @ (rod.sign_act * u)  # (P,)
+    out = np.einsum("pai,paj->ij", X, (c / nrm)[:, None, None] * PX)
+    return 0.5 * (out + out.T)
+
+
+def _tangent_projections(rod: Rod, q: Array) -> tuple[Array, Array, Array]:
+    """(X_p = B_p Φ_p = ∂τ_p/∂q (P, 3, n), (I − t_p t_pᵀ) X_p (P, 3, n), ‖τ_p‖ (P,)) at the actuation points."""
+    q = np.asarray(q, dtype=float)
     Phi = rod.Phi_act  # (P, 6, n)
     xi = Phi @ q + rod.xi_star
     phi_a, nrm = wrench_and_length(xi, rod.d_act, rod.dp_act, rod.dskew_act)
     t = phi_a[:, 3:]  # unit tangents (P, 3)
-    c = rod.W_act.T @ (rod.sign_act * u)  # (P,)
-    X = Phi[:, 3:, :] - rod.dskew_act @ Phi[:, :3, :]  # B_p Φ_p = ∂τ/∂q, (P, 3, n)
+    X = Phi[:, 3:, :] - rod.dskew_act @ Phi[:, :3, :]
     PX = X - t[:, :, None] * np.einsum("pa,pai->pi", t, X)[:, None, :]
-    out = np.einsum("pai,paj->ij", X, (c / nrm)[:, None, None] * PX)
-    return 0.5 * (out + out.T)
+    return X, PX, nrm
+
+
+def actuation_jacobian(rod: Rod, q: Array) -> Array:
+    """∂A/∂q (n, m, n), entry [k, i, j] = ∂A_ki/∂q_j (linear bases only): column i of A is
+    s_i Σ_p W_ip Φ_pᵀ φ_a(ξ_p), so ∂A e_i/∂q = s_i Σ_p (W_ip/‖τ_p‖) (B_p Φ_p)ᵀ (I − t_p t_pᵀ) (B_p Φ_p) (module
+    docstring; ∂(A u)/∂q = Σ_i u_i ∂A e_i/∂q is :func:`input_stiffness`)."""
+    if not rod.strain.linear:
+        raise ValueError("analytic actuation Jacobian needs a linear strain basis")
+    if not rod.m:
+        return np.zeros((rod.n, 0, rod.n))
+    X, PX, nrm = _tangent_projections(rod, q)
+    n = rod.n
+    G = (X.transpose(0, 2, 1) @ PX).reshape(-1, n * n)  # (P, n²): batched products, not einsum (≈ 3x faster)
+    dA = ((rod.sign_act[:, None] * rod.W_act / nrm) @ G).reshape(rod.m, n, n)  # [i, k, j]
+    return dA.transpose(1, 0, 2)
 
 
 def actuation_derivatives(rod: Rod, q: Array) -> tuple[Array, Array]:
@@ -94,3 +116,17 @@ def bias_velocity_jacobian(rod: Rod, q: Array, qdot: Array) -> Array:
         raise ValueError("analytic velocity Jacobian needs a linear strain basis")
     return bias_velocity_kernel(np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qdot, dtype=float),
                                 *a[:7], a[9], a[10])
+
+
+def inverse_dynamics_position_jacobian(rod: Rod, q: Array, qdot: Array, qddot: Array) -> Array:
+    """∂(M(q) q̈ + bias(q, q̇))/∂q at fixed q̇, q̈, (n, n) in N per unit q (linear bases only;
+    :mod:`collocate.soft.kernel_position`)."""
+    # Local on purpose (start-up speed, not a cycle): the compiled kernel imports numba (≈ 0.5 s).
+    from collocate.soft.kernel_position import inverse_dynamics_position_kernel
+
+    a = rod.kernel_arrays
+    if a is None:
+        raise ValueError("analytic position Jacobian needs a linear strain basis")
+    f = np.ascontiguousarray
+    return inverse_dynamics_position_kernel(f(q, dtype=float), f(qdot, dtype=float), f(qddot, dtype=float),
+                                            *a[:9], a[10])
