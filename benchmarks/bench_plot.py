@@ -133,6 +133,52 @@ def per_figure(folder: Path) -> None:
     print(f"{'total (CPU s)':28s} {totals[0]:7.3f} {totals[1]:7.3f} {totals[2]:7.3f}")
 
 
+def dense_lines(folder: Path, factor: int = 50) -> None:
+    """Figs. 6, energy and tip error of the runs interpolated onto a ``factor``× finer grid (as with
+    ``output_dt`` / factor or ``factor``× longer windows), CPU s with and without the pixel-column decimation."""
+    import dataclasses
+
+    import numpy as np
+
+    from collocate.report import plots as P
+    from collocate.report.style import DPI, PDF_METADATA, PNG_METADATA, input_names, style
+    from collocate.stages.gains import schedule_and_gains
+    from collocate.stages.simulate import sim_results
+    from collocate.stages.views import system_of
+
+    _, inputs = load(folder)
+    system = system_of(inputs["synthesize"])
+    schedule = schedule_and_gains(inputs["gains"])[0]
+    fine = []
+    for label, r in sim_results(inputs["simulate"]):
+        t = np.linspace(r.t[0], r.t[-1], factor * (r.t.size - 1) + 1)
+        lerp = lambda a: np.stack([np.interp(t, r.t, c) for c in np.asarray(a, dtype=float).reshape(r.t.size, -1).T], 1)
+        fields = {"t": t, "u": lerp(r.u), "energy": lerp(r.energy)[:, 0], "tip": lerp(r.tip), "q": lerp(r.q),
+                  "target_index": np.interp(t, r.t, r.target_index).round().astype(int),
+                  "lyapunov": None if r.lyapunov is None else lerp(r.lyapunov)[:, 0]}
+        fine.append((label, dataclasses.replace(r, **fields)))
+    names = input_names(system, system.m)
+
+    def cpu() -> float:
+        t0 = time.process_time()
+        for fig in (P.figure_inputs(fine, names), P.figure_energy(fine, schedule, system),
+                    P.figure_tip_error(fine, schedule, system)):
+            with style():
+                fig.savefig(io.BytesIO(), dpi=DPI, format="png", metadata=PNG_METADATA)
+                fig.savefig(io.BytesIO(), format="pdf", metadata=PDF_METADATA)
+        return time.process_time() - t0
+
+    decimated = cpu()
+    kept = P.decimate
+    P.decimate = lambda x, y, columns: (x, y)  # the lines as they are, for comparison only
+    try:
+        full = cpu()
+    finally:
+        P.decimate = kept
+    print(f"dense lines ({fine[0][1].t.size} samples per run): Fig. 6 + energy + tip error {decimated:.2f} s CPU "
+          f"decimated vs {full:.2f} s drawn whole (× {decimated / full:.2f})")
+
+
 def animation_frames(folder: Path) -> None:
     """CPU seconds per frame of the default animation (frames only, no encoding)."""
     from collocate.report.animation import AnimationSettings, render_frames
@@ -163,6 +209,7 @@ def main() -> None:
         folder = (args.folder or Path(tmp) / "run").resolve()
         prepare(folder)
         per_figure(folder)
+        dense_lines(folder)
         base = export(args.baseline, Path(tmp) / "base") if args.baseline else None
         variants = [("workers=1", None, "1"), ("workers=auto", None, "auto")]
         if base is not None:

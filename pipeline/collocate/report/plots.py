@@ -44,6 +44,7 @@ from matplotlib.lines import Line2D
 from collocate.control.contract import Schedule
 from collocate.core.progress import progress_bar
 from collocate.core.system import System
+from collocate.report.decimate import decimate, pixel_columns
 from collocate.report.scene import body_at, draw_base_frame, draw_body, has_body, is_planar, scene_limits, set_cube
 from collocate.report.style import (COLUMN_WIDTH, DPI, PAGE_WIDTH, STYLE, UnitSpec, axis_label, coordinate_groups,
                                     input_names, law_title, line_labels, line_style, per_line, run_color, safe_name,
@@ -85,6 +86,13 @@ def steady_state(t: Array, values: Array, target_times: Sequence[float], fractio
     return np.array(out)
 
 
+def trace(ax: Any, x: Array, y: Array, **kw: Any) -> list[Line2D]:
+    """``ax.plot(x, y, **kw)`` of a line decimated to the pixel columns of its figure at :data:`DPI`
+    (:mod:`collocate.report.decimate`: the same pixels, every extremum, step and plateau kept)."""
+    columns = pixel_columns(float(ax.get_figure().get_figwidth()), DPI)
+    return ax.plot(*decimate(x, y, columns), **kw)
+
+
 def _legend_right(ax: Any, handles: Sequence[Any] | None = None, ncol: int = 1) -> None:
     """Legend outside the axes, to the right (never over the data)."""
     kw = {"handles": handles} if handles is not None else {}
@@ -124,7 +132,7 @@ def figure_inputs(runs: Sequence[tuple[str, Any]], input_names: Sequence[str] | 
             ss = steady_state(np.asarray(r.t), np.asarray(r.u), r.target_times)
             for j in range(m):
                 c, ls = line_style(j)
-                ax.plot(r.t, r.u[:, j], color=c, ls=ls, label=names[j])
+                trace(ax, r.t, r.u[:, j], color=c, ls=ls, label=names[j])
                 ss_ax.plot(np.arange(1, ss.shape[0] + 1), ss[:, j], color=c, ls=ls, marker="o", ms=3)
             for ts in r.target_times[1:]:
                 ax.axvline(ts, color="0.5", lw=0.6, ls=":")
@@ -192,7 +200,7 @@ def figure_coordinates(result: Any, schedule: Schedule, label: str = "", window_
                 values = result.theta_a if kind == "theta" else result.q
                 for j_local, j in enumerate(idx):
                     col, ls = line_style(j_local)
-                    ax.plot(tt, values[sel, j], color=col, ls=ls)
+                    trace(ax, tt, values[sel, j], color=col, ls=ls)
                     if tg is not None:
                         target = tg.theta_ad if kind == "theta" else tg.q_d
                         ax.axhline(float(np.asarray(target)[j]), color=col, ls="--", lw=0.7)
@@ -304,7 +312,7 @@ def figure_energy(runs: Sequence[tuple[str, Any]], schedule: Schedule | None = N
         fig = Figure(figsize=(COLUMN_WIDTH, 1.1 + 1.5 * rows))
         axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
         for k, (lb, r) in enumerate(runs):
-            axes[0].plot(r.t, r.energy, color=run_color(k), label=law_title(lb))
+            trace(axes[0], r.t, r.energy, color=run_color(k), label=law_title(lb))
         axes[0].set_ylabel("$H$ (J)")
         axes[0].legend(loc="best")
         shifted = False
@@ -313,7 +321,7 @@ def figure_energy(runs: Sequence[tuple[str, Any]], schedule: Schedule | None = N
                 continue
             v_eq = _v_equilibrium(r, schedule, system)
             shifted = v_eq is not None
-            axes[1].plot(r.t, r.lyapunov if v_eq is None else r.lyapunov - v_eq, color=run_color(k),
+            trace(axes[1], r.t, r.lyapunov if v_eq is None else r.lyapunov - v_eq, color=run_color(k),
                          label=law_title(lb))
         if with_v:
             axes[1].set_ylabel(r"$V - V(\mathrm{eq})$ (J)" if shifted else "$V$ (J)")
@@ -347,7 +355,7 @@ def figure_tip_error(runs: Sequence[tuple[str, Any]], schedule: Schedule, system
                 if not np.any(np.isfinite(v)):
                     continue
                 # a zero error cannot be drawn on the log axis: masked rather than clipped
-                ax.plot(r.t, np.where(v > 0, v, np.nan), color=c, ls=ls, label=f"{law_title(label)} vs {name}")
+                trace(ax, r.t, np.where(v > 0, v, np.nan), color=c, ls=ls, label=f"{law_title(label)} vs {name}")
         for ts in np.asarray(errs[0][1].target_times)[1:]:
             ax.axvline(float(ts), color="0.5", lw=0.6, ls=":")
         ax.set_yscale("log")
