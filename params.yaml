@@ -254,6 +254,7 @@ simulation:
 plot:
   window_length: 1.0
   units: {}
+  workers: auto
   animation:
     enabled: false
     fps: 15

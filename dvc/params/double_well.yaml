@@ -116,6 +116,7 @@ simulation:
 plot:
   window_length: 1.0
   units: {}
+  workers: auto
   animation:
     enabled: false
     fps: 15

@@ -123,6 +123,7 @@ simulation:
 plot:
   window_length: 1.0
   units: {}
+  workers: auto
   animation:
     enabled: false
     fps: 15

@@ -164,3 +164,20 @@ def test_sweep_has_one_sorted_line_per_controller_and_skips_missing_values() -> 
     assert len(lines["pd_plus_q"].get_xdata()) == 1
     assert fig.axes[0].get_yscale() == "log"
 
+
+
+def test_figures_rendered_by_two_worker_processes_have_the_bytes_of_the_serial_rendering(tmp_path: Path) -> None:
+    from collocate.core.numeric import can_fork
+    from collocate.report.render import resolve_workers, shares
+
+    system, _, report, rs = runs()
+    sys_bb = with_backbone(system)
+    serial = P.plot_runs(rs, report.schedule, sys_bb, tmp_path / "serial", workers=1)
+    forked = P.plot_runs(rs, report.schedule, sys_bb, tmp_path / "forked", workers=2)
+    assert [p.name for p in forked["files"]] == [p.name for p in serial["files"]] and forked["notes"] == serial["notes"]
+    assert digests(forked["files"]) == digests(serial["files"])
+    assert resolve_workers(2, 7) == (2 if can_fork() else 1) and resolve_workers(8, 3) <= 3
+    assert resolve_workers("auto", 1) == 1
+    jobs = [job for job, _ in P.figure_jobs(rs, report.schedule, sys_bb)]
+    parts = shares(jobs, 2)
+    assert sorted(i for part in parts for i in part) == list(range(len(jobs))) and all(parts)

@@ -63,7 +63,7 @@ def test_every_key_of_the_root_config_is_described(config) -> None:
         ("+simulation.solver.rtl=1e-3", "simulation.solver.rtl: unknown key (did you mean 'rtol'?); simulation.solver takes atol,"),
         ("+controller.k_pp=1", "controller.k_pp: unknown key (did you mean 'k_p'?); controller takes anti_windup,"),
         ("+baselines.pd_plus_q.gamma=1", "baselines.pd_plus_q.gamma: unknown key; baselines.pd_plus_q takes k_d, k_d_q, k_p,"),
-        ("+plot.unit={}", "plot.unit: unknown key (did you mean 'units'?); plot takes animation, units, window_length"),
+        ("+plot.unit={}", "plot.unit: unknown key (did you mean 'units'?); plot takes animation, units, window_length, workers"),
         ("check.samples=abc", "check.samples: expected int, got 'abc'"),
         ("check.method=magic", "check.method: 'magic' is not one of auto, symbolic, numeric"),
         ("simulation=3", "simulation: expected a mapping of"),

@@ -21,6 +21,7 @@ def test_run_key_is_readable_sorted_sanitised_and_bounded(tmp_path: Path) -> Non
     assert run_key(["controller=pd_plus_q"]) == "controller=pd_plus_q"
     # videos beside the same figures (`make run`) and the cache's location do not make another folder
     assert run_key(["plot.animation.enabled=true", "plot.animation.fps=10", "cache=false"]) == "default"
+    assert run_key(["plot.workers=1"]) == "default"  # how fast the figures are rendered, not what they hold
     assert run_key(["plot.window_length=2"]) == "plot.window_length=2"  # a sibling key of plot still does
     assert run_key(["controller.k_p=2500", "+experiment=soft_arm_long"]) == "controller.k_p=2500,experiment=soft_arm_long"
     assert run_key(["b=1", "a=2"]) == run_key(["a=2", "b=1"]) == "a=2,b=1"

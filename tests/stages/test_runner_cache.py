@@ -125,3 +125,18 @@ def test_two_concurrent_jobs_leave_one_valid_entry_per_key(tmp_path, config):
         assert blob is not None and blob == (tmp_path / "a" / f"{stage}.h5").read_bytes()
         assert blob == (tmp_path / "b" / f"{stage}.h5").read_bytes()
         schema.read_artifact(entries[0], stage=stage)
+
+
+def test_plot_workers_is_neither_stored_nor_part_of_the_cache_key(config) -> None:
+    from collocate.artifacts.cache import cache_key
+    from collocate.core.settings import ConfigError
+    from collocate.stages.config_keys import check_config
+
+    texts = {w: schema.dump_config(runner.config_sections(config("system=double_well", f"plot.workers={w}"), "plot"))
+             for w in ("1", "2", "auto")}
+    assert len(set(texts.values())) == 1 and "workers" not in texts["2"] and "window_length" in texts["2"]
+    assert len({cache_key("plot", t, {}, "code", "git") for t in texts.values()}) == 1
+    assert "workers" not in schema.dump_config(runner.config_sections(config("system=double_well"), "plot"))
+    for bad in ("0", "abc", "1.5"):
+        with pytest.raises(ConfigError, match="plot.workers"):
+            check_config(config("system=double_well", f"plot.workers={bad}"))

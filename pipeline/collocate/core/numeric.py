@@ -364,12 +364,13 @@ def _limit_cpu(seconds: float) -> None:
 
 
 def _child(
-    conn: Any, sentinel: Any, sentinel_w: Any, cpu_seconds: float, fn: Callable[..., Any], args: tuple[Any, ...]
+    conn: Any, sentinel: Any, sentinel_w: Any, cpu_seconds: float | None, fn: Callable[..., Any], args: tuple[Any, ...]
 ) -> None:
     _die_with_parent()
     sentinel_w.close()  # the fork copied the parent's write end: only the parent's may keep it open
     _watch_parent(sentinel)
-    _limit_cpu(cpu_seconds)
+    if cpu_seconds is not None:
+        _limit_cpu(cpu_seconds)
     try:
         result = ("ok", fn(*args))
     except BaseException as exc:  # report any failure of the worker to the parent
@@ -382,6 +383,62 @@ def _child(
         conn.close()
 
 
+@dataclass
+class ForkedCall:
+    """A call running in a forked worker (:func:`start_forked`); :meth:`wait` collects it once."""
+
+    process: Any
+    conn: Any
+    sentinel_w: Any
+    started: float
+
+    def wait(self, timeout: float | None = None) -> TimedCall:
+        """The worker's :class:`TimedCall` ("timeout" after ``timeout`` s, None: no limit); the worker is
+        ended and joined either way."""
+        try:
+            if self.conn.poll(timeout):
+                try:
+                    status, value = self.conn.recv()
+                except EOFError:
+                    status, value = "error", "worker exited without a result"
+            else:
+                status, value = "timeout", None
+        finally:
+            if self.process.is_alive():
+                self.process.kill()
+            self.process.join()
+            self.conn.close()
+            self.sentinel_w.close()
+        return TimedCall(status, value, time.perf_counter() - self.started)
+
+
+def can_fork() -> bool:
+    """Whether :func:`start_forked` has fork to run on (POSIX)."""
+    return "fork" in multiprocessing.get_all_start_methods()
+
+
+def start_forked(fn: Callable[..., Any], args: tuple[Any, ...], cpu_seconds: float | None) -> ForkedCall:
+    """Start ``fn(*args)`` in a forked worker that never outlives its parent; return without waiting.
+
+    The worker asks the kernel for SIGKILL when its parent dies (PR_SET_PDEATHSIG on Linux), exits when a
+    pipe from the parent reaches EOF (any POSIX system, also after kill -9 of the parent) and, unless
+    ``cpu_seconds`` is None, has RLIMIT_CPU = ``cpu_seconds``. Only where :func:`can_fork`.
+    """
+    t0 = time.perf_counter()
+    ctx = multiprocessing.get_context("fork")
+    parent, child = ctx.Pipe(duplex=False)
+    sentinel_r, sentinel_w = ctx.Pipe(duplex=False)  # never written: its EOF tells the worker we are gone
+    with warnings.catch_warnings():
+        # The workers run sympy or draw figures (no BLAS threads, no locks held across the fork), so fork's
+        # multithreading caveat is moot.
+        warnings.simplefilter("ignore", DeprecationWarning)
+        proc = ctx.Process(target=_child, args=(child, sentinel_r, sentinel_w, cpu_seconds, fn, args), daemon=True)
+        proc.start()
+    child.close()
+    sentinel_r.close()
+    return ForkedCall(proc, parent, sentinel_w, t0)
+
+
 def call_with_timeout(fn: Callable[..., Any], args: tuple[Any, ...], timeout: float) -> TimedCall:
     """Run ``fn(*args)`` in a forked worker process and give up after ``timeout`` seconds.
 
@@ -389,9 +446,8 @@ def call_with_timeout(fn: Callable[..., Any], args: tuple[Any, ...], timeout: fl
     shares the parent's imported modules, so start-up costs milliseconds, not a re-import of sympy.
     Where fork is unavailable (Windows) the call runs in-process without a time limit.
 
-    The worker never outlives its stage: it asks the kernel for SIGKILL when its parent dies
-    (PR_SET_PDEATHSIG on Linux), exits when a pipe from the parent reaches EOF (any POSIX system,
-    also after kill -9 of the parent), and has RLIMIT_CPU = timeout + WORKER_CPU_MARGIN.
+    The worker never outlives its stage (:func:`start_forked`) and has RLIMIT_CPU = timeout +
+    WORKER_CPU_MARGIN.
 
     Parameters
     ----------
@@ -409,38 +465,12 @@ def call_with_timeout(fn: Callable[..., Any], args: tuple[Any, ...], timeout: fl
     t0 = time.perf_counter()
     if timeout <= 0.0:
         return TimedCall("timeout", None, 0.0)
-    if "fork" not in multiprocessing.get_all_start_methods():  # pragma: no cover - non-POSIX
+    if not can_fork():  # pragma: no cover - non-POSIX
         try:
             return TimedCall("ok", fn(*args), time.perf_counter() - t0)
         except Exception as exc:
             return TimedCall("error", f"{type(exc).__name__}: {exc}", time.perf_counter() - t0)
-    ctx = multiprocessing.get_context("fork")
-    parent, child = ctx.Pipe(duplex=False)
-    sentinel_r, sentinel_w = ctx.Pipe(duplex=False)  # never written: its EOF tells the worker we are gone
-    with warnings.catch_warnings():
-        # The worker runs only sympy (no BLAS, no threads), so fork's multithreading caveat is moot.
-        warnings.simplefilter("ignore", DeprecationWarning)
-        proc = ctx.Process(
-            target=_child, args=(child, sentinel_r, sentinel_w, timeout + WORKER_CPU_MARGIN, fn, args), daemon=True
-        )
-        proc.start()
-    child.close()
-    sentinel_r.close()
-    try:
-        if parent.poll(timeout):
-            try:
-                status, value = parent.recv()
-            except EOFError:
-                status, value = "error", "worker exited without a result"
-        else:
-            status, value = "timeout", None
-    finally:
-        if proc.is_alive():
-            proc.kill()
-        proc.join()
-        parent.close()
-        sentinel_w.close()
-    return TimedCall(status, value, time.perf_counter() - t0)
+    return start_forked(fn, args, timeout + WORKER_CPU_MARGIN).wait(timeout)
 
 
 def call_within_budget(fn: Callable[..., Any], args: tuple[Any, ...], budget: float, what: str) -> TimedCall:
@@ -468,6 +498,9 @@ def call_within_budget(fn: Callable[..., Any], args: tuple[Any, ...], budget: fl
 __all__ = [
     "BudgetExceeded",
     "call_within_budget",
+    "can_fork",
+    "start_forked",
+    "ForkedCall",
     "EPS",
     "FD_STEP_FLOOR",
     "TimedCall",

@@ -54,6 +54,15 @@ def setting(
     return value
 
 
+def auto_or_count(value: Any) -> int | str:
+    """A conversion for :func:`setting`: ``"auto"``, or a whole number ≥ 1 (e.g. of worker processes)."""
+    if isinstance(value, str) and value.strip() == "auto":
+        return "auto"
+    if isinstance(value, bool) or not float(value).is_integer() or int(float(value)) < 1:
+        raise ValueError(value)
+    return int(float(value))
+
+
 def choice(config: Mapping[str, Any], path: str, options: tuple[str, ...], default: str) -> str:
     """A string setting restricted to ``options``."""
     value = setting(config, path, str, default)

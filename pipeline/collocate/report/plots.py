@@ -45,6 +45,7 @@ from collocate.control.contract import Schedule
 from collocate.core.progress import progress_bar
 from collocate.core.system import System
 from collocate.report.decimate import decimate, pixel_columns
+from collocate.report.render import FigureJob, render_figures
 from collocate.report.scene import body_at, draw_base_frame, draw_body, has_body, is_planar, scene_limits, set_cube
 from collocate.report.style import (COLUMN_WIDTH, DPI, PAGE_WIDTH, STYLE, UnitSpec, axis_label, coordinate_groups,
                                     input_names, law_title, line_labels, line_style, per_line, run_color, safe_name,
@@ -410,13 +411,39 @@ def figure_sweep(rows: Sequence[Mapping[str, Any]], x: str, y: str, group: str =
 # --------------------------------------------------------------------------------------------------
 
 
+def figure_jobs(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: System, *,
+                window_length: float | None = 1.0, theta_unit: UnitSpec = "m", q_unit: UnitSpec = "model units",
+                u_unit: UnitSpec = "N") -> list[tuple[FigureJob, str | None]]:
+    """Every figure of the module docstring for ``runs`` (label, SimResult), not yet built: each job with the
+    note that says why, when it builds nothing, its figure is skipped. Costs: measured on the Sec. VII run
+    (Figs. 7 and 8 ≈ 0.6–0.8 s each, Fig. 6 ≈ 0.5 s, tip error ≈ 0.2 s, energy ≈ 0.1 s)."""
+    m = runs[0][1].u.shape[1]
+    names = input_names(system, m)
+    jobs: list[tuple[FigureJob, str | None]] = [
+        (FigureJob("fig6_inputs", lambda: figure_inputs(runs, names, u_unit=u_unit), 5.0), None)]
+    for k, (label, r) in enumerate(runs):
+        jobs.append((FigureJob(f"fig7_coordinates_{safe_name(label)}", lambda r=r, label=label: figure_coordinates(
+            r, schedule, label, window_length, theta_unit, q_unit, system.coordinates, names, u_unit), 6.0), None))
+        jobs.append((FigureJob(f"fig8_frames_{safe_name(label)}", lambda r=r, label=label, k=k: figure_frames(
+            r, schedule, system, label, color=run_color(k)), 7.0),
+            f"fig8 skipped for {label!r}: system {system.name!r} has no backbone curve to draw "
+            "(Fig. 8 shows the robot's shape, e.g. a soft rod's centre line)"))
+    jobs.append((FigureJob("energy", lambda: figure_energy(runs, schedule, system), 1.0), None))
+    why = "has no tip_pose" if system.tip_pose is None else "runs without targets (open loop on its own inputs)"
+    jobs.append((FigureJob("tip_error", lambda: figure_tip_error(runs, schedule, system), 2.0),
+                 f"tip_error skipped: system {system.name!r} {why}"))
+    return jobs
+
+
 def plot_runs(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: System, out_dir: str | Path, *,
               window_length: float | None = 1.0, theta_unit: UnitSpec = "m", q_unit: UnitSpec = "model units",
-              u_unit: UnitSpec = "N", progress: bool | None = False) -> dict[str, Any]:
+              u_unit: UnitSpec = "N", progress: bool | None = False, workers: int | str = 1) -> dict[str, Any]:
     """Write every figure of the module docstring for ``runs`` (label, SimResult) into ``out_dir``.
 
     Units are one string per group or one per coordinate (:class:`collocate.report.units.Units`).
     ``progress``: a tqdm bar over the figures, one tick per figure (None: only on a terminal, False: never).
+    ``workers``: processes rendering the figures (:func:`collocate.report.render.resolve_workers`, ``"auto"``
+    one per core); the files' bytes do not depend on it.
 
     Returns
     -------
@@ -424,36 +451,23 @@ def plot_runs(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: Syste
         ``{"files": [paths...], "notes": [str...]}`` (a note per skipped figure).
     """
     out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = figure_jobs(runs, schedule, system, window_length=window_length, theta_unit=theta_unit, q_unit=q_unit,
+                       u_unit=u_unit)
+    with progress_bar(progress, len(jobs), "plot", unit="fig") as bar:
+        rendered = render_figures([job for job, _ in jobs], workers, bar.update)
     files: list[Path] = []
     notes: list[str] = []
-    m = runs[0][1].u.shape[1]
-    names = input_names(system, m)
-    bar = progress_bar(progress, 3 + 2 * len(runs), "plot", unit="fig")
-
-    def save(fig: Figure | None, name: str) -> None:
-        if fig is not None:
-            files.extend(save_figure(fig, out / name))
-        bar.update()
-
-    with bar:
-        save(figure_inputs(runs, names, u_unit=u_unit), "fig6_inputs")
-        for k, (label, r) in enumerate(runs):
-            save(figure_coordinates(r, schedule, label, window_length, theta_unit, q_unit, system.coordinates,
-                                    names, u_unit), f"fig7_coordinates_{safe_name(label)}")
-            fig8 = figure_frames(r, schedule, system, label, color=run_color(k))
-            if fig8 is None:
-                notes.append(f"fig8 skipped for {label!r}: system {system.name!r} has no backbone curve to draw "
-                             "(Fig. 8 shows the robot's shape, e.g. a soft rod's centre line)")
-            save(fig8, f"fig8_frames_{safe_name(label)}")
-        save(figure_energy(runs, schedule, system), "energy")
-        tip = figure_tip_error(runs, schedule, system)
-        if tip is None:
-            why = "has no tip_pose" if system.tip_pose is None else "runs without targets (open loop on its own inputs)"
-            notes.append(f"tip_error skipped: system {system.name!r} {why}")
-        save(tip, "tip_error")
+    for (_, note), result in zip(jobs, rendered):
+        if result is None:
+            notes.append(str(note))
+            continue
+        for name, data in result.items():
+            (out / name).write_bytes(data)
+            files.append(out / name)
     return {"files": files, "notes": notes}
 
 
 __all__ = ["COLUMN_WIDTH", "DPI", "PAGE_WIDTH", "STYLE", "UnitSpec", "figure_coordinates", "figure_energy",
-           "figure_frames", "figure_inputs", "figure_sweep", "figure_tip_error", "plot_runs", "save_figure",
+           "figure_frames", "figure_jobs", "figure_inputs", "figure_sweep", "figure_tip_error", "plot_runs", "save_figure",
            "steady_state"]

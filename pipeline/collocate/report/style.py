@@ -12,6 +12,7 @@ of different units never share an axis.
 
 from __future__ import annotations
 
+import io
 import re
 from pathlib import Path
 from typing import Any, Sequence
@@ -74,14 +75,22 @@ def run_color(k: int) -> str:
     return OKABE_ITO[k % len(OKABE_ITO)]
 
 
+def figure_bytes(fig: Figure, dpi: int = DPI) -> tuple[bytes, bytes]:
+    """The ``(PNG, PDF)`` bytes of ``fig``: a ``dpi`` Agg raster and a vector PDF, both without timestamps."""
+    png, pdf = io.BytesIO(), io.BytesIO()
+    with style():
+        fig.savefig(png, dpi=dpi, format="png", metadata=PNG_METADATA)
+        fig.savefig(pdf, format="pdf", metadata=PDF_METADATA)
+    return png.getvalue(), pdf.getvalue()
+
+
 def save_figure(fig: Figure, stem: str | Path, dpi: int = DPI) -> tuple[Path, Path]:
     """Write ``stem.png`` (``dpi``, Agg) and ``stem.pdf`` (vector) without timestamps; returns both paths."""
     stem = Path(stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
     png, pdf = stem.with_suffix(".png"), stem.with_suffix(".pdf")
-    with style():
-        fig.savefig(png, dpi=dpi, format="png", metadata=PNG_METADATA)
-        fig.savefig(pdf, format="pdf", metadata=PDF_METADATA)
+    for path, data in zip((png, pdf), figure_bytes(fig, dpi)):
+        path.write_bytes(data)
     return png, pdf
 
 

@@ -21,7 +21,7 @@ from typing import Any, Mapping
 
 from collocate.control.laws import controllers
 from collocate.core.config_files import load_config_file
-from collocate.core.settings import ConfigError, Key, check_keys, key_problem, unknown_key
+from collocate.core.settings import ConfigError, Key, auto_or_count, check_keys, key_problem, unknown_key
 from collocate.stages import check, synthesize
 
 #: The keys of ``simulation.solver``: the fields of ``collocate.sim.simulation.SolverSettings``, which parses
@@ -50,7 +50,7 @@ SECTION_KEYS: Mapping[str, Mapping[str, Key]] = {
         "solver": Key(dict, keys={name: Key() for name in SOLVER_KEYS}),
     },
     "plot": {
-        "window_length": Key(float), "units": Key(dict),
+        "window_length": Key(float), "units": Key(dict), "workers": Key(auto_or_count),
         # the fields of collocate.report.animation.AnimationSettings
         "animation": Key(dict, keys={"enabled": Key(bool), "fps": Key(int), "duration": Key(float),
                                      "gif_fps": Key(int), "width": Key(int), "height": Key(int),

@@ -7,7 +7,9 @@ the simulate artifact and stores the files' bytes in ``plot.h5``; they are expor
 axes: ``plot.units`` (default: the system's ``experiment.units``, else tendon units m / N), each group one
 unit or one per coordinate (:func:`collocate.report.units.config_units`).
 
-After the artifact is written, :func:`beside` (called by the runner) writes what is not kept in HDF5: the
+The figures are rendered by ``plot.workers`` processes (default ``auto``: one per core;
+:mod:`collocate.report.render`), which changes their time, not their bytes: the setting is not stored
+(``UNSTORED``) and does not key the folder. After the artifact is written, :func:`beside` (called by the runner) writes what is not kept in HDF5: the
 animation ``figures/animation.mp4|gif`` when ``plot.animation.enabled`` and the system can be drawn
 (:mod:`collocate.report.animation`; its encoding time is printed), then ``report.md|html`` of the folder
 (:mod:`collocate.report.run_report`).
@@ -33,13 +35,16 @@ from collocate.artifacts.codec import payload_artifact
 from collocate.artifacts.schema import Artifact, dump_config, write_bytes_atomic
 from collocate.core.stored import stored
 from collocate.core.progress import progress_option
-from collocate.core.settings import setting
+from collocate.core.settings import auto_or_count, setting
 from collocate.stages.gains import schedule_and_gains
 from collocate.stages.simulate import needs_gains, sim_results
 from collocate.stages.views import system_of
 
 NEEDS: tuple[str, ...] = ("synthesize", "gains", "simulate")
 SECTIONS: tuple[str, ...] = ("plot",)
+#: Settings of ``SECTIONS`` that change how the stage computes, never what: left out of the stored config
+#: (so of the cache key and of whether ``plot.h5`` is current), as they are of the folder's key.
+UNSTORED: tuple[str, ...] = ("plot.workers",)
 Array = np.ndarray
 
 
@@ -70,7 +75,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
             runs, schedule, system, tmp,
             window_length=setting(config, "plot.window_length", float, 1.0),
             theta_unit=units.theta, q_unit=units.q, u_unit=units.u,
-            progress=progress_option(),
+            progress=progress_option(), workers=setting(config, "plot.workers", auto_or_count, "auto"),
         )
         figures = {Path(p).name: np.frombuffer(Path(p).read_bytes(), dtype=np.uint8) for p in out["files"]}
     payload = PlotPayload(figures, tuple(sorted(figures)), plot_tables(runs, schedule, system), tuple(out["notes"]))

@@ -87,12 +87,24 @@ class StageResult:
 
 
 def config_sections(config: Mapping[str, Any], stage: str) -> dict[str, Any]:
-    """The parts of ``config`` a stage's result depends on (its own sections and its inputs'), as stored."""
+    """The parts of ``config`` a stage's result depends on (its own sections and its inputs'), as stored:
+    without the settings a stage declares ``UNSTORED`` (dotted keys that change how it computes, never what,
+    e.g. ``plot.workers``)."""
     keys: list[str] = []
+    unstored: list[str] = []
     for name in ORDER[: ORDER.index(stage) + 1]:
         keys.extend(stage_module(name).SECTIONS)
+        unstored.extend(getattr(stage_module(name), "UNSTORED", ()))
     config = schema.stored_config(config)
-    return {k: config.get(k) for k in keys}
+    return {k: _without(config.get(k), k, unstored) for k in keys}
+
+
+def _without(section: Any, path: str, unstored: list[str]) -> Any:
+    """``section`` (at dotted ``path``) without the keys listed in ``unstored``, nested sections copied."""
+    if not isinstance(section, Mapping):
+        return section
+    return {key: _without(value, f"{path}.{key}", unstored) for key, value in section.items()
+            if f"{path}.{key}" not in unstored}
 
 
 def cache_from_config(config: Mapping[str, Any], root: Path) -> ArtifactCache | None:

@@ -1,0 +1,106 @@
+"""Figures rendered to their files' bytes, in this process or shared with forked worker processes.
+
+Saving a figure (a 300-dpi PNG and a vector PDF: :func:`collocate.report.style.figure_bytes`) draws it
+twice and costs most of the plot stage; the figures are independent, so ``workers`` processes render
+them side by side: this process and ``workers − 1`` forked ones (:func:`collocate.core.numeric.start_forked`:
+they share the parent's imported modules and its data, die with it, and return only bytes). Each
+figure is built and saved by one process from the same inputs, with the same code and style, so its
+bytes are those of a serial rendering (tested). Jobs are shared before any starts, longest first onto
+the least loaded process (their ``cost`` is a relative estimate). Where fork is unavailable, or with one
+worker, everything is rendered here.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+from matplotlib.figure import Figure
+
+from collocate.core.numeric import can_fork, start_forked
+from collocate.report.style import figure_bytes
+
+
+@dataclass(frozen=True)
+class FigureJob:
+    """One figure to render: its file stem, how to build it (None: skipped) and its relative cost."""
+
+    stem: str
+    build: Callable[[], Figure | None]
+    cost: float = 1.0
+
+
+#: The files of one job, ``{stem.png: bytes, stem.pdf: bytes}``; None when its figure was skipped.
+Files = dict[str, bytes] | None
+
+
+def available_cores() -> int:
+    """CPU cores this process may run on (its affinity where the OS says, else the machine's)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def resolve_workers(workers: int | str, jobs: int) -> int:
+    """Processes to render ``jobs`` figures with: ``"auto"`` = one per available core; never more than the
+    jobs, and 1 where fork is unavailable."""
+    wanted = available_cores() if workers == "auto" else int(workers)
+    return max(1, min(wanted, jobs)) if can_fork() else 1
+
+
+def shares(jobs: Sequence[FigureJob], workers: int) -> list[list[int]]:
+    """Job indices per process: longest first onto the least loaded (each share in the jobs' order)."""
+    load = [0.0] * workers
+    out: list[list[int]] = [[] for _ in range(workers)]
+    for i in sorted(range(len(jobs)), key=lambda i: -jobs[i].cost):
+        w = min(range(workers), key=lambda w: (load[w], w))
+        out[w].append(i)
+        load[w] += jobs[i].cost
+    return [sorted(s) for s in out]
+
+
+def render_job(job: FigureJob) -> Files:
+    """Build and save one job's figure (its PNG and PDF bytes), None when the figure is skipped."""
+    fig = job.build()
+    if fig is None:
+        return None
+    png, pdf = figure_bytes(fig)
+    return {f"{job.stem}.png": png, f"{job.stem}.pdf": pdf}
+
+
+def _render_share(jobs: Sequence[FigureJob], indices: Sequence[int]) -> list[tuple[int, Files]]:
+    """What a worker process runs: its share of the jobs, rendered in order."""
+    return [(i, render_job(jobs[i])) for i in indices]
+
+
+def render_figures(jobs: Sequence[FigureJob], workers: int = 1, done: Callable[[], Any] | None = None) -> list[Files]:
+    """Every job's files, in the jobs' order, rendered by ``workers`` processes (:func:`resolve_workers`).
+
+    ``done`` is called once per finished job (a progress bar's update). A worker's failure is raised
+    here as a RuntimeError naming it.
+    """
+    tick = done or (lambda: None)
+    n = resolve_workers(workers, len(jobs))
+    parts = shares(jobs, n)
+    # fork copies unflushed output buffers: flushed first, so nothing is printed twice
+    sys.stdout.flush()
+    sys.stderr.flush()
+    forked = [start_forked(_render_share, (jobs, part), None) for part in parts[1:] if part]
+    results: list[Files] = [None] * len(jobs)
+    for i in parts[0]:
+        results[i] = render_job(jobs[i])
+        tick()
+    for call in forked:
+        outcome = call.wait(None)
+        if outcome.status != "ok":
+            raise RuntimeError(f"a figure worker failed: {outcome.value}")
+        for i, files in outcome.value:
+            results[i] = files
+            tick()
+    return results
+
+
+__all__ = ["FigureJob", "Files", "available_cores", "render_figures", "render_job", "resolve_workers", "shares"]
