@@ -70,13 +70,15 @@ def body_at(system: System, q: Array, points: int = 40) -> Body:
         return Body(np.asarray(extras["backbone"](q), dtype=float), None, None, (), tip)
     rod = rod_fn()
     X = np.linspace(0.0, rod.L, points)
-    g = rod.poses(q, X)
+    spans = [np.linspace(act.span[0], act.span[1], max(8, points // 2)) for act in rod.actuators]
+    # one pose evaluation for the backbone and every tendon's span: the rod's kinematics at q once, not per curve
+    g = rod.poses(q, np.concatenate([X, *spans]))
+    ends = np.cumsum([X.size] + [Xs.size for Xs in spans])
     tendons = []
-    for act in rod.actuators:
-        Xs = np.linspace(act.span[0], act.span[1], max(8, points // 2))
-        ga = rod.poses(q, Xs)
+    for act, Xs, ga in zip(rod.actuators, spans, np.split(g, ends[:-1])[1:]):
         d = np.asarray(act.d(Xs), dtype=float)  # offset in the cross-section, local frame (m)
         tendons.append(ga[:, :3, 3] + np.einsum("kab,kb->ka", ga[:, :3, :3], d))
+    g = g[:X.size]
     return Body(g[:, :3, 3], g[:, :3, :3], _rod_radius(rod, X), tuple(tendons), tip)
 
 
