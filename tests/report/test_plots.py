@@ -181,3 +181,21 @@ def test_figures_rendered_by_two_worker_processes_have_the_bytes_of_the_serial_r
     jobs = [job for job, _ in P.figure_jobs(rs, report.schedule, sys_bb)]
     parts = shares(jobs, 2)
     assert sorted(i for part in parts for i in part) == list(range(len(jobs))) and all(parts)
+
+
+def test_png_holds_matplotlibs_own_pixels_at_300_dpi() -> None:
+    import io
+
+    from PIL import Image
+
+    from collocate.report.style import DPI, PNG_METADATA, png_bytes, style
+
+    system, _, report, rs = runs()
+    for fig in (P.figure_inputs(rs), P.figure_frames(rs[0][1], report.schedule, with_backbone(system), "PD+")):
+        ours = Image.open(io.BytesIO(png_bytes(fig)))
+        theirs = io.BytesIO()
+        with style():
+            fig.savefig(theirs, dpi=DPI, format="png", metadata=PNG_METADATA)
+        theirs = Image.open(theirs)
+        assert ours.mode == "RGB" and ours.size == theirs.size and ours.info["dpi"] == theirs.info["dpi"]
+        np.testing.assert_array_equal(np.asarray(ours.convert("RGBA")), np.asarray(theirs.convert("RGBA")))

@@ -18,7 +18,9 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import matplotlib
+import numpy as np
 from matplotlib.figure import Figure
+from PIL import Image
 
 from collocate.core.system import System
 
@@ -75,13 +77,40 @@ def run_color(k: int) -> str:
     return OKABE_ITO[k % len(OKABE_ITO)]
 
 
-def figure_bytes(fig: Figure, dpi: int = DPI) -> tuple[bytes, bytes]:
-    """The ``(PNG, PDF)`` bytes of ``fig``: a ``dpi`` Agg raster and a vector PDF, both without timestamps."""
-    png, pdf = io.BytesIO(), io.BytesIO()
+#: zlib level of the PNGs: 3 is ≈ 30 % faster to encode than PIL's default 6 and, the opaque figures stored
+#: as RGB, still smaller than matplotlib's RGBA at level 6 (Sec. VII figures: 2.06 MB against 2.16 MB).
+PNG_COMPRESS_LEVEL = 3
+
+
+def png_bytes(fig: Figure, dpi: int = DPI) -> bytes:
+    """The ``dpi`` Agg raster of ``fig`` as PNG, without timestamps: matplotlib's pixels (its raw RGBA
+    buffer), encoded by Pillow as RGB when every pixel is opaque (a figure's white background), else RGBA."""
+    raw = io.BytesIO()
     with style():
-        fig.savefig(png, dpi=dpi, format="png", metadata=PNG_METADATA)
+        fig.savefig(raw, dpi=dpi, format="rgba")
+    buf = raw.getvalue()
+    # Agg's canvas is int(size in inches × dpi) pixels each way (matplotlib's RendererAgg)
+    width, height = int(fig.get_figwidth() * dpi), int(fig.get_figheight() * dpi)
+    if width * height * 4 != len(buf):  # pragma: no cover - a canvas of another size: matplotlib's own PNG
+        out = io.BytesIO()
+        with style():
+            fig.savefig(out, dpi=dpi, format="png", metadata=PNG_METADATA)
+        return out.getvalue()
+    image = Image.frombuffer("RGBA", (width, height), buf, "raw", "RGBA", 0, 1)
+    if np.frombuffer(buf, dtype=np.uint8)[3::4].min() == 255:
+        image = image.convert("RGB")
+    out = io.BytesIO()
+    image.save(out, format="png", dpi=(dpi, dpi), compress_level=PNG_COMPRESS_LEVEL)
+    return out.getvalue()
+
+
+def figure_bytes(fig: Figure, dpi: int = DPI) -> tuple[bytes, bytes]:
+    """The ``(PNG, PDF)`` bytes of ``fig``: a ``dpi`` raster (:func:`png_bytes`) and a vector PDF, both
+    without timestamps."""
+    pdf = io.BytesIO()
+    with style():
         fig.savefig(pdf, format="pdf", metadata=PDF_METADATA)
-    return png.getvalue(), pdf.getvalue()
+    return png_bytes(fig, dpi), pdf.getvalue()
 
 
 def save_figure(fig: Figure, stem: str | Path, dpi: int = DPI) -> tuple[Path, Path]:
