@@ -125,6 +125,13 @@ def _bodies(runs: Sequence[tuple[str, Any]], system: System, times: Array) -> li
     return [[body_at(system, r.q[_sample(r, t)]) for t in times] for _, r in runs]
 
 
+def _clear_content(ax: Any) -> None:
+    """Remove what a frame drew on ``ax`` (lines, surfaces, markers, labels), keeping the axes, their ticks,
+    labels and limits: the next frame draws its own in the same order, as on cleared axes."""
+    for artist in [*ax.lines, *ax.collections, *ax.texts]:
+        artist.remove()
+
+
 def render_frames(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: System,
                   settings: AnimationSettings) -> list[Array]:
     """RGB frames (height, width, 3) uint8 of the runs side by side (see the module docstring)."""
@@ -142,9 +149,14 @@ def render_frames(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: S
         axes = [fig.add_subplot(1, len(runs), k + 1, projection="3d") for k in range(len(runs))]
         fig.subplots_adjust(left=0.0, right=1.0, bottom=0.02, top=0.86, wspace=0.0)
         clock = fig.text(0.5, 0.94, "", ha="center", fontsize=11)
+        for ax in axes:  # what every frame shares: kept, not cleared (clearing rebuilt the ticks each frame)
+            ax.set_xlabel("x (m)", labelpad=-8)
+            ax.set_ylabel("y (m)", labelpad=-8)
+            ax.set_zlabel("z (m)", labelpad=-8)
+            ax.tick_params(pad=-3)
         for f, t in enumerate(times):
             for k, (ax, (label, r)) in enumerate(zip(axes, runs)):
-                ax.cla()
+                _clear_content(ax)
                 body = bodies[k][f]
                 draw_body(ax, body, run_color(k))
                 draw_base_frame(ax, 0.2 * half)
@@ -157,10 +169,6 @@ def render_frames(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: S
                         title += f"\ntip error {1e3 * float(np.linalg.norm(body.tip - tip)):.3g} mm"
                 ax.set_title(title)
                 set_cube(ax, centre, half, planar)
-                ax.set_xlabel("x (m)", labelpad=-8)
-                ax.set_ylabel("y (m)", labelpad=-8)
-                ax.set_zlabel("z (m)", labelpad=-8)
-                ax.tick_params(pad=-3)
             clock.set_text(f"t = {t:5.2f} s   (target {i + 1} of {len(schedule.targets)})" if schedule.targets
                            else f"t = {t:5.2f} s   (no targets)")
             canvas.draw()
