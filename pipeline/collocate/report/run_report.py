@@ -54,9 +54,11 @@ def _nums(values: Any) -> str:
     return ", ".join(_num(v) for v in np.ravel(np.asarray(values, dtype=float)))
 
 
-def load_artifacts(folder: Path) -> dict[str, Artifact]:
-    """Every stage artifact present in ``folder`` (each read and checked: digest, schema)."""
-    return {stage: read_artifact(folder / f"{stage}.h5", stage=stage)
+def load_artifacts(folder: Path, read: Mapping[str, Artifact] | None = None) -> dict[str, Artifact]:
+    """Every stage artifact present in ``folder`` (each read and checked: digest, schema); those in ``read``
+    (already read from this folder's files, e.g. by the runner) are not read again."""
+    known = read or {}
+    return {stage: known[stage] if stage in known else read_artifact(folder / f"{stage}.h5", stage=stage)
             for stage in STAGES if (folder / f"{stage}.h5").is_file()}
 
 
@@ -212,8 +214,11 @@ def _inline(text: str) -> str:
     return re.sub(r"`([^`]+)`", r"<code>\1</code>", out)
 
 
-def write_report(folder: str | Path) -> list[Path]:
+def write_report(folder: str | Path, read: Mapping[str, Artifact] | None = None) -> list[Path]:
     """Write ``report.md`` and ``report.html`` in ``folder`` from its artifacts; returns both paths.
+
+    ``read``: artifacts of this folder already read (the plot stage's inputs and its own), by stage name;
+    the others are read here (reading and checking them is most of the report's time).
 
     Raises
     ------
@@ -223,7 +228,7 @@ def write_report(folder: str | Path) -> list[Path]:
         A write failed.
     """
     folder = Path(folder)
-    arts = load_artifacts(folder)
+    arts = load_artifacts(folder, read)
     if not arts:
         raise ArtifactError(f"{folder}: no artifact (model.h5 … plot.h5) to report on")
     sections = build_sections(arts, folder)

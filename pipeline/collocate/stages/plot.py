@@ -112,5 +112,5 @@ def beside(config: Mapping[str, Any], inputs: Mapping[str, Artifact], artifact: 
             written.append(name)
     elif settings.enabled:
         print(f"[plot] no animation: system {system.name!r} has no kinematics to draw", flush=True)
-    written += [p.name for p in write_report(output_dir)]
+    written += [p.name for p in write_report(output_dir, {**inputs, "plot": artifact})]
     return written
