@@ -36,11 +36,11 @@ ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "COLLOCATE_PROGRESS": "0", "MPLBACKEND": "Agg"}
 
 
-def _cpu() -> float:
+def _cpu() -> tuple[float, float]:
     """CPU seconds of this process and of its waited-for children (the stage's worker processes)."""
     own = resource.getrusage(resource.RUSAGE_SELF)
     kids = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+    return own.ru_utime + own.ru_stime, kids.ru_utime + kids.ru_stime
 
 
 def prepare(folder: Path) -> None:
@@ -66,9 +66,12 @@ def measure_stage(folder: Path, workers: str) -> dict[str, float]:
     config, inputs = load(folder)
     config = {**config, "plot": {**(config.get("plot") or {}), "workers": workers}}
     plot.run(config, inputs)
-    wall, cpu = time.perf_counter(), _cpu()
+    wall, (own, kids) = time.perf_counter(), _cpu()
     art = plot.run(config, inputs)
-    return {"wall": time.perf_counter() - wall, "cpu": _cpu() - cpu, "figures": len(art.data["figures"])}
+    wall, (own2, kids2) = time.perf_counter() - wall, _cpu()
+    # on idle cores the workers run side by side: the wall is about the busiest process's CPU time
+    return {"wall": wall, "cpu": own2 - own + kids2 - kids, "main_cpu": own2 - own, "workers_cpu": kids2 - kids,
+            "figures": len(art.data["figures"])}
 
 
 def _measure_in(src: Path | None, folder: Path, workers: str) -> dict[str, float]:
@@ -94,7 +97,7 @@ def export(rev: str, into: Path) -> Path:
 def per_figure(folder: Path) -> None:
     """Build / PNG / PDF CPU seconds and line points of each figure of the stage."""
     from collocate.report import plots as P
-    from collocate.report.style import DPI, PDF_METADATA, PNG_METADATA, input_names, run_color, style
+    from collocate.report.style import PDF_METADATA, input_names, png_bytes, run_color, style
     from collocate.report.units import config_units
     from collocate.stages.gains import schedule_and_gains
     from collocate.stages.simulate import sim_results
@@ -115,17 +118,17 @@ def per_figure(folder: Path) -> None:
     figs += [("energy", lambda: P.figure_energy(runs, schedule, system)),
              ("tip_error", lambda: P.figure_tip_error(runs, schedule, system))]
     print(f"samples per run (output grid): {[len(r.t) for _, r in runs]}")
-    print(f"{'figure':28s} {'build':>7s} {'png':>7s} {'pdf':>7s} {'lines':>6s} {'max pts':>8s} {'sum pts':>8s}")
+    print(f"{'figure (CPU s)':28s} {'build':>7s} {'png':>7s} {'pdf':>7s} {'lines':>6s} {'max pts':>8s} {'sum pts':>8s}")
     totals = [0.0, 0.0, 0.0]
     for name, build in figs:
         t0 = time.process_time()
         fig = build()
         t1 = time.process_time()
+        png_bytes(fig)
+        t2 = time.process_time()
         with style():
-            fig.savefig(io.BytesIO(), dpi=DPI, format="png", metadata=PNG_METADATA)
-            t2 = time.process_time()
             fig.savefig(io.BytesIO(), format="pdf", metadata=PDF_METADATA)
-            t3 = time.process_time()
+        t3 = time.process_time()
         pts = [len(line.get_xdata()) for ax in fig.axes for line in ax.get_lines()]
         print(f"{name:28s} {t1 - t0:7.3f} {t2 - t1:7.3f} {t3 - t2:7.3f} {len(pts):6d} {max(pts, default=0):8d} "
               f"{sum(pts):8d}")
@@ -180,7 +183,8 @@ def dense_lines(folder: Path, factor: int = 50) -> None:
 
 
 def animation_frames(folder: Path) -> None:
-    """CPU seconds per frame of the default animation (frames only, no encoding)."""
+    """CPU seconds per frame of the default animation (frames only, no encoding), drawn by this process alone
+    and by two (this one's CPU: the other draws the other half)."""
     from collocate.report.animation import AnimationSettings, render_frames
     from collocate.stages.gains import schedule_and_gains
     from collocate.stages.simulate import sim_results
@@ -191,11 +195,12 @@ def animation_frames(folder: Path) -> None:
     schedule = schedule_and_gains(inputs["gains"])[0]
     runs = sim_results(inputs["simulate"])
     settings = AnimationSettings(enabled=True)
-    t0 = time.process_time()
-    frames = render_frames(runs, schedule, system, settings)
-    cpu = time.process_time() - t0
-    print(f"animation: {len(frames)} frames {frames[0].shape[1]}×{frames[0].shape[0]} px, {cpu:.2f} s CPU, "
-          f"{cpu / len(frames):.3f} s per frame")
+    for workers in (1, 2):
+        t0, w0 = time.process_time(), time.perf_counter()
+        frames = render_frames(runs, schedule, system, settings, workers)
+        cpu, wall = time.process_time() - t0, time.perf_counter() - w0
+        print(f"animation, {workers} process(es): {len(frames)} frames {frames[0].shape[1]}×{frames[0].shape[0]} px, "
+              f"this process {cpu:.2f} s CPU ({cpu / len(frames):.3f} s per frame), {wall:.2f} s wall")
 
 
 def main() -> None:
@@ -222,10 +227,12 @@ def main() -> None:
         first = variants[0][0]
         ref = {k: statistics.median(s[k] for s in samples[first]) for k in ("wall", "cpu")}
         for name, _, _ in variants:
-            med = {k: statistics.median(s[k] for s in samples[name]) for k in ("wall", "cpu")}
-            print(f"  {name:24s} wall {med['wall']:6.3f} s  CPU {med['cpu']:6.3f} s   "
-                  f"(× {med['wall'] / ref['wall']:.2f} wall, × {med['cpu'] / ref['cpu']:.2f} CPU of {first}); "
-                  f"target ≤ 0.6 s wall on 2 idle cores")
+            med = {k: statistics.median(s[k] for s in samples[name]) for k in ("wall", "cpu", "main_cpu", "workers_cpu")}
+            busiest = max(med["main_cpu"], med["workers_cpu"])
+            print(f"  {name:24s} wall {med['wall']:6.3f} s  CPU {med['cpu']:6.3f} s (this process {med['main_cpu']:.3f}, "
+                  f"workers {med['workers_cpu']:.3f}: ≈ {busiest:.2f} s wall on idle cores)  "
+                  f"× {med['wall'] / ref['wall']:.2f} wall, × {med['cpu'] / ref['cpu']:.2f} CPU, "
+                  f"× {busiest / ref['cpu']:.2f} idle-core wall of {first}; target ≤ 0.6 s wall on 2 idle cores")
         if args.animation:
             animation_frames(folder)
 

@@ -85,3 +85,14 @@ def test_mp4_and_gif_decode_with_the_frames_and_size_asked_for_and_are_determini
     # equal runs give equal bytes: the sha256 may be recorded
     again = {v.name: v.sha256 for v in animate(runs, schedule, system, settings)}
     assert again == {name: hashlib.sha256(v.data).hexdigest() for name, v in first.items()}
+
+
+def test_frames_drawn_by_two_worker_processes_are_those_of_one_process() -> None:
+    from collocate.report.animation import render_frames
+
+    system, schedule, runs = two_link_runs()
+    settings = AnimationSettings(enabled=True, fps=5, duration=1.2, width=320, height=160)
+    serial = render_frames(runs, schedule, system, settings, workers=1)
+    forked = render_frames(runs, schedule, system, settings, workers=2)
+    assert len(forked) == len(serial) == 6
+    assert all(np.array_equal(a, b) for a, b in zip(serial, forked))

@@ -12,6 +12,7 @@ thread, bit-exact flags, no metadata: equal frames give equal bytes, tested) and
 from __future__ import annotations
 
 import hashlib
+import sys
 import tempfile
 import time
 from dataclasses import dataclass
@@ -23,8 +24,10 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from collocate.control.contract import Schedule
+from collocate.core.numeric import start_forked
 from collocate.core.settings import setting
 from collocate.core.system import System
+from collocate.report.render import resolve_workers
 from collocate.report.scene import Body, body_at, draw_base_frame, draw_body, is_planar, scene_limits, set_cube
 from collocate.report.style import law_title, run_color, style
 
@@ -132,16 +135,32 @@ def _clear_content(ax: Any) -> None:
         artist.remove()
 
 
-def render_frames(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: System,
-                  settings: AnimationSettings) -> list[Array]:
-    """RGB frames (height, width, 3) uint8 of the runs side by side (see the module docstring)."""
+@dataclass(frozen=True)
+class _Scene:
+    """What every frame shares: the frames' times (k,), each run's body per frame, the targets' tips and the
+    camera's cube (centre (3,), half width in m, planar)."""
+
+    times: Array
+    bodies: list[list[Body]]
+    tips: list[Array | None]
+    centre: Array
+    half: float
+    planar: bool
+
+
+def _scene(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: System, settings: AnimationSettings) -> _Scene:
     t_end = min(float(r.t[-1]) for _, r in runs)
     times = frame_times(t_end, settings)
     bodies = _bodies(runs, system, times)
     tips = _target_tips(schedule, system)
     every = [b for row in bodies for b in row]
     centre, half = scene_limits(every, [p for p in tips if p is not None])
-    planar = is_planar(every)
+    return _Scene(times, bodies, tips, centre, half, is_planar(every))
+
+
+def _draw_frames(runs: Sequence[tuple[str, Any]], schedule: Schedule, scene: _Scene, settings: AnimationSettings,
+                 indices: Sequence[int]) -> list[Array]:
+    """RGB frames ``indices`` of ``scene`` (each (height, width, 3) uint8), drawn on one figure in order."""
     frames = []
     with style():
         fig = Figure(figsize=(settings.width / 100, settings.height / 100), dpi=100)
@@ -154,25 +173,49 @@ def render_frames(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: S
             ax.set_ylabel("y (m)", labelpad=-8)
             ax.set_zlabel("z (m)", labelpad=-8)
             ax.tick_params(pad=-3)
-        for f, t in enumerate(times):
+        for f in indices:
+            t = scene.times[f]
             for k, (ax, (label, r)) in enumerate(zip(axes, runs)):
                 _clear_content(ax)
-                body = bodies[k][f]
+                body = scene.bodies[k][f]
                 draw_body(ax, body, run_color(k))
-                draw_base_frame(ax, 0.2 * half)
+                draw_base_frame(ax, 0.2 * scene.half)
                 i = int(r.target_index[_sample(r, t)])
                 title = law_title(label)
-                tip = tips[i] if 0 <= i < len(tips) else None  # i = −1: a run without targets (open loop)
+                tip = scene.tips[i] if 0 <= i < len(scene.tips) else None  # i = −1: a run without targets
                 if tip is not None:
                     ax.scatter(*([c] for c in tip), marker="*", s=80, color="k", depthshade=False, zorder=5)
                     if body.tip is not None:
                         title += f"\ntip error {1e3 * float(np.linalg.norm(body.tip - tip)):.3g} mm"
                 ax.set_title(title)
-                set_cube(ax, centre, half, planar)
+                set_cube(ax, scene.centre, scene.half, scene.planar)
             clock.set_text(f"t = {t:5.2f} s   (target {i + 1} of {len(schedule.targets)})" if schedule.targets
                            else f"t = {t:5.2f} s   (no targets)")
             canvas.draw()
             frames.append(np.asarray(canvas.buffer_rgba())[..., :3].copy())
+    return frames
+
+
+def render_frames(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: System,
+                  settings: AnimationSettings, workers: int | str = 1) -> list[Array]:
+    """RGB frames (height, width, 3) uint8 of the runs side by side (see the module docstring).
+
+    ``workers`` processes draw consecutive blocks of frames (this one and forked ones, as the figures:
+    :mod:`collocate.report.render`); a frame is drawn from the scene alone, so the frames are those of one
+    process (tested).
+    """
+    scene = _scene(runs, schedule, system, settings)
+    blocks = np.array_split(np.arange(scene.times.size), resolve_workers(workers, scene.times.size))
+    sys.stdout.flush()  # fork copies unflushed output buffers: flushed first, so nothing is printed twice
+    sys.stderr.flush()
+    forked = [start_forked(_draw_frames, (runs, schedule, scene, settings, block.tolist()), None)
+              for block in blocks[1:]]
+    frames = _draw_frames(runs, schedule, scene, settings, blocks[0].tolist())
+    for call in forked:
+        outcome = call.wait(None)
+        if outcome.status != "ok":
+            raise RuntimeError(f"an animation worker failed: {outcome.value}")
+        frames += outcome.value
     return frames
 
 
@@ -200,13 +243,14 @@ def encode_gif(frames: Sequence[Array], fps: int, scale: float, path: Path) -> N
 
 
 def animate(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: System, settings: AnimationSettings,
-            stem: str = "animation") -> list[Rendered]:
-    """Render the frames once and encode them as ``stem.<fmt>`` for each of ``settings.formats``.
+            stem: str = "animation", workers: int | str = 1) -> list[Rendered]:
+    """Render the frames once (by ``workers`` processes: :func:`render_frames`) and encode them as
+    ``stem.<fmt>`` for each of ``settings.formats``.
 
     Returns the encoded files (bytes in memory: the caller writes them where they belong, atomically).
     """
     start = time.perf_counter()
-    frames = render_frames(runs, schedule, system, settings)
+    frames = render_frames(runs, schedule, system, settings, workers)
     render_time = time.perf_counter() - start
     written = []
     with tempfile.TemporaryDirectory() as tmp:

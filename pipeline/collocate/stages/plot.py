@@ -7,8 +7,8 @@ the simulate artifact and stores the files' bytes in ``plot.h5``; they are expor
 axes: ``plot.units`` (default: the system's ``experiment.units``, else tendon units m / N), each group one
 unit or one per coordinate (:func:`collocate.report.units.config_units`).
 
-The figures are rendered by ``plot.workers`` processes (default ``auto``: one per core;
-:mod:`collocate.report.render`), which changes their time, not their bytes: the setting is not stored
+The figures and the animation's frames are rendered by ``plot.workers`` processes (default ``auto``: one
+per core; :mod:`collocate.report.render`), which changes their time, not their bytes: the setting is not stored
 (``UNSTORED``) and does not key the folder. After the artifact is written, :func:`beside` (called by the runner) writes what is not kept in HDF5: the
 animation ``figures/animation.mp4|gif`` when ``plot.animation.enabled`` and the system can be drawn
 (:mod:`collocate.report.animation`; its encoding time is printed), then ``report.md|html`` of the folder
@@ -103,7 +103,8 @@ def beside(config: Mapping[str, Any], inputs: Mapping[str, Artifact], artifact: 
     system = system_of(inputs["synthesize"])
     if settings.enabled and settings.formats and has_body(system):
         schedule = schedule_and_gains(inputs["gains"])[0] if "gains" in inputs else Schedule(())
-        for video in animate(sim_results(inputs["simulate"]), schedule, system, settings):
+        workers = setting(config, "plot.workers", auto_or_count, "auto")
+        for video in animate(sim_results(inputs["simulate"]), schedule, system, settings, workers=workers):
             name = f"figures/{video.name}"
             write_bytes_atomic(video.data, output_dir / name, tmp_dir=output_dir)
             print(f"[plot] {name}: {video.frames} frames, {video.width}×{video.height} px, "
