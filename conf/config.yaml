@@ -63,7 +63,7 @@ simulation:
 plot:
   window_length: 1.0      # s shown after each target step in Fig. 7 (the paper's 1-s sub-intervals)
   units: {}               # axis units {theta, q, u}; default the system's experiment.units, else m / N
-  workers: auto           # processes rendering the figures (auto: one per core); same bytes, so not part of the key
+  workers: auto           # processes rendering the figures and frames (auto: one per idle core); same bytes, not part of the key
   animation:              # figures/animation.mp4|gif of the runs side by side (`make run` turns it on)
     enabled: false        # off by default: rendering takes seconds to minutes
     fps: 15               # frames per second of the MP4

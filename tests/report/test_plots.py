@@ -199,3 +199,16 @@ def test_png_holds_matplotlibs_own_pixels_at_300_dpi() -> None:
         theirs = Image.open(theirs)
         assert ours.mode == "RGB" and ours.size == theirs.size and ours.info["dpi"] == theirs.info["dpi"]
         np.testing.assert_array_equal(np.asarray(ours.convert("RGBA")), np.asarray(theirs.convert("RGBA")))
+
+
+def test_auto_workers_are_the_idle_cores(monkeypatch: pytest.MonkeyPatch) -> None:
+    import collocate.report.render as R
+
+    monkeypatch.setattr(R, "available_cores", lambda: 2)
+    monkeypatch.setattr(R, "can_fork", lambda: True)
+    monkeypatch.setattr(R.os, "getloadavg", lambda: (0.3, 0.0, 0.0))
+    assert R.resolve_workers("auto", 7) == 2 and R.resolve_workers("auto", 1) == 1
+    monkeypatch.setattr(R.os, "getloadavg", lambda: (1.2, 0.0, 0.0))
+    assert R.resolve_workers("auto", 7) == 1
+    monkeypatch.setattr(R.os, "getloadavg", lambda: (9.0, 0.0, 0.0))
+    assert R.resolve_workers("auto", 7) == 1 and R.resolve_workers(2, 7) == 2  # a number is taken as it is

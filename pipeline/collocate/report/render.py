@@ -12,6 +12,7 @@ worker, everything is rendered here.
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 from dataclasses import dataclass
@@ -44,10 +45,25 @@ def available_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def idle_cores() -> int:
+    """Available cores not busy with other work: the cores minus the 1-minute load average (at least 1).
+
+    Measured on the shared 2-core machine at a load of ≈ 9: the Sec. VII plot stage took 9.0 s wall with two
+    processes against 8.2 s with one (the scheduler shares the CPU per session, so a second process gains
+    nothing and pays the fork), while on idle cores it halves the time.
+    """
+    cores = available_cores()
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):  # pragma: no cover - no load average (Windows)
+        return cores
+    return max(1, min(cores, cores - math.floor(load)))
+
+
 def resolve_workers(workers: int | str, jobs: int) -> int:
-    """Processes to render ``jobs`` figures with: ``"auto"`` = one per available core; never more than the
-    jobs, and 1 where fork is unavailable."""
-    wanted = available_cores() if workers == "auto" else int(workers)
+    """Processes to render ``jobs`` figures with: ``"auto"`` = one per idle core (:func:`idle_cores`); never
+    more than the jobs, and 1 where fork is unavailable."""
+    wanted = idle_cores() if workers == "auto" else int(workers)
     return max(1, min(wanted, jobs)) if can_fork() else 1
 
 
@@ -103,4 +119,4 @@ def render_figures(jobs: Sequence[FigureJob], workers: int = 1, done: Callable[[
     return results
 
 
-__all__ = ["FigureJob", "Files", "available_cores", "render_figures", "render_job", "resolve_workers", "shares"]
+__all__ = ["FigureJob", "Files", "available_cores", "idle_cores", "render_figures", "render_job", "resolve_workers", "shares"]
