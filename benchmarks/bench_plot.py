@@ -8,7 +8,7 @@ PD+ (25), 6 s) are computed once into ``--folder`` (default a temporary folder) 
 - per figure: CPU seconds to build it, to save its 300-dpi PNG and its PDF, and the points of its lines
   (the longest and the total; the simulate output grid is ``simulation.solver.output_dt``);
 - the stage, ``collocate.stages.plot.run`` (what ``_produce`` times), wall and CPU (its own and its worker
-  processes') with ``plot.workers`` = 1 and auto, and — with ``--baseline REV`` — the same call on the sources of
+  processes') with ``plot.workers`` = 1, 2 and auto (one per idle core), and — with ``--baseline REV`` — the same call on the sources of
   git revision REV (``git archive``, run in a subprocess with those sources first on ``sys.path``), interleaved
   repeat by repeat so that both see the same load; medians and the ratio after / before;
 - with ``--animation``: the frames of the default animation (90 frames, 960×480 px), CPU per frame.
@@ -216,7 +216,7 @@ def main() -> None:
         per_figure(folder)
         dense_lines(folder)
         base = export(args.baseline, Path(tmp) / "base") if args.baseline else None
-        variants = [("workers=1", None, "1"), ("workers=auto", None, "auto")]
+        variants = [("workers=1", None, "1"), ("workers=2", None, "2"), ("workers=auto", None, "auto")]
         if base is not None:
             variants.insert(0, (f"{args.baseline} (before)", base, "1"))
         samples: dict[str, list[dict[str, float]]] = {name: [] for name, _, _ in variants}
