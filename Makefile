@@ -39,6 +39,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_sweep.py
 	$(BIN)/python benchmarks/bench_jacobian.py
 	$(BIN)/python benchmarks/bench_gains.py
+	$(BIN)/python benchmarks/bench_plot.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info outputs/multirun

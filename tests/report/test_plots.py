@@ -164,3 +164,51 @@ def test_sweep_has_one_sorted_line_per_controller_and_skips_missing_values() -> 
     assert len(lines["pd_plus_q"].get_xdata()) == 1
     assert fig.axes[0].get_yscale() == "log"
 
+
+
+def test_figures_rendered_by_two_worker_processes_have_the_bytes_of_the_serial_rendering(tmp_path: Path) -> None:
+    from collocate.core.numeric import can_fork
+    from collocate.report.render import resolve_workers, shares
+
+    system, _, report, rs = runs()
+    sys_bb = with_backbone(system)
+    serial = P.plot_runs(rs, report.schedule, sys_bb, tmp_path / "serial", workers=1)
+    forked = P.plot_runs(rs, report.schedule, sys_bb, tmp_path / "forked", workers=2)
+    assert [p.name for p in forked["files"]] == [p.name for p in serial["files"]] and forked["notes"] == serial["notes"]
+    assert digests(forked["files"]) == digests(serial["files"])
+    assert resolve_workers(2, 7) == (2 if can_fork() else 1) and resolve_workers(8, 3) <= 3
+    assert resolve_workers("auto", 1) == 1
+    jobs = [job for job, _ in P.figure_jobs(rs, report.schedule, sys_bb)]
+    parts = shares(jobs, 2)
+    assert sorted(i for part in parts for i in part) == list(range(len(jobs))) and all(parts)
+
+
+def test_png_holds_matplotlibs_own_pixels_at_300_dpi() -> None:
+    import io
+
+    from PIL import Image
+
+    from collocate.report.style import DPI, PNG_METADATA, png_bytes, style
+
+    system, _, report, rs = runs()
+    for fig in (P.figure_inputs(rs), P.figure_frames(rs[0][1], report.schedule, with_backbone(system), "PD+")):
+        ours = Image.open(io.BytesIO(png_bytes(fig)))
+        theirs = io.BytesIO()
+        with style():
+            fig.savefig(theirs, dpi=DPI, format="png", metadata=PNG_METADATA)
+        theirs = Image.open(theirs)
+        assert ours.mode == "RGB" and ours.size == theirs.size and ours.info["dpi"] == theirs.info["dpi"]
+        np.testing.assert_array_equal(np.asarray(ours.convert("RGBA")), np.asarray(theirs.convert("RGBA")))
+
+
+def test_auto_workers_are_the_idle_cores(monkeypatch: pytest.MonkeyPatch) -> None:
+    import collocate.report.render as R
+
+    monkeypatch.setattr(R, "available_cores", lambda: 2)
+    monkeypatch.setattr(R, "can_fork", lambda: True)
+    monkeypatch.setattr(R.os, "getloadavg", lambda: (0.3, 0.0, 0.0))
+    assert R.resolve_workers("auto", 7) == 2 and R.resolve_workers("auto", 1) == 1
+    monkeypatch.setattr(R.os, "getloadavg", lambda: (1.2, 0.0, 0.0))
+    assert R.resolve_workers("auto", 7) == 1
+    monkeypatch.setattr(R.os, "getloadavg", lambda: (9.0, 0.0, 0.0))
+    assert R.resolve_workers("auto", 7) == 1 and R.resolve_workers(2, 7) == 2  # a number is taken as it is
