@@ -97,16 +97,17 @@ def _mv_add(A, x, out):  # noqa: ANN001, ANN202 - out += A @ x
 
 
 @_njit
-def _coeffs(s, table, kind):  # noqa: ANN001, ANN202 - series or closed forms of exp (kind 0) / tangent (1)
+def _coeffs_into(s, table, kind, out):  # noqa: ANN001, ANN202 - series or closed forms of exp (0) / tangent (1)
     k = table.shape[1]
-    out = np.zeros(k, dtype=np.complex128)
+    for j in range(k):
+        out[j] = 0.0
     if abs(s) < _SERIES_S:
         p = 1.0 + 0.0j
         for i in range(_NTERMS):
             for j in range(k):
                 out[j] += table[i, j] * p
             p *= s
-        return out
+        return
     t = np.sqrt(s + 0.0j)
     st, ct = np.sin(t), np.cos(t)
     if kind == 0:
@@ -118,21 +119,24 @@ def _coeffs(s, table, kind):  # noqa: ANN001, ANN202 - series or closed forms of
         out[1] = (4 * t - 5 * st + t * ct) / (2 * t**3)
         out[2] = (2 - 2 * ct - t * st) / (2 * t**4)
         out[3] = (2 * t - 3 * st + t * ct) / (2 * t**5)
+
+
+@_njit
+def _coeffs(s, table, kind):  # noqa: ANN001, ANN202 - as _coeffs_into, into a new array
+    out = np.zeros(table.shape[1], dtype=np.complex128)
+    _coeffs_into(s, table, kind, out)
     return out
 
 
 @_njit
-def _dT_apply(Om, d, tan_table):  # noqa: ANN001, ANN202 - d/dε T(Ω + ε d) d by the complex step
-    z = np.empty(6, dtype=np.complex128)
+def _dT_apply_into(Om, d, tan_table, out, cw, adz):  # noqa: ANN001, ANN202 - d/dε T(Ω + ε d) d, complex step
+    # cw (5, 6) complex work rows: z, a, b, acc and (row 4) the tangent's coefficients; adz (6, 6) complex
+    z, a, b, acc, f = cw[0], cw[1], cw[2], cw[3], cw[4]
     for i in range(6):
         z[i] = Om[i] + 1j * _CSTEP * d[i]
     s = z[0] * z[0] + z[1] * z[1] + z[2] * z[2]
-    f = _coeffs(s, tan_table, 1)
-    adz = np.empty((6, 6), dtype=np.complex128)
+    _coeffs_into(s, tan_table, 1, f)
     _ad(z, adz)
-    a = np.empty(6, dtype=np.complex128)
-    b = np.empty(6, dtype=np.complex128)
-    acc = np.empty(6, dtype=np.complex128)
     for i in range(6):
         a[i] = d[i] + 0j
         acc[i] = d[i] + 0j
@@ -141,39 +145,41 @@ def _dT_apply(Om, d, tan_table):  # noqa: ANN001, ANN202 - d/dε T(Ω + ε d) d 
         for i in range(6):
             acc[i] += f[p] * b[i]
             a[i] = b[i]
-    out = np.empty(6)
     for i in range(6):
         out[i] = acc[i].imag / _CSTEP
+
+
+@_njit
+def _dT_apply(Om, d, tan_table):  # noqa: ANN001, ANN202 - as _dT_apply_into, into a new array
+    out = np.empty(6)
+    _dT_apply_into(Om, d, tan_table, out, np.empty((5, 6), dtype=np.complex128),
+                   np.empty((6, 6), dtype=np.complex128))
     return out
 
 
 @_njit
 def _Ad(g, out, inverse):  # noqa: ANN001, ANN202 - Ad_g or Ad_g⁻¹ of a 4x4 pose into out (6, 6)
-    R = np.empty((3, 3))
-    p = np.empty(3)
+    # R and p as scalars (no heap arrays: this runs twice per Magnus step); same arithmetic as before
     if inverse:
-        for i in range(3):
-            for j in range(3):
-                R[i, j] = g[j, i]
-        for i in range(3):
-            p[i] = -(R[i, 0] * g[0, 3] + R[i, 1] * g[1, 3] + R[i, 2] * g[2, 3])
+        R = ((g[0, 0], g[1, 0], g[2, 0]), (g[0, 1], g[1, 1], g[2, 1]), (g[0, 2], g[1, 2], g[2, 2]))
+        p0 = -(R[0][0] * g[0, 3] + R[0][1] * g[1, 3] + R[0][2] * g[2, 3])
+        p1 = -(R[1][0] * g[0, 3] + R[1][1] * g[1, 3] + R[1][2] * g[2, 3])
+        p2 = -(R[2][0] * g[0, 3] + R[2][1] * g[1, 3] + R[2][2] * g[2, 3])
     else:
-        for i in range(3):
-            for j in range(3):
-                R[i, j] = g[i, j]
-            p[i] = g[i, 3]
+        R = ((g[0, 0], g[0, 1], g[0, 2]), (g[1, 0], g[1, 1], g[1, 2]), (g[2, 0], g[2, 1], g[2, 2]))
+        p0, p1, p2 = g[0, 3], g[1, 3], g[2, 3]
     for i in range(6):
         for j in range(6):
             out[i, j] = 0.0
     for i in range(3):
         for j in range(3):
-            out[i, j] = R[i, j]
-            out[i + 3, j + 3] = R[i, j]
+            out[i, j] = R[i][j]
+            out[i + 3, j + 3] = R[i][j]
     # lower-left p~ R
-    P = np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
+    P = ((0.0, -p2, p1), (p2, 0.0, -p0), (-p1, p0, 0.0))
     for i in range(3):
         for j in range(3):
-            out[i + 3, j] = P[i, 0] * R[0, j] + P[i, 1] * R[1, j] + P[i, 2] * R[2, j]
+            out[i + 3, j] = P[i][0] * R[0][j] + P[i][1] * R[1][j] + P[i][2] * R[2][j]
 
 
 @_njit
@@ -217,6 +223,18 @@ def dynamics_kernel(  # noqa: ANN201, PLR0913, PLR0915 - one flat kernel on purp
     gn = np.empty((4, 4))
     J = np.empty((6, n))
     Jdq = np.empty(6)
+    # work arrays, allocated once per call (not per Magnus step: numba heap-allocates every np.empty)
+    fe = np.empty(3, dtype=np.complex128)
+    ft = np.empty(4, dtype=np.complex128)
+    W = np.empty((3, 3))
+    W2 = np.empty((3, 3))
+    E = np.empty((4, 4))
+    dT = np.empty(6)
+    cw = np.empty((5, 6), dtype=np.complex128)
+    adz = np.empty((6, 6), dtype=np.complex128)
+    f = np.empty(6)
+    Meta = np.empty(6)
+    co = np.empty(6)
     for k in range(I):
         hk = h[k]
         for a in range(6):
@@ -245,11 +263,15 @@ def dynamics_kernel(  # noqa: ANN201, PLR0913, PLR0915 - one flat kernel on purp
         # exponential
         w0, w1, w2 = Om[0], Om[1], Om[2]
         s = w0 * w0 + w1 * w1 + w2 * w2
-        fe = _coeffs(s + 0j, exp_table, 0)
+        _coeffs_into(s + 0j, exp_table, 0, fe)
         fa, fb, fc = fe[0].real, fe[1].real, fe[2].real
-        W = np.array([[0.0, -w2, w1], [w2, 0.0, -w0], [-w1, w0, 0.0]])
-        W2 = W @ W
-        E = np.eye(4)
+        W[0, 0], W[0, 1], W[0, 2] = 0.0, -w2, w1
+        W[1, 0], W[1, 1], W[1, 2] = w2, 0.0, -w0
+        W[2, 0], W[2, 1], W[2, 2] = -w1, w0, 0.0
+        _mm(W, W, W2)
+        for i in range(4):
+            for j in range(4):
+                E[i, j] = 1.0 if i == j else 0.0
         for i in range(3):
             for j in range(3):
                 E[i, j] += fa * W[i, j] + fb * W2[i, j]
@@ -257,7 +279,7 @@ def dynamics_kernel(  # noqa: ANN201, PLR0913, PLR0915 - one flat kernel on purp
             for j in range(3):
                 E[i, 3] += (fb * W[i, j] + fc * W2[i, j]) * Om[3 + j]
         # tangent operator
-        ft = _coeffs(s + 0j, tan_table, 1)
+        _coeffs_into(s + 0j, tan_table, 1, ft)
         _ad(Om, ada)
         _mm(ada, ada, A2)
         _mm(A2, ada, A3)
@@ -274,7 +296,7 @@ def dynamics_kernel(  # noqa: ANN201, PLR0913, PLR0915 - one flat kernel on purp
         _matvec(T, Omd, TOmd)
         # ad_{η_k} T Ω̇ with η_k the body twist at the interval start (eta holds it)
         _ad(eta, ad1)
-        dT = _dT_apply(Om, Omd, tan_table)
+        _dT_apply_into(Om, Omd, tan_table, dT, cw, adz)
         _matvec(ad1, TOmd, inner)
         _ad(xd1, ad2)
         _matvec(ad2, xd2, tmp)
@@ -295,12 +317,9 @@ def dynamics_kernel(  # noqa: ANN201, PLR0913, PLR0915 - one flat kernel on purp
             _matvec(Ainv, Sd, Jdq)
             wk = w_node[k + 1]
             Msk = Ms_node[k + 1]
-            f = np.empty(6)
-            Meta = np.empty(6)
             for a in range(6):
                 Meta[a] = Msk[a] * eta[a]
             # ad_ηᵀ (M_s η): (m × ω + f × v; f × ω)
-            co = np.empty(6)
             co[0] = Meta[1] * eta[2] - Meta[2] * eta[1] + Meta[4] * eta[5] - Meta[5] * eta[4]
             co[1] = Meta[2] * eta[0] - Meta[0] * eta[2] + Meta[5] * eta[3] - Meta[3] * eta[5]
             co[2] = Meta[0] * eta[1] - Meta[1] * eta[0] + Meta[3] * eta[4] - Meta[4] * eta[3]
@@ -333,21 +352,24 @@ def dynamics_kernel(  # noqa: ANN201, PLR0913, PLR0915 - one flat kernel on purp
     Lw = np.zeros(m)
     if m > 0:
         G = np.empty((n, P))
+        xi = np.empty(6)
+        tau = np.empty(3)
+        t = np.empty(3)
+        phi = np.empty(6)
+        dx = np.empty(6)
         for p in range(P):
-            xi = np.empty(6)
             for a in range(6):
                 acc = xs[a]
                 for j in range(n):
                     acc += Phi_a[p, a, j] * q[j]
                 xi[a] = acc
             d = d_a[p]
-            tau = np.empty(3)
             tau[0] = xi[3] + dp_a[p, 0] + xi[1] * d[2] - xi[2] * d[1]
             tau[1] = xi[4] + dp_a[p, 1] + xi[2] * d[0] - xi[0] * d[2]
             tau[2] = xi[5] + dp_a[p, 2] + xi[0] * d[1] - xi[1] * d[0]
             nrm = math.sqrt(tau[0] ** 2 + tau[1] ** 2 + tau[2] ** 2)
-            t = tau / nrm
-            phi = np.empty(6)
+            for a in range(3):
+                t[a] = tau[a] / nrm
             phi[0] = d[1] * t[2] - d[2] * t[1]
             phi[1] = d[2] * t[0] - d[0] * t[2]
             phi[2] = d[0] * t[1] - d[1] * t[0]
@@ -358,7 +380,6 @@ def dynamics_kernel(  # noqa: ANN201, PLR0913, PLR0915 - one flat kernel on purp
                     acc += Phi_a[p, a, j] * phi[a]
                 G[j, p] = acc
             # ‖τ‖ − ‖τ*‖ = (τ − τ*)·(τ + τ*)/(‖τ‖ + ‖τ*‖), τ − τ* from Φ (q − q*) (see Rod.actuation)
-            dx = np.empty(6)
             for a in range(6):
                 acc = 0.0
                 for j in range(n):
