@@ -128,3 +128,18 @@ def test_saturation_durations_match_a_hand_computation() -> None:
     sm = saturation_metrics(t, s)
     assert sm["u1"] == {"time": pytest.approx(0.1 + 0.3 + 0.4), "first": 0.0, "last": 0.6, "intervals": 2}
     assert sm["u2"]["time"] == 0.0 and sm["u2"]["intervals"] == 0 and np.isnan(sm["u2"]["first"])
+
+
+def test_apply_gives_np_clip_values_bit_for_bit() -> None:
+    """InputLimits.apply is np.maximum / np.minimum (cheaper inside the right-hand side): the values of np.clip,
+    signed zeros at ties and NaN included, for lower only, upper only and both."""
+    from collocate.control.laws.shared import InputLimits
+
+    u = np.array([-0.0, 0.0, np.nan, -3.0, 2.0, 0.5, -0.0, 1.0])
+    lo = np.array([0.0, -0.0, 0.0, -1.0, -1.0, 0.0, 0.0, 1.0])
+    hi = np.array([np.inf, 0.0, 1.0, 1.0, 1.0, -0.0 + 1.0, -0.0, 1.0])
+    for lower, upper in ((lo, None), (None, hi), (lo, hi)):
+        got, want = InputLimits(lower, upper).apply(u), np.clip(u, lower, upper)
+        assert np.array_equal(got, want, equal_nan=True)
+        assert np.array_equal(np.signbit(got), np.signbit(want))
+    assert InputLimits(None, None).apply(u) is u

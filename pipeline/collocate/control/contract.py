@@ -67,7 +67,7 @@ def active_index(starts: Sequence[float] | Array, t: float | Array) -> int | Arr
     The step i with starts[i] ≤ t < starts[i + 1] (a step is active from its own start on); 0 before the
     first start. A scalar t gives an int, an array of times an int array of the same shape.
     """
-    if np.ndim(t) == 0:  # the controllers' right-hand side path: bisect, no array round trip
+    if isinstance(t, float) or np.ndim(t) == 0:  # the controllers' right-hand side path: bisect, no array
         return max(0, bisect.bisect_right(starts, float(t)) - 1)
     return np.maximum(0, np.searchsorted(np.asarray(starts, dtype=float), t, side="right") - 1)
 

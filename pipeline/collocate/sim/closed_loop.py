@@ -176,13 +176,15 @@ class ClosedLoop:
         u = np.asarray(u, dtype=float).reshape(m)
         bias = np.asarray(dyn.bias, dtype=float)
         rhs = A @ u - bias
-        if not (np.all(np.isfinite(rhs)) and np.all(np.isfinite(dyn.M)) and np.all(np.isfinite(zd))):
+        zd = np.asarray(zd, dtype=float)
+        # ndarray methods, not np.all(...): its Python wrapper cost a third of the checks (4000 calls a run)
+        if not (np.isfinite(rhs).all() and np.isfinite(dyn.M).all() and np.isfinite(zd).all()):
             raise Stop("nan", f"non-finite dynamics, input or integral rate at t = {t:.6g}")
         try:
             qdd = np.linalg.solve(dyn.M, rhs)
         except np.linalg.LinAlgError as exc:
             raise Stop("failed", f"singular mass matrix at t = {t:.6g}: {exc}") from None
-        parts = [qd, qdd, np.asarray(zd, dtype=float).reshape(self.n_z)]
+        parts = [qd, qdd, zd.reshape(self.n_z)]
         if self.online:
             parts.append(thd)
         return Evaluation(np.concatenate(parts), u, theta, A, np.asarray(dyn.M, dtype=float), meas, bias)

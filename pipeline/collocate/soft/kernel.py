@@ -268,7 +268,7 @@ def dynamics_kernel(  # noqa: ANN201, PLR0913, PLR0915 - one flat kernel on purp
         W[0, 0], W[0, 1], W[0, 2] = 0.0, -w2, w1
         W[1, 0], W[1, 1], W[1, 2] = w2, 0.0, -w0
         W[2, 0], W[2, 1], W[2, 2] = -w1, w0, 0.0
-        _mm(W, W, W2)
+        np.dot(W, W, W2)  # BLAS, as W @ W was (its rounding: _mm would change the last bits)
         for i in range(4):
             for j in range(4):
                 E[i, j] = 1.0 if i == j else 0.0

@@ -83,9 +83,13 @@ class InputLimits:
 
     def apply(self, u: Array) -> Array:
         """u clipped to the limits (u itself when there are none)."""
-        if self.lower is None and self.upper is None:
-            return u
-        return np.clip(u, self.lower, self.upper)
+        # np.maximum / np.minimum, not np.clip: its wrapper cost 4× this call, made at every right-hand-side
+        # evaluation. Same values as np.clip(u, lower, upper), ties (0.0 vs −0.0) and NaN included (tested)
+        if self.lower is not None:
+            u = np.maximum(u, self.lower)
+        if self.upper is not None:
+            u = np.minimum(u, self.upper)
+        return u
 
     def slope(self, u_raw: Array) -> Array:
         """∂ apply(u_raw)/∂u_raw: 1 where u_raw lies strictly inside its limits, 0 where it is clipped, (m,)."""
