@@ -42,3 +42,24 @@ def test_without_numba_auto_falls_back_to_numpy_and_numba_is_an_error(monkeypatc
 def test_backend_option_numpy_is_honoured():
     cfg = {**rod_cfg({"bend_y": 1}, actuators=[tendon(0.005, 0.0)]), "backend": "numpy"}
     assert build_rod(cfg).backend == "numpy"
+
+
+@pytest.mark.parametrize("name", ["soft_arm", "pcc_soft"])
+def test_node_poses_and_stacked_poses_equal_the_full_kinematics_bit_for_bit(name, request):
+    """The pose-only path (tip, gravity potential, backbone frames of a stored run) computes what the full
+    kinematics computes, and a stack of configurations gives each one's poses: same bits, linear or not."""
+    system = request.getfixturevalue(name)
+    rod = system.extras["rod"]()
+    rng = np.random.default_rng(7)
+    Q = np.stack([random_q(system, rng) for _ in range(3)])
+    X = np.linspace(0.0, rod.L, 9)
+    for q in Q:
+        assert np.array_equal(rod.node_poses(q), rod.kinematics(q).g)
+        assert np.array_equal(rod.tip_pose(q), rod.kinematics(q).g[-1])
+    stacked = rod.poses(Q, X)
+    assert stacked.shape == (3, 9, 4, 4)
+    for q, g in zip(Q, stacked):
+        one = rod.poses(q, X)
+        assert np.array_equal(g, one)
+        assert np.allclose(one[-1], rod.tip_pose(q), rtol=0, atol=1e-12)  # X = L: the tip
+    assert np.array_equal(rod.backbone(Q, 9), stacked[..., :3, 3])

@@ -189,18 +189,10 @@ class Rod:
         h = self.h
         h2 = (h / 2)[:, None]
         ch2 = (_C4 * h**2)[:, None]
-        Om = h2 * (xi1 + xi2) + ch2 * ad_vec(xi1, xi2)
+        Om = self._magnus(xi1, xi2)
         Psi = h2[:, :, None] * (J1 + J2) + ch2[:, :, None] * (ad(xi1) @ J2 - ad(xi2) @ J1)
-        R, p = exp_se3(Om)
+        g = self._chain(Om)
         I = h.size
-        E = np.zeros((I, 4, 4))
-        E[:, :3, :3] = R
-        E[:, :3, 3] = p
-        E[:, 3, 3] = 1.0
-        g = np.empty((I + 1, 4, 4))
-        g[0] = self.g0
-        for k in range(I):  # the only sequential part: 4x4 products
-            g[k + 1] = g[k] @ E[k]
         AdG = Ad(g[:-1, :3, :3], g[:-1, :3, 3])  # (I, 6, 6) at interval starts
         T = tangent_se3(Om)
         S = np.cumsum(AdG @ (T @ Psi), axis=0)  # S_{k+1}
@@ -233,6 +225,35 @@ class Rod:
         eta = np.einsum("gab,gb->ga", AdinvG, Sq[gi - 1])
         Jdq = np.einsum("gab,gb->ga", AdinvG, Sd[gi - 1])
         return Kinematics(g, J, eta, Jdq, J_tip)
+
+    def _magnus(self, xi1: Array, xi2: Array) -> Array:
+        """Ω of each Magnus step (I, 6) from ξ at its two Zanna points (module docstring)."""
+        h = self.h
+        return (h / 2)[:, None] * (xi1 + xi2) + (_C4 * h**2)[:, None] * ad_vec(xi1, xi2)
+
+    def _chain(self, Om: Array) -> Array:
+        """Node poses g_0, g_0 exp(Ω̂_0), ... (I + 1, 4, 4) from the Magnus steps Ω (I, 6)."""
+        R, p = exp_se3(Om)
+        I = Om.shape[0]
+        E = np.zeros((I, 4, 4))
+        E[:, :3, :3] = R
+        E[:, :3, 3] = p
+        E[:, 3, 3] = 1.0
+        g = np.empty((I + 1, 4, 4))
+        g[0] = self.g0
+        for k in range(I):  # the only sequential part: 4x4 products
+            g[k + 1] = g[k] @ E[k]
+        return g
+
+    def node_poses(self, q: Array) -> Array:
+        """The node poses of :meth:`kinematics` (I + 1, 4, 4) alone: no Jacobians, so the tip, the gravity
+        potential and the backbone of a stored trajectory (hundreds of samples) cost a fraction of it."""
+        q = np.asarray(q, dtype=float)
+        if self.strain.linear:  # ξ = Φ q + ξ*, as _strain
+            xi1, xi2 = self._strain("z1", q)[0], self._strain("z2", q)[0]
+        else:  # ξ only: the map's Jacobian is not needed here
+            xi1, xi2 = self.strain.xi(self.Z[:, 0], q), self.strain.xi(self.Z[:, 1], q)
+        return self._chain(self._magnus(xi1, xi2))
 
     def jacobian_dot(self, q: Array, qdot: Array) -> Array:
         """J̇(X, q, q̇) at the Gauss points, (G, 6, n) (the matrix; `kinematics` gives J̇ q̇ cheaper).
@@ -275,37 +296,48 @@ class Rod:
         return AdinvG @ Sdot[gi - 1] - ad(kin.eta) @ kin.J
 
     def poses(self, q: Array, X: Array) -> Array:
-        """Poses g(X) (k, 4, 4) at arbitrary abscissae X ∈ [0, L] (one partial Magnus step from a node)."""
+        """Poses g(X) (k, 4, 4) at arbitrary abscissae X ∈ [0, L] (one partial Magnus step from a node).
+
+        q may be one configuration (n,) or a stack (b, n), giving (b, k, 4, 4): a linear basis is then
+        evaluated at X once for the whole stack (the basis, not the products, is what costs: a stored run's
+        200 backbone frames took 0.2 s, one basis evaluation per frame); each pose is computed as for one q.
+        """
         q = np.asarray(q, dtype=float)
         X = np.atleast_1d(np.asarray(X, dtype=float))
         if np.any(X < -1e-12) or np.any(X > self.L * (1 + 1e-12)):
             raise ModelError(f"abscissae must lie in [0, {self.L}]")
-        g = self.kinematics(q).g
         k = np.clip(np.searchsorted(self.X_nodes, X, side="right") - 1, 0, self.h.size - 1)
         hp = X - self.X_nodes[k]
         Z1 = self.X_nodes[k] + hp * ZANNA[0]
         Z2 = self.X_nodes[k] + hp * ZANNA[1]
-        xi1 = self.strain.xi(Z1, q)
-        xi2 = self.strain.xi(Z2, q)
-        Om = (hp / 2)[:, None] * (xi1 + xi2) + (_C4 * hp**2)[:, None] * ad_vec(xi1, xi2)
-        R, p = exp_se3(Om)
-        E = np.zeros((X.size, 4, 4))
-        E[:, :3, :3] = R
-        E[:, :3, 3] = p
-        E[:, 3, 3] = 1.0
-        return g[k] @ E
+        if self.strain.linear:  # ξ = Φ(Z) q + ξ*, as LinearBasis.xi, with Φ(Z) once
+            B1, B2, xs = self.strain.basis(Z1), self.strain.basis(Z2), self.strain.xi_star  # type: ignore[attr-defined]
+            strains = lambda qq: (B1 @ qq + xs, B2 @ qq + xs)  # noqa: E731
+        else:
+            strains = lambda qq: (self.strain.xi(Z1, qq), self.strain.xi(Z2, qq))  # noqa: E731
+        out = []
+        for qq in q.reshape(-1, self.n):
+            xi1, xi2 = strains(qq)
+            Om = (hp / 2)[:, None] * (xi1 + xi2) + (_C4 * hp**2)[:, None] * ad_vec(xi1, xi2)
+            R, p = exp_se3(Om)
+            E = np.zeros((X.size, 4, 4))
+            E[:, :3, :3] = R
+            E[:, :3, 3] = p
+            E[:, 3, 3] = 1.0
+            out.append(self.node_poses(qq)[k] @ E)
+        return out[0] if q.ndim == 1 else np.stack(out)
 
     def tip_pose(self, q: Array) -> Array:
         """g(L), (4, 4)."""
-        return self.kinematics(q).g[-1]
+        return self.node_poses(q)[-1]
 
     def tip_jacobian(self, q: Array) -> Array:
         """Body Jacobian J(L, q), (6, n): tip twist η(L) = J(L) q̇; an end wrench W gives τ = J(L)ᵀ W."""
         return self.kinematics(q).J_tip
 
     def backbone(self, q: Array, k: int = 60) -> Array:
-        """Backbone curve p(X) at k equally spaced abscissae, (k, 3)."""
-        return self.poses(q, np.linspace(0.0, self.L, k))[:, :3, 3]
+        """Backbone curve p(X) at k equally spaced abscissae, (k, 3); (b, k, 3) for a stack q (b, n)."""
+        return self.poses(q, np.linspace(0.0, self.L, k))[..., :3, 3]
 
     # ------------------------------------------------------------------ energies and forces
     def _elastic(self, q: Array) -> tuple[float, Array]:
@@ -327,8 +359,8 @@ class Rod:
 
     def gravity_potential(self, q: Array, kin: Kinematics | None = None) -> float:
         """U_g = −∫ ρ A g_vecᵀ p dX (p in the world frame), J."""
-        kin = kin or self.kinematics(q)
-        p = kin.g[self.gauss_idx, :3, 3]
+        g = self.node_poses(q) if kin is None else kin.g
+        p = g[self.gauss_idx, :3, 3]
         return -float(np.sum(self.w * self.rhoA * (p @ self.gravity)))
 
     def gravity_force(self, q: Array, kin: Kinematics | None = None) -> Array:

@@ -149,13 +149,15 @@ class SimulatePayload:
 
 def backbone_frames(system: System, q: Array) -> Backbone | None:
     """The backbone at up to BACKBONE_FRAMES equally spaced output samples (None: the model has none, or is
-    not a soft rod: a rigid system's ``kinematics:`` chain is redrawn from q, never stored)."""
+    not a soft rod: a rigid system's ``kinematics:`` chain is redrawn from q, never stored). The frames go
+    to the rod's backbone as one stack (:meth:`collocate.soft.rod.Rod.poses`: its basis evaluated once)."""
     extras = system.extras or {}
     shape = extras.get("backbone")
     if shape is None or "rod" not in extras or not len(q):
         return None
     index = np.unique(np.linspace(0, len(q) - 1, min(BACKBONE_FRAMES, len(q))).round().astype(np.int64))
-    return Backbone(index, np.stack([np.asarray(shape(q[i], BACKBONE_POINTS), dtype=float) for i in index]))
+    points = np.asarray(shape(np.asarray(q, dtype=float)[index], BACKBONE_POINTS), dtype=float)
+    return Backbone(index, points.reshape(index.size, BACKBONE_POINTS, 3))
 
 
 def sim_results(artifact: Artifact) -> list[tuple[str, SimResult]]:
