@@ -135,6 +135,15 @@ def _echo_written(out: Path | None, stages: tuple[str, ...]) -> None:
                 continue  # the stage's own error says what went wrong
 
 
+def one_worker_per_job(config: dict[str, Any]) -> None:
+    """In a sweep job, ``simulation.workers: auto`` becomes 1: the jobs already share the cores (a joblib
+    sweep runs one per core), so a job forking one process per run would only oversubscribe them. A value
+    the user set (command line, experiment or params file) is kept. Changes ``config`` in place."""
+    sim = config.get("simulation")
+    if isinstance(sim, dict) and sim.get("workers", "auto") == "auto":
+        sim["workers"] = 1
+
+
 def _task(stage: str) -> Callable[[Any], None]:
     """The hydra task function running the pipeline up to ``stage``."""
 
@@ -162,6 +171,8 @@ def _task(stage: str) -> Callable[[Any], None]:
                 raise SweepJobFailed(EXIT_USAGE) from None
             raise StageExit(EXIT_USAGE) from None
         assert isinstance(config, dict)
+        if multirun:
+            one_worker_per_job(config)
         source = _system_source(hc)
         if source and isinstance(config.get("system"), dict):
             config["system"].setdefault("source", source)

@@ -51,6 +51,8 @@ simulation:
   theta_a: auto           # θ_a read by the controllers: auto (closed form / quadrature / the model's y, as
                           # synthesized), closed_form, quadrature, model, or online (∫ Aᵀq̇ dt, as the paper)
   compare: true           # also simulate every controller of `baselines` on the same targets
+  workers: auto           # processes for the runs (controller + baselines, independent): auto = min(runs, usable
+                          # cores), 1 inside a multirun job unless set; any count gives the same simulate.h5
   solver:
     method: CVODE         # CVODE (SUNDIALS, optional scikit-sundae: ≈ 2× faster on Sec. VII; BDF without it), BDF or Radau (implicit: soft rods are stiff)
     rtol: 1.0e-6

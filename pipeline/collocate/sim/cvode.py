@@ -44,15 +44,21 @@ def _callables(loop: ClosedLoop, t_a: float, t_b: float, jacobian: str) -> tuple
     return rhs, jacfn
 
 
+def solver_class() -> Any:
+    """scikit-sundae's CVODE class, imported on first use (start-up speed, not a cycle: it is optional and its
+    import costs ≈ 1 s; :func:`collocate.sim.simulation.prepare` calls this before worker processes fork)."""
+    from sksundae.cvode import CVODE
+
+    return CVODE
+
+
 def run_cvode_segment(loop: ClosedLoop, t_a: float, t_b: float, x_a: Array, st: Any, rec: Any,
                       watch: StateWatch | None, bar: Any) -> tuple[str, str]:
     """Integrate [t_a, t_b] from x_a with CVODE, storing the grid samples in ``rec`` (see module docstring).
 
     Returns (status, message) like :func:`collocate.sim.segments.run_segment`.
     """
-    # Local on purpose (start-up speed, not a cycle): scikit-sundae is optional and slow to import.
-    from sksundae.cvode import CVODE
-
+    CVODE = solver_class()
     rhs, jacfn = _callables(loop, t_a, t_b, st.jacobian)
     opts: dict[str, Any] = {"method": "BDF", "rtol": st.rtol, "atol": st.atol, "max_num_steps": 10**7}
     if np.isfinite(st.max_step):
@@ -89,4 +95,4 @@ def run_cvode_segment(loop: ClosedLoop, t_a: float, t_b: float, x_a: Array, st: 
     return "success", "reached t_end"
 
 
-__all__ = ["available", "run_cvode_segment"]
+__all__ = ["available", "run_cvode_segment", "solver_class"]

@@ -24,6 +24,7 @@ import numpy as np
 from collocate.control.contract import Controller, Schedule, active_index
 from collocate.core.settings import ConfigError
 from collocate.core.system import Dynamics, ModelError, System
+from collocate.sim import cvode
 from collocate.sim.closed_loop import ClosedLoop, Evaluation, Stop, ThetaA
 from collocate.sim.result import STATUSES, SimResult
 from collocate.sim.segments import Integration, integrate_segments
@@ -193,6 +194,24 @@ def _result(system: System, controller: Controller, schedule: Schedule, loop: Cl
     )
 
 
+def prepare(system: System, solver_cfg: Mapping[str, Any] | SolverSettings | None, q0: Array, qdot0: Array) -> None:
+    """Load, once, what every run of ``system`` needs before worker processes fork to simulate several: the
+    solver's module (scikit-sundae for CVODE: ≈ 1 s to import) and the model's compiled kernels (one dynamics
+    call and, when the model has one, one ∂bias/∂q̇ at (q0, q̇0): numba loads each from its cache, ≈ 0.3 s).
+    Forked workers inherit them instead of each loading its own. A failure here is left to the runs to report."""
+    st = solver_cfg if isinstance(solver_cfg, SolverSettings) else solver_settings(solver_cfg)
+    if st.method == "CVODE" and cvode.available():
+        cvode.solver_class()
+    try:
+        q, v = np.asarray(q0, dtype=float), np.asarray(qdot0, dtype=float)
+        if system.dynamics is not None:
+            system.dynamics(q, v)
+        if system.bias_velocity_jacobian is not None and st.jacobian == "analytic":
+            system.bias_velocity_jacobian(q, v)
+    except Exception:  # noqa: BLE001 - only a warm-up: each run checks its initial state itself
+        pass
+
+
 def simulate(
     system: System,
     controller: Controller,
@@ -265,5 +284,5 @@ def simulate(
     return _result(system, controller, schedule, loop, run, theta_a_mode, st, loop.calls, wall)
 
 
-__all__ = ["STATUSES", "SOLVER_KEYS", "THETA_A_MODES", "SimResult", "SolverSettings", "initial_state", "simulate",
+__all__ = ["STATUSES", "SOLVER_KEYS", "THETA_A_MODES", "SimResult", "SolverSettings", "initial_state", "prepare", "simulate",
            "solver_settings", "start_state"]

@@ -21,6 +21,7 @@ from typing import Any, Mapping
 
 from collocate.control.laws import controllers
 from collocate.core.config_files import load_config_file
+from collocate.core.parallel import parse_workers
 from collocate.core.settings import ConfigError, Key, check_keys, key_problem, unknown_key
 from collocate.stages import check, synthesize
 
@@ -46,6 +47,7 @@ SECTION_KEYS: Mapping[str, Mapping[str, Key]] = {
     "simulation": {
         # theta_a's choices are checked by the simulate stage (importing it here would load the simulator)
         "t_end": Key(float), "q0": Key(), "qdot0": Key(), "theta_a": Key(str), "compare": Key(bool),
+        "workers": Key(parse_workers),
         # the simulator parses its solver settings itself (one place for their meaning): names only
         "solver": Key(dict, keys={name: Key() for name in SOLVER_KEYS}),
     },

@@ -33,8 +33,9 @@ KEY_MAX, KEY_CUT = 80, 60
 SWEEP_KEY_ENV = "COLLOCATE_SWEEP_KEY"
 #: Override keys (and their sub-keys) that say which system or where, not how: not part of a key. The cache
 #: settings change where upstream artifacts come from, never their bytes; ``plot.animation`` adds videos
-#: beside the same figures (``make run`` turns it on), so it shares the folder of the same settings.
-NOT_SETTINGS = ("system", "actuation", "output_dir", "cache", "cache_dir", "plot.animation")
+#: beside the same figures (``make run`` turns it on), so it shares the folder of the same settings;
+#: ``simulation.workers`` only says how many processes simulate the same runs.
+NOT_SETTINGS = ("system", "actuation", "output_dir", "cache", "cache_dir", "plot.animation", "simulation.workers")
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.,=+-]+")
 _KEY_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.,=+-]{0,99}")
 #: Command-line flags of hydra followed by a value that is not an override.

@@ -87,12 +87,21 @@ class StageResult:
 
 
 def config_sections(config: Mapping[str, Any], stage: str) -> dict[str, Any]:
-    """The parts of ``config`` a stage's result depends on (its own sections and its inputs'), as stored."""
+    """The parts of ``config`` a stage's result depends on (its own sections and its inputs'), as stored:
+    without the keys a stage declares ``UNSTORED`` (how it computes, never what: ``simulation.workers``), so
+    that they change neither the artifact's bytes, nor whether it is current, nor its cache key."""
     keys: list[str] = []
+    unstored: list[str] = []
     for name in ORDER[: ORDER.index(stage) + 1]:
         keys.extend(stage_module(name).SECTIONS)
+        unstored.extend(getattr(stage_module(name), "UNSTORED", ()))
     config = schema.stored_config(config)
-    return {k: config.get(k) for k in keys}
+    out = {k: config.get(k) for k in keys}
+    for dotted in unstored:
+        section, _, key = dotted.partition(".")
+        if isinstance(out.get(section), Mapping) and key in out[section]:
+            out[section] = {k: v for k, v in out[section].items() if k != key}
+    return out
 
 
 def cache_from_config(config: Mapping[str, Any], root: Path) -> ArtifactCache | None:

@@ -22,7 +22,7 @@ from __future__ import annotations
 import json
 import sys
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -36,9 +36,10 @@ from collocate.control.laws.open_loop import has_own_inputs
 from collocate.control.gain_spec import parse_gains, resolve_gains_config
 from collocate.sim.metrics import compute_metrics, crossing_times, json_safe
 from collocate.artifacts.schema import Artifact, dump_config
+from collocate.core.parallel import AUTO, parse_workers, resolve_workers, run_tasks
 from collocate.core.progress import progress_option
 from collocate.core.settings import ConfigError, choice, setting
-from collocate.sim.simulation import SimResult, simulate
+from collocate.sim.simulation import SimResult, prepare, simulate
 from collocate.stages.gains import experiment_gains, schedule_and_gains
 from collocate.stages.model import without_dynamics
 from collocate.stages.synthesize import require_verified
@@ -46,6 +47,9 @@ from collocate.stages.views import SynthesisView
 
 NEEDS: tuple[str, ...] = ("model", "check", "synthesize", "gains")
 SECTIONS: tuple[str, ...] = ("simulation", "baselines")
+#: Keys of those sections that say how the stage computes, never what: not stored, so they key neither the
+#: artifact's config (its bytes, its currency) nor the cache (``simulation.workers``: any count, same runs).
+UNSTORED: tuple[str, ...] = ("simulation.workers",)
 THETA_A = ("auto", "closed_form", "quadrature", "model", "online")
 #: Most backbone frames stored per run (equally spaced output samples; the rod's curve at each).
 BACKBONE_FRAMES = 200
@@ -191,28 +195,39 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     q0 = vec("simulation.q0", np.asarray(system.reference, dtype=float))
     qdot0 = vec("simulation.qdot0", np.zeros(system.n))
     mode = _theta_a_mode(config, inputs["synthesize"].data["method"])
-    progress = progress_option()
     registry = controllers()
-    results: dict[str, SimResult] = {}
-    metrics: dict[str, dict[str, Any]] = {}
     origin: dict[str, str] = {}
     used: dict[str, Gains | None] = {}
     primary_origin = str(inputs["gains"].data.get("gain_origin", "{}")) if "gains" in inputs else "{}"
     for i, spec in enumerate(specs):
-        label = spec.label
         if i == 0:
-            g, gain_origin = gains, primary_origin
+            used[spec.label], origin[spec.label] = gains, primary_origin
         else:
             assert gains is not None  # baselines run only with a certified schedule (run_specs)
-            g, origins = _baseline_gains(spec.cfg, system.m, gains, experiment_gains(config))
-            gain_origin = json.dumps(origins, sort_keys=True)
-        controller = registry[spec.law].build(spec.settings, system, schedule, g)
-        res = simulate(system, controller, schedule, mode, view.y, q0, qdot0, float(t_end),
-                       setting(config, "simulation.solver", dict, {}), progress=progress, label=f"simulate {label}")
-        met = compute_metrics(res, schedule, system)
-        met.get("solver", {}).pop("wall_time", None)
-        _print_timing(label, res)
-        results[label], metrics[label], origin[label], used[label] = res, met, gain_origin, g
+            used[spec.label], origins = _baseline_gains(spec.cfg, system.m, gains, experiment_gains(config))
+            origin[spec.label] = json.dumps(origins, sort_keys=True)
+    # the runs are independent: one worker process each (core.parallel; results in this order, so the
+    # artifact is the same with any number of workers), progress bars only when they run here one by one
+    workers = resolve_workers(setting(config, "simulation.workers", parse_workers, AUTO), len(specs))
+    progress = progress_option() if workers == 1 else False
+    solver_cfg = setting(config, "simulation.solver", dict, {})
+
+    def one_run(spec: RunSpec) -> Callable[[], tuple[SimResult, dict[str, Any], Backbone | None]]:
+        def task() -> tuple[SimResult, dict[str, Any], Backbone | None]:
+            controller = registry[spec.law].build(spec.settings, system, schedule, used[spec.label])
+            res = simulate(system, controller, schedule, mode, view.y, q0, qdot0, float(t_end), solver_cfg,
+                           progress=progress, label=f"simulate {spec.label}")
+            met = compute_metrics(res, schedule, system)
+            met.get("solver", {}).pop("wall_time", None)
+            _print_timing(spec.label, res)  # as each run ends (from its worker: stderr only, never stored)
+            return res, met, backbone_frames(system, res.q)
+        return task
+
+    if workers > 1:  # the solver's module and the model's kernels loaded once, not in every worker
+        prepare(system, solver_cfg, q0, qdot0)
+    outcomes = dict(zip((spec.label for spec in specs), run_tasks([one_run(spec) for spec in specs], workers)))
+    results = {label: out[0] for label, out in outcomes.items()}
+    metrics = {label: out[1] for label, out in outcomes.items()}
     notes: tuple[str, ...] = ()
     if gains is None and setting(config, "simulation.compare", bool, True) and config.get("baselines"):
         notes = (f"baselines not simulated ({', '.join(sorted(map(str, config['baselines'])))}): the open "
@@ -223,7 +238,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     if any(c is not None for c in crossing.values()):
         metrics[labels[0]]["crossing"] = json_safe({b: c for b, c in crossing.items() if c is not None})
     runs = {label: RunRecord(results[label], json.dumps(json_safe(metrics[label]), sort_keys=True),
-                             used[label], origin[label], backbone_frames(system, results[label].q))
+                             used[label], origin[label], outcomes[label][2])
             for label in labels}
     payload = SimulatePayload(tuple(labels), runs, float(t_end), mode, tuple(system.coordinates),
                               input_kinds(system)[0], notes)

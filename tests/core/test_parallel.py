@@ -1,0 +1,50 @@
+"""core.parallel: forked tasks give their results in task order, failures come back as the task's own
+exception, and the ``workers`` setting is 'auto' or a positive integer."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from collocate.core.parallel import AUTO, can_fork, parse_workers, resolve_workers, run_tasks, usable_cores
+from collocate.core.settings import ConfigError
+
+needs_fork = pytest.mark.skipif(not can_fork(), reason="no fork on this platform: tasks run in-process")
+
+
+@needs_fork
+def test_tasks_run_in_other_processes_and_come_back_in_task_order() -> None:
+    big = np.arange(300_000, dtype=float)  # closed over, not pickled; its result (2.4 MB) fills the pipe
+    tasks = [lambda k=k: (k, os.getpid(), big * k) for k in range(5)]
+    out = run_tasks(tasks, 2)
+    assert [k for k, _, _ in out] == list(range(5))
+    assert all(pid != os.getpid() for _, pid, _ in out)
+    assert all(np.array_equal(arr, big * k) for k, _, arr in out)
+    assert [k for k, _, _ in run_tasks(tasks, 1)] == list(range(5))  # one worker: here, in order
+    assert all(pid == os.getpid() for _, pid, _ in run_tasks(tasks[:2], 1))
+
+
+@needs_fork
+def test_a_failing_task_raises_its_own_exception_in_the_parent() -> None:
+    def bad() -> None:
+        raise ConfigError("simulation.t_end: must be positive")
+
+    with pytest.raises(ConfigError, match="t_end"):
+        run_tasks([lambda: 1, bad, lambda: 3], 2)
+
+    def dies() -> None:
+        os._exit(3)
+
+    with pytest.raises(RuntimeError, match="exit code 3"):
+        run_tasks([lambda: 1, dies], 2)
+
+
+def test_workers_setting() -> None:
+    assert parse_workers("auto") == AUTO and parse_workers(3) == 3
+    for bad in (0, -1, 1.5, "two", True, None):
+        with pytest.raises(ConfigError):
+            parse_workers(bad)
+    assert resolve_workers(AUTO, 2) == min(2, usable_cores())
+    assert resolve_workers(AUTO, 1) == 1 and resolve_workers(8, 3) == 3 and resolve_workers(1, 5) == 1
