@@ -29,6 +29,7 @@ import cProfile
 import io
 import pstats
 import statistics
+import time
 from pathlib import Path
 
 import numpy as np
@@ -67,13 +68,73 @@ def run(system, syn, report, name: str, solver: dict, mode: str = "model"):
                     progress=False)
 
 
+#: The default solver of ``collocate run`` (conf/config.yaml): CVODE, rtol 1e-6, atol 1e-8, analytic Jacobian.
+DEFAULT_SOLVER = {"method": "CVODE", "rtol": 1e-6, "atol": 1e-8, "jacobian": "analytic"}
+#: Issue 12's figure before this work (lead, idle machine, main 679c2a6): the simulate stage's 2.52 s for the two
+#: closed loops, ≈ 1.25 s per controller with its outputs, metrics and backbone frames; the target is 0.1 × 6 s.
+BEFORE_PER_CONTROLLER = 1.25
+TARGET_RATIO = 0.1
+
+
+def stage_run(system, syn, report, name: str) -> tuple[float, float, float, float]:
+    """One run as the simulate stage makes it (simulate, metrics, backbone frames): (wall s, CPU s, integration
+    wall s, outputs wall s)."""
+    from collocate.stages.simulate import backbone_frames
+
+    w0, c0 = time.perf_counter(), time.process_time()
+    r = run(system, syn, report, name, DEFAULT_SOLVER)
+    compute_metrics(r, report.schedule, system)
+    backbone_frames(system, r.q)
+    return time.perf_counter() - w0, time.process_time() - c0, r.wall_time, r.postprocess_time
+
+
+def per_controller(system, syn, report, repeats: int) -> None:
+    """Issue 12's closed-loop target: each controller's run (as the simulate stage makes it) against 0.1 × 6 s,
+    interleaved repeats (the machine may be shared), medians; then both runs one after the other and in two
+    forked workers (``simulation.workers``), as the stage runs them."""
+    from collocate.core.parallel import run_tasks, usable_cores
+    from collocate.sim.simulation import prepare
+
+    names = ("p_sati_d", "pd_plus_q")
+    for name in names:  # warm-up: kernels loaded, scikit-sundae imported
+        stage_run(system, syn, report, name)
+    samples: dict[str, list] = {name: [] for name in names}
+    for _ in range(repeats):
+        for name in names:
+            samples[name].append(stage_run(system, syn, report, name))
+    print(f"\nSec. VII closed loop per controller, default solver, as the simulate stage runs it (median of {repeats}, "
+          f"interleaved): before {BEFORE_PER_CONTROLLER:.2f} s (issue 12, main 679c2a6), target "
+          f"{TARGET_RATIO * T_END:.2f} s = {TARGET_RATIO:g} x {T_END:g} s simulated")
+    for name in names:
+        wall, cpu, integ, post = (statistics.median(x[i] for x in samples[name]) for i in range(4))
+        print(f"  {name:10s} wall {wall:.3f} s (integration {integ:.3f}, outputs {post:.3f}), CPU {cpu:.3f} s; "
+              f"wall/simulated {wall / T_END:.3f} (target {TARGET_RATIO:g}); before/now {BEFORE_PER_CONTROLLER / wall:.2f}x")
+    prepare(system, DEFAULT_SOLVER, system.reference, np.zeros(system.n))
+    tasks = [lambda name=name: stage_run(system, syn, report, name) for name in names]
+    both: dict[int, list[float]] = {1: [], 2: []}
+    for _ in range(repeats):
+        for workers in (1, 2):
+            t0 = time.perf_counter()
+            run_tasks(tasks, workers)
+            both[workers].append(time.perf_counter() - t0)
+    one, two = statistics.median(both[1]), statistics.median(both[2])
+    print(f"  both runs: {one:.3f} s one after the other, {two:.3f} s in 2 forked workers ({one / two:.2f}x; "
+          f"{usable_cores()} usable cores, shared with whatever else runs); per controller {two / 2:.3f} s "
+          f"= {two / 2 / T_END:.3f} x simulated")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="one repeat, default settings only")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--per-controller-only", action="store_true",
+                    help="only issue 12's per-controller timing of the default solver (5 repeats at least)")
     args = ap.parse_args()
     repeats = 1 if args.quick else args.repeats
     system, syn, report = setup()
+    per_controller(system, syn, report, max(5, args.repeats))
+    if args.per_controller_only:
+        return
     print(f"soft_arm: n = {system.n}, m = {system.m}, coordinates from {syn.method!r}; gains {GAINS}")
     for i, tg in enumerate(report.schedule.targets):
         print(f"  target {i} at t = {tg.t_start:.1f} s: equilibrium residual of the requested q_d "
