@@ -48,3 +48,16 @@ def test_workers_setting() -> None:
             parse_workers(bad)
     assert resolve_workers(AUTO, 2) == min(2, usable_cores())
     assert resolve_workers(AUTO, 1) == 1 and resolve_workers(8, 3) == 3 and resolve_workers(1, 5) == 1
+
+
+@needs_fork
+def test_text_printed_before_the_fork_is_not_printed_again_by_the_workers() -> None:
+    """stdout to a pipe is block-buffered: a child that inherited unflushed text would print it again
+    (multiprocessing flushes the standard streams before it forks; a bare os.fork would not)."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom collocate.core.parallel import run_tasks\nprint('before', flush=False)\n"
+            "print(run_tasks([lambda: 1, lambda: 2], 2))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True).stdout
+    assert out.splitlines() == ["before", "[1, 2]"]
