@@ -106,6 +106,7 @@ simulation:
   qdot0: null
   theta_a: auto
   compare: true
+  workers: auto
   solver:
     method: CVODE
     rtol: 1.0e-06
