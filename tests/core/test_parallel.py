@@ -61,3 +61,18 @@ def test_text_printed_before_the_fork_is_not_printed_again_by_the_workers() -> N
             "print(run_tasks([lambda: 1, lambda: 2], 2))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True).stdout
     assert out.splitlines() == ["before", "[1, 2]"]
+
+
+@needs_fork
+def test_inside_a_daemonic_process_the_tasks_run_in_it() -> None:
+    """A pool's daemonic worker may not have children: run_tasks runs the tasks there instead of failing."""
+    import multiprocessing
+
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        pids = pool.apply(_pids_of_two_tasks)
+    assert pids[0] == pids[1] == pids[2]
+
+
+def _pids_of_two_tasks() -> tuple[int, int, int]:
+    a, b = run_tasks([os.getpid, os.getpid], 2)
+    return a, b, os.getpid()

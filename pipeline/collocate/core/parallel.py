@@ -5,7 +5,7 @@ anything the parent holds (a model with compiled kernels and lambdas, which do n
 result travels back, pickled through a pipe. Results come back in task order whatever finishes first, so
 a caller that assembles them gets the same bytes with one worker or several (the tasks' numerics do not
 depend on the process they run in). Without ``fork`` (Windows, macOS' default ``spawn`` could not rebuild
-the closures) or with one worker the tasks run here, one after the other.
+the closures), inside a daemonic process or with one worker the tasks run here, one after the other.
 
 ``workers`` settings (``simulation.workers``): ``auto`` = min(tasks, usable cores), or a positive integer.
 """
@@ -53,8 +53,9 @@ def resolve_workers(value: int | str, tasks: int) -> int:
 
 
 def can_fork() -> bool:
-    """True where worker processes can be forked."""
-    return "fork" in multiprocessing.get_all_start_methods()
+    """True where worker processes can be forked: ``fork`` exists and this process may have children (a
+    daemonic process, e.g. a multiprocessing pool's worker, may not)."""
+    return "fork" in multiprocessing.get_all_start_methods() and not multiprocessing.current_process().daemon
 
 
 def _child(task: Callable[[], Any], conn: Any) -> None:
