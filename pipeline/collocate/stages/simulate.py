@@ -219,7 +219,6 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
                            progress=progress, label=f"simulate {spec.label}")
             met = compute_metrics(res, schedule, system)
             met.get("solver", {}).pop("wall_time", None)
-            _print_timing(spec.label, res)  # as each run ends (from its worker: stderr only, never stored)
             return res, met, backbone_frames(system, res.q)
         return task
 
@@ -228,6 +227,8 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     outcomes = dict(zip((spec.label for spec in specs), run_tasks([one_run(spec) for spec in specs], workers)))
     results = {label: out[0] for label, out in outcomes.items()}
     metrics = {label: out[1] for label, out in outcomes.items()}
+    for label, res in results.items():  # here, not in the workers: in run order, to this process's stderr
+        _print_timing(label, res)
     notes: tuple[str, ...] = ()
     if gains is None and setting(config, "simulation.compare", bool, True) and config.get("baselines"):
         notes = (f"baselines not simulated ({', '.join(sorted(map(str, config['baselines'])))}): the open "
