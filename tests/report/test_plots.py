@@ -167,8 +167,8 @@ def test_sweep_has_one_sorted_line_per_controller_and_skips_missing_values() -> 
 
 
 def test_figures_rendered_by_two_worker_processes_have_the_bytes_of_the_serial_rendering(tmp_path: Path) -> None:
-    from collocate.core.numeric import can_fork
-    from collocate.report.render import resolve_workers, shares
+    from collocate.core.parallel import can_fork, resolve_workers
+    from collocate.report.render import shares
 
     system, _, report, rs = runs()
     sys_bb = with_backbone(system)
@@ -201,14 +201,3 @@ def test_png_holds_matplotlibs_own_pixels_at_300_dpi() -> None:
         np.testing.assert_array_equal(np.asarray(ours.convert("RGBA")), np.asarray(theirs.convert("RGBA")))
 
 
-def test_auto_workers_are_the_idle_cores(monkeypatch: pytest.MonkeyPatch) -> None:
-    import collocate.report.render as R
-
-    monkeypatch.setattr(R, "available_cores", lambda: 2)
-    monkeypatch.setattr(R, "can_fork", lambda: True)
-    monkeypatch.setattr(R.os, "getloadavg", lambda: (0.3, 0.0, 0.0))
-    assert R.resolve_workers("auto", 7) == 2 and R.resolve_workers("auto", 1) == 1
-    monkeypatch.setattr(R.os, "getloadavg", lambda: (1.2, 0.0, 0.0))
-    assert R.resolve_workers("auto", 7) == 1
-    monkeypatch.setattr(R.os, "getloadavg", lambda: (9.0, 0.0, 0.0))
-    assert R.resolve_workers("auto", 7) == 1 and R.resolve_workers(2, 7) == 2  # a number is taken as it is

@@ -132,16 +132,22 @@ def test_models_without_a_linear_basis_keep_the_finite_difference_path() -> None
 
 
 @pytest.mark.parametrize("name", ["soft_arm", "uniform_rod", "fluidic_rod"])
-def test_shared_forward_pass_leaves_the_kernels_bit_for_bit(name: str) -> None:
+def test_shared_forward_pass_leaves_the_kernels_at_round_off(name: str) -> None:
     """The derivative kernels share `_magnus_step` and `_jacobian_step_tangent` (one forward pass, not a fourth
-    copy): M, bias, the gravity Hessian and ∂bias/∂q̇ at fixed states are bit for bit those of the kernels before
-    the sharing (commit 679c2a6, stored in tests/data/gvs_kernels_679c2a6.npz; same states, same code path)."""
+    copy): M, bias, the gravity Hessian and ∂bias/∂q̇ at fixed states are those of the kernels before the sharing
+    (commit 679c2a6, stored in tests/data/gvs_kernels_679c2a6.npz) to round-off. Not bit for bit: the file was
+    written on one machine and BLAS kernels round differently on other CPUs, and the gravity Hessian is now an
+    adjoint (forward–backward) sweep whose sums run in another order (measured: 6e-15 relative)."""
     ref = np.load(DATA / "gvs_kernels_679c2a6.npz")
     system = load(name)
     rod = system.extras["rod"]()
     q, qd = ref[f"{name}_q"], ref[f"{name}_qdot"]
     d = system.dynamics(q, qd)
-    np.testing.assert_array_equal(d.M, ref[f"{name}_M"])
-    np.testing.assert_array_equal(d.bias, ref[f"{name}_bias"])
-    np.testing.assert_array_equal(RD.potential_hessian(rod, q), ref[f"{name}_H"])
-    np.testing.assert_array_equal(RD.bias_velocity_jacobian(rod, q, qd), ref[f"{name}_V"])
+
+    def same(a: np.ndarray, b: np.ndarray) -> None:  # round-off of a few dozen operations on the largest entry
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * np.max(np.abs(b)))
+
+    same(d.M, ref[f"{name}_M"])
+    same(d.bias, ref[f"{name}_bias"])
+    same(RD.potential_hessian(rod, q), ref[f"{name}_H"])
+    same(RD.bias_velocity_jacobian(rod, q, qd), ref[f"{name}_V"])

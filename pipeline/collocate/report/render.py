@@ -12,15 +12,14 @@ worker, everything is rendered here.
 
 from __future__ import annotations
 
-import math
-import os
 import sys
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 from matplotlib.figure import Figure
 
-from collocate.core.numeric import can_fork, start_forked
+from collocate.core.numeric import start_forked
+from collocate.core.parallel import resolve_workers
 from collocate.report.style import figure_bytes
 
 
@@ -35,36 +34,6 @@ class FigureJob:
 
 #: The files of one job, ``{stem.png: bytes, stem.pdf: bytes}``; None when its figure was skipped.
 Files = dict[str, bytes] | None
-
-
-def available_cores() -> int:
-    """CPU cores this process may run on (its affinity where the OS says, else the machine's)."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
-
-
-def idle_cores() -> int:
-    """Available cores not busy with other work: the cores minus the 1-minute load average (at least 1).
-
-    Measured on the shared 2-core machine at a load of ≈ 9: the Sec. VII plot stage took 9.0 s wall with two
-    processes against 8.2 s with one (the scheduler shares the CPU per session, so a second process gains
-    nothing and pays the fork), while on idle cores it halves the time.
-    """
-    cores = available_cores()
-    try:
-        load = os.getloadavg()[0]
-    except (AttributeError, OSError):  # pragma: no cover - no load average (Windows)
-        return cores
-    return max(1, min(cores, cores - math.floor(load)))
-
-
-def resolve_workers(workers: int | str, jobs: int) -> int:
-    """Processes to render ``jobs`` figures with: ``"auto"`` = one per idle core (:func:`idle_cores`); never
-    more than the jobs, and 1 where fork is unavailable."""
-    wanted = idle_cores() if workers == "auto" else int(workers)
-    return max(1, min(wanted, jobs)) if can_fork() else 1
 
 
 def shares(jobs: Sequence[FigureJob], workers: int) -> list[list[int]]:
@@ -93,7 +62,7 @@ def _render_share(jobs: Sequence[FigureJob], indices: Sequence[int]) -> list[tup
 
 
 def render_figures(jobs: Sequence[FigureJob], workers: int = 1, done: Callable[[], Any] | None = None) -> list[Files]:
-    """Every job's files, in the jobs' order, rendered by ``workers`` processes (:func:`resolve_workers`).
+    """Every job's files, in the jobs' order, rendered by ``workers`` processes (:func:`collocate.core.parallel.resolve_workers`).
 
     ``done`` is called once per finished job (a progress bar's update). A worker's failure is raised
     here as a RuntimeError naming it.
@@ -119,4 +88,4 @@ def render_figures(jobs: Sequence[FigureJob], workers: int = 1, done: Callable[[
     return results
 
 
-__all__ = ["FigureJob", "Files", "available_cores", "idle_cores", "render_figures", "render_job", "resolve_workers", "shares"]
+__all__ = ["FigureJob", "Files", "render_figures", "render_job", "shares"]

@@ -21,7 +21,8 @@ from typing import Any, Mapping
 
 from collocate.control.laws import controllers
 from collocate.core.config_files import load_config_file
-from collocate.core.settings import ConfigError, Key, auto_or_count, check_keys, key_problem, unknown_key
+from collocate.core.parallel import parse_workers
+from collocate.core.settings import ConfigError, Key, check_keys, key_problem, unknown_key
 from collocate.stages import check, synthesize
 
 #: The keys of ``simulation.solver``: the fields of ``collocate.sim.simulation.SolverSettings``, which parses
@@ -46,11 +47,12 @@ SECTION_KEYS: Mapping[str, Mapping[str, Key]] = {
     "simulation": {
         # theta_a's choices are checked by the simulate stage (importing it here would load the simulator)
         "t_end": Key(float), "q0": Key(), "qdot0": Key(), "theta_a": Key(str), "compare": Key(bool),
+        "workers": Key(parse_workers),
         # the simulator parses its solver settings itself (one place for their meaning): names only
         "solver": Key(dict, keys={name: Key() for name in SOLVER_KEYS}),
     },
     "plot": {
-        "window_length": Key(float), "units": Key(dict), "workers": Key(auto_or_count),
+        "window_length": Key(float), "units": Key(dict), "workers": Key(parse_workers),
         # the fields of collocate.report.animation.AnimationSettings
         "animation": Key(dict, keys={"enabled": Key(bool), "fps": Key(int), "duration": Key(float),
                                      "gif_fps": Key(int), "width": Key(int), "height": Key(int),

@@ -35,7 +35,8 @@ from collocate.artifacts.codec import payload_artifact
 from collocate.artifacts.schema import Artifact, dump_config, write_bytes_atomic
 from collocate.core.stored import stored
 from collocate.core.progress import progress_option
-from collocate.core.settings import auto_or_count, setting
+from collocate.core.parallel import parse_workers
+from collocate.core.settings import setting
 from collocate.stages.gains import schedule_and_gains
 from collocate.stages.simulate import needs_gains, sim_results
 from collocate.stages.views import system_of
@@ -75,7 +76,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
             runs, schedule, system, tmp,
             window_length=setting(config, "plot.window_length", float, 1.0),
             theta_unit=units.theta, q_unit=units.q, u_unit=units.u,
-            progress=progress_option(), workers=setting(config, "plot.workers", auto_or_count, "auto"),
+            progress=progress_option(), workers=setting(config, "plot.workers", parse_workers, "auto"),
         )
         figures = {Path(p).name: np.frombuffer(Path(p).read_bytes(), dtype=np.uint8) for p in out["files"]}
     payload = PlotPayload(figures, tuple(sorted(figures)), plot_tables(runs, schedule, system), tuple(out["notes"]))
@@ -103,7 +104,7 @@ def beside(config: Mapping[str, Any], inputs: Mapping[str, Artifact], artifact: 
     system = system_of(inputs["synthesize"])
     if settings.enabled and settings.formats and has_body(system):
         schedule = schedule_and_gains(inputs["gains"])[0] if "gains" in inputs else Schedule(())
-        workers = setting(config, "plot.workers", auto_or_count, "auto")
+        workers = setting(config, "plot.workers", parse_workers, "auto")
         for video in animate(sim_results(inputs["simulate"]), schedule, system, settings, workers=workers):
             name = f"figures/{video.name}"
             write_bytes_atomic(video.data, output_dir / name, tmp_dir=output_dir)

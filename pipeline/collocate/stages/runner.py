@@ -88,8 +88,8 @@ class StageResult:
 
 def config_sections(config: Mapping[str, Any], stage: str) -> dict[str, Any]:
     """The parts of ``config`` a stage's result depends on (its own sections and its inputs'), as stored:
-    without the settings a stage declares ``UNSTORED`` (dotted keys that change how it computes, never what,
-    e.g. ``plot.workers``)."""
+    without the keys a stage declares ``UNSTORED`` (how it computes, never what: ``simulation.workers``), so
+    that they change neither the artifact's bytes, nor whether it is current, nor its cache key."""
     keys: list[str] = []
     unstored: list[str] = []
     for name in ORDER[: ORDER.index(stage) + 1]:

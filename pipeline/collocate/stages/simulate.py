@@ -37,9 +37,10 @@ from collocate.control.laws.open_loop import has_own_inputs
 from collocate.control.gain_spec import parse_gains, resolve_gains_config
 from collocate.sim.metrics import compute_metrics, crossing_times, json_safe
 from collocate.artifacts.schema import Artifact, dump_config, tree_digest
+from collocate.core.parallel import AUTO, parse_workers, resolve_workers, run_tasks
 from collocate.core.progress import progress_option
 from collocate.core.settings import ConfigError, choice, setting
-from collocate.sim.simulation import SimResult, simulate
+from collocate.sim.simulation import SimResult, prepare, simulate
 from collocate.stages.gains import experiment_gains, schedule_and_gains
 from collocate.stages.model import without_dynamics
 from collocate.stages.synthesize import require_verified
@@ -49,6 +50,9 @@ NEEDS: tuple[str, ...] = ("model", "check", "synthesize", "gains")
 SECTIONS: tuple[str, ...] = ("simulation", "baselines")
 #: The runner gives :func:`run` a :class:`PartCache` for its runs (:func:`cached_run`).
 CACHED_PARTS = True
+#: Keys of those sections that say how the stage computes, never what: not stored, so they key neither the
+#: artifact's config (its bytes, its currency) nor the cache (``simulation.workers``: any count, same runs).
+UNSTORED: tuple[str, ...] = ("simulation.workers",)
 THETA_A = ("auto", "closed_form", "quadrature", "model", "online")
 #: Most backbone frames stored per run (equally spaced output samples; the rod's curve at each).
 BACKBONE_FRAMES = 200
@@ -152,13 +156,15 @@ class SimulatePayload:
 
 def backbone_frames(system: System, q: Array) -> Backbone | None:
     """The backbone at up to BACKBONE_FRAMES equally spaced output samples (None: the model has none, or is
-    not a soft rod: a rigid system's ``kinematics:`` chain is redrawn from q, never stored)."""
+    not a soft rod: a rigid system's ``kinematics:`` chain is redrawn from q, never stored). The frames go
+    to the rod's backbone as one stack (:meth:`collocate.soft.rod.Rod.poses`: its basis evaluated once)."""
     extras = system.extras or {}
     shape = extras.get("backbone")
     if shape is None or "rod" not in extras or not len(q):
         return None
     index = np.unique(np.linspace(0, len(q) - 1, min(BACKBONE_FRAMES, len(q))).round().astype(np.int64))
-    return Backbone(index, np.stack([np.asarray(shape(q[i], BACKBONE_POINTS), dtype=float) for i in index]))
+    points = np.asarray(shape(np.asarray(q, dtype=float)[index], BACKBONE_POINTS), dtype=float)
+    return Backbone(index, points.reshape(index.size, BACKBONE_POINTS, 3))
 
 
 def sim_results(artifact: Artifact) -> list[tuple[str, SimResult]]:
@@ -193,30 +199,44 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact], parts: PartCa
     q0 = vec("simulation.q0", np.asarray(system.reference, dtype=float))
     qdot0 = vec("simulation.qdot0", np.zeros(system.n))
     mode = _theta_a_mode(config, inputs["synthesize"].data["method"])
-    progress = progress_option()
     registry = controllers()
-    results: dict[str, SimResult] = {}
-    metrics: dict[str, dict[str, Any]] = {}
     origin: dict[str, str] = {}
     used: dict[str, Gains | None] = {}
-    backbones: dict[str, Backbone | None] = {}
     primary_origin = str(inputs["gains"].data.get("gain_origin", "{}")) if "gains" in inputs else "{}"
     for i, spec in enumerate(specs):
-        label = spec.label
         if i == 0:
-            g, gain_origin = gains, primary_origin
+            used[spec.label], origin[spec.label] = gains, primary_origin
         else:
             assert gains is not None  # baselines run only with a certified schedule (run_specs)
-            g, origins = _baseline_gains(spec.cfg, system.m, gains, experiment_gains(config))
-            gain_origin = json.dumps(origins, sort_keys=True)
-        solver = setting(config, "simulation.solver", dict, {})
-        part = cached_run(parts, inputs, spec, g, schedule, (mode, q0, qdot0, float(t_end), solver), lambda: RunPart.of(
-            system, simulate(system, registry[spec.law].build(spec.settings, system, schedule, g), schedule, mode,
-                             view.y, q0, qdot0, float(t_end), solver, progress=progress, label=f"simulate {label}")))
-        res, backbones[label] = part.result, part.backbone
-        met = compute_metrics(res, schedule, system)
-        met.get("solver", {}).pop("wall_time", None)
-        results[label], metrics[label], origin[label], used[label] = res, met, gain_origin, g
+            used[spec.label], origins = _baseline_gains(spec.cfg, system.m, gains, experiment_gains(config))
+            origin[spec.label] = json.dumps(origins, sort_keys=True)
+    # the runs are independent: one worker process each (core.parallel; results in this order, so the
+    # artifact is the same with any number of workers), progress bars only when they run here one by one
+    workers = resolve_workers(setting(config, "simulation.workers", parse_workers, AUTO), len(specs))
+    progress = progress_option() if workers == 1 else False
+    solver_cfg = setting(config, "simulation.solver", dict, {})
+    run_settings = (mode, q0, qdot0, float(t_end), solver_cfg)
+
+    def one_run(spec: RunSpec) -> Callable[[], tuple[RunPart, bool, dict[str, Any]]]:
+        def compute() -> RunPart:
+            controller = registry[spec.law].build(spec.settings, system, schedule, used[spec.label])
+            return RunPart.of(system, simulate(system, controller, schedule, mode, view.y, q0, qdot0, float(t_end),
+                                               solver_cfg, progress=progress, label=f"simulate {spec.label}"))
+
+        def task() -> tuple[RunPart, bool, dict[str, Any]]:
+            part, hit = cached_run(parts, inputs, spec, used[spec.label], schedule, run_settings, compute)
+            met = compute_metrics(part.result, schedule, system)
+            met.get("solver", {}).pop("wall_time", None)
+            return part, hit, met
+        return task
+
+    if workers > 1:  # the solver's module and the model's kernels loaded once, not in every worker
+        prepare(system, solver_cfg, q0, qdot0)
+    outcomes = dict(zip((spec.label for spec in specs), run_tasks([one_run(spec) for spec in specs], workers)))
+    results = {label: out[0].result for label, out in outcomes.items()}
+    metrics = {label: out[2] for label, out in outcomes.items()}
+    for label, (part, hit, _) in outcomes.items():  # here, not in the workers: in run order, to this process's stderr
+        _print_timing(label, part.result, hit)
     notes: tuple[str, ...] = ()
     if gains is None and setting(config, "simulation.compare", bool, True) and config.get("baselines"):
         notes = (f"baselines not simulated ({', '.join(sorted(map(str, config['baselines'])))}): the open "
@@ -227,7 +247,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact], parts: PartCa
     if any(c is not None for c in crossing.values()):
         metrics[labels[0]]["crossing"] = json_safe({b: c for b, c in crossing.items() if c is not None})
     runs = {label: RunRecord(results[label], json.dumps(json_safe(metrics[label]), sort_keys=True),
-                             used[label], origin[label], backbones[label])
+                             used[label], origin[label], outcomes[label][0].backbone)
             for label in labels}
     payload = SimulatePayload(tuple(labels), runs, float(t_end), mode, tuple(system.coordinates),
                               input_kinds(system)[0], notes)
@@ -248,8 +268,8 @@ class RunPart:
 
 def cached_run(parts: PartCache | None, inputs: Mapping[str, Artifact], spec: RunSpec, gains: Gains | None,
                schedule: Schedule, settings: tuple[str, Array, Array, float, Mapping[str, Any]],
-               compute: Callable[[], RunPart]) -> RunPart:
-    """One run: ``compute()``, or (with ``parts``) its artifact-cache entry, and its line on stderr.
+               compute: Callable[[], RunPart]) -> tuple[RunPart, bool]:
+    """One run: ``compute()``, or (with ``parts``) its artifact-cache entry; and whether it was a hit.
 
     The key is everything the run's result depends on: the law and its config section, the gains it
     uses and the schedule (their stored payloads, by digest), ``settings`` = (θ_a mode, q0, q̇0, t_end,
@@ -269,8 +289,7 @@ def cached_run(parts: PartCache | None, inputs: Mapping[str, Artifact], spec: Ru
         }
         hashes = {name: inputs[name].sha256 for name in ("model", "synthesize")}
         part, hit = parts.fetch("simulate", inputs["synthesize"].system, material, hashes, RunPart, compute)
-    _print_timing(spec.label, part.result, hit)
-    return part
+    return part, hit
 
 
 def _print_timing(label: str, res: SimResult, cached: bool = False) -> None:
