@@ -51,15 +51,11 @@ def test_workers_setting() -> None:
     assert resolve_workers(8, 3) == (3 if can_fork() else 1)
 
 
-def test_auto_workers_are_the_idle_cores(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_auto_workers_are_the_usable_cores(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(CP, "usable_cores", lambda: 2)
     monkeypatch.setattr(CP, "can_fork", lambda: True)
-    monkeypatch.setattr(CP.os, "getloadavg", lambda: (0.3, 0.0, 0.0))
     assert resolve_workers(AUTO, 7) == 2 and resolve_workers(AUTO, 1) == 1
-    monkeypatch.setattr(CP.os, "getloadavg", lambda: (1.2, 0.0, 0.0))
-    assert resolve_workers(AUTO, 7) == 1
-    monkeypatch.setattr(CP.os, "getloadavg", lambda: (9.0, 0.0, 0.0))
-    assert resolve_workers(AUTO, 7) == 1 and resolve_workers(2, 7) == 2  # a number is taken as it is
+    assert resolve_workers(3, 7) == 3  # a number is taken as it is
     monkeypatch.setattr(CP, "can_fork", lambda: False)
     assert resolve_workers(2, 7) == 1  # no fork: here, one after the other
 

@@ -7,14 +7,13 @@ a caller that assembles them gets the same bytes with one worker or several (the
 depend on the process they run in). Without ``fork`` (Windows, macOS' default ``spawn`` could not rebuild
 the closures), inside a daemonic process or with one worker the tasks run here, one after the other.
 
-``workers`` settings (``simulation.workers``, ``plot.workers``): ``auto`` = min(tasks, idle cores), or a
+``workers`` settings (``simulation.workers``, ``plot.workers``): ``auto`` = min(tasks, usable cores), or a
 positive integer. One rule for every stage that forks (the simulate stage's runs, the plot stage's figures
 and animation frames).
 """
 
 from __future__ import annotations
 
-import math
 import multiprocessing
 import os
 from typing import Any, Callable, Sequence, TypeVar
@@ -49,29 +48,17 @@ def usable_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def idle_cores() -> int:
-    """Usable cores not busy with other work: the cores minus the 1-minute load average (at least 1).
-
-    Measured on the shared 2-core machine at a load of ≈ 9: the Sec. VII plot stage took 9.0 s wall with two
-    processes against 8.2 s with one, and the simulate stage's two runs were slower in two processes too (the
-    scheduler shares the CPU among all runnable processes, so a second one gains nothing and pays the fork),
-    while on idle cores both halve their time. Only the speed depends on it: the results are the same with
-    any number of workers (tested).
-    """
-    cores = usable_cores()
-    try:
-        load = os.getloadavg()[0]
-    except (AttributeError, OSError):  # pragma: no cover - no load average (Windows)
-        return cores
-    return max(1, min(cores, cores - math.floor(load)))
-
-
 def resolve_workers(value: int | str, tasks: int) -> int:
-    """How many processes to use for ``tasks`` tasks: ``auto`` → min(tasks, :func:`idle_cores`), else the
-    value (never more than the tasks); 1 where :func:`can_fork` is false."""
+    """How many processes to use for ``tasks`` tasks: ``auto`` → min(tasks, usable cores), else the value
+    (never more than the tasks); 1 where :func:`can_fork` is false.
+
+    Not the idle cores (cores minus the load average): a user's own previous command leaves a load of ≈ 1
+    behind, which made ``auto`` serial on a 2-core machine right after any run. On a machine busy with other
+    work, two processes cost ≈ 10 % more than one (measured at a load of 9: plot stage 9.0 vs 8.2 s), on idle
+    cores they halve the time; only the speed depends on it, the results are the same (tested)."""
     if not can_fork():
         return 1
-    wanted = idle_cores() if value == AUTO else int(value)
+    wanted = usable_cores() if value == AUTO else int(value)
     return max(1, min(wanted, tasks))
 
 
@@ -130,4 +117,4 @@ def run_tasks(tasks: Sequence[Callable[[], T]], workers: int) -> list[T]:
     return [value for _, value in results]
 
 
-__all__ = ["AUTO", "can_fork", "idle_cores", "parse_workers", "resolve_workers", "run_tasks", "usable_cores"]
+__all__ = ["AUTO", "can_fork", "parse_workers", "resolve_workers", "run_tasks", "usable_cores"]

@@ -443,7 +443,7 @@ def plot_runs(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: Syste
     Units are one string per group or one per coordinate (:class:`collocate.report.units.Units`).
     ``progress``: a tqdm bar over the figures, one tick per figure (None: only on a terminal, False: never).
     ``workers``: processes rendering the figures (:func:`collocate.core.parallel.resolve_workers`, ``"auto"``
-    one per idle core); the files' bytes do not depend on it.
+    one per usable core); the files' bytes do not depend on it.
 
     Returns
     -------

@@ -8,7 +8,7 @@ axes: ``plot.units`` (default: the system's ``experiment.units``, else tendon un
 unit or one per coordinate (:func:`collocate.report.units.config_units`).
 
 The figures and the animation's frames are rendered by ``plot.workers`` processes (default ``auto``: one
-per idle core; :mod:`collocate.report.render`), which changes their time, not their bytes: the setting is not stored
+per usable core, :func:`collocate.core.parallel.resolve_workers`; :mod:`collocate.report.render`), which changes their time, not their bytes: the setting is not stored
 (``UNSTORED``) and does not key the folder. After the artifact is written, :func:`beside` (called by the runner) writes what is not kept in HDF5: the
 animation ``figures/animation.mp4|gif`` when ``plot.animation.enabled`` and the system can be drawn
 (:mod:`collocate.report.animation`; its encoding time is printed), then ``report.md|html`` of the folder
