@@ -81,6 +81,15 @@ def _exp_pose(Om, E):  # noqa: ANN001, ANN202 - exp(Ω̂) (4, 4) in closed form 
 
 
 @_njit
+def _advance_pose(Om, g, E, gn):  # noqa: ANN001, ANN202 - g ← g exp(Ω̂) (E, gn: (4, 4) work arrays)
+    _exp_pose(Om, E)
+    _mm(g, E, gn)
+    for a in range(4):
+        for b in range(4):
+            g[a, b] = gn[a, b]
+
+
+@_njit
 def _ad_add(x, Y, out, scale):  # noqa: ANN001, ANN202 - out += scale · ad_x Y column by column (cross products)
     w0, w1, w2, v0, v1, v2 = x[0], x[1], x[2], x[3], x[4], x[5]
     for i in range(Y.shape[1]):
@@ -262,11 +271,7 @@ def _forward(q, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, grav, xs, Om, Psi,
             for i in range(n):
                 S0[k, a, i] = S[a, i]
                 S[a, i] += B[k, a, i]
-        _exp_pose(Om[k], E)
-        _mm(g, E, gn)
-        for a in range(4):
-            for b in range(4):
-                g[a, b] = gn[a, b]
+        _advance_pose(Om[k], g, E, gn)
         if not is_gauss[k + 1]:
             continue
         mass = w_node[k + 1] * Ms_node[k + 1, 3]

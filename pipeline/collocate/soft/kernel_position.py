@@ -37,7 +37,7 @@ import math
 import numpy as np
 
 from collocate.soft.kernel import _Ad, _ad, _matvec, _mm, _mm_add, _mv_add, _njit
-from collocate.soft.kernel_hessian import _ad_add, _exp_pose, _jacobian_step_tangent, _magnus_step
+from collocate.soft.kernel_hessian import _ad_add, _advance_pose, _jacobian_step_tangent, _magnus_step
 from collocate.soft.kernel_velocity import _strain_rates
 
 #: Below this s = θ² the c_k are summed as series (exact to round-off with _C_TERMS terms up to θ = 2), above it
@@ -367,11 +367,7 @@ def inverse_dynamics_position_kernel(q, qd, qdd, Phi1, Phi2, h, is_gauss, w_node
             for j in range(n):
                 S[a, j] += B[a, j]
         _mv_add(AdG, TOmd, Sq)
-        _exp_pose(Om, E)
-        _mm(g, E, gn)
-        for a in range(4):
-            for b in range(4):
-                g[a, b] = gn[a, b]
+        _advance_pose(Om, g, E, gn)
         _Ad(g, Ainv, True)
         _matvec(Ainv, Sq, eta)
         # δη = Ad⁻¹(δS q̇ + ad_{S q̇} S) at the new node

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from collocate.soft.kernel import _CSTEP, _Ad, _ad, _matvec, _mm, _mm_add, _mv_add, _njit
-from collocate.soft.kernel_hessian import _exp_pose, _magnus_step, _tangent
+from collocate.soft.kernel_hessian import _advance_pose, _magnus_step, _tangent
 
 
 @_njit
@@ -140,11 +140,7 @@ def bias_velocity_kernel(q, qd, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, D,
         _mm_add(AdG, dinner, dSd)
         _mm_add(AdG, TPsi, S)
         _mv_add(AdG, TOmd, Sq)
-        _exp_pose(Om, E)
-        _mm(g, E, gn)
-        for a in range(4):
-            for b in range(4):
-                g[a, b] = gn[a, b]
+        _advance_pose(Om, g, E, gn)
         _Ad(g, Ainv, True)
         _matvec(Ainv, Sq, eta)
         _mm(Ainv, S, Jn)
