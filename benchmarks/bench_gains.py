@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import resource
 import statistics
 import sys
 import tempfile
@@ -56,10 +57,17 @@ from collocate.theory.potential import theta_hessians  # noqa: E402
 UPSTREAM = ("model", "check", "synthesize")
 
 
+def _cpu() -> float:
+    """CPU seconds of this process and of its ended children (the simulate stage forks its runs:
+    ``simulation.workers``), user + system."""
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def _timed(fn: Callable[[], Any]) -> tuple[float, float, Any]:
-    t, c = time.perf_counter(), time.process_time()
+    t, c = time.perf_counter(), _cpu()
     out = fn()
-    return time.perf_counter() - t, time.process_time() - c, out
+    return time.perf_counter() - t, _cpu() - c, out
 
 
 def _med(xs: list[float]) -> str:
@@ -84,8 +92,9 @@ def variants(view: SynthesisView) -> dict[str, tuple]:
     }
 
 
-def bench_stages(repeats: int, config: dict, inputs: dict) -> tuple[float, float]:
-    """gains.run and simulate.run, interleaved; returns the CPU medians (s)."""
+def bench_stages(repeats: int, config: dict, inputs: dict) -> tuple[float, float, float, float]:
+    """gains.run and simulate.run (its runs forked as ``simulation.workers: auto`` says), interleaved; returns
+    the (wall, CPU) medians (s) of gains, then of simulate."""
     gains = GAINS.run(config, inputs)  # warm: numba's cache, imports
     full = {**inputs, "gains": gains}
     SIM.run(config, full)
@@ -97,7 +106,7 @@ def bench_stages(repeats: int, config: dict, inputs: dict) -> tuple[float, float
             times[name][1].append(c)
     BS._table("Section VII stages (warm, in process)", ["stage", "wall ms (median)", "CPU ms (median)"],
               [[k, _med(w), _med(c)] for k, (w, c) in times.items()])
-    return statistics.median(times["gains"][1]), statistics.median(times["simulate"][1])
+    return tuple(statistics.median(times[k][i]) for k in ("gains", "simulate") for i in (0, 1))
 
 
 def bench_select_gains(repeats: int, config: dict, view: SynthesisView) -> None:
@@ -186,10 +195,11 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         config, inputs = setup(Path(tmp))
         view = SynthesisView.from_artifact(inputs["synthesize"])
-        gains_cpu, sim_cpu = bench_stages(repeats, config, inputs)
+        gains_wall, gains_cpu, sim_wall, sim_cpu = bench_stages(repeats, config, inputs)
         bench_select_gains(repeats, config, view)
         bench_steps(config, inputs, view)
-    print(f"\ngains / simulate (CPU, medians) = {gains_cpu * 1e3:.1f} / {sim_cpu * 1e3:.1f} ms = {gains_cpu / sim_cpu:.1%} "
+    print(f"\ngains / simulate (wall, medians) = {gains_wall * 1e3:.1f} / {sim_wall * 1e3:.1f} ms = {gains_wall / sim_wall:.1%}")
+    print(f"gains / simulate (CPU of the stage and its workers, medians) = {gains_cpu * 1e3:.1f} / {sim_cpu * 1e3:.1f} ms = {gains_cpu / sim_cpu:.1%} "
           "(target ≤ 10 %); before (main 679c2a6, same machine, same session): gains.run 457–461 ms CPU")
 
 
