@@ -18,16 +18,16 @@ from cli_runner import collocate
 _STAGE = textwrap.dedent(
     """
     import sys, time
-    from collocate.core import numeric
+    from collocate.core import parallel
     if sys.argv[2] == "pipe-only":  # the portable fallback alone: no PR_SET_PDEATHSIG
-        numeric._die_with_parent = lambda: None
+        parallel._die_with_parent = lambda: None
     def spin(path):
         import os
         with open(path, "w") as f:
             f.write(str(os.getpid()))
         while True:  # a sympy step that never ends
             pass
-    numeric.call_with_timeout(spin, (sys.argv[1],), 120.0)
+    parallel.call_with_timeout(spin, (sys.argv[1],), 120.0)
     """
 )
 
@@ -70,7 +70,7 @@ def test_worker_dies_with_its_stage(tmp_path, how, sig):
 def test_worker_has_its_own_cpu_limit():
     import resource
 
-    from collocate.core.numeric import WORKER_CPU_MARGIN, call_with_timeout
+    from collocate.core.parallel import WORKER_CPU_MARGIN, call_with_timeout
 
     call = call_with_timeout(resource.getrlimit, (resource.RLIMIT_CPU,), 3.0)
     assert call.status == "ok"

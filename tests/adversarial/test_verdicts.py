@@ -179,7 +179,7 @@ def test_no_wall_time_in_stored_notes(config, tmp_path):
 def test_budget_that_runs_out_is_an_error_not_a_stored_outcome():
     import time as _time
 
-    from collocate.core.numeric import BudgetExceeded, call_within_budget
+    from collocate.core.parallel import BudgetExceeded, call_within_budget
 
     with pytest.raises(BudgetExceeded, match="slow step"):
         call_within_budget(_time.sleep, (5.0,), 0.2, "slow step")

@@ -7,9 +7,9 @@ import time
 import numpy as np
 import pytest
 
+from collocate.core.parallel import call_with_timeout
 from collocate.core.numeric import (
     EPS,
-    call_with_timeout,
     default_fd_step,
     domain_scale,
     fd_jacobian,

@@ -19,7 +19,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import sympy as sp
 
-from collocate.core.numeric import call_with_timeout
+from collocate.core.parallel import call_with_timeout
 from collocate.core.system import Array, Dynamics, ModelError, SymbolicModel, System
 
 #: Wall-clock budget (s) of each symbolic derivation of the model stage (M from T, c, ∂U/∂q, D), run in

@@ -24,10 +24,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from collocate.control.contract import Schedule
-from collocate.core.numeric import start_forked
 from collocate.core.settings import setting
 from collocate.core.system import System
-from collocate.core.parallel import resolve_workers
+from collocate.core.parallel import resolve_workers, start_forked
 from collocate.report.scene import Body, body_at, draw_base_frame, draw_body, is_planar, scene_limits, set_cube
 from collocate.report.style import law_title, run_color, style
 

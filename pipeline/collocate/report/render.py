@@ -2,7 +2,7 @@
 
 Saving a figure (a 300-dpi PNG and a vector PDF: :func:`collocate.report.style.figure_bytes`) draws it
 twice and costs most of the plot stage; the figures are independent, so ``workers`` processes render
-them side by side: this process and ``workers − 1`` forked ones (:func:`collocate.core.numeric.start_forked`:
+them side by side: this process and ``workers − 1`` forked ones (:func:`collocate.core.parallel.start_forked`:
 they share the parent's imported modules and its data, die with it, and return only bytes). Each
 figure is built and saved by one process from the same inputs, with the same code and style, so its
 bytes are those of a serial rendering (tested). Jobs are shared before any starts, longest first onto
@@ -18,8 +18,7 @@ from typing import Any, Callable, Sequence
 
 from matplotlib.figure import Figure
 
-from collocate.core.numeric import start_forked
-from collocate.core.parallel import resolve_workers
+from collocate.core.parallel import resolve_workers, start_forked
 from collocate.report.style import figure_bytes
 
 

@@ -26,7 +26,7 @@ from typing import Mapping, Sequence
 import numpy as np
 import sympy as sp
 
-from collocate.core.numeric import TimedCall, call_within_budget
+from collocate.core.parallel import TimedCall, call_within_budget
 from collocate.core.system import System
 from collocate.theory.coordinate_maps import Coordinates, as_expr, build_coordinates
 from collocate.theory.integrability import CheckResult
@@ -412,7 +412,7 @@ def synthesize(
     quadrature_nodes, samples, seed : int
         Gauss–Legendre nodes; verification samples (Latin hypercube) and their seed.
     symbolic_timeout : float
-        Budget (s) of each sympy step (running out raises :class:`collocate.core.numeric.BudgetExceeded`;
+        Budget (s) of each sympy step (running out raises :class:`collocate.core.parallel.BudgetExceeded`;
         0 skips the closed form, deterministically).
     det_max_ops : int or None
         det J_h is attempted only when J_h's entries have at most this many operations (None: always).

@@ -26,7 +26,8 @@ from typing import Sequence
 import numpy as np
 import sympy as sp
 
-from collocate.core.numeric import call_within_budget, sample_box
+from collocate.core.parallel import call_within_budget
+from collocate.core.numeric import sample_box
 from collocate.core.system import System
 from collocate.theory.fd_symmetry import NumericSymmetryTest, actuation_jacobians, symmetry_test
 from collocate.theory.potential import actuation_matrix

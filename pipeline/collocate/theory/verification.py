@@ -20,7 +20,8 @@ import sympy as sp
 from sympy.combinatorics import Permutation
 
 from collocate.core.stored import stored
-from collocate.core.numeric import call_within_budget, default_fd_step, fd_jacobian_with_error, sample_box
+from collocate.core.parallel import call_within_budget
+from collocate.core.numeric import default_fd_step, fd_jacobian_with_error, sample_box
 from collocate.core.system import SymbolicModel, System
 from collocate.theory.coordinate_maps import Coordinates
 from collocate.theory.potential import actuation_matrix

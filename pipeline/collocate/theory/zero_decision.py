@@ -6,7 +6,7 @@ checks of the synthesis (:mod:`collocate.theory.verification`: J_g − Aᵀ ≡ 
 1. structural zero (sympy's automatic simplification, or ``expand`` for small expressions);
 2. 50-digit evaluation at random points of the domain: a clearly nonzero value proves "nonzero";
 3. the numerically vanishing rest is proven zero by progressively stronger rewritings in a worker
-   process killed after the budget (:func:`collocate.core.numeric.call_within_budget`).
+   process killed after the budget (:func:`collocate.core.parallel.call_within_budget`).
 """
 
 from __future__ import annotations
@@ -16,7 +16,8 @@ from typing import Mapping, Sequence
 import numpy as np
 import sympy as sp
 
-from collocate.core.numeric import call_within_budget, sample_box
+from collocate.core.parallel import call_within_budget
+from collocate.core.numeric import sample_box
 
 Array = np.ndarray
 
@@ -186,7 +187,7 @@ def decide_zero_batch(
         Where probes are drawn.
     timeout : float
         Budget of the proof step, seconds. 0: no proof is attempted (status "timeout", deterministic);
-        a positive budget that runs out raises :class:`collocate.core.numeric.BudgetExceeded`, since a
+        a positive budget that runs out raises :class:`collocate.core.parallel.BudgetExceeded`, since a
         verdict that depends on the machine's load must not be stored.
     seed : int
         Seed of the probe points.
