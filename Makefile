@@ -31,6 +31,7 @@ test-fast: $(STAMP)
 	$(BIN)/python -m pytest -n 2 -m "not slow"
 
 bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_run.py
 	$(BIN)/python benchmarks/bench_pipeline.py
 	$(BIN)/python benchmarks/bench_soft.py
 	$(BIN)/python benchmarks/bench_closed_loop.py
