@@ -201,3 +201,16 @@ def test_png_holds_matplotlibs_own_pixels_at_300_dpi() -> None:
         np.testing.assert_array_equal(np.asarray(ours.convert("RGBA")), np.asarray(theirs.convert("RGBA")))
 
 
+
+
+def test_warm_up_before_forking_changes_no_figures_bytes() -> None:
+    import matplotlib
+
+    from collocate.report.render import FigureJob, render_job, warm_up
+
+    _, _, _, rs = runs()
+    job = FigureJob("energy", lambda: P.figure_energy(rs))
+    rc = dict(matplotlib.rcParams)
+    before = render_job(job)
+    warm_up()
+    assert render_job(job) == before and dict(matplotlib.rcParams) == rc

@@ -8,19 +8,26 @@ figure is built and saved by one process from the same inputs, with the same cod
 bytes are those of a serial rendering (tested). Jobs are shared before any starts, longest first onto
 the least loaded process (their ``cost`` is a relative estimate). Where fork is unavailable, or with one
 worker, everything is rendered here.
+
+Before the workers fork, this process draws a tiny figure with a mathtext label to a PDF and to Agg
+(:func:`warm_up`): what any first figure loads (the PDF backend and fontTools, DejaVu Sans and its glyphs,
+mathtext's parser) is then loaded once and inherited by every worker instead of being loaded again in each.
 """
 
 from __future__ import annotations
 
+import io
 import sys
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
+# imported here, before any fork: the workers share these modules instead of each importing them on its first PDF
+import matplotlib.backends.backend_pdf  # noqa: F401
 from matplotlib.figure import Figure
 
 from collocate.core.numeric import start_forked
 from collocate.core.parallel import resolve_workers
-from collocate.report.style import figure_bytes
+from collocate.report.style import DPI, figure_bytes, style
 
 
 @dataclass(frozen=True)
@@ -56,6 +63,17 @@ def render_job(job: FigureJob) -> Files:
     return {f"{job.stem}.png": png, f"{job.stem}.pdf": pdf}
 
 
+def warm_up() -> None:
+    """Draw a tiny figure with an 8-pt mathtext label (:data:`collocate.report.style.STYLE`) to PDF and to a
+    ``DPI`` Agg buffer, discarding both: loads the fonts, glyph caches and mathtext parser that every figure
+    needs into this process (inherited by workers forked after it; no figure's bytes depend on it, tested)."""
+    with style():
+        fig = Figure(figsize=(0.5, 0.5))
+        fig.text(0.1, 0.5, r"$\theta_a$ 0.1")
+        fig.savefig(io.BytesIO(), format="pdf")
+        fig.savefig(io.BytesIO(), format="rgba", dpi=DPI)
+
+
 def _render_share(jobs: Sequence[FigureJob], indices: Sequence[int]) -> list[tuple[int, Files]]:
     """What a worker process runs: its share of the jobs, rendered in order."""
     return [(i, render_job(jobs[i])) for i in indices]
@@ -73,6 +91,8 @@ def render_figures(jobs: Sequence[FigureJob], workers: int = 1, done: Callable[[
     # fork copies unflushed output buffers: flushed first, so nothing is printed twice
     sys.stdout.flush()
     sys.stderr.flush()
+    if any(parts[1:]):
+        warm_up()
     forked = [start_forked(_render_share, (jobs, part), None) for part in parts[1:] if part]
     results: list[Files] = [None] * len(jobs)
     for i in parts[0]:
