@@ -59,7 +59,7 @@ def load(folder: Path) -> tuple[dict[str, Any], dict[str, Any]]:
     return yaml.safe_load(read_artifact(folder / "plot.h5", stage="plot").config), inputs
 
 
-def measure_stage(folder: Path, workers: str) -> dict[str, float]:
+def measure_stage(folder: Path, workers: int | str) -> dict[str, float]:
     """Wall and CPU seconds of one ``plot.run`` (warm: a first call loads matplotlib's fonts)."""
     from collocate.stages import plot
 
@@ -74,7 +74,7 @@ def measure_stage(folder: Path, workers: str) -> dict[str, float]:
             "figures": len(art.data["figures"])}
 
 
-def _measure_in(src: Path | None, folder: Path, workers: str) -> dict[str, float]:
+def _measure_in(src: Path | None, folder: Path, workers: int | str) -> dict[str, float]:
     """:func:`measure_stage` in a fresh interpreter, on the sources under ``src`` (None: this tree)."""
     env = dict(ENV)
     if src is not None:
@@ -216,9 +216,11 @@ def main() -> None:
         per_figure(folder)
         dense_lines(folder)
         base = export(args.baseline, Path(tmp) / "base") if args.baseline else None
-        variants = [("workers=1", None, "1"), ("workers=2", None, "2"), ("workers=auto", None, "auto")]
+        # plot.workers takes a positive integer or "auto" (core.parallel.parse_workers refuses the string "2")
+        variants: list[tuple[str, Path | None, int | str]] = [("workers=1", None, 1), ("workers=2", None, 2),
+                                                               ("workers=auto", None, "auto")]
         if base is not None:
-            variants.insert(0, (f"{args.baseline} (before)", base, "1"))
+            variants[:0] = [(f"{args.baseline} (before)", base, 1), (f"{args.baseline} (before), auto", base, "auto")]
         samples: dict[str, list[dict[str, float]]] = {name: [] for name, _, _ in variants}
         for _ in range(args.repeats):  # interleaved: each variant sees the same load
             for name, src, workers in variants:

@@ -214,3 +214,19 @@ def test_warm_up_before_forking_changes_no_figures_bytes() -> None:
     before = render_job(job)
     warm_up()
     assert render_job(job) == before and dict(matplotlib.rcParams) == rc
+
+
+def test_encode_png_is_lossless_rgb_when_opaque_and_rgba_otherwise() -> None:
+    import io
+
+    from PIL import Image
+
+    from collocate.report.style import encode_png
+
+    rgba = np.random.default_rng(0).integers(0, 256, size=(7, 5, 4), dtype=np.uint8)
+    for alpha in (rgba[:, :, 3], np.full((7, 5), 255, dtype=np.uint8)):
+        img = np.concatenate([rgba[:, :, :3], alpha[:, :, None]], axis=2)
+        back = Image.open(io.BytesIO(encode_png(img, 300)))
+        assert back.mode == ("RGB" if alpha.min() == 255 else "RGBA") and back.size == (5, 7)
+        assert back.info["dpi"] == pytest.approx((300, 300), abs=1e-3)
+        np.testing.assert_array_equal(np.asarray(back.convert("RGBA")), img)

@@ -14,15 +14,18 @@ from __future__ import annotations
 
 import io
 import re
+import struct
+import zlib
 from pathlib import Path
 from typing import Any, Sequence
 
 import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
-from PIL import Image
 
 from collocate.core.system import System
+
+Array = np.ndarray
 
 #: rcParams used for every figure (8-pt text: legible at column width; DejaVu Sans, which matplotlib ships,
 #: so the output does not depend on the fonts of the machine).
@@ -77,18 +80,44 @@ def run_color(k: int) -> str:
     return OKABE_ITO[k % len(OKABE_ITO)]
 
 
-#: zlib level of the PNGs: 3 is ≈ 30 % faster to encode than PIL's default 6 and, the opaque figures stored
-#: as RGB, still smaller than matplotlib's RGBA at level 6 (Sec. VII figures: 2.06 MB against 2.16 MB).
+#: zlib level of the PNGs' pixel data: 3 is ≈ 30 % faster to deflate than zlib's default 6 (Sec. VII figures, unfiltered
+#: RGB: 1.18 MB against 1.06 MB).
 PNG_COMPRESS_LEVEL = 3
+
+
+def _png_chunk(kind: bytes, data: bytes) -> bytes:
+    """One PNG chunk: length, type, data, CRC-32 of type and data (PNG spec, sec. 5.3)."""
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+
+def encode_png(rgba: Array, dpi: int = DPI) -> bytes:
+    """A PNG of the 8-bit image ``rgba`` (h, w, 4), as RGB when every pixel is opaque, else RGBA; ``dpi`` in
+    its pHYs chunk (pixels per metre), no time or text chunks.
+
+    Every row has filter type 0 (none) and the data is deflated at :data:`PNG_COMPRESS_LEVEL`. A figure is
+    large flat areas and thin lines, which deflate finds as repeats without a filter; Pillow's adaptive
+    per-row filter choice took ≈ 60 % of its encoding time and gave larger files (Sec. VII figures, CPU s
+    for 4 figures: 0.19 against 0.08; 1.21 MB against 1.18 MB). Lossless: the pixels are the input's.
+    """
+    h, w, _ = rgba.shape
+    opaque = bool(rgba[:, :, 3].min() == 255)
+    channels = 3 if opaque else 4
+    rows = np.zeros((h, 1 + w * channels), dtype=np.uint8)  # column 0: each row's filter type, 0
+    rows[:, 1:].reshape(h, w, channels)[...] = rgba[:, :, :channels]
+    ihdr = struct.pack(">IIBBBBB", w, h, 8, 2 if opaque else 6, 0, 0, 0)  # 8 bits, RGB | RGBA, no interlace
+    ppm = int(dpi / 0.0254 + 0.5)  # pixels per metre, as Pillow and matplotlib write it
+    return b"".join((b"\x89PNG\r\n\x1a\n", _png_chunk(b"IHDR", ihdr),
+                     _png_chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1)),
+                     _png_chunk(b"IDAT", zlib.compress(rows.tobytes(), PNG_COMPRESS_LEVEL)), _png_chunk(b"IEND", b"")))
 
 
 def png_bytes(fig: Figure, dpi: int = DPI) -> bytes:
     """The ``dpi`` Agg raster of ``fig`` as PNG, without timestamps: matplotlib's pixels (its raw RGBA
-    buffer), encoded by Pillow as RGB when every pixel is opaque (a figure's white background), else RGBA."""
+    buffer), encoded by :func:`encode_png` (RGB when every pixel is opaque: a figure's white background)."""
     raw = io.BytesIO()
     with style():
         fig.savefig(raw, dpi=dpi, format="rgba")
-    buf = raw.getvalue()
+    buf = raw.getbuffer()
     # Agg's canvas is int(size in inches × dpi) pixels each way (matplotlib's RendererAgg)
     width, height = int(fig.get_figwidth() * dpi), int(fig.get_figheight() * dpi)
     if width * height * 4 != len(buf):  # pragma: no cover - a canvas of another size: matplotlib's own PNG
@@ -96,12 +125,7 @@ def png_bytes(fig: Figure, dpi: int = DPI) -> bytes:
         with style():
             fig.savefig(out, dpi=dpi, format="png", metadata=PNG_METADATA)
         return out.getvalue()
-    image = Image.frombuffer("RGBA", (width, height), buf, "raw", "RGBA", 0, 1)
-    if np.frombuffer(buf, dtype=np.uint8)[3::4].min() == 255:
-        image = image.convert("RGB")
-    out = io.BytesIO()
-    image.save(out, format="png", dpi=(dpi, dpi), compress_level=PNG_COMPRESS_LEVEL)
-    return out.getvalue()
+    return encode_png(np.frombuffer(buf, dtype=np.uint8).reshape(height, width, 4), dpi)
 
 
 def figure_bytes(fig: Figure, dpi: int = DPI) -> tuple[bytes, bytes]:
