@@ -86,3 +86,22 @@ def test_inside_a_daemonic_process_the_tasks_run_in_it() -> None:
 def _pids_of_two_tasks() -> tuple[int, int, int]:
     a, b = run_tasks([os.getpid, os.getpid], 2)
     return a, b, os.getpid()
+
+
+@needs_fork
+def test_run_shares_runs_the_first_share_here_the_others_forked_in_share_order() -> None:
+    from collocate.core.parallel import run_shares
+
+    out = run_shares(lambda share: [(k, os.getpid()) for k in share], [[0, 1], [2], [3, 4]])
+    assert [[k for k, _ in part] for part in out] == [[0, 1], [2], [3, 4]]
+    assert all(pid == os.getpid() for _, pid in out[0])  # the first share: this process
+    assert all(pid != os.getpid() for part in out[1:] for _, pid in part)
+    assert run_shares(lambda share: share * 2, [3]) == [6]  # one share: no fork
+
+    def bad(share: int) -> int:
+        if share == 2:
+            raise ValueError("share two is broken")
+        return share
+
+    with pytest.raises(RuntimeError, match="share two is broken"):
+        run_shares(bad, [1, 2])

@@ -139,8 +139,8 @@ def test_controller_derivatives_match_central_differences_of_the_law(controller:
     x = np.concatenate([q, 0.1 * rng.normal(size=system.n), 0.01 * rng.normal(size=exact.n_z),
                         theta.of_q(q) + 0.002 * rng.normal(size=system.m)])
     ev = exact.evaluate(0.1, x)
-    got = exact._controller_columns(ev, x)
-    want = plain._controller_columns(ev, x)
+    got = exact._controller_columns(ev, x, exact._law_derivatives(ev, x))
+    want = plain._controller_columns(ev, x, plain._law_derivatives(ev, x))
     has = getattr(ctrl, "derivatives", None)
     if cfg.get("anti_windup") == "clamp":
         assert has(ev.meas, x[exact.i_z:exact.i_o]) is None

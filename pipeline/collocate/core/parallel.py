@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import multiprocessing
 import os
+import sys
 import time
 import warnings
 from dataclasses import dataclass
@@ -27,6 +28,8 @@ from typing import Any, Callable, Sequence, TypeVar
 from collocate.core.settings import ConfigError
 
 T = TypeVar("T")
+S = TypeVar("S")
+R = TypeVar("R")
 
 #: The ``workers`` value that lets the caller choose: min(tasks, usable cores).
 AUTO = "auto"
@@ -120,6 +123,29 @@ def run_tasks(tasks: Sequence[Callable[[], T]], workers: int) -> list[T]:
         if status == "error":
             raise value
     return [value for _, value in results]
+
+
+def run_shares(fn: Callable[[S], R], shares: Sequence[S]) -> list[R]:
+    """``[fn(share) for share in shares]``: the first share in this process, every other one in a worker forked
+    with :func:`start_forked` (started before this process begins its own, so they run side by side), results
+    in share order. The plot stage's figures and animation frames. Where forking is not possible call it with
+    one share.
+
+    Raises
+    ------
+    RuntimeError
+        A worker failed (its error text).
+    """
+    sys.stdout.flush()  # fork copies unflushed output buffers: flushed first, so nothing is printed twice
+    sys.stderr.flush()
+    forked = [start_forked(fn, (share,), None) for share in shares[1:]]
+    out = [fn(shares[0])]
+    for call in forked:
+        outcome = call.wait(None)
+        if outcome.status != "ok":
+            raise RuntimeError(f"a worker process failed: {outcome.value}")
+        out.append(outcome.value)
+    return out
 
 
 # --------------------------------------------------------------------------------------------------
@@ -343,4 +369,4 @@ def call_within_budget(fn: Callable[..., Any], args: tuple[Any, ...], budget: fl
 
 
 __all__ = ["AUTO", "BudgetExceeded", "ForkedCall", "TimedCall", "WORKER_CPU_MARGIN", "call_with_timeout", "call_within_budget",
-           "can_fork", "parse_workers", "resolve_workers", "run_tasks", "start_forked", "usable_cores"]
+           "can_fork", "parse_workers", "resolve_workers", "run_shares", "run_tasks", "start_forked", "usable_cores"]

@@ -12,7 +12,6 @@ thread, bit-exact flags, no metadata: equal frames give equal bytes, tested) and
 from __future__ import annotations
 
 import hashlib
-import sys
 import tempfile
 import time
 from dataclasses import dataclass
@@ -26,7 +25,7 @@ from matplotlib.figure import Figure
 from collocate.control.contract import Schedule
 from collocate.core.settings import setting
 from collocate.core.system import System
-from collocate.core.parallel import resolve_workers, start_forked
+from collocate.core.parallel import resolve_workers, run_shares
 from collocate.report.scene import Body, body_at, draw_base_frame, draw_body, is_planar, scene_limits, set_cube
 from collocate.report.style import law_title, run_color, style
 
@@ -205,17 +204,8 @@ def render_frames(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: S
     """
     scene = _scene(runs, schedule, system, settings)
     blocks = np.array_split(np.arange(scene.times.size), resolve_workers(workers, scene.times.size))
-    sys.stdout.flush()  # fork copies unflushed output buffers: flushed first, so nothing is printed twice
-    sys.stderr.flush()
-    forked = [start_forked(_draw_frames, (runs, schedule, scene, settings, block.tolist()), None)
-              for block in blocks[1:]]
-    frames = _draw_frames(runs, schedule, scene, settings, blocks[0].tolist())
-    for call in forked:
-        outcome = call.wait(None)
-        if outcome.status != "ok":
-            raise RuntimeError(f"an animation worker failed: {outcome.value}")
-        frames += outcome.value
-    return frames
+    drawn = run_shares(lambda block: _draw_frames(runs, schedule, scene, settings, block.tolist()), blocks)
+    return [frame for frames in drawn for frame in frames]
 
 
 def encode_mp4(frames: Sequence[Array], fps: int, path: Path) -> None:

@@ -2,7 +2,7 @@
 
 Saving a figure (a 300-dpi PNG and a vector PDF: :func:`collocate.report.style.figure_bytes`) draws it
 twice and costs most of the plot stage; the figures are independent, so ``workers`` processes render
-them side by side: this process and ``workers − 1`` forked ones (:func:`collocate.core.parallel.start_forked`:
+them side by side: this process and ``workers − 1`` forked ones (:func:`collocate.core.parallel.run_shares`:
 they share the parent's imported modules and its data, die with it, and return only bytes). Each
 figure is built and saved by one process from the same inputs, with the same code and style, so its
 bytes are those of a serial rendering (tested). Jobs are shared before any starts, longest first onto
@@ -17,7 +17,6 @@ mathtext's parser) is then loaded once and inherited by every worker instead of 
 from __future__ import annotations
 
 import io
-import sys
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
@@ -25,7 +24,7 @@ from typing import Any, Callable, Sequence
 import matplotlib.backends.backend_pdf  # noqa: F401
 from matplotlib.figure import Figure
 
-from collocate.core.parallel import resolve_workers, start_forked
+from collocate.core.parallel import resolve_workers, run_shares
 from collocate.report.style import DPI, figure_bytes, style
 
 
@@ -73,35 +72,20 @@ def warm_up() -> None:
         fig.savefig(io.BytesIO(), format="rgba", dpi=DPI)
 
 
-def _render_share(jobs: Sequence[FigureJob], indices: Sequence[int]) -> list[tuple[int, Files]]:
-    """What a worker process runs: its share of the jobs, rendered in order."""
-    return [(i, render_job(jobs[i])) for i in indices]
-
-
 def render_figures(jobs: Sequence[FigureJob], workers: int = 1, done: Callable[[], Any] | None = None) -> list[Files]:
-    """Every job's files, in the jobs' order, rendered by ``workers`` processes (:func:`collocate.core.parallel.resolve_workers`).
+    """Every job's files, in the jobs' order, rendered by ``workers`` processes (:func:`collocate.core.parallel.resolve_workers`;
+    this one and forked ones: :func:`collocate.core.parallel.run_shares`).
 
-    ``done`` is called once per finished job (a progress bar's update). A worker's failure is raised
-    here as a RuntimeError naming it.
+    ``done`` is called once per finished job (a progress bar's update; a share's jobs tick when the share is
+    back). A worker's failure is raised here as a RuntimeError naming it.
     """
     tick = done or (lambda: None)
-    n = resolve_workers(workers, len(jobs))
-    parts = shares(jobs, n)
-    # fork copies unflushed output buffers: flushed first, so nothing is printed twice
-    sys.stdout.flush()
-    sys.stderr.flush()
-    if any(parts[1:]):
+    parts = [part for part in shares(jobs, resolve_workers(workers, len(jobs))) if part]
+    if len(parts) > 1:
         warm_up()
-    forked = [start_forked(_render_share, (jobs, part), None) for part in parts[1:] if part]
     results: list[Files] = [None] * len(jobs)
-    for i in parts[0]:
-        results[i] = render_job(jobs[i])
-        tick()
-    for call in forked:
-        outcome = call.wait(None)
-        if outcome.status != "ok":
-            raise RuntimeError(f"a figure worker failed: {outcome.value}")
-        for i, files in outcome.value:
+    for part, rendered in zip(parts, run_shares(lambda part: [render_job(jobs[i]) for i in part], parts)):
+        for i, files in zip(part, rendered):
             results[i] = files
             tick()
     return results

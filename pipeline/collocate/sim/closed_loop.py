@@ -315,8 +315,7 @@ class ClosedLoop:
         exact = getattr(self.controller, "derivatives", None)
         return None if exact is None else exact(ev.meas, x[self.i_z:self.i_o])
 
-    def _controller_columns(self, ev: Evaluation, x: Array,
-                            d: ControllerDerivatives | None = None) -> tuple[Array, Array]:
+    def _controller_columns(self, ev: Evaluation, x: Array, d: ControllerDerivatives | None) -> tuple[Array, Array]:
         """(∂u/∂x, ∂ż/∂x) over the q̇, z and y_o columns of x, (m, N − n) and (n_z, N − n): the controller's own
         ``derivatives`` when it has them, else central differences of the controller alone (M, A and θ_a from q
         do not change along these columns). Central, step
@@ -324,7 +323,6 @@ class ClosedLoop:
         relative to derivatives that may be much smaller than u."""
         n, i_z, i_o = self.n, self.i_z, self.i_o
         meas, z0 = ev.meas, x[i_z:i_o]
-        d = self._law_derivatives(ev, x) if d is None else d
         if d is not None:  # the law's own derivatives, chained with θ̇_a = Aᵀq̇
             du = [d.du_dqdot + d.du_dtheta_dot @ ev.A.T, d.du_dz] + ([d.du_dtheta] if self.online else [])
             dzd = [d.dzd_dqdot + d.dzd_dtheta_dot @ ev.A.T, d.dzd_dz] + ([d.dzd_dtheta] if self.online else [])

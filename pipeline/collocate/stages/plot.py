@@ -35,7 +35,7 @@ from collocate.artifacts.codec import payload_artifact
 from collocate.artifacts.schema import Artifact, dump_config, write_bytes_atomic
 from collocate.core.stored import stored
 from collocate.core.progress import progress_option
-from collocate.core.parallel import parse_workers
+from collocate.core.parallel import AUTO, parse_workers
 from collocate.core.settings import setting
 from collocate.stages.gains import schedule_and_gains
 from collocate.stages.simulate import needs_gains, sim_results
@@ -65,6 +65,11 @@ class PlotPayload:
     notes: tuple[str, ...] = stored("figures skipped and why (absent: none)", default=())
 
 
+def _workers(config: Mapping[str, Any]) -> int | str:
+    """``plot.workers``: processes for the figures and the animation's frames (``auto`` or a count)."""
+    return setting(config, "plot.workers", parse_workers, AUTO)
+
+
 def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
     """Render the figures; return the ``plot`` artifact holding their bytes (writes nothing it keeps)."""
     system = system_of(inputs["synthesize"])
@@ -76,7 +81,7 @@ def run(config: Mapping[str, Any], inputs: Mapping[str, Artifact]) -> Artifact:
             runs, schedule, system, tmp,
             window_length=setting(config, "plot.window_length", float, 1.0),
             theta_unit=units.theta, q_unit=units.q, u_unit=units.u,
-            progress=progress_option(), workers=setting(config, "plot.workers", parse_workers, "auto"),
+            progress=progress_option(), workers=_workers(config),
         )
         figures = {Path(p).name: np.frombuffer(Path(p).read_bytes(), dtype=np.uint8) for p in out["files"]}
     payload = PlotPayload(figures, tuple(sorted(figures)), plot_tables(runs, schedule, system), tuple(out["notes"]))
@@ -104,8 +109,7 @@ def beside(config: Mapping[str, Any], inputs: Mapping[str, Artifact], artifact: 
     system = system_of(inputs["synthesize"])
     if settings.enabled and settings.formats and has_body(system):
         schedule = schedule_and_gains(inputs["gains"])[0] if "gains" in inputs else Schedule(())
-        workers = setting(config, "plot.workers", parse_workers, "auto")
-        for video in animate(sim_results(inputs["simulate"]), schedule, system, settings, workers=workers):
+        for video in animate(sim_results(inputs["simulate"]), schedule, system, settings, workers=_workers(config)):
             name = f"figures/{video.name}"
             write_bytes_atomic(video.data, output_dir / name, tmp_dir=output_dir)
             print(f"[plot] {name}: {video.frames} frames, {video.width}×{video.height} px, "
