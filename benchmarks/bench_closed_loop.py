@@ -11,6 +11,11 @@ num_jac over the first 0.2 s (scipy's does not finish the 6-s run in 150 s); the
 1.2e-2 m for the PD+ in q); the P-satI-D holding the first target for 30 s (its slow integral mode); and the
 top of a cProfile of one run.
 
+``--breakdown`` prints where one controller's run goes (CPU µs per right-hand side: dynamics kernel, controller,
+solve with M, the rest; per analytic Jacobian: its parts; the counts of a run; the post-processing by function).
+``--against REV`` times issue 12's per-controller figure of this tree and of git revision REV (``git archive``) in
+alternating worker processes, and prints before -> now with the ratios (``--rounds`` pairs, ``--repeats`` runs each).
+
 Why the hand forward differences (``jacobian: fd``, :class:`collocate.sim.closed_loop.ClosedLoop`; the
 default is now ``analytic``, its structured refinement, measured against ``fd`` in ``bench_jacobian.py``) rather
 than scipy's ``num_jac`` (``jacobian: scipy``,
@@ -27,10 +32,16 @@ from __future__ import annotations
 import argparse
 import cProfile
 import io
+import json
+import os
 import pstats
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 from omegaconf import OmegaConf
@@ -123,15 +134,137 @@ def per_controller(system, syn, report, repeats: int) -> None:
           f"= {two / 2 / T_END:.3f} x simulated")
 
 
+def _per_call_us(f: Callable[[], Any], k: int = 300) -> float:
+    """CPU µs of one call of f (best of 5 × k: the machine may be shared; CPU time, not wall)."""
+    f()
+    best = np.inf
+    for _ in range(5):
+        c0 = time.process_time()
+        for _ in range(k):
+            f()
+        best = min(best, (time.process_time() - c0) / k)
+    return best * 1e6
+
+
+def breakdown(system, syn, report) -> None:
+    """Where one controller's run goes (issue 12, closed-loop item): the right-hand side per call (dynamics kernel,
+    controller, linear solve, the rest: Python glue, copies, checks), the Jacobian per call (its model and law parts),
+    the counts of one run, and the post-processing split by function (cProfile of one run as the stage makes it:
+    its absolute figures carry the profiler's overhead, the shares are what to read)."""
+    from collocate.sim.closed_loop import ClosedLoop, PositionDerivatives, ThetaA
+
+    for name in ("p_sati_d", "pd_plus_q"):
+        r = run(system, syn, report, name, DEFAULT_SOLVER)
+        ctrl = controllers()[name]({}, system, report.schedule, report.gains)
+        loop = ClosedLoop(system.dynamics, ctrl, system.n, system.m, ThetaA(system.m, "dynamics"),
+                          system.bias_velocity_jacobian, PositionDerivatives.of(system))
+        i = r.t.size // 2 + 50  # a state of the second window, away from the steps
+        x = np.concatenate([r.q[i], r.qdot[i], r.z[i]])
+        t, n = float(r.t[i]), system.n
+        q, qd, z = x[:n], x[n:2 * n], x[loop.i_z:loop.i_o]
+        ev = loop.evaluate(t, x, T_END)
+        qdd = ev.xdot[n:2 * n]
+        rhs, dyn = _per_call_us(lambda: loop.rhs(t, x, T_END)), _per_call_us(lambda: system.dynamics(q, qd))
+        law = _per_call_us(lambda: ctrl(ev.meas, z), 3000)
+        solve = _per_call_us(lambda: np.linalg.solve(ev.M, qdd), 3000)
+        jac = _per_call_us(lambda: loop.jacobian_analytic(t, x, T_END), 50)
+        parts = {"dbias/dqdot": _per_call_us(lambda: system.bias_velocity_jacobian(q, qd), 50),
+                 "d(M qdd + bias)/dq": _per_call_us(lambda: system.inverse_dynamics_jacobian(q, qd, qdd), 50),
+                 "dA/dq": _per_call_us(lambda: system.actuation_jacobian(q), 50),
+                 "law derivatives": _per_call_us(lambda: ctrl.derivatives(ev.meas, z), 300)}
+        print(f"\n{name}: one right-hand side {rhs:.1f} µs CPU = dynamics {dyn:.1f} + controller {law:.1f} + solve with M "
+              f"{solve:.1f} + the rest {rhs - dyn - law - solve:.1f} (glue, copies, checks); one analytic Jacobian "
+              f"{jac:.0f} µs = " + " + ".join(f"{k} {v:.0f}" for k, v in parts.items())
+              + f" + one right-hand side + the rest {jac - sum(parts.values()) - rhs:.0f}")
+        print(f"  one run: {r.nfev} right-hand sides ({r.nfev * rhs * 1e-6:.3f} s at that rate), {r.njev} Jacobians "
+              f"({r.njev * jac * 1e-6:.3f} s), {r.dynamics_calls} dynamics calls; integration {r.wall_time:.3f} s wall, "
+              f"outputs {r.postprocess_time:.3f} s wall")
+        prof = cProfile.Profile()
+        prof.enable()
+        stage_run(system, syn, report, name)
+        prof.disable()
+        stats = pstats.Stats(prof).stats  # type: ignore[attr-defined]
+        total = sum(v[2] for v in stats.values())
+        keep = ("closed_loop.py:rhs", "closed_loop.py:jacobian_analytic", "simulation.py:_result",
+                "simulation.py:_resample", "simulation.py:_saturation", "simulation.py:_energies",
+                "simulation.py:_lyapunov", "rod.py:tip_pose", "rod.py:tip_poses", "rod.py:potential",
+                "rod.py:potentials", "metrics.py:compute_metrics", "simulate.py:backbone_frames")
+        cum: dict[str, float] = {}
+        for (path, _, fn), v in stats.items():
+            key = f"{Path(path).name}:{fn}"
+            if key in keep:
+                cum[key] = cum.get(key, 0.0) + v[3]
+        print("  cProfile of one stage run (cumulative s, " + f"{total:.3f} s in all): "
+              + ", ".join(f"{k.split(':')[1]} {cum[k]:.3f}" for k in keep if k in cum))
+
+
+def _worker(repeats: int) -> None:
+    """--worker: the per-controller samples of this tree as JSON (for --against, run in a subprocess)."""
+    system, syn, report = setup()
+    names = ("p_sati_d", "pd_plus_q")
+    for name in names:
+        stage_run(system, syn, report, name)
+    out: dict[str, list] = {name: [] for name in names}
+    for _ in range(repeats):
+        for name in names:
+            out[name].append(stage_run(system, syn, report, name))
+    print("JSON " + json.dumps(out))
+
+
+def against(rev: str, rounds: int, repeats: int) -> None:
+    """Issue 12's per-controller figure of this tree and of git revision ``rev`` side by side: ``rounds`` pairs of
+    worker processes (this tree, then ``rev`` exported by ``git archive``; the order alternates), each timing
+    ``repeats`` interleaved runs per controller after a warm-up; medians over all samples, wall and CPU."""
+    root = Path(__file__).resolve().parents[1]
+    with tempfile.TemporaryDirectory(prefix="bench-against-") as tmp:
+        archive = subprocess.run(["git", "-C", str(root), "archive", rev], check=True, capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
+        trees = {"now": None, rev: str(Path(tmp) / "pipeline")}
+        samples: dict[str, dict[str, list]] = {k: {} for k in trees}
+        for i in range(rounds):
+            for label in (list(trees) if i % 2 == 0 else list(trees)[::-1]):
+                env = dict(os.environ, COLLOCATE_PROGRESS="0")
+                if trees[label] is not None:  # the old tree first on the path: before the editable install's finder
+                    env["PYTHONPATH"] = trees[label] + os.pathsep + env.get("PYTHONPATH", "")
+                res = subprocess.run([sys.executable, __file__, "--worker", "--repeats", str(repeats)], env=env,
+                                     check=True, capture_output=True, text=True)
+                line = next(ln for ln in res.stdout.splitlines() if ln.startswith("JSON "))
+                for name, xs in json.loads(line[5:]).items():
+                    samples[label].setdefault(name, []).extend(xs)
+    print(f"\nper controller, this tree against {rev} ({rounds} alternating pairs of processes x {repeats} runs each; "
+          f"medians; target {TARGET_RATIO * T_END:.2f} s)")
+    for name in samples["now"]:
+        med = {k: [statistics.median(x[j] for x in samples[k][name]) for j in range(4)] for k in trees}
+        (w1, c1, i1, p1), (w0, c0, i0, p0) = med["now"], med[rev]
+        print(f"  {name:10s} wall {w0:.3f} -> {w1:.3f} s ({w1 / w0:.2f}x; integration {i0:.3f} -> {i1:.3f}, outputs "
+              f"{p0:.3f} -> {p1:.3f}), CPU {c0:.3f} -> {c1:.3f} s ({c1 / c0:.2f}x); now {w1 / T_END:.3f} x simulated "
+              f"(target {TARGET_RATIO:g})")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="one repeat, default settings only")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--per-controller-only", action="store_true",
                     help="only issue 12's per-controller timing of the default solver (5 repeats at least)")
+    ap.add_argument("--breakdown", action="store_true",
+                    help="where one controller's run goes: right-hand side, Jacobian and post-processing parts")
+    ap.add_argument("--against", metavar="REV",
+                    help="also time git revision REV (git archive) side by side: before/after per controller")
+    ap.add_argument("--rounds", type=int, default=3, help="with --against: pairs of worker processes")
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.worker:
+        _worker(args.repeats)
+        return
     repeats = 1 if args.quick else args.repeats
     system, syn, report = setup()
+    if args.breakdown:
+        breakdown(system, syn, report)
+    if args.against:
+        against(args.against, args.rounds, max(2, args.repeats))
+    if args.breakdown or args.against:
+        return
     per_controller(system, syn, report, max(5, args.repeats))
     if args.per_controller_only:
         return
