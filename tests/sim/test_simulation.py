@@ -336,3 +336,20 @@ def test_one_dynamics_call_per_right_hand_side_and_model_y_reused() -> None:
     assert calls["y"] == 1 and r.theta_a_source == "dynamics"
     ref = run(system, syn, report, ctrl, 1.0, solver=solver)
     np.testing.assert_array_equal(r.q, ref.q)
+
+
+def test_outputs_along_a_soft_run_from_the_stacked_model_calls_equal_the_per_sample_ones() -> None:
+    """A soft rod gives the tip and the potential of the whole stored trajectory in one call each
+    (``System.tip_poses``, ``System.potentials``); the run's tip and energy have the bits they have when the
+    simulator calls ``tip_pose`` and ``potential`` sample by sample (a model without the stack versions)."""
+    system, _, report, ctrl = setup("uniform_rod", [{"t": 0.0, "u": [0.5, 0.2, 0.1]}],
+                                    {"k_p": 50.0, "k_d": 1.0, "k_i": 20.0, "gamma": 1.0}, "p_sati_d")
+    assert system.tip_poses is not None and system.potentials is not None
+    plain = dataclasses.replace(system, tip_poses=None, potentials=None)
+    solver = {"rtol": 1e-8, "atol": 1e-10, "output_dt": 0.05}
+    a, b = (simulate(s, ctrl, report.schedule, "model", None, s.reference, np.zeros(s.n), 0.3, solver, progress=False)
+            for s in (system, plain))
+    assert a.status == b.status == "success" and a.t.size == 7
+    assert a.tip is not None and a.tip.shape == (7, 3) and a.tip.flags.c_contiguous
+    assert a.tip.tobytes() == b.tip.tobytes() and a.energy.tobytes() == b.energy.tobytes()
+    assert np.ptp(a.tip[:, 2]) > 0 and np.all(np.isfinite(a.energy))  # it moved; U defined

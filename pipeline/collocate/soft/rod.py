@@ -232,27 +232,40 @@ class Rod:
         return (h / 2)[:, None] * (xi1 + xi2) + (_C4 * h**2)[:, None] * ad_vec(xi1, xi2)
 
     def _chain(self, Om: Array) -> Array:
-        """Node poses g_0, g_0 exp(Ω̂_0), ... (I + 1, 4, 4) from the Magnus steps Ω (I, 6)."""
+        """Node poses g_0, g_0 exp(Ω̂_0), ... (..., I + 1, 4, 4) from the Magnus steps Ω (..., I, 6), over any
+        leading axes (a stack of configurations: each pose the same 4x4 products as for one)."""
         R, p = exp_se3(Om)
-        I = Om.shape[0]
-        E = np.zeros((I, 4, 4))
-        E[:, :3, :3] = R
-        E[:, :3, 3] = p
-        E[:, 3, 3] = 1.0
-        g = np.empty((I + 1, 4, 4))
-        g[0] = self.g0
-        for k in range(I):  # the only sequential part: 4x4 products
-            g[k + 1] = g[k] @ E[k]
+        lead, I = Om.shape[:-2], Om.shape[-2]
+        E = np.zeros((*lead, I, 4, 4))
+        E[..., :3, :3] = R
+        E[..., :3, 3] = p
+        E[..., 3, 3] = 1.0
+        g = np.empty((*lead, I + 1, 4, 4))
+        g[..., 0, :, :] = self.g0
+        for k in range(I):  # the only sequential part: 4x4 products (one batched product per step for a stack)
+            g[..., k + 1, :, :] = g[..., k, :, :] @ E[..., k, :, :]
         return g
+
+    def _node_strains(self, q: Array) -> tuple[Array, Array]:
+        """ξ at the two Zanna points of every Magnus step, (I, 6) each, as :meth:`_strain` (no map Jacobian)."""
+        if self.strain.linear:  # ξ = Φ q + ξ*
+            return self._strain("z1", q)[0], self._strain("z2", q)[0]
+        return self.strain.xi(self.Z[:, 0], q), self.strain.xi(self.Z[:, 1], q)
 
     def node_poses(self, q: Array) -> Array:
         """The node poses of :meth:`kinematics` (I + 1, 4, 4) alone: no Jacobians, so the tip, the gravity
-        potential and the backbone of a stored trajectory (hundreds of samples) cost a fraction of it."""
+        potential and the backbone of a stored trajectory (hundreds of samples) cost a fraction of it.
+
+        q may be a stack (b, n), giving (b, I + 1, 4, 4): the strains per configuration (Φ q, the products of one
+        configuration), the exponentials and the chain of 4x4 products for the whole stack at once, so each pose
+        has the bits it has for its q alone (tested) at a fraction of the cost of b calls (the chain's Python loop
+        runs once; a stored run has 601 samples)."""
         q = np.asarray(q, dtype=float)
-        if self.strain.linear:  # ξ = Φ q + ξ*, as _strain
-            xi1, xi2 = self._strain("z1", q)[0], self._strain("z2", q)[0]
-        else:  # ξ only: the map's Jacobian is not needed here
-            xi1, xi2 = self.strain.xi(self.Z[:, 0], q), self.strain.xi(self.Z[:, 1], q)
+        if q.ndim == 1:
+            return self._chain(self._magnus(*self._node_strains(q)))
+        strains = [self._node_strains(qq) for qq in q]
+        xi1 = np.stack([a for a, _ in strains]).reshape(q.shape[0], self.h.size, 6)
+        xi2 = np.stack([b for _, b in strains]).reshape(q.shape[0], self.h.size, 6)
         return self._chain(self._magnus(xi1, xi2))
 
     def jacobian_dot(self, q: Array, qdot: Array) -> Array:
@@ -315,21 +328,27 @@ class Rod:
             strains = lambda qq: (B1 @ qq + xs, B2 @ qq + xs)  # noqa: E731
         else:
             strains = lambda qq: (self.strain.xi(Z1, qq), self.strain.xi(Z2, qq))  # noqa: E731
-        out = []
-        for qq in q.reshape(-1, self.n):
-            xi1, xi2 = strains(qq)
-            Om = (hp / 2)[:, None] * (xi1 + xi2) + (_C4 * hp**2)[:, None] * ad_vec(xi1, xi2)
-            R, p = exp_se3(Om)
-            E = np.zeros((X.size, 4, 4))
-            E[:, :3, :3] = R
-            E[:, :3, 3] = p
-            E[:, 3, 3] = 1.0
-            out.append(self.node_poses(qq)[k] @ E)
-        return out[0] if q.ndim == 1 else np.stack(out)
+        Qs = q.reshape(-1, self.n)
+        pairs = [strains(qq) for qq in Qs]
+        xi1 = np.stack([a for a, _ in pairs]).reshape(Qs.shape[0], X.size, 6)
+        xi2 = np.stack([b for _, b in pairs]).reshape(Qs.shape[0], X.size, 6)
+        # the partial steps and the products for the whole stack at once: per pose the operations of one q
+        Om = (hp / 2)[:, None] * (xi1 + xi2) + (_C4 * hp**2)[:, None] * ad_vec(xi1, xi2)
+        R, p = exp_se3(Om)
+        E = np.zeros((Qs.shape[0], X.size, 4, 4))
+        E[..., :3, :3] = R
+        E[..., :3, 3] = p
+        E[..., 3, 3] = 1.0
+        out = self.node_poses(Qs)[:, k] @ E
+        return out[0] if q.ndim == 1 else out
 
     def tip_pose(self, q: Array) -> Array:
         """g(L), (4, 4)."""
         return self.node_poses(q)[-1]
+
+    def tip_poses(self, Q: Array) -> Array:
+        """g(L) of each configuration of a stack Q (k, n), (k, 4, 4): :meth:`tip_pose` per row, in one chain."""
+        return self.node_poses(np.asarray(Q, dtype=float).reshape(-1, self.n))[:, -1]
 
     def tip_jacobian(self, q: Array) -> Array:
         """Body Jacobian J(L, q), (6, n): tip twist η(L) = J(L) q̇; an end wrench W gives τ = J(L)ᵀ W."""
@@ -360,8 +379,12 @@ class Rod:
     def gravity_potential(self, q: Array, kin: Kinematics | None = None) -> float:
         """U_g = −∫ ρ A g_vecᵀ p dX (p in the world frame), J."""
         g = self.node_poses(q) if kin is None else kin.g
-        p = g[self.gauss_idx, :3, 3]
-        return -float(np.sum(self.w * self.rhoA * (p @ self.gravity)))
+        return float(self._gravity_potentials(g[None])[0])
+
+    def _gravity_potentials(self, g: Array) -> Array:
+        """U_g (b,) from the node poses (b, I + 1, 4, 4) of b configurations (each as for one: same products)."""
+        p = np.ascontiguousarray(g[:, self.gauss_idx][..., :3, 3])  # (b, G, 3), laid out as one q's (G, 3)
+        return -np.sum(self.w * self.rhoA * (p @ self.gravity), axis=-1)
 
     def gravity_force(self, q: Array, kin: Kinematics | None = None) -> Array:
         """τ_g = ∫ Jᵀ M_s Ad_g⁻¹ (0; g_vec) dX = −∂U_g/∂q, (n,)."""
@@ -379,6 +402,13 @@ class Rod:
         """U = U_g + U_K, J."""
         q = np.asarray(q, dtype=float)
         return self.gravity_potential(q) + self._elastic(q)[0]
+
+    def potentials(self, Q: Array) -> Array:
+        """U of each configuration of a stack Q (k, n), (k,) J: :meth:`potential` per row, the node poses of the
+        whole stack in one chain."""
+        Q = np.asarray(Q, dtype=float).reshape(-1, self.n)
+        U_g = self._gravity_potentials(self.node_poses(Q))
+        return np.array([float(u) + self._elastic(q)[0] for u, q in zip(U_g, Q)])
 
     def potential_gradient(self, q: Array) -> Array:
         """∂U/∂q = −τ_g + ∂U_K/∂q, (n,): the compiled bias at rest when available (c(q, 0) = 0, D·0 = 0)."""
