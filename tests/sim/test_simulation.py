@@ -339,13 +339,13 @@ def test_one_dynamics_call_per_right_hand_side_and_model_y_reused() -> None:
 
 
 def test_outputs_along_a_soft_run_from_the_stacked_model_calls_equal_the_per_sample_ones() -> None:
-    """A soft rod gives the tip and the potential of the whole stored trajectory in one call each
-    (``System.tip_poses``, ``System.potentials``); the run's tip and energy have the bits they have when the
-    simulator calls ``tip_pose`` and ``potential`` sample by sample (a model without the stack versions)."""
+    """A soft rod gives the tip and the potential of the whole stored trajectory in one call
+    (``System.poses_and_potentials``); the run's tip and energy have the bits they have when the simulator calls
+    ``tip_pose`` and ``potential`` sample by sample (a model without the stack version)."""
     system, _, report, ctrl = setup("uniform_rod", [{"t": 0.0, "u": [0.5, 0.2, 0.1]}],
                                     {"k_p": 50.0, "k_d": 1.0, "k_i": 20.0, "gamma": 1.0}, "p_sati_d")
-    assert system.tip_poses is not None and system.potentials is not None
-    plain = dataclasses.replace(system, tip_poses=None, potentials=None)
+    assert system.poses_and_potentials is not None
+    plain = dataclasses.replace(system, poses_and_potentials=None)
     solver = {"rtol": 1e-8, "atol": 1e-10, "output_dt": 0.05}
     a, b = (simulate(s, ctrl, report.schedule, "model", None, s.reference, np.zeros(s.n), 0.3, solver, progress=False)
             for s in (system, plain))
@@ -353,3 +353,35 @@ def test_outputs_along_a_soft_run_from_the_stacked_model_calls_equal_the_per_sam
     assert a.tip is not None and a.tip.shape == (7, 3) and a.tip.flags.c_contiguous
     assert a.tip.tobytes() == b.tip.tobytes() and a.energy.tobytes() == b.energy.tobytes()
     assert np.ptp(a.tip[:, 2]) > 0 and np.all(np.isfinite(a.energy))  # it moved; U defined
+
+
+@pytest.mark.parametrize("where", ["M", "bias", "A", "zd", "none"])
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf, 1e308])
+def test_evaluate_stops_on_exactly_the_non_finite_dynamics_inputs_and_integral_rates(where: str, bad: float) -> None:
+    """The right-hand side's finiteness checks stop on any non-finite entry of M, A u − bias or ż (status "nan"),
+    and never on large finite ones."""
+    from collocate.core.system import Dynamics
+    from collocate.sim.closed_loop import ClosedLoop, Stop, ThetaA
+
+    n, m = 3, 2
+    M, bias, A = np.diag([2.0, 3.0, 4.0]), np.array([0.1, -0.2, 0.3]), np.ones((n, m))
+    if where == "M":
+        M[1, 2] = M[2, 1] = bad
+    elif where == "bias":
+        bias[2] = bad
+    elif where == "A":
+        A[0, 1] = bad
+    zd = np.array([0.5, bad if where == "zd" else 0.0])
+
+    def law(meas: Measurement, z: Array) -> tuple[Array, Array]:
+        return np.array([1.0, 0.5]), zd
+
+    law.n_z = 2  # type: ignore[attr-defined]
+    loop = ClosedLoop(lambda q, qd: Dynamics(M, bias, A, None), law, n, m, ThetaA(m, "none"))
+    x = np.zeros(2 * n + 2)
+    if where == "none" or bad == 1e308:  # large but finite: no stop
+        assert np.all(np.isfinite(loop.rhs(0.0, x)))
+    else:
+        with pytest.raises(Stop) as info:
+            loop.rhs(0.0, x)
+        assert info.value.status == "nan"

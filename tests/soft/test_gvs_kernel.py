@@ -67,15 +67,15 @@ def test_node_poses_and_stacked_poses_equal_the_full_kinematics_bit_for_bit(name
 
 @pytest.mark.parametrize("name", ["soft_arm", "pcc_soft"])
 def test_stacked_node_poses_tips_and_potentials_equal_one_configuration_at_a_time_bit_for_bit(name, request):
-    """What the simulator reads along a stored run (``System.tip_poses``, ``System.potentials``: the node poses of
-    the whole stack in one chain) has, row by row, the bits of ``tip_pose`` and ``potential`` of that row alone."""
+    """What the simulator reads along a stored run (``System.poses_and_potentials``: the node poses of the whole
+    stack in one chain) has, row by row, the bits of ``tip_pose`` and ``potential`` of that row alone."""
     system = request.getfixturevalue(name)
     rod = system.extras["rod"]()
     rng = np.random.default_rng(11)
     Q = np.stack([random_q(system, rng) for _ in range(5)])
     nodes = rod.node_poses(Q)
     assert nodes.shape == (5, rod.h.size + 1, 4, 4)
-    tips, U = system.tip_poses(Q), system.potentials(Q)
+    tips, U = system.poses_and_potentials(Q)
     assert tips.shape == (5, 4, 4) and U.shape == (5,)
     for q, g, tip, u in zip(Q, nodes, tips, U):
         assert np.array_equal(g, rod.node_poses(q))

@@ -148,12 +148,10 @@ class System:
     tip_pose : callable q -> (4, 4) array, or None
         Pose of the end effector (homogeneous transform, m) at q, e.g. the tip of a soft rod; read for the
         simulated tip trajectory, the tip errors and Fig. 8. None: the model has no tip.
-    tip_poses : callable Q -> (k, 4, 4) array, or None
-        ``tip_pose`` of every configuration of a stack Q (k, n) in one call, equal to it row by row (a soft rod: the
-        node poses of the whole stack at once); the simulator's tip along a stored run. None: ``tip_pose`` per row.
-    potentials : callable Q -> (k,) array, or None
-        ``potential`` of every configuration of a stack Q (k, n) in one call, equal to it row by row; the
-        simulator's energy along a stored run. None: ``potential`` per row.
+    poses_and_potentials : callable Q -> ((k, 4, 4) array, (k,) array), or None
+        ``tip_pose`` and ``potential`` of every configuration of a stack Q (k, n) in one call, equal to them row by
+        row: the tip and the energy the simulator records along a stored run (a soft rod: one chain of node poses
+        of the whole stack serves both). None: ``tip_pose`` and ``potential`` per row.
     valid_state : callable q -> bool, or None
         False where q leaves the model's validity (e.g. a strain map's singular set): the simulator refuses
         such a q0 and stops a run that reaches one (status ``"invalid"``). None: every q is valid.
@@ -192,8 +190,7 @@ class System:
     valid_state: Callable[[Array], bool] | None = None
     watch_domain: bool = True
     periodic: tuple[tuple[int, float], ...] = ()
-    tip_poses: Callable[[Array], Array] | None = None
-    potentials: Callable[[Array], Array] | None = None
+    poses_and_potentials: Callable[[Array], tuple[Array, Array]] | None = None
 
     @property
     def n(self) -> int:

@@ -146,21 +146,26 @@ def _lyapunov(controller: Controller, loop: ClosedLoop, samples: _Samples, X: Ar
     return np.array([np.nan if v is None else float(v) for v in values])
 
 
-def _along(one: Callable[[Array], Any], stack: Callable[[Array], Array] | None, Q: Array) -> Array:
-    """A model output at every stored configuration Q (k, n): the model's stack version in one call when it has one
-    (``System.tip_poses``, ``System.potentials``: equal row by row), else one call per row."""
-    if stack is not None:
-        return np.asarray(stack(Q), dtype=float)
-    return np.stack([np.asarray(one(q), dtype=float) for q in Q]) if len(Q) else np.zeros((0,))
-
-
-def _energies(system: System, Q: Array, QD: Array, samples: _Samples) -> tuple[Array, Array, Array]:
-    """(H, input power, dissipated power) per sample: H = ½ q̇ᵀMq̇ + U (J; NaN without U), q̇ᵀA u and
-    q̇ᵀD q̇ (W; NaN without D)."""
+def _tips_and_potentials(system: System, Q: Array) -> tuple[Array | None, Array]:
+    """(tip positions (k, 3) m or None without ``tip_pose``, U (k,) J, NaN without ``potential``) at the stored
+    configurations Q (k, n): from the model's ``poses_and_potentials`` in one call when it has one (equal row by
+    row), else one ``tip_pose`` and one ``potential`` call per row."""
     k = Q.shape[0]
+    if system.poses_and_potentials is not None and system.tip_pose is not None and system.potential is not None:
+        poses, pot = system.poses_and_potentials(Q)
+        tip = np.ascontiguousarray(np.asarray(poses, dtype=float).reshape(k, 4, 4)[:, :3, 3])
+        return tip, np.asarray(pot, dtype=float).reshape(k)
+    tip = None if system.tip_pose is None else np.stack(
+        [np.asarray(system.tip_pose(q), dtype=float)[:3, 3] for q in Q])
+    pot = np.array([float(system.potential(q)) for q in Q]) if system.potential is not None else np.full(k, np.nan)
+    return tip, pot
+
+
+def _energies(system: System, Q: Array, QD: Array, samples: _Samples, pot: Array) -> tuple[Array, Array, Array]:
+    """(H, input power, dissipated power) per sample: H = ½ q̇ᵀMq̇ + U (J; NaN without U, given: ``pot``), q̇ᵀA u
+    and q̇ᵀD q̇ (W; NaN without D)."""
+    k = QD.shape[0]
     kinetic = 0.5 * np.einsum("ki,kij,kj->k", QD, samples.M, QD)
-    pot = (_along(system.potential, system.potentials, Q).reshape(k) if system.potential is not None
-           else np.full(k, np.nan))
     p_in = np.einsum("ki,kij,kj->k", QD, samples.A, samples.u)
     if system.damping_matrix is not None:
         Ds = np.stack([np.asarray(system.damping_matrix(q), dtype=float) for q in Q])
@@ -185,9 +190,8 @@ def _result(system: System, controller: Controller, schedule: Schedule, loop: Cl
     samples = _resample(loop, T, X)
     u_lo, u_hi, sat = _saturation(controller, loop, samples, X)
     Q, QD = X[:, :n], X[:, n:2 * n]
-    H, p_in, p_diss = _energies(system, Q, QD, samples)
-    tip = None if system.tip_pose is None else np.ascontiguousarray(
-        _along(system.tip_pose, system.tip_poses, Q).reshape(-1, 4, 4)[:, :3, 3])
+    tip, pot = _tips_and_potentials(system, Q)
+    H, p_in, p_diss = _energies(system, Q, QD, samples, pot)
     lyap = _lyapunov(controller, loop, samples, X, H)
     post = time.perf_counter() - t0
     return SimResult(

@@ -130,8 +130,7 @@ def gvs_factory(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
         },
         input_bounds=_input_bounds(rod),
         tip_pose=rod.tip_pose,
-        tip_poses=rod.tip_poses,
-        potentials=rod.potentials,
+        poses_and_potentials=rod.tips_and_potentials,
         valid_state=AxialStretch.of(rod),
         watch_domain=False,  # the domain is a sampling box sized by a bending angle, not where the rod holds
     )

@@ -346,9 +346,6 @@ class Rod:
         """g(L), (4, 4)."""
         return self.node_poses(q)[-1]
 
-    def tip_poses(self, Q: Array) -> Array:
-        """g(L) of each configuration of a stack Q (k, n), (k, 4, 4): :meth:`tip_pose` per row, in one chain."""
-        return self.node_poses(np.asarray(Q, dtype=float).reshape(-1, self.n))[:, -1]
 
     def tip_jacobian(self, q: Array) -> Array:
         """Body Jacobian J(L, q), (6, n): tip twist η(L) = J(L) q̇; an end wrench W gives τ = J(L)ᵀ W."""
@@ -403,12 +400,13 @@ class Rod:
         q = np.asarray(q, dtype=float)
         return self.gravity_potential(q) + self._elastic(q)[0]
 
-    def potentials(self, Q: Array) -> Array:
-        """U of each configuration of a stack Q (k, n), (k,) J: :meth:`potential` per row, the node poses of the
-        whole stack in one chain."""
+    def tips_and_potentials(self, Q: Array) -> tuple[Array, Array]:
+        """(g(L) (k, 4, 4), U (k,) J) of each configuration of a stack Q (k, n): :meth:`tip_pose` and :meth:`potential`
+        row by row (same bits), from one chain of node poses for the whole stack (``System.poses_and_potentials``)."""
         Q = np.asarray(Q, dtype=float).reshape(-1, self.n)
-        U_g = self._gravity_potentials(self.node_poses(Q))
-        return np.array([float(u) + self._elastic(q)[0] for u, q in zip(U_g, Q)])
+        g = self.node_poses(Q)
+        U_g = self._gravity_potentials(g)
+        return g[:, -1], np.array([float(u) + self._elastic(q)[0] for u, q in zip(U_g, Q)])
 
     def potential_gradient(self, q: Array) -> Array:
         """∂U/∂q = −τ_g + ∂U_K/∂q, (n,): the compiled bias at rest when available (c(q, 0) = 0, D·0 = 0)."""
