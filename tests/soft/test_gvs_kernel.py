@@ -18,7 +18,7 @@ def test_backends_agree(name):
         pytest.skip("numba is not installed: no compiled kernel to compare (the fallback is tested below)")
     s = build_system(cfg)
     rod = s.extras["rod"]()
-    assert rod.backend == "numba"
+    assert rod.backend == "numba" and rod.dynamics_kernel is kernel.dynamics_kernel
     rng = np.random.default_rng(3)
     for _ in range(3):
         q = random_q(s, rng, 0.8)
@@ -41,7 +41,8 @@ def test_without_numba_auto_falls_back_to_numpy_and_numba_is_an_error(monkeypatc
 
 def test_backend_option_numpy_is_honoured():
     cfg = {**rod_cfg({"bend_y": 1}, actuators=[tendon(0.005, 0.0)]), "backend": "numpy"}
-    assert build_rod(cfg).backend == "numpy"
+    rod = build_rod(cfg)
+    assert rod.backend == "numpy" and rod.dynamics_kernel is None and rod.kernel_args is None
 
 
 @pytest.mark.parametrize("name", ["soft_arm", "pcc_soft"])

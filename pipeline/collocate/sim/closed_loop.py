@@ -194,32 +194,35 @@ class ClosedLoop:
 
     def evaluate(self, t: float, x: Array, t_cap: float = np.inf) -> Evaluation:
         """(ẋ, u, θ_a, A, M, measurement) at (t, x); the controller sees t clamped below ``t_cap`` (the current
-        segment's end: its left limit there). Raises :class:`Stop` on non-finite values or a singular M."""
+        segment's end: its left limit there). Raises :class:`Stop` on non-finite values or a singular M.
+
+        ≈ 4500 calls a run: besides the dynamics call (≈ 55 µs) it is the arithmetic of the module docstring and no
+        more (the conversions are no-ops for the arrays the models return; ``bench_closed_loop.py --breakdown``
+        prints the split)."""
         self.calls += 1
-        n, m = self.n, self.m
-        q, qd, z = x[:n], x[n:2 * n], x[self.i_z:self.i_o]
+        n, m, i_z, i_o, n_z = self.n, self.m, self.i_z, self.i_o, self.n_z
+        q, qd, z = x[:n], x[n:i_z], x[i_z:i_o]
         dyn = self.dynamics(q, qd)
         A = np.asarray(dyn.A, dtype=float).reshape(n, m)
-        theta = self.theta_a.read(q, dyn, x[self.i_o:])
+        theta = self.theta_a.read(q, dyn, x[i_o:])
         thd = A.T @ qd
-        tc = t if t < t_cap else np.nextafter(t_cap, -np.inf)
-        meas = Measurement(tc, q, qd, theta, thd, A)
+        meas = Measurement(t if t < t_cap else np.nextafter(t_cap, -np.inf), q, qd, theta, thd, A)
         u, zd = self.controller(meas, z)
         u = np.asarray(u, dtype=float).reshape(m)
-        bias = np.asarray(dyn.bias, dtype=float)
+        M, bias = np.asarray(dyn.M, dtype=float), np.asarray(dyn.bias, dtype=float)
         rhs = A @ u - bias
-        zd = np.asarray(zd, dtype=float)
-        # ndarray methods, not np.all(...): its Python wrapper cost a third of the checks (4000 calls a run)
-        if not (np.isfinite(rhs).all() and np.isfinite(dyn.M).all() and np.isfinite(zd).all()):
+        zd = np.asarray(zd, dtype=float).reshape(n_z)
+        # count_nonzero(isfinite(a)) == a.size, not isfinite(a).all(): the method's Python wrapper cost 0.4 µs of
+        # each check's 1 µs (three checks a call), and no arithmetic on the values (a NaN-producing test would warn)
+        if (np.count_nonzero(np.isfinite(rhs)) != n or np.count_nonzero(np.isfinite(M)) != M.size
+                or np.count_nonzero(np.isfinite(zd)) != n_z):
             raise Stop("nan", f"non-finite dynamics, input or integral rate at t = {t:.6g}")
         try:
-            qdd = np.linalg.solve(dyn.M, rhs)
+            qdd = np.linalg.solve(M, rhs)
         except np.linalg.LinAlgError as exc:
             raise Stop("failed", f"singular mass matrix at t = {t:.6g}: {exc}") from None
-        parts = [qd, qdd, zd.reshape(self.n_z)]
-        if self.online:
-            parts.append(thd)
-        return Evaluation(np.concatenate(parts), u, theta, A, np.asarray(dyn.M, dtype=float), meas, bias)
+        xdot = np.concatenate((qd, qdd, zd, thd) if self.online else (qd, qdd, zd))
+        return Evaluation(xdot, u, theta, A, M, meas, bias)
 
     def rhs(self, t: float, x: Array, t_cap: float = np.inf) -> Array:
         """ẋ at (t, x)."""

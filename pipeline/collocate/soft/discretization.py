@@ -8,7 +8,7 @@ and offsets → ξ, τ, ‖τ‖ at q* (the zero of y) → the compiled kernel's
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -121,6 +121,15 @@ def kernel_arrays(strain: StrainMap, fields: dict[str, Any], n: int, m: int) -> 
     return tuple(np.ascontiguousarray(a) for a in args)
 
 
+def compiled_dynamics() -> Callable[..., tuple]:
+    """The compiled dynamics kernel (:func:`collocate.soft.kernel.dynamics_kernel`), for a rod whose
+    ``kernel_args`` are set (numba importable: :func:`kernel_args` checked it)."""
+    # Local on purpose (start-up speed, not a cycle): the kernel module imports numba (≈ 0.5 s).
+    from collocate.soft.kernel import dynamics_kernel
+
+    return dynamics_kernel
+
+
 def kernel_args(backend: str, arrays: tuple | None) -> tuple | None:
     """The compiled dynamics kernel's arguments when it is used (a linear basis, numba there, ``backend``
     auto/numba), else None (the numpy path)."""
@@ -184,8 +193,10 @@ def discretize_rod(
     fields |= actuation_fields(segs, strain, acts, L, actuator_points, ref)
     arrays = kernel_arrays(strain, fields, n, m)
     args = kernel_args(backend, arrays)
-    return Rod(**fields, kernel_args=args, kernel_arrays=arrays, backend="numpy" if args is None else "numba")
+    return Rod(**fields, kernel_args=args, kernel_arrays=arrays, backend="numpy" if args is None else "numba",
+               dynamics_kernel=None if args is None else compiled_dynamics())
 
 
-__all__ = ["actuation_fields", "base_pose", "check_segments", "discretize_rod", "grid_fields", "kernel_args",
+__all__ = ["actuation_fields", "base_pose", "check_segments", "compiled_dynamics", "discretize_rod", "grid_fields",
+           "kernel_args",
            "kernel_arrays"]

@@ -43,6 +43,7 @@ and the only path for nonlinear maps. Every other method is numpy.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -130,6 +131,9 @@ class Rod:
         kernels of :mod:`collocate.soft.rod_derivatives`); None for a nonlinear map.
     kernel_args : tuple or None
         The compiled kernel's arguments (:mod:`collocate.soft.kernel`), None for the numpy path.
+    dynamics_kernel : callable or None
+        The compiled dynamics kernel itself (with ``kernel_args``), resolved once when the rod is discretized: the
+        solver calls :meth:`dynamics` ≈ 4500 times a run, and an import statement per call cost 0.7 µs of each.
     """
 
     segments: tuple[Segment, ...]
@@ -169,6 +173,7 @@ class Rod:
     nrm_act_ref: Array | None = None
     kernel_args: tuple | None = field(default=None, repr=False)
     kernel_arrays: tuple | None = field(default=None, repr=False)
+    dynamics_kernel: Callable[..., tuple] | None = field(default=None, repr=False)
     backend: str = "numpy"
 
     # ------------------------------------------------------------------ strain evaluation
@@ -472,10 +477,9 @@ class Rod:
         """M(q), bias = c + ∂U/∂q + D q̇, A(q), y(q) at one state (see module docstring)."""
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
-        if self.kernel_args is not None:
-            from collocate.soft.kernel import dynamics_kernel  # local: numba start-up (≈ 0.5 s), see discretization
-
-            return Dynamics(*dynamics_kernel(q, qdot, *self.kernel_args))
+        kernel = self.dynamics_kernel
+        if kernel is not None:
+            return Dynamics(*kernel(q, qdot, *self.kernel_args))
         return self.dynamics_numpy(q, qdot)
 
     def dynamics_numpy(self, q: Array, qdot: Array) -> Dynamics:
