@@ -26,8 +26,7 @@ LINT = Path(sys.executable).with_name("lint-imports")
 #: registry instead (``cli/main.py``'s ``_MODULES``, checked below).
 LAZY = {
     ("pipeline/collocate/soft/discretization.py", "collocate.soft"),  # the kernel imports numba (≈ 0.5 s)
-    ("pipeline/collocate/soft/rod.py", "collocate.soft.kernel"),
-    ("pipeline/collocate/soft/rod_derivatives.py", "collocate.soft.kernel_hessian"),  # numba, as rod.py's kernel
+    ("pipeline/collocate/soft/rod_derivatives.py", "collocate.soft.kernel_hessian"),  # numba, as discretization's kernel
     ("pipeline/collocate/soft/rod_derivatives.py", "collocate.soft.kernel_velocity"),
     ("pipeline/collocate/soft/rod_derivatives.py", "collocate.soft.kernel_position"),
 }

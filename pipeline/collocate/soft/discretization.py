@@ -125,9 +125,9 @@ def compiled_dynamics() -> Callable[..., tuple]:
     """The compiled dynamics kernel (:func:`collocate.soft.kernel.dynamics_kernel`), for a rod whose
     ``kernel_args`` are set (numba importable: :func:`kernel_args` checked it)."""
     # Local on purpose (start-up speed, not a cycle): the kernel module imports numba (≈ 0.5 s).
-    from collocate.soft.kernel import dynamics_kernel
+    from collocate.soft import kernel
 
-    return dynamics_kernel
+    return kernel.dynamics_kernel
 
 
 def kernel_args(backend: str, arrays: tuple | None) -> tuple | None:
