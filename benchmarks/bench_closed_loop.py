@@ -187,8 +187,8 @@ def breakdown(system, syn, report) -> None:
         total = sum(v[2] for v in stats.values())
         keep = ("closed_loop.py:rhs", "closed_loop.py:jacobian_analytic", "simulation.py:_result",
                 "simulation.py:_resample", "simulation.py:_saturation", "simulation.py:_energies",
-                "simulation.py:_lyapunov", "rod.py:tip_pose", "rod.py:tip_poses", "rod.py:potential",
-                "rod.py:potentials", "metrics.py:compute_metrics", "simulate.py:backbone_frames")
+                "simulation.py:_lyapunov", "simulation.py:_tips_and_potentials", "rod.py:tip_pose", "rod.py:potential",
+                "rod.py:tips_and_potentials", "metrics.py:compute_metrics", "simulate.py:backbone_frames")
         cum: dict[str, float] = {}
         for (path, _, fn), v in stats.items():
             key = f"{Path(path).name}:{fn}"
