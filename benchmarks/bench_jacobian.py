@@ -15,9 +15,24 @@ before them, n + 1 dynamics calls), ``fd`` forward differences of the whole righ
 3. the certificate: ``select_gains`` on the Section VII targets (256 samples, default refinement, as the
    ``gains`` stage) with the analytic θ-Hessians and with the nested finite differences they replace, against
    the simulate stage (both closed loops; target: gains ≤ 10 % of simulate);
-4. ``method: CVODE`` (SUNDIALS through the optional ``scikit-sundae``; not installed: the table says so)
-   against scipy's BDF on the Section VII closed loop, each with the three Jacobians, at the same tolerances
-   (whether an exact Jacobian saves CVODE Newton failures: its Jacobian and right-hand-side counts).
+4. whole runs, the open loop of 1. and both loops of 2., with ``jacobian: analytic`` against ``fd`` under SUNDIALS
+   CVODE (the optional ``scikit-sundae``; not installed: the table says so) and scipy's BDF, interleaved: median
+   integration CPU (``time.process_time`` inside the solver driver: outputs and set-up not counted; the machine may
+   be shared) and wall, counts, the state at the end against a tight reference (CVODE, rtol 1e-8), the ratio
+   analytic / fd (target ≤ 0.6) and the bound a free Jacobian would leave: the analytic run's own right-hand-side
+   calls at the fd run's cost per call (its Jacobians' calls and the solver's work included);
+5. the CVODE driver: each segment one ``solve`` call (now) against stepping to the 600 output times from Python
+   (before), integration CPU and whether states and counts agree.
+
+Each Jacobian runs at its own best settings, which are CVODE's defaults. Measured on the Sec. VII P-satI-D loop
+(counts from CVODE's own statistics, read once through its C interface for this diagnosis: scikit-sundae reports
+only nfev and njev): analytic 3065 internal steps, 3844 Newton iterations (1.25 per step), 3 convergence failures,
+156 error-test failures, 56 Jacobians, 492 Newton-matrix rebuilds; fd 3286 steps, 4173 iterations, 60 Jacobians.
+scikit-sundae's options change nothing for the better (max_order 4: 3874 steps, 3: 7430; max_nonlin_iters 5: the
+same steps; lapackdense: 3142), and neither do CVODE's Jacobian and Newton-matrix ages, which scikit-sundae does not
+expose (at most 10 steps per Jacobian: 2876 steps and 3492 right-hand sides but 177 Jacobians, ≈ 0.14 s more
+Jacobian work for ≈ 0.04 s fewer right-hand sides; every step: 410 Jacobians; Newton matrix every 5 steps: 4010
+right-hand sides). So the exact Jacobian's gain is bounded by the right-hand sides the solver needs anyway.
 """
 
 from __future__ import annotations
@@ -41,6 +56,7 @@ from collocate.control.laws import controllers  # noqa: E402
 from collocate.control.targets import StepSpec  # noqa: E402
 from collocate.models.registry import build_system  # noqa: E402
 from collocate.sim import cvode  # noqa: E402
+from collocate.sim import segments as SG  # noqa: E402
 from collocate.sim.closed_loop import ClosedLoop, PositionDerivatives, ThetaA  # noqa: E402
 from collocate.sim.open_loop import integrate  # noqa: E402
 
@@ -157,27 +173,119 @@ def bench_certificate(repeats: int, system, syn, report) -> dict[str, float]:  #
     return med
 
 
-def bench_cvode(repeats: int, system, syn, report) -> None:  # noqa: ANN001
-    """``method: CVODE`` (the simulator's path, :mod:`collocate.sim.cvode`) against scipy's BDF, both Jacobians."""
+class _IntegrationCPU:
+    """CPU seconds spent integrating (inside ``collocate.sim.segments.run_segment``, every solver), so that a run's
+    outputs, metrics and set-up are not counted: ``with _IntegrationCPU() as cpu: ...; cpu.seconds``."""
+
+    def __enter__(self) -> "_IntegrationCPU":
+        self.seconds, self._orig = 0.0, SG.run_segment
+
+        def timed(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+            t0 = time.process_time()
+            try:
+                return self._orig(*args, **kwargs)
+            finally:
+                self.seconds += time.process_time() - t0
+
+        SG.run_segment = timed
+        return self
+
+    def __exit__(self, *exc) -> None:  # noqa: ANN002
+        SG.run_segment = self._orig
+
+
+#: The tight reference of the accuracy columns: CVODE at rtol 1e-8, atol 1e-10 (rtol 1e-9 needs ≈ 50 000 steps on
+#: the Sec. VII loop: the clipped inputs u ≥ 0 and tanh make the right-hand side only piecewise smooth).
+REFERENCE = {"method": "CVODE", "rtol": 1e-8, "atol": 1e-10, "jacobian": "analytic"}
+
+
+def _cases(system, syn, report):  # noqa: ANN001, ANN202
+    """(label, run(solver dict) -> result with .q, .qdot, .nfev, .njev, .jac_fev) of the whole-run comparisons."""
+    rod = build_system(BS._rod_cfg(1, 5, segments=2))
+    rod.dynamics(np.zeros(rod.n), np.zeros(rod.n))  # compile/load the kernels outside the timing
+    rod.inverse_dynamics_jacobian(np.zeros(rod.n), np.zeros(rod.n), np.zeros(rod.n))
+    u = np.array([1.0, 0.5])
+
+    def open_loop(solver: dict):  # noqa: ANN202
+        return integrate(rod, lambda t, q, qd: u, np.zeros(rod.n), np.zeros(rod.n), (0.0, 3.0), time_only=True,
+                         **solver)
+
+    return [("open loop n=16, 3 s", open_loop)] + [
+        (f"Sec. VII {name}, 6 s", lambda solver, name=name: BCL.run(system, syn, report, name, solver))
+        for name in ("p_sati_d", "pd_plus_q")]
+
+
+def _end_error(r, ref) -> str:  # noqa: ANN001
+    """max |x(t_end) − x_ref(t_end)| / max |x_ref(t_end)| over q and over q̇ (the state at the end)."""
+    eq = np.max(np.abs(r.q[-1] - ref.q[-1])) / np.max(np.abs(ref.q[-1]))
+    ev = np.max(np.abs(r.qdot[-1] - ref.qdot[-1])) / max(np.max(np.abs(ref.qdot[-1])), 1e-300)
+    return f"{eq:.1e} / {ev:.1e}"
+
+
+def bench_cvode(repeats: int, system, syn, report) -> dict[str, dict[str, float]]:  # noqa: ANN001
+    """Whole runs with ``jacobian: analytic`` against ``fd``, CVODE and scipy's BDF, each at its default options (the
+    best of scikit-sundae's: see the docstring of :func:`main`), side by side: median integration CPU and wall,
+    counts, the state at the end against a tight reference, and the bound a free Jacobian would leave (the
+    solver's own right-hand-side calls at the FD run's cost per call). Then the CVODE driver before/after: one
+    ``solve`` call per segment against stepping stop by stop (:mod:`collocate.sim.cvode`)."""
     if not cvode.available():
         print("\nCVODE (scikit-sundae): not installed here, not compared (pip install scikit-sundae)")
-        return
+        return {}
+    rows, ratios = [], {}
+    for label, run in _cases(system, syn, report):
+        ref = run(REFERENCE)
+        for method in ("CVODE", "BDF"):
+            cpu: dict[str, list[float]] = {"analytic": [], "fd": []}
+            res: dict[str, list] = {"analytic": [], "fd": []}
+            for _ in range(repeats):  # interleaved: the load of a shared machine drifts
+                for jac in cpu:
+                    with _IntegrationCPU() as c:
+                        res[jac].append(run({"method": method, **TOL, "jacobian": jac}))
+                    cpu[jac].append(c.seconds)
+            med = {jac: statistics.median(v) for jac, v in cpu.items()}
+            fd = res["fd"][0]
+            per_call = med["fd"] / (fd.nfev + fd.jac_fev)  # RHS calls: the solver's and the FD Jacobians'
+            for jac in ("analytic", "fd"):
+                r = res[jac][0]
+                rows.append([label, f"{method} {jac}", r.status, f"{med[jac]:.3f}",
+                             f"{statistics.median(x.wall_time for x in res[jac]):.3f}", str(r.nfev), str(r.njev),
+                             str(r.jac_fev), _end_error(r, ref)])
+            a = res["analytic"][0]
+            ratios[f"{label}, {method}"] = {"ratio": med["analytic"] / med["fd"],
+                                             "bound": a.nfev * per_call / med["fd"]}
+    BS._table(f"whole runs, analytic vs fd Jacobian, rtol 1e-6, atol 1e-8 (medians of {repeats}, interleaved; "
+              f"error of the state at the end vs CVODE rtol 1e-8)",
+              ["run", "solver, jacobian", "status", "CPU s", "wall s", "nfev", "njev", "jac fev",
+               "end error q / q̇"], rows)
+    _cvode_driver(repeats, system, syn, report)
+    return ratios
+
+
+def _cvode_driver(repeats: int, system, syn, report) -> None:  # noqa: ANN001
+    """Integration CPU of the Sec. VII loops, CVODE analytic: each segment one ``solve`` call (now) against the
+    600-stop Python loop (before: forced by making the whole-segment try decline), and whether the states agree."""
     rows = []
     for name in ("p_sati_d", "pd_plus_q"):
-        runs: dict[tuple[str, str], list] = {(m, j): [] for m in ("BDF", "CVODE") for j in JACOBIANS}
-        for _ in range(repeats):  # interleaved
-            for m, j in runs:
-                sy = _without_q_derivatives(system) if j == "analytic, q by fd" else system
-                runs[(m, j)].append(BCL.run(sy, syn, report, name, {"method": m, **TOL, **_variant(j)}))
-        ref = runs[("BDF", "analytic")][0]
-        scale = float(np.max(np.abs(ref.q)))
-        for (m, j), rs in runs.items():
-            r = rs[0]
-            rows.append([f"{name}, {m} {j}", r.status, f"{statistics.median(x.wall_time for x in rs):.3f}",
-                         str(r.dynamics_calls), str(r.nfev), str(r.njev), f"{np.max(np.abs(r.q - ref.q)) / scale:.1e}"])
-    BS._table("6-s closed loop, Section VII: SUNDIALS CVODE (scikit-sundae, BDF, dense) vs scipy BDF, rtol 1e-6",
-              ["run", "status", "wall s (median)", "dynamics calls", "nfev", "njev", "max |Δq| / max |q| vs BDF analytic"],
-              rows)
+        cpu: dict[str, list[float]] = {"stop by stop (before)": [], "one solve per segment (now)": []}
+        out = {}
+        for _ in range(repeats):
+            for how in cpu:
+                orig = cvode._whole_segment
+                if how.startswith("stop"):
+                    cvode._whole_segment = lambda *a, **k: False  # noqa: E731
+                try:
+                    with _IntegrationCPU() as c:
+                        out[how] = BCL.run(system, syn, report, name, {"method": "CVODE", **TOL, "jacobian": "analytic"})
+                finally:
+                    cvode._whole_segment = orig
+                cpu[how].append(c.seconds)
+        before, now = (statistics.median(v) for v in cpu.values())
+        a, b = out.values()
+        rows.append([name, f"{before:.3f}", f"{now:.3f}", f"{now / before:.2f}", str(a.steps),
+                     "yes" if np.array_equal(a.q, b.q) and np.array_equal(a.z, b.z) and a.nfev == b.nfev else "NO"])
+    BS._table("CVODE driver, Sec. VII, analytic Jacobian: integration CPU s (median, interleaved)",
+              ["controller", "stop by stop (before)", "one solve per segment (now)", "now/before", "output stops",
+               "same states and counts"], rows)
 
 
 def main() -> None:
@@ -191,7 +299,7 @@ def main() -> None:
     ol = bench_open_loop(repeats)
     cl = bench_closed_loop(repeats, system, syn, report)
     cert = bench_certificate(repeats, system, syn, report)
-    bench_cvode(repeats, system, syn, report)
+    whole = bench_cvode(repeats, system, syn, report)
     sim = sum(v["analytic"] for v in cl.values())
     print("\nratios to fd (target ≤ 0.6), analytic (before: q by fd):")
     for name in ("p_sati_d", "pd_plus_q"):
@@ -200,6 +308,11 @@ def main() -> None:
     print(f"  open loop n=16: {ol['analytic'] / ol['fd']:.2f} (before {ol['analytic, q by fd'] / ol['fd']:.2f})")
     for name, v in cl.items():
         print(f"  closed loop {name}: {v['analytic'] / v['fd']:.2f} (before {v['analytic, q by fd'] / v['fd']:.2f})")
+    if whole:
+        print("whole runs by integration CPU, analytic / fd (target ≤ 0.6; in brackets the bound with a free Jacobian "
+              "and no work of the solver's own: its right-hand-side calls at the fd run's cost per call):")
+        for label, v in whole.items():
+            print(f"  {label}: {v['ratio']:.2f} (bound {v['bound']:.2f})")
     print(f"certificate: analytic {cert['analytic']:.3f} s vs nested FD {cert['fd']:.3f} s "
           f"({cert['analytic'] / cert['fd']:.2f}×); gains / simulate (both loops, analytic Jacobian) = "
           f"{cert['analytic']:.3f} / {sim:.3f} = {cert['analytic'] / sim:.1%} (target ≤ 10 %)")
