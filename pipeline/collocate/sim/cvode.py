@@ -81,11 +81,12 @@ def _whole_segment(loop: ClosedLoop, t_a: float, t_b: float, x_a: Array, st: Any
     Why: scikit-sundae's ``solve`` runs the loop over the output times in Cython, with the same calls to CVODE
     (normal mode to each output time, stop time t_b set once instead of before every call: CVODE's steps are
     the same, bit for bit, tested) and without the Python work per output stop of :func:`_stop_by_stop` (a
-    result object, the checks, the bar: ≈ 7 % of the Sec. VII run's integration, ``bench_jacobian.py``). The
-    outputs are checked afterwards, so a segment that fails, stops (:class:`~collocate.sim.closed_loop.Stop`), or
-    leaves the model's validity or domain is redone stop by stop, which decides what is stored and said; the
-    evaluations of a discarded try are not counted (``loop.calls``, ``loop.jac_fev``: the counts stored with a run
-    are those of the integration it stores)."""
+    result object, the bar: 3–6 % of the Sec. VII run's integration CPU, ``bench_jacobian.py``). The outputs are
+    checked afterwards, so a segment that fails, stops (:class:`~collocate.sim.closed_loop.Stop`), or leaves the
+    model's validity or domain is redone stop by stop, which decides what is stored and said; the evaluations of a
+    discarded try are not counted (``loop.calls``, ``loop.jac_fev``: the counts stored with a run are those of the
+    integration it stores). The price: a run that stops integrates its last segment twice, the try to the
+    segment's end (or to its failure) past the state that stopped it."""
     counts = loop.calls, loop.jac_fev
     try:
         res = _solver(loop, t_a, t_b, st).solve(np.array([t_a, *stops]) - t_a, x_a)
