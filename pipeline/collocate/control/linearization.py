@@ -104,8 +104,12 @@ def sati_matrices(lin: Linearization, K_P: Array, K_D: Array, K_I: Array, gammas
     Only the block M⁻¹A K_I/γ depends on γ: the matrix at γ = 1 is built once and that block divided by
     each γ, which gives :func:`closed_loop_matrix`'s entries bit for bit (x/1 = x) without k solves with M.
     """
-    n, m = lin.A.shape
-    base = closed_loop_matrix(lin, K_P, K_D, K_I, 1.0)
+    return _at_gammas(closed_loop_matrix(lin, K_P, K_D, K_I, 1.0), lin.A.shape[0], gammas)
+
+
+def _at_gammas(base: Array, n: int, gammas: Array) -> Array:
+    """(k, 2n + m, 2n + m): the (24) matrix ``base`` built at γ = 1 with its block M⁻¹A K_I divided by each γ
+    (:func:`sati_matrices`; γ̄'s scan and bisection build ``base`` once per target, not once per γ)."""
     gammas = np.asarray(gammas, dtype=float).reshape(-1)
     F = np.repeat(base[None], gammas.size, axis=0)
     F[:, n:2 * n, 2 * n:] = base[None, n:2 * n, 2 * n:] / gammas[:, None, None]
@@ -191,16 +195,17 @@ def _reported_equal(x: float, y: float) -> bool:
     return all(f"{x:.{d}g}" == f"{y:.{d}g}" for d in GAMMA_BAR_DIGITS)
 
 
-def _scan_top_down(lin: Linearization, K_P: Array, K_D: Array, K_I: Array, gs: Array) -> tuple[int, Array]:
+def _scan_top_down(base: Array, n: int, gs: Array) -> tuple[int, Array]:
     """The largest index k with abscissa(γ_k) ≥ 0 (−1 if none) and the abscissae scanned (of gs[-len:]), from the top of the
     grid ``gs`` down in chunks of :data:`GAMMA_SCAN_CHUNK` (one stacked eigvals call each), stopping at the
     first chunk holding an unstable point: the points below it cannot change k. Each matrix's eigenvalues are
-    those of its own LAPACK call, so the scanned values equal a full scan's bit for bit."""
+    those of its own LAPACK call, so the scanned values equal a full scan's bit for bit. ``base`` is the (24)
+    matrix at γ = 1 (:func:`_at_gammas`), n the number of coordinates."""
     sa = np.full(gs.size, np.nan)
     top = gs.size
     while top > 0:
         lo = max(top - GAMMA_SCAN_CHUNK, 0)
-        sa[lo:top] = np.max(np.linalg.eigvals(sati_matrices(lin, K_P, K_D, K_I, gs[lo:top])).real, axis=-1)
+        sa[lo:top] = np.max(np.linalg.eigvals(_at_gammas(base, n, gs[lo:top])).real, axis=-1)
         unstable = np.nonzero(sa[lo:top] >= 0.0)[0]
         if unstable.size:
             return lo + int(unstable[-1]), sa[lo:]
@@ -236,7 +241,9 @@ def gamma_bar(lin: Linearization, K_P: Array, K_D: Array, K_I: Array, gamma: flo
     """
     lo, hi = gamma * 10.0 ** (-decades), gamma * 10.0 ** decades
     gs = np.logspace(np.log10(lo), np.log10(hi), int(round(2 * decades * per_decade)) + 1)
-    k, sa = _scan_top_down(lin, K_P, K_D, K_I, gs)
+    n = lin.A.shape[0]
+    base = closed_loop_matrix(lin, K_P, K_D, K_I, 1.0)  # every γ's matrix is this one rescaled (bit for bit)
+    k, sa = _scan_top_down(base, n, gs)
     grid = np.column_stack([gs[gs.size - sa.size:], sa])
     if k < 0:
         return float(lo), grid
@@ -248,7 +255,7 @@ def gamma_bar(lin: Linearization, K_P: Array, K_D: Array, K_I: Array, gamma: flo
         if b - a <= width and _reported_equal(float(np.exp(a)), float(np.exp(b))):
             break
         c = 0.5 * (a + b)
-        if spectral_abscissa(closed_loop_matrix(lin, K_P, K_D, K_I, float(np.exp(c)))) >= 0.0:
+        if spectral_abscissa(_at_gammas(base, n, np.exp(c))[0]) >= 0.0:
             a = c
         else:
             b = c
