@@ -207,9 +207,10 @@ def test_stacked_sati_matrices_and_gamma_scan_equal_the_per_gamma_ones() -> None
 
 @pytest.mark.parametrize("gains", [(50.0, 1.0, 20.0), (50.0, 0.05, 400.0), (5.0, 0.02, 900.0)])
 def test_gamma_bar_stopping_rule_keeps_the_reported_value(gains: tuple[float, float, float]) -> None:
-    """The bisection stops at GAMMA_BAR_RTOL once both ends of its bracket print alike at GAMMA_BAR_DIGITS: the
-    value equals the fixed 40 halvings (rtol = 0 never stops early) at every reported precision and to rtol, in
-    fewer solves; the top-down scan finds the full scan's largest unstable grid point."""
+    """The bracket search stops at GAMMA_BAR_RTOL once both ends of its bracket print alike at GAMMA_BAR_DIGITS:
+    the value equals the longest search (rtol = 0 never stops early: GAMMA_BAR_STEPS evaluations) at every
+    reported precision and to rtol, in fewer solves; the top-down scan finds the full scan's largest unstable grid
+    point."""
     system, syn = synthesized("uniform_rod")
     tg = CL.target(system, syn.coords, {"t": 0.0, "u": [0.5, 0.2, 0.1]})
     lin = L.linearize(system, tg.q_d, tg.u_ff)
@@ -225,7 +226,7 @@ def test_gamma_bar_stopping_rule_keeps_the_reported_value(gains: tuple[float, fl
         full, _ = L.gamma_bar(lin, K_P, K_D, K_I, 1.0, rtol=0.0)
         n_full = len(calls)
     assert np.isfinite(full) and full > grid[0, 0]  # a crossing inside the scanned range: the bisection ran
-    assert n_full == 40 and n_fast < n_full
+    assert n_full == L.GAMMA_BAR_STEPS and n_fast < n_full
     for d in L.GAMMA_BAR_DIGITS:
         assert f"{fast:.{d}g}" == f"{full:.{d}g}"
     assert abs(fast - full) <= L.GAMMA_BAR_RTOL * full
@@ -236,6 +237,44 @@ def test_gamma_bar_stopping_rule_keeps_the_reported_value(gains: tuple[float, fl
     assert grid[0, 0] <= gs[k] < fast <= gs[k + 1]  # the scan reached the full scan's γ_u, γ̄ above it
     assert np.array_equal(grid[:, 1], sa[gs.size - len(grid):])  # the scanned values equal the full scan's
     assert full == pytest.approx(fast, rel=L.GAMMA_BAR_RTOL)
+
+
+def _bisected_gamma_bar(lin: L.Linearization, K_P: np.ndarray, K_D: np.ndarray, K_I: np.ndarray) -> tuple[float, int]:
+    """γ̄ as the earlier code gave it: the same scan, then 40 halvings of the grid bracket in log γ (and the
+    halvings that its stopping rule at GAMMA_BAR_RTOL and GAMMA_BAR_DIGITS would have made)."""
+    gs = np.logspace(-4, 4, 81)
+    sa = np.max(np.linalg.eigvals(L.sati_matrices(lin, K_P, K_D, K_I, gs)).real, axis=-1)
+    k = int(np.nonzero(sa >= 0)[0][-1])
+    a, b, early = np.log(gs[k]), np.log(gs[k + 1]), 0
+    for i in range(40):
+        if not early and b - a <= np.log1p(L.GAMMA_BAR_RTOL) and all(
+                f"{np.exp(a):.{d}g}" == f"{np.exp(b):.{d}g}" for d in L.GAMMA_BAR_DIGITS):
+            early = i
+        c = 0.5 * (a + b)
+        a, b = (c, b) if L.spectral_abscissa(L.closed_loop_matrix(lin, K_P, K_D, K_I, float(np.exp(c)))) >= 0 else (a, c)
+    return float(np.exp(b)), early
+
+
+@pytest.mark.parametrize("gains", [(50.0, 1.0, 20.0), (50.0, 0.05, 400.0), (5.0, 0.02, 900.0)])
+def test_gamma_bar_false_position_reports_the_bisected_value_in_fewer_steps(gains: tuple[float, float, float]) -> None:
+    """The false-position search of γ̄'s bracket gives the earlier bisection's γ̄ at every precision the reports
+    print and within GAMMA_BAR_RTOL (relative) of it, at a γ evaluated stable, in fewer eigenvalue calls than the
+    bisection's stopping rule needed."""
+    system, syn = synthesized("uniform_rod")
+    tg = CL.target(system, syn.coords, {"t": 0.0, "u": [0.5, 0.2, 0.1]})
+    lin = L.linearize(system, tg.q_d, tg.u_ff)
+    K_P, K_D, K_I = (g * np.eye(system.m) for g in gains)
+    ref, halvings = _bisected_gamma_bar(lin, K_P, K_D, K_I)
+    calls: list[float] = []
+    abscissa = L.spectral_abscissa
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(L, "spectral_abscissa", lambda F: calls.append(0.0) or abscissa(F))
+        new, _ = L.gamma_bar(lin, K_P, K_D, K_I, 1.0)
+    for d in L.GAMMA_BAR_DIGITS:
+        assert f"{new:.{d}g}" == f"{ref:.{d}g}"
+    assert abs(new - ref) <= L.GAMMA_BAR_RTOL * ref
+    assert L.spectral_abscissa(L.closed_loop_matrix(lin, K_P, K_D, K_I, new)) < 0  # γ̄ itself was shown stable
+    assert 0 < len(calls) < halvings
 
 
 def test_stacked_survey_spectra_equal_the_per_sample_ones() -> None:

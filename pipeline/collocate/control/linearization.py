@@ -4,6 +4,7 @@ quasi-static integral rates of (24) (Cor. 2 and the rate bound of the gains stag
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -22,6 +23,9 @@ GAMMA_SCAN_PER_DECADE: int = 10
 GAMMA_SCAN_CHUNK: int = 10
 #: Relative width of the final γ̄ bracket (the stored γ̄ is within it of the exact crossing of the grid's bracket).
 GAMMA_BAR_RTOL: float = 1e-8
+#: Most evaluations of the final γ̄ bracket: every step that does not halve it is followed by a halving, so this
+#: is at least the 40 halvings of the earlier bisection (:func:`_false_position`).
+GAMMA_BAR_STEPS: int = 80
 #: Significant digits at which the reports print γ̄ (text summary 3, violations 4): the bisection runs until both
 #: ends of its bracket print the same at each of them.
 GAMMA_BAR_DIGITS: tuple[int, ...] = (3, 4)
@@ -213,23 +217,58 @@ def _scan_top_down(base: Array, n: int, gs: Array) -> tuple[int, Array]:
     return -1, sa
 
 
+def _false_position(f: Callable[[float], float], a: float, fa: float, b: float, fb: float, width: float,
+                    steps: int) -> float:
+    """The stable end b of a bracket [a, b] of a crossing of f (f(a) ≥ 0 unstable, f(b) < 0 stable), narrowed by
+    the Illinois variant of false position until b − a ≤ ``width`` and exp(a), exp(b) print alike
+    (:func:`_reported_equal`), or after ``steps`` evaluations of f.
+
+    Each step evaluates f at c = b − f_b (b − a)/(f_b − f_a), strictly inside the bracket, and keeps the side
+    of the crossing; the value kept on the side that did not move twice in a row is halved (Illinois), so both
+    ends converge, superlinearly where f is smooth (5 evaluations instead of ~25 halvings on the Sec. VII
+    arm), and a step that did not halve the bracket is followed by a bisection (never slower than
+    bisection by more than a factor of two: :data:`GAMMA_BAR_STEPS` evaluations narrow it at least as much as the
+    earlier 40 halvings). The brackets are nested, so the result is as close as the
+    bisection's to the crossing and prints as it does."""
+    side, stuck = 0, False
+    for _ in range(steps):
+        if b - a <= width and _reported_equal(float(np.exp(a)), float(np.exp(b))):
+            break
+        c = 0.5 * (a + b) if stuck else b - fb * (b - a) / (fb - fa)
+        if not a < c < b:  # round-off at the ends (or a NaN): halve instead
+            c = 0.5 * (a + b)
+        before = b - a
+        fc = f(c)
+        if fc >= 0.0:
+            a, fa = c, fc
+            fb = 0.5 * fb if side == -1 else fb
+            side = -1
+        else:
+            b, fb = c, fc
+            fa = 0.5 * fa if side == 1 else fa
+            side = 1
+        stuck = not stuck and b - a > 0.5 * before
+    return b
+
+
 def gamma_bar(lin: Linearization, K_P: Array, K_D: Array, K_I: Array, gamma: float, *,
               decades: float = GAMMA_SCAN_DECADES, per_decade: int = GAMMA_SCAN_PER_DECADE,
-              bisections: int = 40, rtol: float = GAMMA_BAR_RTOL) -> tuple[float, Array]:
+              steps: int = GAMMA_BAR_STEPS, rtol: float = GAMMA_BAR_RTOL) -> tuple[float, Array]:
     """Smallest γ for which the linearized (24) is stable for every scanned γ' ≥ γ.
 
     γ is scanned on a log grid over [10^-decades γ_cfg, 10^decades γ_cfg] (``per_decade`` points per decade),
-    from the top down (:func:`_scan_top_down`); the largest unstable grid point γ_u is followed by bisection in
-    log γ between γ_u (unstable) and the next grid point (stable). Instability is abscissa ≥ 0. The abscissa
+    from the top down (:func:`_scan_top_down`); the crossing between the largest unstable grid point γ_u and the
+    next grid point (stable) is then bracketed in log γ by false position (:func:`_false_position`, started
+    from the scanned abscissae). Instability is abscissa ≥ 0. The abscissa
     tends to 0⁻ as γ → ∞ (the integral modes are ≈ −eig(Aᵀ K⁻¹ A K_I)/γ), so large γ is stabilizing, as in
     Cor. 2 (γ > γ̄).
 
-    **Stopping rule.** The bisection stops once the bracket [γ_a, γ_b] is narrower than ``rtol`` relative
+    **Stopping rule.** The bracket is narrowed until it is narrower than ``rtol`` relative
     (b − a ≤ ln(1 + rtol) in ln γ) and both ends print the same at every precision the reports use
-    (:data:`GAMMA_BAR_DIGITS`), or after ``bisections`` halvings (the earlier fixed count). The result γ_b
-    and every later iterate of a longer bisection lie in [γ_a, γ_b], and rounding to d significant digits is
-    monotone, so any value in the bracket prints as its ends do: the reported γ̄ is the one 40 halvings give,
-    and the stored one is within ``rtol`` of it (relative; ~25 halvings instead of 40 at 1e-8).
+    (:data:`GAMMA_BAR_DIGITS`), or for ``steps`` evaluations. The result γ_b (an evaluated stable γ) and every
+    later iterate of a longer search lie in [γ_a, γ_b], and rounding to d significant digits is monotone, so
+    any value in the bracket prints as its ends do: with one crossing in the grid interval, the reported γ̄ is
+    the one 40 halvings give (the earlier bisection), and the stored one is within ``rtol`` of it (relative).
 
     Returns
     -------
@@ -249,14 +288,8 @@ def gamma_bar(lin: Linearization, K_P: Array, K_D: Array, K_I: Array, gamma: flo
         return float(lo), grid
     if k == gs.size - 1:
         return float("inf"), grid
-    a, b = np.log(gs[k]), np.log(gs[k + 1])  # unstable at a, stable at b
-    width = np.log1p(rtol)
-    for _ in range(bisections):
-        if b - a <= width and _reported_equal(float(np.exp(a)), float(np.exp(b))):
-            break
-        c = 0.5 * (a + b)
-        if spectral_abscissa(_at_gammas(base, n, np.exp(c))[0]) >= 0.0:
-            a = c
-        else:
-            b = c
+    j = k - (gs.size - sa.size)  # γ_u's row of the grid: abscissa ≥ 0 there, < 0 at the next row
+    b = _false_position(lambda x: spectral_abscissa(_at_gammas(base, n, np.exp(x))[0]),
+                        float(np.log(gs[k])), float(sa[j]), float(np.log(gs[k + 1])), float(sa[j + 1]),
+                        float(np.log1p(rtol)), steps)
     return float(np.exp(b)), grid
