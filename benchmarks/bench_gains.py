@@ -14,7 +14,13 @@ figure to read on a shared machine):
    evaluation), with the same closed forms called separately (∇U from a dynamics call, J_h from A, the
    curvature from ``input_stiffness``), and with the nested finite differences they replace; the
    certificate's numbers of each (they agree to the FD error);
-3. the CPU time of each step of one gains run and the model calls per sample of the survey.
+3. the CPU time of each step of one gains run (the certificate's steps, γ̄, and the stage's I/O as
+   ``collocate run`` does it: reading the upstream artifacts, rebuilding model and coordinates, encoding and
+   writing ``gains.h5``) and the model calls per sample of the survey;
+4. with ``--baseline DIR`` (the ``pipeline/`` folder of another checkout, e.g. ``git archive 4cf9219 | tar -x -C
+   /tmp/base`` then ``--baseline /tmp/base/pipeline``): ``gains.run`` of that code and of this tree, each in
+   its own process (``--stage-only``), interleaved for ``--rounds`` rounds, medians of wall and CPU: the
+   before/after figures and the ratio against the simulate stage.
 
 Before (main 679c2a6, measured in the same session on the same loaded 2-core machine, ``gains.run`` warm on
 the same artifacts, medians of 7, three interleaved rounds against this branch): 457–461 ms CPU; this
@@ -25,9 +31,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
 import resource
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -44,7 +52,7 @@ from bench_pipeline import compose  # noqa: E402
 
 import collocate.control.certificate as CERT  # noqa: E402
 import collocate.control.potential_survey as PS  # noqa: E402
-from collocate.artifacts.schema import read_artifact  # noqa: E402
+from collocate.artifacts.schema import dump_config, encode_artifact, read_artifact  # noqa: E402
 from collocate.control.gain_spec import parse_gains, resolve_gains_config  # noqa: E402
 from collocate.control.targets import parse_steps  # noqa: E402
 from collocate.core.numeric import sample_box  # noqa: E402
@@ -155,6 +163,7 @@ def bench_steps(config: dict, inputs: dict, view: SynthesisView) -> None:
 
     for name in ("survey_potential", "refine_alpha", "check_damping"):
         wrap(PS, name)
+    wrap(CERT, "gamma_bar")
     for name in ("potential_conditions", "linearize", "linearized_stability", "holding_inputs", "integral_rate_report",
                  "build_schedule", "with_residuals"):
         wrap(CERT, name)
@@ -164,8 +173,9 @@ def bench_steps(config: dict, inputs: dict, view: SynthesisView) -> None:
         for mod, name, fn in reversed(patched):
             setattr(mod, name, fn)
     rows = [[k, f"{v * 1e3:.1f}"] for k, v in spent.most_common()]
-    BS._table(f"one gains.run: {c * 1e3:.1f} ms CPU, by step (nested: potential_conditions holds the first three)",
-              ["step", "CPU ms"], rows)
+    BS._table(f"one gains.run: {c * 1e3:.1f} ms CPU, by step (nested: potential_conditions holds the first three, "
+              "linearized_stability gamma_bar)", ["step", "CPU ms"], rows)
+    bench_io(config, inputs)
 
     system = view.system
 
@@ -184,20 +194,83 @@ def bench_steps(config: dict, inputs: dict, view: SynthesisView) -> None:
     print("  model calls per survey sample: " + ", ".join(f"{k} {v / len(Q):.3g}" for k, v in sorted(calls.items())))
 
 
+def bench_io(config: dict, inputs: dict, repeats: int = 5) -> None:
+    """CPU medians of the gains stage's I/O around ``gains.run`` (as ``stages/runner._produce`` and the reads
+    before it do them): the upstream artifacts read, model and coordinates rebuilt, the config dumped, gains.h5
+    encoded (built in memory, digest, read back) and written."""
+    folder = Path(inputs["model"].path).parent
+    art = GAINS.run(config, inputs)
+    out = folder / "bench_gains.h5"
+    steps: dict[str, Callable[[], Any]] = {
+        "read model.h5 + check.h5 + synthesize.h5": lambda: [read_artifact(folder / f"{s}.h5") for s in UPSTREAM],
+        "SynthesisView.from_artifact (model rebuilt)": lambda: SynthesisView.from_artifact(inputs["synthesize"]),
+        "dump_config (gains.run's own)": lambda: dump_config(config),
+        "encode gains.h5 (runner)": lambda: encode_artifact(art),
+        "encode + write gains.h5": lambda: out.write_bytes(encode_artifact(art)[0]),
+    }
+    rows = []
+    for label, fn in steps.items():
+        fn()
+        rows.append([label, _med([_timed(fn)[1] for _ in range(repeats)])])
+    BS._table("the gains stage's I/O (CPU ms, medians)", ["step", "CPU ms"], rows)
+
+
+def stage_only(repeats: int) -> None:
+    """Print one JSON line: medians of ``gains.run`` wall and CPU (s), warm, on the Sec. VII artifacts (the
+    ``--baseline`` comparison runs this in a process per code version)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        config, inputs = setup(Path(tmp))
+        GAINS.run(config, inputs)
+        walls, cpus = [], []
+        for _ in range(repeats):
+            w, c, _ = _timed(lambda: GAINS.run(config, inputs))
+            walls.append(w)
+            cpus.append(c)
+    print(json.dumps({"wall": statistics.median(walls), "cpu": statistics.median(cpus)}))
+
+
+def compare(baseline: str, rounds: int, repeats: int, sim_wall: float | None) -> None:
+    """``gains.run`` of the ``baseline`` source tree and of this one, each in its own process, interleaved."""
+    here = str(Path(__file__).resolve().parents[1] / "pipeline")
+    trees = {"baseline": str(Path(baseline).resolve()), "this tree": here}
+    got: dict[str, list[dict]] = {k: [] for k in trees}
+    for _ in range(rounds):
+        for label, path in trees.items():
+            env = {**os.environ, "PYTHONPATH": path, "COLLOCATE_PROGRESS": "0"}
+            run = subprocess.run([sys.executable, __file__, "--stage-only", "--repeats", str(repeats)], env=env,
+                                 capture_output=True, text=True, check=True)
+            got[label].append(json.loads(run.stdout.strip().splitlines()[-1]))
+    med = {k: {f: statistics.median(r[f] for r in v) for f in ("wall", "cpu")} for k, v in got.items()}
+    rows = [[k, f"{m['wall'] * 1e3:.1f}", f"{m['cpu'] * 1e3:.1f}",
+             "" if sim_wall is None else f"{m['wall'] / sim_wall:.1%}"] for k, m in med.items()]
+    BS._table(f"gains.run before/after ({rounds} interleaved rounds of {repeats}, one process each; medians)",
+              ["code", "wall ms", "CPU ms", "wall / simulate wall"], rows)
+    print(f"  after / before: wall {med['this tree']['wall'] / med['baseline']['wall']:.2f}x, "
+          f"CPU {med['this tree']['cpu'] / med['baseline']['cpu']:.2f}x")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="one repeat")
+    ap.add_argument("--baseline", metavar="DIR", help="pipeline/ folder of the code to compare with (before/after)")
+    ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds of the --baseline comparison")
+    ap.add_argument("--stage-only", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     repeats = 1 if args.quick else max(args.repeats, 1)
     os.environ["COLLOCATE_PROGRESS"] = "0"
     warnings.simplefilter("ignore")  # the printed q_d lie outside the sampling box (DomainWarning): known, README
+    if args.stage_only:
+        stage_only(repeats)
+        return
     with tempfile.TemporaryDirectory() as tmp:
         config, inputs = setup(Path(tmp))
         view = SynthesisView.from_artifact(inputs["synthesize"])
         gains_wall, gains_cpu, sim_wall, sim_cpu = bench_stages(repeats, config, inputs)
         bench_select_gains(repeats, config, view)
         bench_steps(config, inputs, view)
+    if args.baseline:
+        compare(args.baseline, 1 if args.quick else max(args.rounds, 1), repeats, sim_wall)
     print(f"\ngains / simulate (wall, medians) = {gains_wall * 1e3:.1f} / {sim_wall * 1e3:.1f} ms = {gains_wall / sim_wall:.1%}")
     print(f"gains / simulate (CPU of the stage and its workers, medians) = {gains_cpu * 1e3:.1f} / {sim_cpu * 1e3:.1f} ms = {gains_cpu / sim_cpu:.1%} "
           "(target ≤ 10 %); before (main 679c2a6, same machine, same session): gains.run 457–461 ms CPU")
