@@ -17,10 +17,10 @@ figure to read on a shared machine):
 3. the CPU time of each step of one gains run (the certificate's steps, γ̄, and the stage's I/O as
    ``collocate run`` does it: reading the upstream artifacts, rebuilding model and coordinates, encoding and
    writing ``gains.h5``) and the model calls per sample of the survey;
-4. with ``--baseline DIR`` (the ``pipeline/`` folder of another checkout, e.g. ``git archive 4cf9219 | tar -x -C
-   /tmp/base`` then ``--baseline /tmp/base/pipeline``): ``gains.run`` of that code and of this tree, each in
-   its own process (``--stage-only``), interleaved for ``--rounds`` rounds, medians of wall and CPU: the
-   before/after figures and the ratio against the simulate stage.
+4. with ``--baseline DIR`` (another checkout, e.g. ``git archive 4cf9219 | tar -x -C /tmp/base`` then
+   ``--baseline /tmp/base``): ``gains.run`` of that code (with its own config), of this tree and of this tree
+   without the helper thread (``select_gains(overlap=False)``), each in its own process (``--stage-only``), interleaved for ``--rounds`` rounds,
+   medians of wall and CPU: the before/after figures and the ratio against the simulate stage.
 
 Before (main 679c2a6, measured in the same session on the same loaded 2-core machine, ``gains.run`` warm on
 the same artifacts, medians of 7, three interleaved rounds against this branch): 457–461 ms CPU; this
@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import os
 import resource
@@ -215,9 +216,12 @@ def bench_io(config: dict, inputs: dict, repeats: int = 5) -> None:
     BS._table("the gains stage's I/O (CPU ms, medians)", ["step", "CPU ms"], rows)
 
 
-def stage_only(repeats: int) -> None:
+def stage_only(repeats: int, serial: bool) -> None:
     """Print one JSON line: medians of ``gains.run`` wall and CPU (s), warm, on the Sec. VII artifacts (the
-    ``--baseline`` comparison runs this in a process per code version)."""
+    ``--baseline`` comparison runs this in a process per code version); ``serial``: ``select_gains`` with
+    ``overlap=False`` (γ̄ after the survey, not in a helper thread during it)."""
+    if serial:
+        GAINS.select_gains = functools.partial(CERT.select_gains, overlap=False)  # type: ignore[assignment]
     with tempfile.TemporaryDirectory() as tmp:
         config, inputs = setup(Path(tmp))
         GAINS.run(config, inputs)
@@ -229,39 +233,60 @@ def stage_only(repeats: int) -> None:
     print(json.dumps({"wall": statistics.median(walls), "cpu": statistics.median(cpus)}))
 
 
+def overlay(checkout: Path, folder: Path) -> str:
+    """A ``collocate`` package in ``folder`` made of symlinks to the checkout's ``pipeline/collocate`` entries and
+    its top-level ``conf/`` and ``cli/`` (mapped into the package by ``package-dir``, as the install does), so that
+    ``PYTHONPATH=folder`` imports that code with its own config; returns ``folder``."""
+    pkg = folder / "collocate"
+    pkg.mkdir()
+    for entry in (checkout / "pipeline" / "collocate").iterdir():
+        (pkg / entry.name).symlink_to(entry)
+    for name in ("conf", "cli"):
+        if not (pkg / name).exists():
+            (pkg / name).symlink_to(checkout / name)
+    return str(folder)
+
+
 def compare(baseline: str, rounds: int, repeats: int, sim_wall: float | None) -> None:
-    """``gains.run`` of the ``baseline`` source tree and of this one, each in its own process, interleaved."""
-    here = str(Path(__file__).resolve().parents[1] / "pipeline")
-    trees = {"baseline": str(Path(baseline).resolve()), "this tree": here}
+    """``gains.run`` of the ``baseline`` checkout and of this tree, each in its own process, interleaved."""
+    with tempfile.TemporaryDirectory() as tmp:
+        _compare(overlay(Path(baseline).resolve(), Path(tmp)), rounds, repeats, sim_wall)
+
+
+def _compare(baseline_path: str, rounds: int, repeats: int, sim_wall: float | None) -> None:
+    trees = {"baseline": (baseline_path, []), "this tree": (None, []),
+             "this tree, overlap=False": (None, ["--serial"])}
     got: dict[str, list[dict]] = {k: [] for k in trees}
     for _ in range(rounds):
-        for label, path in trees.items():
-            env = {**os.environ, "PYTHONPATH": path, "COLLOCATE_PROGRESS": "0"}
-            run = subprocess.run([sys.executable, __file__, "--stage-only", "--repeats", str(repeats)], env=env,
-                                 capture_output=True, text=True, check=True)
+        for label, (path, extra) in trees.items():
+            env = {**os.environ, "COLLOCATE_PROGRESS": "0", **({"PYTHONPATH": path} if path else {})}
+            run = subprocess.run([sys.executable, __file__, "--stage-only", "--repeats", str(repeats), *extra],
+                                 env=env, capture_output=True, text=True, check=True)
             got[label].append(json.loads(run.stdout.strip().splitlines()[-1]))
     med = {k: {f: statistics.median(r[f] for r in v) for f in ("wall", "cpu")} for k, v in got.items()}
     rows = [[k, f"{m['wall'] * 1e3:.1f}", f"{m['cpu'] * 1e3:.1f}",
              "" if sim_wall is None else f"{m['wall'] / sim_wall:.1%}"] for k, m in med.items()]
     BS._table(f"gains.run before/after ({rounds} interleaved rounds of {repeats}, one process each; medians)",
               ["code", "wall ms", "CPU ms", "wall / simulate wall"], rows)
-    print(f"  after / before: wall {med['this tree']['wall'] / med['baseline']['wall']:.2f}x, "
-          f"CPU {med['this tree']['cpu'] / med['baseline']['cpu']:.2f}x")
+    for k in ("this tree", "this tree, overlap=False"):
+        print(f"  {k} / baseline: wall {med[k]['wall'] / med['baseline']['wall']:.2f}x, "
+              f"CPU {med[k]['cpu'] / med['baseline']['cpu']:.2f}x")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="one repeat")
-    ap.add_argument("--baseline", metavar="DIR", help="pipeline/ folder of the code to compare with (before/after)")
+    ap.add_argument("--baseline", metavar="DIR", help="a checkout of the code to compare with (before/after)")
     ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds of the --baseline comparison")
     ap.add_argument("--stage-only", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--serial", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     repeats = 1 if args.quick else max(args.repeats, 1)
     os.environ["COLLOCATE_PROGRESS"] = "0"
     warnings.simplefilter("ignore")  # the printed q_d lie outside the sampling box (DomainWarning): known, README
     if args.stage_only:
-        stage_only(repeats)
+        stage_only(repeats, args.serial)
         return
     with tempfile.TemporaryDirectory() as tmp:
         config, inputs = setup(Path(tmp))
