@@ -26,8 +26,8 @@ GAMMA_BAR_RTOL: float = 1e-8
 #: Most evaluations of the final γ̄ bracket: every step that does not halve it is followed by a halving, so this
 #: is at least the 40 halvings of the earlier bisection (:func:`_false_position`).
 GAMMA_BAR_STEPS: int = 80
-#: Significant digits at which the reports print γ̄ (text summary 3, violations 4): the bisection runs until both
-#: ends of its bracket print the same at each of them.
+#: Significant digits at which the reports print γ̄ (text summary 3, violations 4): the bracket search runs until
+#: both ends of its bracket print the same at each of them.
 GAMMA_BAR_DIGITS: tuple[int, ...] = (3, 4)
 
 
@@ -113,7 +113,7 @@ def sati_matrices(lin: Linearization, K_P: Array, K_D: Array, K_I: Array, gammas
 
 def _at_gammas(base: Array, n: int, gammas: Array) -> Array:
     """(k, 2n + m, 2n + m): the (24) matrix ``base`` built at γ = 1 with its block M⁻¹A K_I divided by each γ
-    (:func:`sati_matrices`; γ̄'s scan and bisection build ``base`` once per target, not once per γ)."""
+    (:func:`sati_matrices`; γ̄'s scan and bracket search build ``base`` once per target, not once per γ)."""
     gammas = np.asarray(gammas, dtype=float).reshape(-1)
     F = np.repeat(base[None], gammas.size, axis=0)
     F[:, n:2 * n, 2 * n:] = base[None, n:2 * n, 2 * n:] / gammas[:, None, None]
@@ -225,8 +225,8 @@ def _false_position(f: Callable[[float], float], a: float, fa: float, b: float, 
 
     Each step evaluates f at c = b − f_b (b − a)/(f_b − f_a), strictly inside the bracket, and keeps the side
     of the crossing; the value kept on the side that did not move twice in a row is halved (Illinois), so both
-    ends converge, superlinearly where f is smooth (5 evaluations instead of ~25 halvings on the Sec. VII
-    arm), and a step that did not halve the bracket is followed by a bisection (never slower than
+    ends converge, superlinearly where f is smooth (5–9 evaluations per target instead of ~25 halvings on the
+    Sec. VII arm), and a step that did not halve the bracket is followed by a bisection (never slower than
     bisection by more than a factor of two: :data:`GAMMA_BAR_STEPS` evaluations narrow it at least as much as the
     earlier 40 halvings). The brackets are nested, so the result is as close as the
     bisection's to the crossing and prints as it does."""
