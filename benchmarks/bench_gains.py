@@ -19,8 +19,9 @@ figure to read on a shared machine):
    writing ``gains.h5``) and the model calls per sample of the survey;
 4. with ``--baseline DIR`` (another checkout, e.g. ``git archive 4cf9219 | tar -x -C /tmp/base`` then
    ``--baseline /tmp/base``): ``gains.run`` of that code (with its own config), of this tree and of this tree
-   without the helper thread (``select_gains(overlap=False)``), each in its own process (``--stage-only``), interleaved for ``--rounds`` rounds,
-   medians of wall and CPU: the before/after figures and the ratio against the simulate stage.
+   without the helper thread (``select_gains(overlap=False)``), each in its own process (``--stage-only``),
+   interleaved for ``--rounds`` rounds, medians of wall and CPU: the before/after figures and the ratio
+   against the simulate stage.
 
 Before (main 679c2a6, measured in the same session on the same loaded 2-core machine, ``gains.run`` warm on
 the same artifacts, medians of 7, three interleaved rounds against this branch): 457–461 ms CPU; this
@@ -168,14 +169,18 @@ def bench_steps(config: dict, inputs: dict, view: SynthesisView) -> None:
     for name in ("potential_conditions", "linearize", "linearized_stability", "holding_inputs", "integral_rate_report",
                  "build_schedule", "with_residuals"):
         wrap(CERT, name)
+    # one step after the other (overlap=False): process_time counts every thread, so the helper thread's γ̄
+    # would be counted inside whatever step ran meanwhile
+    patched.append((GAINS, "select_gains", GAINS.select_gains))
+    GAINS.select_gains = functools.partial(CERT.select_gains, overlap=False)  # type: ignore[assignment]
     try:
         _, c, _ = _timed(lambda: GAINS.run(config, inputs))
     finally:
         for mod, name, fn in reversed(patched):
             setattr(mod, name, fn)
     rows = [[k, f"{v * 1e3:.1f}"] for k, v in spent.most_common()]
-    BS._table(f"one gains.run: {c * 1e3:.1f} ms CPU, by step (nested: potential_conditions holds the first three, "
-              "linearized_stability gamma_bar)", ["step", "CPU ms"], rows)
+    BS._table(f"one gains.run, overlap=False: {c * 1e3:.1f} ms CPU, by step (nested: potential_conditions holds the "
+              "first three, linearized_stability gamma_bar)", ["step", "CPU ms"], rows)
     bench_io(config, inputs)
 
     system = view.system
