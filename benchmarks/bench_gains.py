@@ -26,6 +26,8 @@ figure to read on a shared machine):
 Before (main 679c2a6, measured in the same session on the same loaded 2-core machine, ``gains.run`` warm on
 the same artifacts, medians of 7, three interleaved rounds against this branch): 457–461 ms CPU; this
 branch: 166–169 ms (0.36×). The lead's idle-machine figures at 679c2a6: gains 0.52 s, simulate 2.52 s.
+Session 5 (``--baseline`` = main 4cf9219, 5 rounds of 5, machine at a load of 13–17): ``gains.run`` 185 → 164
+ms CPU (0.89×), the same without the helper thread 163 ms; wall on that machine is not meaningful.
 """
 
 from __future__ import annotations
