@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import threading
 
 import numpy as np
 import pytest
@@ -207,9 +208,10 @@ def test_stacked_sati_matrices_and_gamma_scan_equal_the_per_gamma_ones() -> None
 
 @pytest.mark.parametrize("gains", [(50.0, 1.0, 20.0), (50.0, 0.05, 400.0), (5.0, 0.02, 900.0)])
 def test_gamma_bar_stopping_rule_keeps_the_reported_value(gains: tuple[float, float, float]) -> None:
-    """The bisection stops at GAMMA_BAR_RTOL once both ends of its bracket print alike at GAMMA_BAR_DIGITS: the
-    value equals the fixed 40 halvings (rtol = 0 never stops early) at every reported precision and to rtol, in
-    fewer solves; the top-down scan finds the full scan's largest unstable grid point."""
+    """The bracket search stops at GAMMA_BAR_RTOL once both ends of its bracket print alike at GAMMA_BAR_DIGITS:
+    the value equals the longest search (rtol = 0 never stops early: GAMMA_BAR_STEPS evaluations) at every
+    reported precision and to rtol, in fewer solves; the top-down scan finds the full scan's largest unstable grid
+    point."""
     system, syn = synthesized("uniform_rod")
     tg = CL.target(system, syn.coords, {"t": 0.0, "u": [0.5, 0.2, 0.1]})
     lin = L.linearize(system, tg.q_d, tg.u_ff)
@@ -225,7 +227,7 @@ def test_gamma_bar_stopping_rule_keeps_the_reported_value(gains: tuple[float, fl
         full, _ = L.gamma_bar(lin, K_P, K_D, K_I, 1.0, rtol=0.0)
         n_full = len(calls)
     assert np.isfinite(full) and full > grid[0, 0]  # a crossing inside the scanned range: the bisection ran
-    assert n_full == 40 and n_fast < n_full
+    assert n_full == L.GAMMA_BAR_STEPS and n_fast < n_full
     for d in L.GAMMA_BAR_DIGITS:
         assert f"{fast:.{d}g}" == f"{full:.{d}g}"
     assert abs(fast - full) <= L.GAMMA_BAR_RTOL * full
@@ -236,6 +238,44 @@ def test_gamma_bar_stopping_rule_keeps_the_reported_value(gains: tuple[float, fl
     assert grid[0, 0] <= gs[k] < fast <= gs[k + 1]  # the scan reached the full scan's γ_u, γ̄ above it
     assert np.array_equal(grid[:, 1], sa[gs.size - len(grid):])  # the scanned values equal the full scan's
     assert full == pytest.approx(fast, rel=L.GAMMA_BAR_RTOL)
+
+
+def _bisected_gamma_bar(lin: L.Linearization, K_P: np.ndarray, K_D: np.ndarray, K_I: np.ndarray) -> tuple[float, int]:
+    """γ̄ as the earlier code gave it: the same scan, then 40 halvings of the grid bracket in log γ (and the
+    halvings that its stopping rule at GAMMA_BAR_RTOL and GAMMA_BAR_DIGITS would have made)."""
+    gs = np.logspace(-4, 4, 81)
+    sa = np.max(np.linalg.eigvals(L.sati_matrices(lin, K_P, K_D, K_I, gs)).real, axis=-1)
+    k = int(np.nonzero(sa >= 0)[0][-1])
+    a, b, early = np.log(gs[k]), np.log(gs[k + 1]), 0
+    for i in range(40):
+        if not early and b - a <= np.log1p(L.GAMMA_BAR_RTOL) and all(
+                f"{np.exp(a):.{d}g}" == f"{np.exp(b):.{d}g}" for d in L.GAMMA_BAR_DIGITS):
+            early = i
+        c = 0.5 * (a + b)
+        a, b = (c, b) if L.spectral_abscissa(L.closed_loop_matrix(lin, K_P, K_D, K_I, float(np.exp(c)))) >= 0 else (a, c)
+    return float(np.exp(b)), early
+
+
+@pytest.mark.parametrize("gains", [(50.0, 1.0, 20.0), (50.0, 0.05, 400.0), (5.0, 0.02, 900.0)])
+def test_gamma_bar_false_position_reports_the_bisected_value_in_fewer_steps(gains: tuple[float, float, float]) -> None:
+    """The false-position search of γ̄'s bracket gives the earlier bisection's γ̄ at every precision the reports
+    print and within GAMMA_BAR_RTOL (relative) of it, at a γ evaluated stable, in fewer eigenvalue calls than the
+    bisection's stopping rule needed."""
+    system, syn = synthesized("uniform_rod")
+    tg = CL.target(system, syn.coords, {"t": 0.0, "u": [0.5, 0.2, 0.1]})
+    lin = L.linearize(system, tg.q_d, tg.u_ff)
+    K_P, K_D, K_I = (g * np.eye(system.m) for g in gains)
+    ref, halvings = _bisected_gamma_bar(lin, K_P, K_D, K_I)
+    calls: list[float] = []
+    abscissa = L.spectral_abscissa
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(L, "spectral_abscissa", lambda F: calls.append(0.0) or abscissa(F))
+        new, _ = L.gamma_bar(lin, K_P, K_D, K_I, 1.0)
+    for d in L.GAMMA_BAR_DIGITS:
+        assert f"{new:.{d}g}" == f"{ref:.{d}g}"
+    assert abs(new - ref) <= L.GAMMA_BAR_RTOL * ref
+    assert L.spectral_abscissa(L.closed_loop_matrix(lin, K_P, K_D, K_I, new)) < 0  # γ̄ itself was shown stable
+    assert 0 < len(calls) < halvings
 
 
 def test_stacked_survey_spectra_equal_the_per_sample_ones() -> None:
@@ -458,6 +498,30 @@ def test_sati_certificate_consistent_with_abscissa() -> None:
     lin = L.linearize(system, rep.schedule.targets[0].q_d, rep.schedule.targets[0].u_ff)
     F = lambda g: L.closed_loop_matrix(lin, rep.gains.K_P, rep.gains.K_D, rep.gains.K_I, g)  # noqa: E731
     assert L.spectral_abscissa(F(gb * 1.001)) < 0 <= L.spectral_abscissa(F(gb * 0.999))
+
+
+@pytest.mark.parametrize("gains_cfg", [{"k_p": 5.0, "k_d": 1.0, "k_i": 2.0}, {"k_p": "auto", "k_d": 1.0, "k_i": 2.0}])
+def test_stability_alongside_the_survey_gives_the_same_report(gains_cfg: dict) -> None:
+    """With given gains the linearized loops and γ̄ run in a helper thread during the survey (``overlap``), with
+    auto K_P after it in this thread; the stored report is the same bit for bit as computed one after the other."""
+    system, syn = synthesized("spring_mass_2dof")
+    steps = [{"t": 0.0, "theta_a": [0.2]}, {"t": 1.0, "q_d": [0.1, 0.3]}, {"t": 2.0, "u": [1.0]}]
+    threads: list[str] = []
+    stability = G.linearized_stability
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(G, "linearized_stability", lambda *a: threads.append(threading.current_thread().name) or stability(*a))
+        together = to_payload(CL.certify(system, syn.coords, steps, gains_cfg, samples=16, overlap=True))
+        alone = to_payload(CL.certify(system, syn.coords, steps, gains_cfg, samples=16, overlap=False))
+    helper = threads[0] != threading.current_thread().name
+    assert helper == (gains_cfg["k_p"] != "auto") and threads[1] == threading.current_thread().name
+    assert together.keys() == alone.keys()
+    for k, v in together.items():
+        if isinstance(v, np.ndarray) and v.dtype.kind == "f":
+            assert np.array_equal(v, alone[k], equal_nan=True), k
+        elif isinstance(v, np.ndarray):
+            assert np.array_equal(v, alone[k]), k
+        else:
+            assert v == alone[k], k
 
 
 def test_soft_rod_targets_round_trip() -> None:
