@@ -20,12 +20,13 @@ import io
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
-# imported here, before any fork: the workers share these modules instead of each importing them on its first PDF
-import matplotlib.backends.backend_pdf  # noqa: F401
 from matplotlib.figure import Figure
 
 from collocate.core.parallel import resolve_workers, run_shares
-from collocate.report.style import DPI, figure_bytes, style
+from collocate.report.style import DPI, PDF_METADATA, figure_bytes, style
+# imported here, before any fork (with matplotlib's PDF backend under it): the workers share these modules
+# instead of each importing them on its first PDF
+from collocate.report.vector import pdf_bytes
 
 
 @dataclass(frozen=True)
@@ -68,7 +69,7 @@ def warm_up() -> None:
     with style():
         fig = Figure(figsize=(0.5, 0.5))
         fig.text(0.1, 0.5, r"$\theta_a$ 0.1")
-        fig.savefig(io.BytesIO(), format="pdf")
+        pdf_bytes(fig, PDF_METADATA)
         fig.savefig(io.BytesIO(), format="rgba", dpi=DPI)
 
 

@@ -24,6 +24,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from collocate.core.system import System
+from collocate.report.vector import pdf_bytes
 
 Array = np.ndarray
 
@@ -130,11 +131,11 @@ def png_bytes(fig: Figure, dpi: int = DPI) -> bytes:
 
 def figure_bytes(fig: Figure, dpi: int = DPI) -> tuple[bytes, bytes]:
     """The ``(PNG, PDF)`` bytes of ``fig``: a ``dpi`` raster (:func:`png_bytes`) and a vector PDF, both
-    without timestamps."""
-    pdf = io.BytesIO()
+    without timestamps (:func:`collocate.report.vector.pdf_bytes`: the bytes of matplotlib's ``savefig``, with
+    Fig. 8's thousands of shaded faces written in a shorter loop)."""
     with style():
-        fig.savefig(pdf, format="pdf", metadata=PDF_METADATA)
-    return png_bytes(fig, dpi), pdf.getvalue()
+        pdf = pdf_bytes(fig, PDF_METADATA)
+    return png_bytes(fig, dpi), pdf
 
 
 def save_figure(fig: Figure, stem: str | Path, dpi: int = DPI) -> tuple[Path, Path]:
