@@ -5,8 +5,9 @@ Usage: ``python benchmarks/bench_plot.py [--folder DIR] [--repeats 5] [--baselin
 The upstream artifacts (model → simulate of the default ``collocate run``: the soft arm, P-satI-D (24) and
 PD+ (25), 6 s) are computed once into ``--folder`` (default a temporary folder) by ``collocate plot``; then
 
-- per figure: CPU seconds to build it, to save its 300-dpi PNG and its PDF, and the points of its lines
-  (the longest and the total; the simulate output grid is ``simulation.solver.output_dt``);
+- per figure: CPU seconds to build it, to write its PDF with matplotlib's ``savefig`` (before) and with
+  ``collocate.report.vector`` (now; the bytes compared), to draw its 300-dpi Agg raster and to encode the PNG,
+  and the points of its lines (the simulate output grid is ``simulation.solver.output_dt``);
 - the stage, ``collocate.stages.plot.run`` (what ``_produce`` times), wall and CPU (its own and its worker
   processes') with ``plot.workers`` = 1, 2 and auto (one per idle core), and — with ``--baseline REV`` — the same call on the sources of
   git revision REV (``git archive``, run in a subprocess with those sources first on ``sys.path``), interleaved
@@ -94,11 +95,18 @@ def export(rev: str, into: Path) -> Path:
     return into
 
 
-def per_figure(folder: Path) -> None:
-    """Build / PNG / PDF CPU seconds and line points of each figure of the stage."""
+def per_figure(folder: Path, repeats: int = 3) -> None:
+    """CPU seconds of each figure of the stage, medians of ``repeats``: its build, its PDF written by
+    matplotlib's ``savefig`` (before) and by :func:`collocate.report.vector.pdf_bytes` (now: the same bytes,
+    checked), its 300-dpi Agg draw and its PNG encoding (:func:`collocate.report.style.encode_png`), in the
+    order the stage does them (PDF first); and the points of its lines (the longest and the total)."""
+    import numpy as np
+
     from collocate.report import plots as P
-    from collocate.report.style import PDF_METADATA, input_names, png_bytes, run_color, style
+    from collocate.report.render import warm_up
+    from collocate.report.style import DPI, PDF_METADATA, encode_png, style
     from collocate.report.units import config_units
+    from collocate.report.vector import pdf_bytes
     from collocate.stages.gains import schedule_and_gains
     from collocate.stages.simulate import sim_results
     from collocate.stages.views import system_of
@@ -108,32 +116,63 @@ def per_figure(folder: Path) -> None:
     schedule = schedule_and_gains(inputs["gains"])[0]
     runs = sim_results(inputs["simulate"])
     units = config_units(config, system.coordinates, system.m)
-    names = input_names(system, system.m)
-    figs = [("fig6_inputs", lambda: P.figure_inputs(runs, names, u_unit=units.u))]
-    for k, (label, r) in enumerate(runs):
-        figs.append((f"fig7_coordinates_{label}", lambda r=r, label=label: P.figure_coordinates(
-            r, schedule, label, 1.0, units.theta, units.q, system.coordinates, names, units.u)))
-        figs.append((f"fig8_frames_{label}", lambda r=r, label=label, k=k: P.figure_frames(
-            r, schedule, system, label, color=run_color(k))))
-    figs += [("energy", lambda: P.figure_energy(runs, schedule, system)),
-             ("tip_error", lambda: P.figure_tip_error(runs, schedule, system))]
+    jobs = [job for job, _ in P.figure_jobs(runs, schedule, system, theta_unit=units.theta, q_unit=units.q,
+                                            u_unit=units.u)]
+    warm_up()  # as the stage does before its workers fork: fonts and backends loaded
     print(f"samples per run (output grid): {[len(r.t) for _, r in runs]}")
-    print(f"{'figure (CPU s)':28s} {'build':>7s} {'png':>7s} {'pdf':>7s} {'lines':>6s} {'max pts':>8s} {'sum pts':>8s}")
-    totals = [0.0, 0.0, 0.0]
-    for name, build in figs:
+    cols = ("build", "pdf before", "pdf now", "agg draw", "png enc")
+    times: dict[str, list[tuple[float, ...]]] = {job.stem: [] for job in jobs}
+    points: dict[str, list[int]] = {}
+    same = True
+
+    def timed(f: Any) -> tuple[Any, float]:
         t0 = time.process_time()
-        fig = build()
-        t1 = time.process_time()
-        png_bytes(fig)
-        t2 = time.process_time()
-        with style():
-            fig.savefig(io.BytesIO(), format="pdf", metadata=PDF_METADATA)
-        t3 = time.process_time()
-        pts = [len(line.get_xdata()) for ax in fig.axes for line in ax.get_lines()]
-        print(f"{name:28s} {t1 - t0:7.3f} {t2 - t1:7.3f} {t3 - t2:7.3f} {len(pts):6d} {max(pts, default=0):8d} "
-              f"{sum(pts):8d}")
-        totals = [a + b for a, b in zip(totals, (t1 - t0, t2 - t1, t3 - t2))]
-    print(f"{'total (CPU s)':28s} {totals[0]:7.3f} {totals[1]:7.3f} {totals[2]:7.3f}")
+        out = f()
+        return out, time.process_time() - t0
+
+    def pdf_stock(fig: Any) -> bytes:
+        out = io.BytesIO()
+        fig.savefig(out, format="pdf", metadata=PDF_METADATA)
+        return out.getvalue()
+
+    def agg(fig: Any) -> Any:
+        raw = io.BytesIO()
+        fig.savefig(raw, dpi=DPI, format="rgba")
+        w, h = int(fig.get_figwidth() * DPI), int(fig.get_figheight() * DPI)
+        return np.frombuffer(raw.getbuffer(), dtype=np.uint8).reshape(h, w, 4)
+
+    for _ in range(repeats):  # interleaved: every figure once per repeat
+        for job in jobs:
+            # each PDF is the first draw of its own build of the figure, as in the stage (a figure's second
+            # draw is cheaper: text and ticks it has laid out once)
+            fig = job.build()
+            if fig is None:
+                continue
+            with style():
+                stock, t_stock = timed(lambda: pdf_stock(fig))
+            fig, t_build = timed(job.build)
+            with style():
+                ours, t_ours = timed(lambda: pdf_bytes(fig, PDF_METADATA))
+                rgba, t_agg = timed(lambda: agg(fig))
+            _, t_png = timed(lambda: encode_png(rgba))
+            same = same and ours == stock
+            times[job.stem].append((t_build, t_stock, t_ours, t_agg, t_png))
+            points[job.stem] = [len(line.get_xdata()) for ax in fig.axes for line in ax.get_lines()]
+    print(f"per figure, CPU s, medians of {repeats}:")
+    print(f"{'figure':28s} " + " ".join(f"{c:>10s}" for c in cols) + f" {'pdf ×':>6s} {'lines':>6s} {'max pts':>8s}")
+    totals = np.zeros(len(cols))
+    for stem, rows in times.items():
+        if not rows:
+            continue
+        med = np.median(np.array(rows), axis=0)
+        totals += med
+        pts = points[stem]
+        print(f"{stem:28s} " + " ".join(f"{x:10.3f}" for x in med) + f" {med[2] / med[1]:6.2f} {len(pts):6d} "
+              f"{max(pts, default=0):8d}")
+    print(f"{'total':28s} " + " ".join(f"{x:10.3f}" for x in totals) + f" {totals[2] / totals[1]:6.2f}")
+    before, now = totals[0] + totals[1] + totals[3] + totals[4], totals[0] + totals[2] + totals[3] + totals[4]
+    print(f"a figure's CPU (build + PDF + Agg + PNG), all figures: before {before:.3f} s, now {now:.3f} s "
+          f"(× {now / before:.2f}); PDFs byte-identical to savefig's: {same}")
 
 
 def dense_lines(folder: Path, factor: int = 50) -> None:
@@ -213,7 +252,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         folder = (args.folder or Path(tmp) / "run").resolve()
         prepare(folder)
-        per_figure(folder)
+        per_figure(folder, max(1, min(args.repeats, 5)))
         dense_lines(folder)
         base = export(args.baseline, Path(tmp) / "base") if args.baseline else None
         # plot.workers takes a positive integer or "auto" (core.parallel.parse_workers refuses the string "2")
