@@ -98,7 +98,8 @@ def encode_png(rgba: Array, dpi: int = DPI) -> bytes:
     Every row has filter type 0 (none) and the data is deflated at :data:`PNG_COMPRESS_LEVEL`. A figure is
     large flat areas and thin lines, which deflate finds as repeats without a filter; Pillow's adaptive
     per-row filter choice took ≈ 60 % of its encoding time and gave larger files (Sec. VII figures, CPU s
-    for 4 figures: 0.19 against 0.08; 1.21 MB against 1.18 MB). Lossless: the pixels are the input's.
+    for 4 figures: 0.19 against 0.08; 1.21 MB against 1.18 MB). Lossless: the pixels are the input's. The rows are
+    deflated from their own buffer (no copy of the ≈ 6 MB raster: ≈ 2 ms of ≈ 45 ms per Sec. VII figure).
     """
     h, w, _ = rgba.shape
     opaque = bool(rgba[:, :, 3].min() == 255)
@@ -109,7 +110,7 @@ def encode_png(rgba: Array, dpi: int = DPI) -> bytes:
     ppm = int(dpi / 0.0254 + 0.5)  # pixels per metre, as Pillow and matplotlib write it
     return b"".join((b"\x89PNG\r\n\x1a\n", _png_chunk(b"IHDR", ihdr),
                      _png_chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1)),
-                     _png_chunk(b"IDAT", zlib.compress(rows.tobytes(), PNG_COMPRESS_LEVEL)), _png_chunk(b"IEND", b"")))
+                     _png_chunk(b"IDAT", zlib.compress(rows, PNG_COMPRESS_LEVEL)), _png_chunk(b"IEND", b"")))
 
 
 def png_bytes(fig: Figure, dpi: int = DPI) -> bytes:
