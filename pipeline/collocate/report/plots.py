@@ -415,17 +415,18 @@ def figure_jobs(runs: Sequence[tuple[str, Any]], schedule: Schedule, system: Sys
                 window_length: float | None = 1.0, theta_unit: UnitSpec = "m", q_unit: UnitSpec = "model units",
                 u_unit: UnitSpec = "N") -> list[tuple[FigureJob, str | None]]:
     """Every figure of the module docstring for ``runs`` (label, SimResult), not yet built: each job with the
-    note that says why, when it builds nothing, its figure is skipped. Costs: measured on the Sec. VII run
-    (Figs. 7 and 8 ≈ 0.6–0.8 s each, Fig. 6 ≈ 0.5 s, tip error ≈ 0.2 s, energy ≈ 0.1 s)."""
+    note that says why, when it builds nothing, its figure is skipped. Costs: CPU s of build, PDF, Agg draw and
+    PNG measured on the Sec. VII run (``benchmarks/bench_plot.py``: Fig. 7 ≈ 0.64 s, Fig. 8 ≈ 0.56 s, Fig. 6 ≈ 0.32 s,
+    tip error ≈ 0.21 s, energy ≈ 0.1 s)."""
     m = runs[0][1].u.shape[1]
     names = input_names(system, m)
     jobs: list[tuple[FigureJob, str | None]] = [
-        (FigureJob("fig6_inputs", lambda: figure_inputs(runs, names, u_unit=u_unit), 5.0), None)]
+        (FigureJob("fig6_inputs", lambda: figure_inputs(runs, names, u_unit=u_unit), 3.0), None)]
     for k, (label, r) in enumerate(runs):
         jobs.append((FigureJob(f"fig7_coordinates_{safe_name(label)}", lambda r=r, label=label: figure_coordinates(
             r, schedule, label, window_length, theta_unit, q_unit, system.coordinates, names, u_unit), 6.0), None))
         jobs.append((FigureJob(f"fig8_frames_{safe_name(label)}", lambda r=r, label=label, k=k: figure_frames(
-            r, schedule, system, label, color=run_color(k)), 7.0),
+            r, schedule, system, label, color=run_color(k)), 5.5),
             f"fig8 skipped for {label!r}: system {system.name!r} has no backbone curve to draw "
             "(Fig. 8 shows the robot's shape, e.g. a soft rod's centre line)"))
     jobs.append((FigureJob("energy", lambda: figure_energy(runs, schedule, system), 1.0), None))

@@ -8,7 +8,8 @@ a collection only the fill colour can change from one face to the next, so :clas
 the first face through that same fallback and then writes, per face, exactly what the fallback writes: the
 fill colour when it changed (``rg``/``g`` twice: the fill, then the hatch state that follows a fill, as
 :meth:`matplotlib.backends.backend_pdf.GraphicsContextPdf.delta` emits them), the path and its paint operator.
-The file's bytes are those of ``savefig(format="pdf")`` (tested on Fig. 8 and the figures without faces).
+The file's bytes are those of ``savefig(format="pdf")`` (tested on tubes as Fig. 8 draws them, on faces left
+to matplotlib's loop and on line figures; the Sec. VII figures are checked by ``benchmarks/bench_plot.py``).
 """
 
 from __future__ import annotations
