@@ -160,3 +160,17 @@ def test_git_revision_asks_git_for_tracked_changes_only(monkeypatch, rev, status
     assert schema.git_revision() == expected
     if rev:  # untracked files (outputs written inside the tree) never make a rerun's provenance dirty
         assert "--untracked-files=no" in calls[-1]
+
+
+def test_git_that_does_not_answer_is_an_error_not_a_different_revision(monkeypatch) -> None:
+    # A slow git on a loaded machine used to give "" (or a clean revision) after 5 s: provenance that
+    # depended on the load. Now it is one StorageError and nothing is written.
+    import subprocess
+
+    def slow(cmd, **kwargs):
+        assert kwargs["timeout"] == schema.GIT_TIMEOUT
+        raise subprocess.TimeoutExpired(cmd, kwargs["timeout"])
+
+    monkeypatch.setattr(schema.subprocess, "run", slow)
+    with pytest.raises(schema.StorageError, match="did not answer"):
+        schema.git_revision()

@@ -134,11 +134,27 @@ def file_sha256(path: str | os.PathLike[str]) -> str:
     return digest.hexdigest()
 
 
+#: Seconds git may take to answer. Generous: on a loaded machine a short limit would turn a slow answer into
+#: "no revision" or a clean tree, and the stored provenance would depend on the load.
+GIT_TIMEOUT = 60.0
+
+
 def _git(*args: str) -> str | None:
-    """Output of ``git -C <package folder> ARGS``, None when git fails or is missing."""
+    """Output of ``git -C <package folder> ARGS``, None when git fails or is missing.
+
+    Raises
+    ------
+    StorageError
+        git did not answer within ``GIT_TIMEOUT`` seconds (no artifact is written with provenance that
+        depends on how fast git answered).
+    """
     here = Path(__file__).resolve().parent
     try:
-        out = subprocess.run(["git", "-C", str(here), *args], capture_output=True, text=True, timeout=5, check=False)
+        out = subprocess.run(["git", "-C", str(here), *args], capture_output=True, text=True,
+                             timeout=GIT_TIMEOUT, check=False)
+    except subprocess.TimeoutExpired as exc:
+        raise StorageError(f"git {' '.join(args)} did not answer within {GIT_TIMEOUT:g} s, so the artifact's "
+                           "git_revision is unknown; nothing was written") from exc
     except (OSError, subprocess.SubprocessError):
         return None
     return out.stdout if out.returncode == 0 else None
