@@ -18,10 +18,13 @@ import ast
 import keyword
 import math
 from types import MappingProxyType
-from typing import Callable, Mapping
+from typing import Any, Callable, Mapping
 
-import sympy as sp
-from sympy.printing.str import StrPrinter
+from collocate.core.deferred import deferred
+
+# sympy is loaded on first use (a soft model never parses or prints an expression with it: start-up)
+sp = deferred("sympy")
+_str_printing = deferred("sympy.printing.str")
 
 # Denial-of-service caps. Real model expressions are a few hundred characters; these bounds are far above
 # that and far below anything that makes the parser or sympy's automatic evaluation slow.
@@ -40,42 +43,52 @@ def _arity(lo: int, hi: int | None) -> tuple[int, int | None]:
     return (lo, hi)
 
 
-# name -> (sympy constructor, (min args, max args or None for unbounded)). Lower-case, numpy-like names.
-_FUNCTIONS: Mapping[str, tuple[Callable[..., sp.Expr], tuple[int, int | None]]] = MappingProxyType(
+# name -> (sympy's name of the function, (min args, max args or None for unbounded)). Lower-case, numpy-like
+# names. The sympy objects are looked up when an expression is built (:func:`_function`), so that this
+# table does not import sympy.
+_FUNCTIONS: Mapping[str, tuple[str, tuple[int, int | None]]] = MappingProxyType(
     {
-        "sin": (sp.sin, _arity(1, 1)),
-        "cos": (sp.cos, _arity(1, 1)),
-        "tan": (sp.tan, _arity(1, 1)),
-        "cot": (sp.cot, _arity(1, 1)),
-        "sec": (sp.sec, _arity(1, 1)),
-        "csc": (sp.csc, _arity(1, 1)),
-        "asin": (sp.asin, _arity(1, 1)),
-        "acos": (sp.acos, _arity(1, 1)),
-        "atan": (sp.atan, _arity(1, 1)),
-        "acot": (sp.acot, _arity(1, 1)),
-        "atan2": (sp.atan2, _arity(2, 2)),
-        "sinh": (sp.sinh, _arity(1, 1)),
-        "cosh": (sp.cosh, _arity(1, 1)),
-        "tanh": (sp.tanh, _arity(1, 1)),
-        "coth": (sp.coth, _arity(1, 1)),
-        "asinh": (sp.asinh, _arity(1, 1)),
-        "acosh": (sp.acosh, _arity(1, 1)),
-        "atanh": (sp.atanh, _arity(1, 1)),
-        "exp": (sp.exp, _arity(1, 1)),
-        "log": (sp.log, _arity(1, 2)),  # log(x) natural, log(x, b) base b
-        "sqrt": (sp.sqrt, _arity(1, 1)),
-        "abs": (sp.Abs, _arity(1, 1)),
-        "sign": (sp.sign, _arity(1, 1)),
-        "min": (sp.Min, _arity(1, None)),
-        "max": (sp.Max, _arity(1, None)),
-        "floor": (sp.floor, _arity(1, 1)),
-        "ceiling": (sp.ceiling, _arity(1, 1)),
-        "erf": (sp.erf, _arity(1, 1)),
-        "erfc": (sp.erfc, _arity(1, 1)),
-        "heaviside": (lambda x: sp.Heaviside(x, sp.Rational(1, 2)), _arity(1, 1)),
+        "sin": ("sin", _arity(1, 1)),
+        "cos": ("cos", _arity(1, 1)),
+        "tan": ("tan", _arity(1, 1)),
+        "cot": ("cot", _arity(1, 1)),
+        "sec": ("sec", _arity(1, 1)),
+        "csc": ("csc", _arity(1, 1)),
+        "asin": ("asin", _arity(1, 1)),
+        "acos": ("acos", _arity(1, 1)),
+        "atan": ("atan", _arity(1, 1)),
+        "acot": ("acot", _arity(1, 1)),
+        "atan2": ("atan2", _arity(2, 2)),
+        "sinh": ("sinh", _arity(1, 1)),
+        "cosh": ("cosh", _arity(1, 1)),
+        "tanh": ("tanh", _arity(1, 1)),
+        "coth": ("coth", _arity(1, 1)),
+        "asinh": ("asinh", _arity(1, 1)),
+        "acosh": ("acosh", _arity(1, 1)),
+        "atanh": ("atanh", _arity(1, 1)),
+        "exp": ("exp", _arity(1, 1)),
+        "log": ("log", _arity(1, 2)),  # log(x) natural, log(x, b) base b
+        "sqrt": ("sqrt", _arity(1, 1)),
+        "abs": ("Abs", _arity(1, 1)),
+        "sign": ("sign", _arity(1, 1)),
+        "min": ("Min", _arity(1, None)),
+        "max": ("Max", _arity(1, None)),
+        "floor": ("floor", _arity(1, 1)),
+        "ceiling": ("ceiling", _arity(1, 1)),
+        "erf": ("erf", _arity(1, 1)),
+        "erfc": ("erfc", _arity(1, 1)),
+        "heaviside": ("Heaviside", _arity(1, 1)),  # with H(0) = 1/2 (:func:`_function`)
     }
 )
-_CONSTANTS: Mapping[str, sp.Expr] = MappingProxyType({"pi": sp.pi, "E": sp.E})
+#: name -> sympy's name of the constant.
+_CONSTANTS: Mapping[str, str] = MappingProxyType({"pi": "pi", "E": "E"})
+
+
+def _function(ident: str) -> Callable[..., sp.Expr]:
+    """The sympy constructor of the whitelisted function ``ident`` (heaviside with H(0) = 1/2)."""
+    if ident == "heaviside":
+        return lambda x: sp.Heaviside(x, sp.Rational(1, 2))
+    return getattr(sp, _FUNCTIONS[ident][0])
 
 # Names that mean something to sympy's printers or to the numpy code ``sympy.lambdify`` generates from a
 # model (sympy's singletons I, oo, zoo, nan, S; the module names the generated code refers to), and
@@ -111,17 +124,10 @@ def name_problem(ident: object) -> str | None:
 #: The whitelisted function names, for documentation and error messages.
 FUNCTION_NAMES: tuple[str, ...] = tuple(sorted(_FUNCTIONS))
 
-# sympy function class -> whitelist name, for printing. Function classes not listed cannot be written.
-_PRINT_NAMES: Mapping[type, str] = MappingProxyType(
-    {
-        sp.sin: "sin", sp.cos: "cos", sp.tan: "tan", sp.cot: "cot", sp.sec: "sec", sp.csc: "csc",
-        sp.asin: "asin", sp.acos: "acos", sp.atan: "atan", sp.acot: "acot", sp.atan2: "atan2",
-        sp.sinh: "sinh", sp.cosh: "cosh", sp.tanh: "tanh", sp.coth: "coth", sp.asinh: "asinh",
-        sp.acosh: "acosh", sp.atanh: "atanh", sp.exp: "exp", sp.log: "log", sp.Abs: "abs",
-        sp.sign: "sign", sp.Min: "min", sp.Max: "max", sp.floor: "floor", sp.ceiling: "ceiling",
-        sp.erf: "erf", sp.erfc: "erfc", sp.Heaviside: "heaviside",
-    }
-)
+def _print_names() -> dict[type, str]:
+    """sympy function class -> whitelist name, for printing. Function classes not listed cannot be written."""
+    return {getattr(sp, attr): name for name, (attr, _) in _FUNCTIONS.items() if name != "sqrt"}
+
 
 _BINOPS: frozenset[type] = frozenset({ast.Add, ast.Sub, ast.Mult, ast.Div})
 
@@ -271,7 +277,7 @@ class _Builder:
         if ident in self.names:
             return self.names[ident]
         if ident in _CONSTANTS:
-            return _CONSTANTS[ident]
+            return getattr(sp, _CONSTANTS[ident])
         if ident in _FUNCTIONS:
             raise self.fail(node, "function used without a call")
         known = sorted(self.names)
@@ -303,7 +309,7 @@ class _Builder:
         for arg in node.args:
             if isinstance(arg, ast.Starred):
                 raise self.fail(arg, "starred arguments are not allowed")
-        constructor, (lo, hi) = _FUNCTIONS[ident]
+        constructor, (lo, hi) = _function(ident), _FUNCTIONS[ident][1]
         count = len(node.args)
         if count < lo or (hi is not None and count > hi):
             expected = f"{lo}" if lo == hi else f"{lo} or more" if hi is None else f"{lo} to {hi}"
@@ -400,11 +406,14 @@ def parse_number(text: str | int | float, where: str) -> float:
     return float(value.real)
 
 
-class _WhitelistPrinter(StrPrinter):
-    """sympy's str printer, restricted to the whitelist vocabulary and its spellings."""
+class _WhitelistRules:
+    """The rules of the whitelist printer (:func:`_whitelist_printer`): sympy's str printer restricted to the
+    whitelist vocabulary and its spellings. A mixin, so that defining it does not import sympy."""
+
+    _names: Mapping[type, str] = MappingProxyType({})  # sympy function class -> whitelist name
 
     def _print_Function(self, expr: sp.Function) -> str:  # noqa: N802 (sympy's naming)
-        name = _PRINT_NAMES.get(type(expr))
+        name = self._names.get(type(expr))
         if name is None:
             raise ExpressionError(f"cannot write {type(expr).__name__} as text: not in the expression whitelist")
         args = expr.args
@@ -439,11 +448,20 @@ class _WhitelistPrinter(StrPrinter):
         raise ExpressionError(f"cannot write {type(expr).__name__} as text: not in the expression whitelist")
 
 
-_UNWRITABLE = (
-    sp.Integral, sp.Derivative, sp.Piecewise, sp.Subs, sp.Sum, sp.Product, sp.Lambda, sp.Order,
-    sp.core.relational.Relational, sp.logic.boolalg.BooleanFunction, sp.logic.boolalg.BooleanAtom,
-)
-_UNWRITABLE_ATOMS = frozenset({sp.I, sp.oo, sp.S.NegativeInfinity, sp.zoo, sp.nan})
+def _whitelist_printer(names: Mapping[type, str]) -> Any:
+    """A printer of :class:`_WhitelistRules` over sympy's ``StrPrinter`` (the class is made here, not at
+    import, since its base is sympy's)."""
+    cls = type("_WhitelistPrinter", (_WhitelistRules, _str_printing.StrPrinter), {"_names": MappingProxyType(names)})
+    return cls({"order": None})
+
+
+def _unwritable() -> tuple[tuple[type, ...], frozenset]:
+    """The sympy classes and atoms that have no spelling in the whitelist."""
+    classes = (
+        sp.Integral, sp.Derivative, sp.Piecewise, sp.Subs, sp.Sum, sp.Product, sp.Lambda, sp.Order,
+        sp.core.relational.Relational, sp.logic.boolalg.BooleanFunction, sp.logic.boolalg.BooleanAtom,
+    )
+    return classes, frozenset({sp.I, sp.oo, sp.S.NegativeInfinity, sp.zoo, sp.nan})
 
 
 def expression_text(expr: sp.Basic) -> str:
@@ -466,9 +484,11 @@ def expression_text(expr: sp.Basic) -> str:
         expr = sp.Integer(expr)
     elif isinstance(expr, float):
         expr = sp.Float(expr)
+    unwritable, unwritable_atoms = _unwritable()
+    names = _print_names()
     for node in sp.preorder_traversal(expr):
-        if isinstance(node, _UNWRITABLE) or (node.is_Atom and node in _UNWRITABLE_ATOMS):
+        if isinstance(node, unwritable) or (node.is_Atom and node in unwritable_atoms):
             raise ExpressionError(f"cannot write {type(node).__name__} ({node}) as text: not in the whitelist")
-        if isinstance(node, sp.Function) and type(node) not in _PRINT_NAMES:
+        if isinstance(node, sp.Function) and type(node) not in names:
             raise ExpressionError(f"cannot write {type(node).__name__} as text: not in the expression whitelist")
-    return _WhitelistPrinter({"order": None}).doprint(expr)
+    return _whitelist_printer(names).doprint(expr)

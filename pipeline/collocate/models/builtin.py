@@ -14,8 +14,8 @@ from __future__ import annotations
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-import sympy as sp
 
+from collocate.core.deferred import deferred
 from collocate.core.expressions import ExpressionError, parse_expression, symbol
 from collocate.models.lagrangian import check_mass_matrix, mass_matrix_from_kinetic_energy, system_from_model
 from collocate.core.system import ModelError, SymbolicModel, System
@@ -23,6 +23,8 @@ from collocate.models.kinematics import with_kinematics
 from collocate.models.registry import NOT_MODEL_KEYS, SystemOutline, register, register_outline
 from collocate.models.yaml_system import check_actuation_at_reference, config_origin, model_expression, parse_bounds
 from collocate.core.settings import to_plain
+
+sp = deferred("sympy")  # imported on first use: a soft (GVS) model never needs it (start-up)
 
 
 def _exact(text: Any, where: str) -> sp.Expr:

@@ -23,11 +23,13 @@ from dataclasses import dataclass, replace
 from typing import Any, Callable, Mapping
 
 import numpy as np
-import sympy as sp
 
+from collocate.core.deferred import deferred
 from collocate.core.expressions import name_problem
 from collocate.core.system import ModelError, SymbolicModel, System
 from collocate.models.lagrangian import lambdify_q
+
+sp = deferred("sympy")  # imported on first use: a soft (GVS) model never needs it (start-up)
 
 Array = np.ndarray
 
@@ -59,7 +61,7 @@ class KinematicsSpec:
 
 #: Parses one expression of q and the parameters: (text, where) -> sympy.Expr, raising ModelError (the model
 #: factory's own, which also refuses infinite, complex or overflowing constants).
-Parse = Callable[[Any, str], sp.Expr]
+Parse = Callable[[Any, str], "sp.Expr"]
 
 
 def _point(value: Any, parse: Parse, where: str) -> list[sp.Expr]:

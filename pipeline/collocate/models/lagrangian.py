@@ -17,10 +17,12 @@ from dataclasses import dataclass, replace
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
-import sympy as sp
 
+from collocate.core.deferred import deferred
 from collocate.core.parallel import call_with_timeout
 from collocate.core.system import Array, Dynamics, ModelError, SymbolicModel, System
+
+sp = deferred("sympy")  # imported on first use: a soft (GVS) model never needs it (start-up)
 
 #: Wall-clock budget (s) of each symbolic derivation of the model stage (M from T, c, ∂U/∂q, D), run in
 #: a forked worker: a short expression can take minutes ((x1 + x2 + 2)**100 expanded). Running out is a

@@ -33,8 +33,8 @@ import re
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-import sympy as sp
 
+from collocate.core.deferred import deferred
 from collocate.core.expressions import ExpressionError, name_problem, parse_expression, parse_number, symbol
 from collocate.models.lagrangian import (
     LagrangianTerms,
@@ -48,6 +48,8 @@ from collocate.core.settings import to_plain
 from collocate.core.system import ModelError, SymbolicModel, System, parse_input_bounds, parse_periodic
 from collocate.models.kinematics import with_kinematics
 from collocate.models.registry import NOT_MODEL_KEYS, SystemOutline, register, register_outline
+
+sp = deferred("sympy")  # imported on first use: a soft (GVS) model never needs it (start-up)
 
 #: Keys a YAML system may have (others are rejected, to catch typos such as ``potential``).
 YAML_KEYS: frozenset[str] = frozenset(

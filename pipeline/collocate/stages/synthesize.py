@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-import sympy as sp
 import yaml
 
+from collocate.core.deferred import deferred
 from collocate.artifacts.codec import payload_artifact
 from collocate.artifacts.schema import Artifact, dump_config
 from collocate.core.stored import FLATTEN, stored
@@ -26,6 +26,8 @@ from collocate.core.settings import ConfigError, choice, setting
 from collocate.stages.check import check_result
 from collocate.stages.model import system_from_config
 from collocate.core.system import System
+
+sp = deferred("sympy")  # imported on first use: a soft (GVS) model never needs it (start-up)
 
 NEEDS: tuple[str, ...] = ("model", "check")
 SECTIONS: tuple[str, ...] = ("synthesize",)
@@ -58,6 +60,14 @@ def require_verified(artifact: Artifact, stage: str) -> None:
 
 def _texts(exprs: Sequence[Any] | None) -> tuple[str, ...] | None:
     return None if exprs is None else tuple(expression_text(e) for e in exprs)
+
+
+def _theta_u_texts(syn: Synthesis) -> tuple[str, ...] | None:
+    """θ_u as text: its expressions', or for the complementary θ_u = q_u (eq. (11)) of a model without closed
+    forms, which has no symbols, the coordinates' names (the text of those symbols, without sympy)."""
+    if syn.theta_u_source == "complementary" and syn.theta_u_expressions is None:
+        return tuple(syn.coordinates[k] for k in syn.unactuated_rows)
+    return _texts(syn.theta_u_expressions)
 
 
 @dataclass(frozen=True)
@@ -123,7 +133,7 @@ class SynthesisPayload:
             quadrature_nodes=quadrature_nodes, verified=bool(syn.verified), g_at_reference=syn.g_at_reference,
             verification=StoredVerification(syn.verification, syn.jacobian_exact, syn.power_invariance_exact),
             y_expressions=_texts(syn.y_expressions), theta_expressions=_texts(syn.theta_expressions),
-            theta_u_expressions=_texts(syn.theta_u_expressions),
+            theta_u_expressions=_theta_u_texts(syn),
             det_J_h=None if syn.det_J_h is None else expression_text(syn.det_J_h),
             det_J_h_zeros=zeros or None, A_o_theta=a_o, notes=tuple(syn.notes),
         )

@@ -20,9 +20,9 @@ from functools import cached_property
 from typing import Any, Callable, Mapping
 
 import numpy as np
-import sympy as sp
 import yaml
 
+from collocate.core.deferred import deferred
 from collocate.theory.coordinate_maps import Coordinates, build_coordinates
 from collocate.artifacts.schema import Artifact
 from collocate.artifacts.schema import read_artifact
@@ -32,6 +32,8 @@ from collocate.stages.check import check_result
 from collocate.stages.synthesize import SynthesisPayload
 from collocate.stages.model import system_from_config
 from collocate.core.system import System
+
+sp = deferred("sympy")  # imported on first use: a soft (GVS) model never needs it (start-up)
 
 Array = np.ndarray
 
@@ -76,6 +78,11 @@ def coordinates_of(data: SynthesisPayload, system: System) -> Coordinates:
     Built by :func:`~collocate.theory.coordinate_maps.build_coordinates`, as the synthesis built them:
     the closed forms are the stored expression text parsed with the whitelist parser (never sympify).
     """
+    source = data.theta_u_source
+    if data.method != "symbolic" and source != "user":  # no expressions to parse: no symbols (nor sympy)
+        return build_coordinates(system, data.method, list(data.y_columns), len(data.theta_columns),
+                                 quadrature_nodes=data.quadrature_nodes,
+                                 complementary_rows=list(data.unactuated_rows) if source == "complementary" else None)
     names = {c: sp.Symbol(c) for c in system.coordinates}
     q = [names[c] for c in system.coordinates]
     values = {sp.Symbol(k): float(v) for k, v in data.parameters.items()}
@@ -84,7 +91,6 @@ def coordinates_of(data: SynthesisPayload, system: System) -> Coordinates:
     def parsed(key: str, texts: tuple[str, ...] | None) -> list[sp.Expr]:
         return [parse_expression(t, names, f"{key}[{i}]") for i, t in enumerate(texts or ())]
 
-    source = data.theta_u_source
     return build_coordinates(
         system, data.method, list(data.y_columns), len(data.theta_columns), q=q, parameters=values,
         y_expressions=parsed("y_expressions", data.y_expressions) if data.method == "symbolic" else None,

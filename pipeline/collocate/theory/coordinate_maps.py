@@ -16,12 +16,14 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
-import sympy as sp
 
+from collocate.core.deferred import deferred
 from collocate.core.newton import NewtonError, damped_newton
 from collocate.core.numeric import domain_scale, gauss_legendre_01
 from collocate.core.system import System
 from collocate.theory.potential import actuation_matrix
+
+sp = deferred("sympy")  # imported on first use: a soft (GVS) model never needs it (start-up)
 
 Array = np.ndarray
 

@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
 import numpy as np
-import sympy as sp
 
+from collocate.core.deferred import deferred
 from collocate.core.parallel import TimedCall, call_within_budget
 from collocate.core.system import System
 from collocate.theory.coordinate_maps import Coordinates, as_expr, build_coordinates
@@ -41,6 +41,8 @@ from collocate.theory.verification import (
     prove_power_invariance,
     verify_numerically,
 )
+
+sp = deferred("sympy")  # imported on first use: a soft (GVS) model never needs it (start-up)
 
 Array = np.ndarray
 
@@ -87,7 +89,8 @@ class Synthesis:
     theta_expressions : tuple of sympy.Expr or None
         h(q) in closed form (None when g has none).
     theta_u_expressions : tuple of sympy.Expr or None
-        θ_u(q) (also available when g has no closed form, if θ_u does).
+        θ_u(q) (also available when g has no closed form, if θ_u does); None for the complementary θ_u = q_u of
+        a model without closed forms, which has no symbols (its coordinates' names say it: ``unactuated_rows``).
     det_J_h : sympy.Expr or None
         det J_h(q), simplified within the budget (None without closed form).
     det_J_h_zeros : tuple of sympy.Eq or None
@@ -218,15 +221,17 @@ def partition(system: System, check: CheckResult) -> Partition:
 
 
 def choose_theta_u(system: System, actuation: str, part: Partition, theta_u: Sequence[sp.Expr] | None,
-                   q: Sequence[sp.Symbol], parameters: Mapping[sp.Symbol, float]) -> ThetaU:
+                   q: Sequence[sp.Symbol] | None, parameters: Mapping[sp.Symbol, float]) -> ThetaU:
     """θ_u: none when θ = g (Thm. 1, Cor. 1), else the user's n − m expressions or q_u (eq. (11))."""
     n_u = system.n - part.n_a
     if n_u == 0:
         if theta_u is not None and len(theta_u) > 0:
             raise ValueError(f"{system.name} is {actuation}actuated: θ = g has no θ_u part")
         return ThetaU("none", None)
-    if theta_u is None:
-        return ThetaU("complementary", tuple(q[k] for k in part.unactuated_rows))
+    if theta_u is None:  # q_u (eq. (11)); as expressions only when q has symbols (a closed-form model)
+        return ThetaU("complementary", None if q is None else tuple(q[k] for k in part.unactuated_rows))
+    if q is None:
+        raise ValueError("θ_u expressions need the symbols of q")
     if len(theta_u) != n_u:
         raise ValueError(f"θ_u needs {n_u} expressions, got {len(theta_u)}")
     allowed = set(q) | set(parameters)
@@ -343,7 +348,7 @@ class GForm:
     jacobian_exact: bool | None
 
 
-def closed_form(system: System, check: CheckResult, part: Partition, tu: ThetaU, method: str, q: tuple[sp.Symbol, ...],
+def closed_form(system: System, check: CheckResult, part: Partition, tu: ThetaU, method: str, q: tuple[sp.Symbol, ...] | None,
                 params: Mapping[sp.Symbol, float], quadrature_nodes: int, timeout: float, seed: int,
                 det_max_ops: int | None, timings: Timings) -> tuple[str, GForm, Coordinates, ExactTheta, list[str]]:
     """g by staircase integration (eq. (3)) or its fallbacks, J_g = Aᵀ proven, the one coordinates object,
@@ -358,7 +363,7 @@ def closed_form(system: System, check: CheckResult, part: Partition, tu: ThetaU,
     jacobian_exact, y_exprs, why = prove_y(system, part, y_exprs, timeout, seed)
     notes += why
     coords = build_coordinates(
-        system, chosen, part.y_columns, part.n_a, q=q, parameters=params, y_expressions=y_exprs,
+        system, chosen, part.y_columns, part.n_a, q=q or (), parameters=params, y_expressions=y_exprs,
         quadrature_nodes=quadrature_nodes,
         complementary_rows=part.unactuated_rows if tu.source == "complementary" else None,
         theta_u_expressions=tu.expressions if tu.source == "user" else None,
@@ -425,7 +430,12 @@ def synthesize(
     require_collocated(system, check, method)
     t_start = time.perf_counter()
     sym = system.symbolic
-    q = tuple(sym.q) if sym is not None else tuple(sp.Symbol(c) for c in system.coordinates)
+    # Symbols of q: a closed-form model's own; a numeric model's only when θ_u is given as expressions (its
+    # default θ_u = q_u of eq. (11) needs none, so that a soft model never imports sympy: start-up).
+    if sym is not None:
+        q: tuple[sp.Symbol, ...] | None = tuple(sym.q)
+    else:
+        q = tuple(sp.Symbol(c) for c in system.coordinates) if theta_u is not None else None
     params: Mapping[sp.Symbol, float] = dict(sym.parameters) if sym is not None else {}
     part = partition(system, check)
     tu = choose_theta_u(system, check.actuation, part, theta_u, q, params)

@@ -24,8 +24,8 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-import sympy as sp
 
+from collocate.core.deferred import deferred
 from collocate.core.parallel import call_within_budget
 from collocate.core.numeric import sample_box
 from collocate.core.system import System
@@ -42,6 +42,8 @@ from collocate.theory.rank import (
     square_block,
 )
 from collocate.theory.zero_decision import decide_zero_batch
+
+sp = deferred("sympy")  # imported on first use: a soft (GVS) model never needs it (start-up)
 
 Array = np.ndarray
 METHODS = ("auto", "symbolic", "numeric")

@@ -17,7 +17,10 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
-import sympy as sp
+
+from collocate.core.deferred import deferred
+
+sp = deferred("sympy")  # imported on first use: a soft (GVS) model never needs it (start-up)
 
 
 def _integrate_in(expr: sp.Expr, t: sp.Symbol) -> sp.Expr:

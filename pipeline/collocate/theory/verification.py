@@ -16,9 +16,8 @@ from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
-import sympy as sp
-from sympy.combinatorics import Permutation
 
+from collocate.core.deferred import deferred
 from collocate.core.stored import stored
 from collocate.core.parallel import call_within_budget
 from collocate.core.numeric import default_fd_step, fd_jacobian_with_error, sample_box
@@ -27,6 +26,9 @@ from collocate.theory.coordinate_maps import Coordinates
 from collocate.theory.potential import actuation_matrix
 from collocate.theory.fd_symmetry import FD_SAFETY
 from collocate.theory.zero_decision import decide_zero_batch
+
+sp = deferred("sympy")  # imported on first use: a soft (GVS) model never needs it (start-up)
+_combinatorics = deferred("sympy.combinatorics")
 
 Array = np.ndarray
 
@@ -193,7 +195,7 @@ def determinant(
     """
     if block is not None:
         rows, unact, cols = block
-        args = (sp.Matrix(sym.A[list(rows), list(cols)]), Permutation(list(rows) + list(unact)).signature())
+        args = (sp.Matrix(sym.A[list(rows), list(cols)]), _combinatorics.Permutation(list(rows) + list(unact)).signature())
     else:
         args = (J_h, 1)
     ops = sum(sp.count_ops(e) for e in args[0])

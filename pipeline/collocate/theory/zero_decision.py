@@ -14,10 +14,12 @@ from __future__ import annotations
 from typing import Mapping, Sequence
 
 import numpy as np
-import sympy as sp
 
+from collocate.core.deferred import deferred
 from collocate.core.parallel import call_within_budget
 from collocate.core.numeric import sample_box
+
+sp = deferred("sympy")  # imported on first use: a soft (GVS) model never needs it (start-up)
 
 Array = np.ndarray
 
