@@ -99,6 +99,10 @@ class System:
         otherwise) and default guess for inverses.
     actuation_matrix : callable q -> (n, m) array
         A(q).
+    actuation_matrices : callable Q -> (k, n, m) array, or None
+        A at a stack of configurations Q (k, n) in one call, equal bit for bit to ``actuation_matrix`` at each
+        row (a GVS rod: its actuation points evaluated together), for the finite-difference check of eq. (4);
+        None: ``actuation_matrix`` is called row by row.
     dynamics : callable (q, q̇) -> Dynamics, or None
         All terms of the equations of motion in one call; None for models that define only A(q)
         (enough for check and synthesize, not for simulation).
@@ -167,6 +171,7 @@ class System:
     domain: Array
     reference: Array
     actuation_matrix: Callable[[Array], Array]
+    actuation_matrices: Callable[[Array], Array] | None = None
     dynamics: Callable[[Array, Array], Dynamics] | None = None
     potential: Callable[[Array], float] | None = None
     potential_gradient: Callable[[Array], Array] | None = None

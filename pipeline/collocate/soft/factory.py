@@ -107,6 +107,7 @@ def gvs_factory(system_cfg: Mapping[str, Any], actuation_cfg: Mapping[str, Any] 
         domain=_domain(rod, cfg.get("domain", {}) or {}),
         reference=np.array(rod.reference),
         actuation_matrix=rod.actuation_matrix,
+        actuation_matrices=rod.actuation_matrices,
         dynamics=rod.dynamics,
         potential=rod.potential,
         potential_gradient=rod.potential_gradient,

@@ -436,6 +436,22 @@ class Rod:
     def actuation_matrix(self, q: Array) -> Array:
         return self.actuation(q)[0]
 
+    def actuation_matrices(self, Q: Array) -> Array:
+        """A at a stack of configurations Q (k, n) -> (k, n, m), in one pass over the actuation points: the
+        operations of :meth:`actuation` on a leading axis (ξ by the same matrix–vector products), so every A
+        equals ``actuation_matrix(Q[j])`` bit for bit (tested) at a fraction of k calls' cost."""
+        Q = np.asarray(Q, dtype=float).reshape(-1, self.n)
+        if not len(Q):
+            return np.zeros((0, self.n, self.m))
+        if not self.m or not self.strain.linear:
+            return np.stack([self.actuation_matrix(q) for q in Q])
+        xi = np.stack([self.Phi_act @ q for q in Q]) + self.xi_star  # (k, P, 6), as _strain per row
+        ds = self.dskew_act
+        tau = xi[..., 3:] + self.dp_act - (ds @ xi[..., :3, None])[..., 0]  # actuator_tau per row
+        t = tau / np.sqrt(np.einsum("kpi,kpi->kp", tau, tau))[..., None]  # wrench_and_length per row
+        phi_a = np.concatenate([(ds @ t[..., None])[..., 0], t], -1)
+        return np.einsum("pai,kpa->kip", self.Phi_act, phi_a) @ self.W_act.T * self.sign_act
+
     def actuation_coordinates(self, q: Array) -> Array:
         return self.actuation(q)[1]
 

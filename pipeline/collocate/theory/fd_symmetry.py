@@ -21,7 +21,7 @@ from collocate.core.numeric import (
     validate_fd_step,
 )
 from collocate.core.system import System
-from collocate.theory.potential import actuation_matrix
+from collocate.theory.potential import actuation_matrices
 
 Array = np.ndarray
 
@@ -112,11 +112,13 @@ def actuation_jacobians(system: System, samples: Array, fd_step: Array | float |
     magnitude = np.max(np.abs(samples), axis=0) if len(samples) else np.zeros(system.n)
     step = np.maximum(step, fd_step_floor(magnitude, scale))
     Js, errs = [], []
-    for q in samples:
-        J, err = fd_jacobian_with_error(lambda x: actuation_matrix(system, x), q, step)
+    A_samples = actuation_matrices(system, samples)  # (N, n, m)
+    for q, A_q in zip(samples, A_samples):
+        # the 4n points of one sample's differences in one call (a GVS rod evaluates them together)
+        J, err = fd_jacobian_with_error(lambda X: actuation_matrices(system, X), q, step, vectorized=True)
         # Round-off of an entry computed by quadrature (soft models) scales with the largest entries
         # of its column, not with the entry itself: a near-zero entry still carries their noise.
-        colmax = np.max(np.abs(actuation_matrix(system, q)), axis=0)  # (m,)
+        colmax = np.max(np.abs(A_q), axis=0)  # (m,)
         err = err + 8.0 * EPS * colmax[None, :, None] / step[None, None, :]
         Js.append(J)
         errs.append(err)

@@ -30,7 +30,7 @@ from collocate.core.parallel import call_within_budget
 from collocate.core.numeric import sample_box
 from collocate.core.system import System
 from collocate.theory.fd_symmetry import NumericSymmetryTest, actuation_jacobians, symmetry_test
-from collocate.theory.potential import actuation_matrix
+from collocate.theory.potential import actuation_matrices
 from collocate.theory.rank import (
     RANK_RTOL,
     RankReport,
@@ -263,7 +263,7 @@ def numeric_tests(system: System, samples: Array, fd_step: Array | float | None)
     if not len(samples):
         return [None] * system.m
     J, err, step = actuation_jacobians(system, samples, fd_step)
-    A_samples = np.stack([actuation_matrix(system, q) for q in samples])  # (N, n, m), for the all-zero test
+    A_samples = actuation_matrices(system, samples)  # (N, n, m), for the all-zero test
     return [symmetry_test(J[:, :, i, :], err[:, :, i, :], samples, step, values=A_samples[:, :, i])
             for i in range(system.m)]
 
@@ -404,7 +404,7 @@ def check_system(
     Parameters
     ----------
     system : System
-        The model; only ``actuation_matrix``, ``domain``, ``reference`` and (optionally)
+        The model; only ``actuation_matrix`` (``actuation_matrices`` when it has it), ``domain``, ``reference`` and (optionally)
         ``symbolic`` are used.
     method : {"auto", "symbolic", "numeric"}
         "auto": symbolic test where a closed form exists, finite differences where sympy cannot

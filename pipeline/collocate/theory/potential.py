@@ -75,6 +75,17 @@ def actuation_matrix(system: System, q: Array) -> Array:
     return np.asarray(system.actuation_matrix(np.asarray(q, dtype=float)), dtype=float).reshape(system.n, system.m)
 
 
+def actuation_matrices(system: System, Q: Array) -> Array:
+    """A at each row of Q (k, n), shape (k, n, m): ``System.actuation_matrices`` in one call when the model has
+    it (the same numbers as row by row), else :func:`actuation_matrix` per row."""
+    Q = np.asarray(Q, dtype=float).reshape(-1, system.n)
+    if system.actuation_matrices is not None:
+        return np.asarray(system.actuation_matrices(Q), dtype=float).reshape(len(Q), system.n, system.m)
+    if not len(Q):
+        return np.zeros((0, system.n, system.m))
+    return np.stack([actuation_matrix(system, q) for q in Q])
+
+
 def n_actuated(system: System) -> int:
     """n_a = min(n, m): number of actuation coordinates inside θ."""
     return min(system.n, system.m)
