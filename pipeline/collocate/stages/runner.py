@@ -272,7 +272,9 @@ def _execute_locked(
             schema.expect_identity(art, path, stage, system)
         sync_exports(module, art, output_dir)
         if recomputed and hasattr(module, "beside"):  # files kept beside, not in, the artifact (videos, report)
-            module.beside(config, needed, art, output_dir)
+            # every artifact of this run so far, not only the stage's inputs: the report covers the whole
+            # folder, and what the runner holds is not read and checked again (model.h5, check.h5)
+            module.beside(config, dict(inputs), art, output_dir)
         inputs[stage] = art
         results.append(StageResult(stage, art, path, recomputed, cached))
     return results
