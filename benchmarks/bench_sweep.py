@@ -21,7 +21,13 @@ baseline pd_plus_q (25), which the three p_sati_d jobs simulate alike, is simula
 then ``--before /tmp/m/pipeline``; it is put first on ``PYTHONPATH``. ``--quick`` leaves out the
 ``cache=false`` sweep.
 
-Usage: python benchmarks/bench_sweep.py [--repeat 3] [--t-end S] [--before DIR] [--quick]
+``--timeline`` first runs one cold sweep per tree under the probe ``benchmarks/sweep_probe/`` (a
+``sitecustomize`` put on ``PYTHONPATH`` that logs events of every process) and prints where its time goes:
+per process its start, when the stage commands were imported and its end (``teardown``: from its last
+atexit hook, or the end of hydra's main in the command, to the exit); per job its worker process, start,
+end and each stage's duration (``hit``: copied from the artifact cache; ``computed``), and the lock waits.
+
+Usage: python benchmarks/bench_sweep.py [--repeat 3] [--t-end S] [--before DIR] [--quick] [--timeline]
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ import time
 from pathlib import Path
 
 EXE = [sys.executable, "-m", "collocate"]
+PROBE = Path(__file__).resolve().parent / "sweep_probe"
 SWEEP = ["-m", "controller=p_sati_d,pd_plus_q", "controller.k_p=1000,2500,5000", "hydra/launcher=joblib"]
 
 
@@ -45,13 +52,18 @@ def _children_cpu() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def timed(args: list[str], cwd: Path, src: str | None = None) -> tuple[float, float]:
+def timed(args: list[str], cwd: Path, src: str | None = None, probe: Path | None = None) -> tuple[float, float]:
     """(wall s, CPU s) of ``collocate ARGS`` in ``cwd``, CPU summed over the command and the processes
     it waited for (its sweep workers, sympy's workers); fails loudly on a non-zero exit. ``src``: a
-    source tree put first on PYTHONPATH (``--before``)."""
+    source tree put first on PYTHONPATH (``--before``); ``probe``: the event log of the timeline probe."""
     env = {**os.environ, "MPLBACKEND": "Agg", "COLLOCATE_PROGRESS": "0"}
+    paths = [str(PROBE)] if probe else []
     if src:
-        env["PYTHONPATH"] = os.pathsep.join([src, *filter(None, [os.environ.get("PYTHONPATH")])])
+        paths.append(src)
+    if paths:
+        env["PYTHONPATH"] = os.pathsep.join([*paths, *filter(None, [os.environ.get("PYTHONPATH")])])
+    if probe:
+        env["SWEEP_PROBE_LOG"] = str(probe)
     t0, c0 = time.perf_counter(), _children_cpu()
     res = subprocess.run([*EXE, *args], cwd=cwd, capture_output=True, text=True, env=env)
     wall, cpu = time.perf_counter() - t0, _children_cpu() - c0
@@ -61,6 +73,62 @@ def timed(args: list[str], cwd: Path, src: str | None = None) -> tuple[float, fl
 
 
 Medians = dict[str, tuple[float, float]]
+
+
+def timeline(log: Path, t_exit: float) -> list[str]:
+    """The probe's events of one sweep (``log``; ``t_exit``: the command's exit, unix time) as lines: per
+    process start, stage commands imported, teardown; per job its stages and lock waits (module docstring)."""
+    rows = [line.split(None, 2) for line in log.read_text().splitlines()]
+    events = [(float(t), int(pid), what) for t, pid, what in rows]
+    t0 = min(t for t, _, _ in events)
+    procs: dict[int, dict[str, float]] = {}
+    jobs: dict[int, dict[str, object]] = {}
+    current: dict[int, int] = {}  # pid → job running there
+    stage_start: dict[tuple[int, str], float] = {}
+    for t, pid, what in sorted(events):
+        word, *rest = what.split()
+        proc = procs.setdefault(pid, {})
+        if word in ("process_start", "imported", "hydra_main_end", "process_atexit"):
+            proc.setdefault(word, t - t0)
+        elif word in ("job", "job_end"):
+            idx = int(rest[0])
+            job = jobs.setdefault(idx, {"pid": pid, "stages": [], "waits": 0.0})
+            job["start" if word == "job" else "end"] = t - t0
+            current[pid] = idx
+        elif word == "stage":
+            stage_start[(pid, rest[0])] = t
+        elif word == "stage_end" and pid in current:
+            took = t - stage_start.pop((pid, rest[0]), t)
+            how = "hit" if "hit=True" in what else "computed"
+            jobs[current[pid]]["stages"].append(f"{rest[0]} {took:.2f} {how}")
+        elif word == "lock_wait" and pid in current:
+            jobs[current[pid]]["waits"] = float(jobs[current[pid]]["waits"]) + float(rest[0])
+    lines = []
+    parent = min(procs, key=lambda p: procs[p].get("process_start", 1e9))
+    for pid, p in sorted(procs.items(), key=lambda kv: kv[1].get("process_start", 0.0)):
+        end = t_exit - t0 if pid == parent else p.get("process_atexit", float("nan"))
+        last = p.get("hydra_main_end", p.get("process_atexit", float("nan")))
+        role = "command" if pid == parent else "process"
+        lines.append(f"{role} {pid}: start {p.get('process_start', float('nan')):6.2f}  stage commands imported "
+                     f"{p.get('imported', float('nan')):6.2f}  last hook {last:6.2f}"
+                     + (f"  exit {end:6.2f} (teardown {end - last:.2f} s)" if pid == parent else ""))
+    for idx, job in sorted(jobs.items()):
+        lines.append(f"job {idx} in {job['pid']}: {job.get('start', float('nan')):6.2f} – {job.get('end', float('nan')):6.2f}"
+                     f"  lock waits {job['waits']:.2f} s: " + ", ".join(job["stages"]))
+    return lines
+
+
+def show_timelines(extra: list[str], trees: dict[str, str | None]) -> None:
+    """One cold sweep per tree under the probe, its timeline printed (see the module docstring)."""
+    with tempfile.TemporaryDirectory(prefix="bench-sweep-timeline-") as tmp:
+        for tree, src in trees.items():
+            root = Path(tmp) / tree
+            root.mkdir()
+            log = root / "events.log"
+            wall, cpu = timed(["simulate", *SWEEP, f"cache_dir={root}/cache", *extra], root, src, probe=log)
+            print(f"\n{tree}: cold sweep under the probe, {wall:.1f} s wall, {cpu:.1f} s CPU (t in s from the first event)")
+            for line in timeline(log, time.time()):
+                print("  " + line)
 
 
 def measure(extra: list[str], repeat: int, trees: dict[str, str | None], quick: bool) -> dict[str, Medians]:
@@ -94,9 +162,12 @@ def main() -> None:
     parser.add_argument("--t-end", type=float, default=None, help="simulation.t_end (default: the experiment's 6 s)")
     parser.add_argument("--before", default=None, help="another source tree to measure side by side (see above)")
     parser.add_argument("--quick", action="store_true", help="leave out the cache=false sweep")
+    parser.add_argument("--timeline", action="store_true", help="first, one cold sweep per tree under the probe")
     args = parser.parse_args()
     extra = [] if args.t_end is None else [f"simulation.t_end={args.t_end}"]
     trees: dict[str, str | None] = {"after": None, **({"before": args.before} if args.before else {})}
+    if args.timeline:
+        show_timelines(extra, trees)
     print(f"6-job sweep (2 controllers × 3 k_p, joblib), {os.cpu_count()} cores, medians of {args.repeat}")
     med = measure(extra, args.repeat, trees, args.quick)
     for tree, cases in med.items():
