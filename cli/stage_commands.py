@@ -5,6 +5,8 @@ hydra, the runner and the theory: start-up cost that `--help`, `systems` and `in
 
 from __future__ import annotations
 
+import atexit
+import gc
 import hashlib
 import os
 import sys
@@ -22,6 +24,7 @@ from collocate.cli.common import (
 )
 from collocate.cli.errors import SweepJobFailed
 from collocate.cli.output import shorten_joblib_line
+from collocate.cli.upstream import callback_override
 from collocate.core.config_files import check_config_dir, load_config_file, reject_interpolations
 from collocate.core.expressions import ExpressionError
 from collocate.core.settings import ConfigError
@@ -144,6 +147,15 @@ def one_worker_per_job(config: dict[str, Any]) -> None:
         sim["workers"] = 1
 
 
+def skip_final_collection() -> None:
+    """Let this process exit without the interpreter's last full garbage collection (``gc.freeze`` as the last
+    atexit hook, registered once): a process that has run a pipeline holds ≈ 1 s of collectable heap (sympy,
+    numba), and the joblib launcher waits for each worker's exit at the end of a sweep. Every other atexit
+    hook, and the flushing of stdout/stderr, still run; only objects in reference cycles are left to the OS."""
+    atexit.unregister(gc.freeze)
+    atexit.register(gc.freeze)
+
+
 def _task(stage: str) -> Callable[[Any], None]:
     """The hydra task function running the pipeline up to ``stage``."""
 
@@ -156,6 +168,7 @@ def _task(stage: str) -> Callable[[Any], None]:
         multirun = hc.mode == RunMode.MULTIRUN
         if multirun:  # no progress bars interleaved from sweep jobs
             os.environ["COLLOCATE_PROGRESS"] = "0"
+            skip_final_collection()  # in the launcher's worker process
 
         try:
             # System configs are data: an interpolation (${oc.env:HOME}, ${now:...}) would put the
@@ -241,6 +254,9 @@ def _hydra_main(stage: str, overrides: tuple[str, ...]) -> None:
 
     if "-m" in overrides or "--multirun" in overrides:  # each sweep its own folder (conf/config.yaml reads it)
         os.environ[SWEEP_KEY_ENV] = sweep_key(overrides)
+        # the stages every job shares are computed once, in a fork, while the jobs start (cli/upstream.py)
+        overrides = (*overrides, callback_override(stage))
+        skip_final_collection()
     main = hydra.main(config_path="pkg://collocate.conf", config_name="config", version_base="1.3")(_task(stage))
     argv = sys.argv
     sys.argv = [f"collocate {stage}", *overrides]
