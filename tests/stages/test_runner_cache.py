@@ -194,3 +194,20 @@ def test_plot_workers_is_neither_stored_nor_part_of_the_cache_key(config) -> Non
     for bad in ("0", "abc", "1.5"):
         with pytest.raises(ConfigError, match="plot.workers"):
             check_config(config("system=double_well", f"plot.workers={bad}"))
+
+
+def test_a_hit_takes_no_lock_and_a_miss_waits_for_it(tmp_path, config):
+    """A stored entry is copied without its lock (entries are replaced only whole), so a job never queues
+    for a hit behind the job holding it; a miss still takes the lock (here held elsewhere: busy)."""
+    root = tmp_path / "cache"
+    cfg = config("system=double_well")
+    runner.execute(cfg, "check", tmp_path / "a", cache=ArtifactCache(root))
+    (entry,) = (root / "model").glob("*.h5")
+    key = entry.name.removesuffix(".h5")
+    impatient = ArtifactCache(root, lock_timeout=0.0, notify=lambda m: None)
+    with ArtifactCache(root).locked("model", key):  # another job holds the model entry's lock
+        res = runner.execute(cfg, "check", tmp_path / "b", cache=impatient)
+        assert res[0].cached and (tmp_path / "b" / "model.h5").read_bytes() == entry.read_bytes()
+        entry.unlink()  # a miss now: it must wait for the holder
+        with pytest.raises(schema.StorageError, match="busy"):
+            runner.execute(cfg, "check", tmp_path / "c", cache=impatient)

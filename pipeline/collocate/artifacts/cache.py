@@ -6,10 +6,11 @@ dataset), the SHA-256 of each input artifact's bytes, the code version and the g
 root attributes of the file) and the schema version. Equal keys therefore mean equal bytes, and a hit
 copied into a run folder is byte-identical to the artifact the stage would have computed there.
 
-Layout: ``<root>/<stage>/<key>.h5``, beside each entry its lock file ``.<key>.lock``. The runner holds
-an entry's lock (:func:`~collocate.artifacts.locking.file_lock`) while it looks the entry up, computes it
-on a miss and stores it, so of two jobs that need the same model one computes it and the other waits,
-then hits. Entries are written like artifacts (a temporary in the same folder, ``fsync``, ``os.replace``),
+Layout: ``<root>/<stage>/<key>.h5``, beside each entry its lock file ``.<key>.lock``. The runner first
+looks an entry up without its lock (:meth:`ArtifactCache.peek`: entries are replaced only whole, so a hit
+needs none); on a miss it holds the entry's lock (:func:`~collocate.artifacts.locking.file_lock`) while it
+looks the entry up again, computes it and stores it, so of two jobs that need the same model one computes it
+and the other waits, then hits. Entries are written like artifacts (a temporary in the same folder, ``fsync``, ``os.replace``),
 so a reader never sees half an entry, and a killed writer leaves at most a temporary, removed by the
 next holder of that entry's lock. An entry is verified on every hit — the artifact reader's checks
 (bounded, safe members, digest) and its key recomputed from the header and config stored in it — and
@@ -126,6 +127,24 @@ class ArtifactCache:
                 tmp.unlink(missing_ok=True)
             yield
 
+    def peek(self, stage: str, key: str) -> tuple[bytes, schema.Artifact] | None:
+        """A verified entry as :meth:`get_entry` gives it, looked up without the entry's lock, or None
+        (missing, or failing verification: left for :meth:`get_entry` under the lock to refuse and remove).
+
+        Safe without the lock because an entry is only ever replaced whole (``os.replace``) or unlinked: the
+        bytes read are one complete entry, and they are verified as under the lock. So jobs that hit the
+        same entry do not queue behind one another's verification (a hit of the Sec. VII check entry
+        parses ≈ 400 HDF5 objects), and a hit never waits for the lock's holder."""
+        entry = self.entry_path(stage, key)
+        if not entry.is_file():
+            return None
+        try:
+            blob = schema.read_bounded(entry, "it is recomputed")
+            art = schema.parse_artifact(blob, entry, stage=stage)
+        except (schema.ArtifactError, OSError):
+            return None
+        return (blob, art) if _entry_key(art) == key else None
+
     def get(self, stage: str, key: str) -> bytes | None:
         """The bytes of a verified entry, or None (missing, or refused and removed). Call it under
         :meth:`locked`."""
@@ -236,6 +255,9 @@ class PartCache:
         """
         text = schema.dump_config({"part": dict(material)})
         key = cache_key(stage, text, inputs, self.code_version, self.git_revision)
+        entry = self.cache.peek(stage, key) if self.lookup else None
+        if entry is not None:  # a hit needs no lock (see ArtifactCache.peek)
+            return from_payload(cls, entry[1].data), True
         with self.cache.locked(stage, key):
             entry = self.cache.get_entry(stage, key) if self.lookup else None
             if entry is not None:

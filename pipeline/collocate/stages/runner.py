@@ -15,8 +15,9 @@ its artifact (``metrics.json``, figures) are rewritten from the artifact wheneve
 (e.g. after a kill between the artifact's and the export's replacement).
 
 An artifact that must be produced is first looked up in the content-addressed artifact cache
-(:mod:`collocate.artifacts.cache`, ``outputs/.cache``; settings ``cache`` and ``cache_dir``), holding
-that entry's lock, and stored there when computed: the jobs of a sweep and later runs with the same
+(:mod:`collocate.artifacts.cache`, ``outputs/.cache``; settings ``cache`` and ``cache_dir``): a hit is
+copied without the entry's lock (entries are replaced only whole), a miss is looked up again, computed and
+stored holding that entry's lock: the jobs of a sweep and later runs with the same
 upstream settings share model, check and synthesize. The target stage, and every stage under ``force``
 (``collocate run``), are computed (and stored), never looked up. An artifact stores the config sections
 it depends on (:func:`config_sections`), not the whole config, so that its bytes are a function of its
@@ -231,6 +232,10 @@ def _produce(
         schema.write_bytes_atomic(blob, path)
         return replace(art, path=path), False
     key = cache_key(stage, text, hashes, code, git)
+    entry = cache.peek(stage, key) if lookup else None
+    if entry is not None:  # a hit needs no lock: entries are replaced only whole (ArtifactCache.peek)
+        schema.write_bytes_atomic(entry[0], path)
+        return replace(entry[1], path=path), True
     with cache.locked(stage, key):
         entry = cache.get_entry(stage, key) if lookup else None
         hit = entry is not None
