@@ -254,8 +254,10 @@ def _hydra_main(stage: str, overrides: tuple[str, ...]) -> None:
 
     if "-m" in overrides or "--multirun" in overrides:  # each sweep its own folder (conf/config.yaml reads it)
         os.environ[SWEEP_KEY_ENV] = sweep_key(overrides)
-        # the stages every job shares are computed once, in a fork, while the jobs start (cli/upstream.py)
-        overrides = (*overrides, callback_override(stage))
+        # the stages every job shares are computed once, in a fork, while the jobs start (cli/upstream.py);
+        # not for `run`, whose jobs recompute every stage
+        if stage != "run":
+            overrides = (*overrides, callback_override(stage))
         skip_final_collection()
     main = hydra.main(config_path="pkg://collocate.conf", config_name="config", version_base="1.3")(_task(stage))
     argv = sys.argv
