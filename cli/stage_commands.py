@@ -24,7 +24,6 @@ from collocate.cli.common import (
 )
 from collocate.cli.errors import SweepJobFailed
 from collocate.cli.output import shorten_joblib_line
-from collocate.cli.upstream import callback_override
 from collocate.core.config_files import check_config_dir, load_config_file, reject_interpolations
 from collocate.core.expressions import ExpressionError
 from collocate.core.settings import ConfigError
@@ -254,10 +253,6 @@ def _hydra_main(stage: str, overrides: tuple[str, ...]) -> None:
 
     if "-m" in overrides or "--multirun" in overrides:  # each sweep its own folder (conf/config.yaml reads it)
         os.environ[SWEEP_KEY_ENV] = sweep_key(overrides)
-        # the stages every job shares are computed once, in a fork, while the jobs start (cli/upstream.py);
-        # not for `run`, whose jobs recompute every stage
-        if stage != "run":
-            overrides = (*overrides, callback_override(stage))
         skip_final_collection()
     main = hydra.main(config_path="pkg://collocate.conf", config_name="config", version_base="1.3")(_task(stage))
     argv = sys.argv

@@ -26,10 +26,9 @@ cache key.
 
 from __future__ import annotations
 
-import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Mapping
 
 import yaml
 
@@ -245,49 +244,6 @@ def _produce(
         if not hit:
             cache.put(stage, key, blob)
     return replace(art, path=path), hit
-
-
-def shared_stages(config: Mapping[str, Any], target: str, swept: Iterable[str]) -> tuple[str, ...]:
-    """The stages before ``target`` (among those it needs under ``config``) that every job of a sweep shares:
-    those whose artifacts depend on no swept key (:func:`config_sections`: a stage's own sections and its
-    inputs'). ``swept``: the keys or config groups the sweep varies (``controller.k_p``, ``controller``); a
-    group's options fill the section of its name. A key no stage section holds (``experiment``, whose files
-    may set anything) shares nothing: () . The target is never among them (a job always computes it)."""
-    tops = {key.lstrip("+~").split(".")[0].split("/")[0] for key in swept}
-    if not tops <= {section for name in ORDER for section in stage_module(name).SECTIONS}:
-        return ()
-    shared = []
-    for stage in required_stages(config, target)[:-1]:
-        if tops & set(config_sections({}, stage)):
-            break
-        shared.append(stage)
-    return tuple(shared)
-
-
-def prepare(config: Mapping[str, Any], stages: Iterable[str], cache: ArtifactCache) -> list[str]:
-    """Put the artifacts of ``stages`` (a prefix of the pipeline, e.g. :func:`shared_stages`) under ``config``
-    into ``cache``: each looked up, and computed and stored on a miss, holding its entry's lock, exactly as a
-    run's upstream (:func:`_produce`), but written to a scratch folder in the cache, removed after. Stops
-    before the first stage that does not apply. Returns the stages now in the cache.
-
-    Raises
-    ------
-    ConfigError, schema.ArtifactError, schema.StorageError
-        As :func:`execute`.
-    """
-    check_config(config)
-    code, git = schema.code_version(), schema.git_revision()
-    inputs: dict[str, schema.Artifact] = {}
-    cache.root.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix=".prepare-", dir=cache.root) as scratch:
-        for stage in stages:
-            module = stage_module(stage)
-            needed = {name: inputs[name] for name in stage_needs(stage, config)}
-            if hasattr(module, "inapplicable") and module.inapplicable(config, needed):
-                break
-            path = artifact_path(Path(scratch), stage)
-            inputs[stage], _ = _produce(stage, module, config, needed, path, (code, git), cache, lookup=True)
-    return list(inputs)
 
 
 def _execute_locked(
