@@ -5,6 +5,8 @@ hydra, the runner and the theory: start-up cost that `--help`, `systems` and `in
 
 from __future__ import annotations
 
+import atexit
+import gc
 import hashlib
 import os
 import sys
@@ -144,6 +146,15 @@ def one_worker_per_job(config: dict[str, Any]) -> None:
         sim["workers"] = 1
 
 
+def skip_final_collection() -> None:
+    """Let this process exit without the interpreter's last full garbage collection (``gc.freeze`` as the last
+    atexit hook, registered once): a process that has run a pipeline holds ≈ 1 s of collectable heap (sympy,
+    numba), and the joblib launcher waits for each worker's exit at the end of a sweep. Every other atexit
+    hook, and the flushing of stdout/stderr, still run; only objects in reference cycles are left to the OS."""
+    atexit.unregister(gc.freeze)
+    atexit.register(gc.freeze)
+
+
 def _task(stage: str) -> Callable[[Any], None]:
     """The hydra task function running the pipeline up to ``stage``."""
 
@@ -156,6 +167,7 @@ def _task(stage: str) -> Callable[[Any], None]:
         multirun = hc.mode == RunMode.MULTIRUN
         if multirun:  # no progress bars interleaved from sweep jobs
             os.environ["COLLOCATE_PROGRESS"] = "0"
+            skip_final_collection()  # in the launcher's worker process
 
         try:
             # System configs are data: an interpolation (${oc.env:HOME}, ${now:...}) would put the
@@ -241,6 +253,7 @@ def _hydra_main(stage: str, overrides: tuple[str, ...]) -> None:
 
     if "-m" in overrides or "--multirun" in overrides:  # each sweep its own folder (conf/config.yaml reads it)
         os.environ[SWEEP_KEY_ENV] = sweep_key(overrides)
+        skip_final_collection()
     main = hydra.main(config_path="pkg://collocate.conf", config_name="config", version_base="1.3")(_task(stage))
     argv = sys.argv
     sys.argv = [f"collocate {stage}", *overrides]
