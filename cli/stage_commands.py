@@ -149,7 +149,8 @@ def one_worker_per_job(config: dict[str, Any]) -> None:
 def skip_final_collection() -> None:
     """Let this process exit without the interpreter's last full garbage collection (``gc.freeze`` as the last
     atexit hook, registered once): a process that has run a pipeline holds ≈ 1 s of collectable heap (sympy,
-    numba), and the joblib launcher waits for each worker's exit at the end of a sweep. Every other atexit
+    numba), which every stage command and, at the end of a sweep, the joblib launcher waiting for each worker's
+    exit would otherwise spend. Every other atexit
     hook, and the flushing of stdout/stderr, still run; only objects in reference cycles are left to the OS."""
     atexit.unregister(gc.freeze)
     atexit.register(gc.freeze)
@@ -251,9 +252,9 @@ def _hydra_main(stage: str, overrides: tuple[str, ...]) -> None:
     _check_config_dirs(_config_dirs(overrides))
     _check_override_keys(overrides)
 
+    skip_final_collection()  # ≈ 1 s of every stage command's exit (measured on `collocate run`)
     if "-m" in overrides or "--multirun" in overrides:  # each sweep its own folder (conf/config.yaml reads it)
         os.environ[SWEEP_KEY_ENV] = sweep_key(overrides)
-        skip_final_collection()
     main = hydra.main(config_path="pkg://collocate.conf", config_name="config", version_base="1.3")(_task(stage))
     argv = sys.argv
     sys.argv = [f"collocate {stage}", *overrides]
