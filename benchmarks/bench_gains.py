@@ -18,8 +18,8 @@ figure to read on a shared machine):
    ``collocate run`` does it: reading the upstream artifacts, rebuilding model and coordinates, encoding and
    writing ``gains.h5``) and the model calls per sample of the survey;
 4. with ``--baseline DIR`` (another checkout, e.g. ``git archive 4cf9219 | tar -x -C /tmp/base`` then
-   ``--baseline /tmp/base``): ``gains.run`` of that code (with its own config), of this tree and of this tree
-   without the helper thread (``select_gains(overlap=False)``), each in its own process (``--stage-only``),
+   ``--baseline /tmp/base``): ``gains.run`` of that code (with its own config) and of this tree, each in its
+   own process (``--stage-only``),
    interleaved for ``--rounds`` rounds, medians of wall and CPU: the before/after figures and the ratio
    against the simulate stage.
 
@@ -27,14 +27,14 @@ Before (main 679c2a6, measured in the same session on the same loaded 2-core mac
 the same artifacts, medians of 7, three interleaved rounds against this branch): 457–461 ms CPU; this
 branch: 166–169 ms (0.36×). The lead's idle-machine figures at 679c2a6: gains 0.52 s, simulate 2.52 s.
 Session 5 (``--baseline`` = main 4cf9219, 5 rounds of 5, machine at a load of 13–17): ``gains.run`` 185 → 164
-ms CPU (0.89×), the same without the helper thread 163 ms; wall on that machine is not meaningful.
+ms CPU (0.89×); wall on that machine is not meaningful. On idle cores the same comparison gave 154 → 153 ms with
+a helper thread running γ̄ during the survey and 147 ms without it (0.95×), so the thread was removed.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import functools
 import json
 import os
 import resource
@@ -171,17 +171,13 @@ def bench_steps(config: dict, inputs: dict, view: SynthesisView) -> None:
     for name in ("potential_conditions", "linearize", "linearized_stability", "holding_inputs", "integral_rate_report",
                  "build_schedule", "with_residuals"):
         wrap(CERT, name)
-    # one step after the other (overlap=False): process_time counts every thread, so the helper thread's γ̄
-    # would be counted inside whatever step ran meanwhile
-    patched.append((GAINS, "select_gains", GAINS.select_gains))
-    GAINS.select_gains = functools.partial(CERT.select_gains, overlap=False)  # type: ignore[assignment]
     try:
         _, c, _ = _timed(lambda: GAINS.run(config, inputs))
     finally:
         for mod, name, fn in reversed(patched):
             setattr(mod, name, fn)
     rows = [[k, f"{v * 1e3:.1f}"] for k, v in spent.most_common()]
-    BS._table(f"one gains.run, overlap=False: {c * 1e3:.1f} ms CPU, by step (nested: potential_conditions holds the "
+    BS._table(f"one gains.run: {c * 1e3:.1f} ms CPU, by step (nested: potential_conditions holds the "
               "first three, linearized_stability gamma_bar)", ["step", "CPU ms"], rows)
     bench_io(config, inputs)
 
@@ -223,12 +219,9 @@ def bench_io(config: dict, inputs: dict, repeats: int = 5) -> None:
     BS._table("the gains stage's I/O (CPU ms, medians)", ["step", "CPU ms"], rows)
 
 
-def stage_only(repeats: int, serial: bool) -> None:
+def stage_only(repeats: int) -> None:
     """Print one JSON line: medians of ``gains.run`` wall and CPU (s), warm, on the Sec. VII artifacts (the
-    ``--baseline`` comparison runs this in a process per code version); ``serial``: ``select_gains`` with
-    ``overlap=False`` (γ̄ after the survey, not in a helper thread during it)."""
-    if serial:
-        GAINS.select_gains = functools.partial(CERT.select_gains, overlap=False)  # type: ignore[assignment]
+    ``--baseline`` comparison runs this in a process per code version)."""
     with tempfile.TemporaryDirectory() as tmp:
         config, inputs = setup(Path(tmp))
         GAINS.run(config, inputs)
@@ -261,8 +254,7 @@ def compare(baseline: str, rounds: int, repeats: int, sim_wall: float | None) ->
 
 
 def _compare(baseline_path: str, rounds: int, repeats: int, sim_wall: float | None) -> None:
-    trees = {"baseline": (baseline_path, []), "this tree": (None, []),
-             "this tree, overlap=False": (None, ["--serial"])}
+    trees = {"baseline": (baseline_path, []), "this tree": (None, [])}
     got: dict[str, list[dict]] = {k: [] for k in trees}
     for _ in range(rounds):
         for label, (path, extra) in trees.items():
@@ -275,9 +267,8 @@ def _compare(baseline_path: str, rounds: int, repeats: int, sim_wall: float | No
              "" if sim_wall is None else f"{m['wall'] / sim_wall:.1%}"] for k, m in med.items()]
     BS._table(f"gains.run before/after ({rounds} interleaved rounds of {repeats}, one process each; medians)",
               ["code", "wall ms", "CPU ms", "wall / simulate wall"], rows)
-    for k in ("this tree", "this tree, overlap=False"):
-        print(f"  {k} / baseline: wall {med[k]['wall'] / med['baseline']['wall']:.2f}x, "
-              f"CPU {med[k]['cpu'] / med['baseline']['cpu']:.2f}x")
+    print(f"  this tree / baseline: wall {med['this tree']['wall'] / med['baseline']['wall']:.2f}x, "
+          f"CPU {med['this tree']['cpu'] / med['baseline']['cpu']:.2f}x")
 
 
 def main() -> None:
@@ -287,13 +278,12 @@ def main() -> None:
     ap.add_argument("--baseline", metavar="DIR", help="a checkout of the code to compare with (before/after)")
     ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds of the --baseline comparison")
     ap.add_argument("--stage-only", action="store_true", help=argparse.SUPPRESS)
-    ap.add_argument("--serial", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     repeats = 1 if args.quick else max(args.repeats, 1)
     os.environ["COLLOCATE_PROGRESS"] = "0"
     warnings.simplefilter("ignore")  # the printed q_d lie outside the sampling box (DomainWarning): known, README
     if args.stage_only:
-        stage_only(repeats, args.serial)
+        stage_only(repeats)
         return
     with tempfile.TemporaryDirectory() as tmp:
         config, inputs = setup(Path(tmp))

@@ -300,7 +300,6 @@ def main() -> None:
     cl = bench_closed_loop(repeats, system, syn, report)
     cert = bench_certificate(repeats, system, syn, report)
     whole = bench_cvode(repeats, system, syn, report)
-    sim = sum(v["analytic"] for v in cl.values())
     print("\nratios to fd (target ≤ 0.6), analytic (before: q by fd):")
     for name in ("p_sati_d", "pd_plus_q"):
         print(f"  one Jacobian, {name}: {one[f'{name} analytic'] / one[f'{name} fd']:.2f} "
@@ -313,9 +312,10 @@ def main() -> None:
               "and no work of the solver's own: its right-hand-side calls at the fd run's cost per call):")
         for label, v in whole.items():
             print(f"  {label}: {v['ratio']:.2f} (bound {v['bound']:.2f})")
+    # the gains/simulate target is bench_gains.py's (against the simulate stage as it runs: CVODE, forked runs);
+    # the closed loops above use scipy's BDF, so a ratio against them would flatter the certificate
     print(f"certificate: analytic {cert['analytic']:.3f} s vs nested FD {cert['fd']:.3f} s "
-          f"({cert['analytic'] / cert['fd']:.2f}×); gains / simulate (both loops, analytic Jacobian) = "
-          f"{cert['analytic']:.3f} / {sim:.3f} = {cert['analytic'] / sim:.1%} (target ≤ 10 %)")
+          f"({cert['analytic'] / cert['fd']:.2f}×)")
 
 
 if __name__ == "__main__":

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import threading
 
 import numpy as np
 import pytest
@@ -498,30 +497,6 @@ def test_sati_certificate_consistent_with_abscissa() -> None:
     lin = L.linearize(system, rep.schedule.targets[0].q_d, rep.schedule.targets[0].u_ff)
     F = lambda g: L.closed_loop_matrix(lin, rep.gains.K_P, rep.gains.K_D, rep.gains.K_I, g)  # noqa: E731
     assert L.spectral_abscissa(F(gb * 1.001)) < 0 <= L.spectral_abscissa(F(gb * 0.999))
-
-
-@pytest.mark.parametrize("gains_cfg", [{"k_p": 5.0, "k_d": 1.0, "k_i": 2.0}, {"k_p": "auto", "k_d": 1.0, "k_i": 2.0}])
-def test_stability_alongside_the_survey_gives_the_same_report(gains_cfg: dict) -> None:
-    """With given gains the linearized loops and γ̄ run in a helper thread during the survey (``overlap``), with
-    auto K_P after it in this thread; the stored report is the same bit for bit as computed one after the other."""
-    system, syn = synthesized("spring_mass_2dof")
-    steps = [{"t": 0.0, "theta_a": [0.2]}, {"t": 1.0, "q_d": [0.1, 0.3]}, {"t": 2.0, "u": [1.0]}]
-    threads: list[str] = []
-    stability = G.linearized_stability
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(G, "linearized_stability", lambda *a: threads.append(threading.current_thread().name) or stability(*a))
-        together = to_payload(CL.certify(system, syn.coords, steps, gains_cfg, samples=16, overlap=True))
-        alone = to_payload(CL.certify(system, syn.coords, steps, gains_cfg, samples=16, overlap=False))
-    helper = threads[0] != threading.current_thread().name
-    assert helper == (gains_cfg["k_p"] != "auto") and threads[1] == threading.current_thread().name
-    assert together.keys() == alone.keys()
-    for k, v in together.items():
-        if isinstance(v, np.ndarray) and v.dtype.kind == "f":
-            assert np.array_equal(v, alone[k], equal_nan=True), k
-        elif isinstance(v, np.ndarray):
-            assert np.array_equal(v, alone[k]), k
-        else:
-            assert v == alone[k], k
 
 
 def test_soft_rod_targets_round_trip() -> None:

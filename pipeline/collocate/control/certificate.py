@@ -25,7 +25,6 @@ integral rates of (24) → :class:`GainReport`. It takes typed values built at t
 from __future__ import annotations
 
 import json
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from typing import Any, Sequence
 
@@ -262,27 +261,20 @@ def _next_step(bar: Any, desc: str, done: int = 1) -> None:
 
 
 def _potential_and_loops(system: System, coords: CoordinatesLike, box: Array, Q: Array, schedule: Schedule,
-                         spec: GainSpec, refine: int | None, bar: Any, overlap: bool
+                         spec: GainSpec, refine: int | None, bar: Any
                          ) -> tuple[PotentialSurvey, float, Array, list[Linearization], Gains, float, Stability, Findings]:
     """The potential's conditions (α, (22), (21): :func:`potential_conditions`), the gains (:func:`choose_gains`)
     and the loops linearized at the targets with γ̄ (:func:`linearized_stability`), steps of :func:`select_gains`.
-
-    Gains that do not depend on α (none ``auto``) have their linearized loops and γ̄ (eigenvalue calls, which
-    release the GIL) computed in a helper thread while this one surveys the potential (compiled kernels) when
-    ``overlap``; each is computed alone, without shared state, so the numbers are the same either way.
 
     Returns the survey, min λ_min(D) and where, the linearizations, the gains, λ_min(K_P) − α, the stability and
     the findings (potential, gains, stability, in this order)."""
     lins = [linearize(system, tg.q_d, tg.u_ff) for tg in schedule.targets]
     resid = np.array([tg.equilibrium_residual for tg in schedule.targets], dtype=float)
     auto = spec.K_P is None or spec.K_D is None or spec.K_I is None
-    with ThreadPoolExecutor(max_workers=1) as helper:
-        early = None if auto or not overlap else helper.submit(linearized_stability, lins, spec.gains(spec.K_P),
-                                                               resid, schedule)
-        survey, c21, c21_q, f_potential = potential_conditions(system, coords, box, Q, schedule, refine, bar.update)
-        _next_step(bar, "gains: K_P, linearized loops, γ̄", done=0)
-        gains, kp_margin, f_gains = choose_gains(spec, survey, system.m, actuated_loop(lins[0]) if auto else None)
-        stability, f_stab = linearized_stability(lins, gains, resid, schedule) if early is None else early.result()
+    survey, c21, c21_q, f_potential = potential_conditions(system, coords, box, Q, schedule, refine, bar.update)
+    _next_step(bar, "gains: K_P, linearized loops, γ̄", done=0)
+    gains, kp_margin, f_gains = choose_gains(spec, survey, system.m, actuated_loop(lins[0]) if auto else None)
+    stability, f_stab = linearized_stability(lins, gains, resid, schedule)
     return survey, c21, c21_q, lins, gains, kp_margin, stability, f_potential + f_gains + f_stab
 
 
@@ -300,7 +292,6 @@ def select_gains(
     horizon: float | None = None,
     q0: Array | None = None,
     progress: bool | None = None,
-    overlap: bool = True,
 ) -> GainReport:
     """Targets, gains and the certificates of Corollary 2, in the steps of the module docstring.
 
@@ -326,9 +317,6 @@ def select_gains(
         Initial configuration (default q*): the first step's error is θ_ad,1 − θ_a(q0).
     progress : bool or None
         tqdm bar over the samples and the later steps (None: only on a terminal, False: never).
-    overlap : bool
-        With gains given (none ``auto``), compute the linearized loops and γ̄ in a helper thread during the
-        survey (False: after it, in this thread; the report is the same).
 
     Returns
     -------
@@ -343,7 +331,7 @@ def select_gains(
     bar = progress_bar(progress, len(Q) + 2, "gains: survey of α, (22), (21)", unit="step")
     with bar:
         survey, c21, c21_q, lins, gains, kp_margin, stability, f_loops = _potential_and_loops(
-            system, coords, box, Q, schedule, spec, refine, bar, overlap)
+            system, coords, box, Q, schedule, spec, refine, bar)
         _next_step(bar, "gains: holding inputs, integral rates")
         holding, f_hold = holding_inputs(system, schedule)
         theta_a0 = np.asarray(coords.y(np.asarray(system.reference if q0 is None else q0, dtype=float)), dtype=float)

@@ -351,7 +351,6 @@ class Rod:
         """g(L), (4, 4)."""
         return self.node_poses(q)[-1]
 
-
     def tip_jacobian(self, q: Array) -> Array:
         """Body Jacobian J(L, q), (6, n): tip twist η(L) = J(L) q̇; an end wrench W gives τ = J(L)ᵀ W."""
         return self.kinematics(q).J_tip
