@@ -3,6 +3,7 @@ it must leave to matplotlib's loop, and for the line figures."""
 
 from __future__ import annotations
 
+import inspect
 import io
 
 import numpy as np
@@ -94,3 +95,18 @@ def test_line_figures_give_the_bytes_of_savefig() -> None:
     for fig in (P.figure_inputs([("p_sati_d", run)]), P.figure_energy([("p_sati_d", run)])):
         with style():
             assert vector.pdf_bytes(fig, PDF_METADATA) == stock_pdf(fig)
+
+
+def test_the_short_loop_is_used_exactly_where_its_renderer_signature_is() -> None:
+    # The short loop follows the renderer that passes hatchcolors to draw_path_collection; a matplotlib without
+    # it (the dependency allows older ones) gets savefig's own writer instead of a TypeError in the plot stage.
+    from matplotlib.backend_bases import RendererBase
+
+    has = "hatchcolors" in inspect.signature(RendererBase.draw_path_collection).parameters
+    assert vector.SHORT_LOOP == has
+    fig = Figure(figsize=(2, 2))
+    fig.add_subplot().plot([0, 1], [1, 0])
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(vector, "SHORT_LOOP", False)
+        stock = vector.pdf_bytes(fig, PDF_METADATA)
+    assert stock == vector.pdf_bytes(fig, PDF_METADATA)  # either writer: the same file

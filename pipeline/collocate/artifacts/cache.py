@@ -135,15 +135,22 @@ class ArtifactCache:
         bytes read are one complete entry, and they are verified as under the lock. So jobs that hit the
         same entry do not queue behind one another's verification (a hit of the Sec. VII check entry
         parses ≈ 400 HDF5 objects), and a hit never waits for the lock's holder."""
+        try:
+            return self._read_entry(stage, key)
+        except (schema.ArtifactError, OSError):
+            return None
+
+    def _read_entry(self, stage: str, key: str) -> tuple[bytes, schema.Artifact] | None:
+        """The entry's bytes and artifact, verified (reader checks, key recomputed), or None when there is none;
+        raises ArtifactError or OSError when it fails verification or cannot be read."""
         entry = self.entry_path(stage, key)
         if not entry.is_file():
             return None
-        try:
-            blob = schema.read_bounded(entry, "it is recomputed")
-            art = schema.parse_artifact(blob, entry, stage=stage)
-        except (schema.ArtifactError, OSError):
-            return None
-        return (blob, art) if _entry_key(art) == key else None
+        blob = schema.read_bounded(entry, "it is recomputed")
+        art = schema.parse_artifact(blob, entry, stage=stage)
+        if _entry_key(art) != key:
+            raise schema.ArtifactError(f"{entry}: its header and config belong under another key")
+        return blob, art
 
     def get(self, stage: str, key: str) -> bytes | None:
         """The bytes of a verified entry, or None (missing, or refused and removed). Call it under
@@ -154,19 +161,12 @@ class ArtifactCache:
     def get_entry(self, stage: str, key: str) -> tuple[bytes, schema.Artifact] | None:
         """A verified entry as its bytes and the artifact parsed from them (read and parsed once), or None
         (missing, or refused and removed). Call it under :meth:`locked`."""
-        entry = self.entry_path(stage, key)
-        if not entry.is_file():
-            return None
         try:
-            blob = schema.read_bounded(entry, "it is recomputed")
-            art = schema.parse_artifact(blob, entry, stage=stage)
-            if _entry_key(art) != key:
-                raise schema.ArtifactError(f"{entry}: its header and config belong under another key")
+            return self._read_entry(stage, key)
         except (schema.ArtifactError, OSError) as exc:
             self._say(f"cache entry refused and recomputed: {exc}")
-            entry.unlink(missing_ok=True)
+            self.entry_path(stage, key).unlink(missing_ok=True)
             return None
-        return blob, art
 
     def put(self, stage: str, key: str, blob: bytes) -> bool:
         """Store ``blob`` as the entry (atomically); call it under :meth:`locked`. Return whether it was

@@ -14,6 +14,7 @@ to matplotlib's loop and on line figures; the Sec. VII figures are checked by ``
 
 from __future__ import annotations
 
+import inspect
 import io
 from typing import Any
 
@@ -25,6 +26,10 @@ from matplotlib.figure import Figure
 
 #: This module as a matplotlib backend (``savefig(..., backend=BACKEND)``): its :class:`FigureCanvas`.
 BACKEND = f"module://{__name__}"
+
+#: The short loop follows the renderer it was written and tested against (``draw_path_collection(..., hatchcolors=)``,
+#: bytes equal to ``savefig``'s); a matplotlib without that signature (the dependency allows 3.8) gets its own writer.
+SHORT_LOOP = "hatchcolors" in inspect.signature(RendererBase.draw_path_collection).parameters
 
 
 def _plain_faces(gc: Any, paths: Any, all_transforms: Any, offsets: Any, offset_trans: Any, facecolors: Any,
@@ -103,8 +108,8 @@ class FigureCanvas(FigureCanvasPdf):
 def pdf_bytes(fig: Figure, metadata: dict[str, Any]) -> bytes:
     """The vector PDF of ``fig`` with ``metadata`` (the caller's rc context applies)."""
     out = io.BytesIO()
-    fig.savefig(out, format="pdf", metadata=metadata, backend=BACKEND)
+    fig.savefig(out, format="pdf", metadata=metadata, **({"backend": BACKEND} if SHORT_LOOP else {}))
     return out.getvalue()
 
 
-__all__ = ["BACKEND", "FacetRendererPdf", "FigureCanvas", "pdf_bytes"]
+__all__ = ["BACKEND", "SHORT_LOOP", "FacetRendererPdf", "FigureCanvas", "pdf_bytes"]
