@@ -33,6 +33,12 @@ def _njit(fn):  # noqa: ANN001, ANN202
     return _nb.njit(cache=True, fastmath=False)(fn) if _nb is not None else fn
 
 
+def _njit_inline(fn):  # noqa: ANN001, ANN202
+    # a helper shared by several kernels, inlined into each at numba's IR level: called, it cost the dynamics
+    # kernel ≈ 4 % (58.4 → 60.8 µs on the Sec. VII arm); inlined ≈ 1 µs, the machine's noise (same bits either way)
+    return _nb.njit(cache=True, fastmath=False, inline="always")(fn) if _nb is not None else fn
+
+
 _C4 = math.sqrt(3.0) / 12.0
 _CSTEP = 1e-30
 
@@ -182,6 +188,42 @@ def _Ad(g, out, inverse):  # noqa: ANN001, ANN202 - Ad_g or Ad_g⁻¹ of a 4x4 p
             out[i + 3, j] = P[i][0] * R[0][j] + P[i][1] * R[1][j] + P[i][2] * R[2][j]
 
 
+@_njit_inline
+def _actuation_point(Phi_a, p, xs, q, d, dp, xi, tau, t, phi):  # noqa: ANN001, ANN202
+    """At actuation point p: ξ = Φ_p q + ξ*, τ = ν + d' − d̃ k, t = τ/‖τ‖ and φ_a = (d̃ t; t) (eq. (19)) into
+    xi, tau, t, phi; returns ‖τ‖. Shared by the dynamics kernel and the actuation-derivative kernel."""
+    n = q.size
+    for a in range(6):
+        acc = xs[a]
+        for j in range(n):
+            acc += Phi_a[p, a, j] * q[j]
+        xi[a] = acc
+    tau[0] = xi[3] + dp[0] + xi[1] * d[2] - xi[2] * d[1]
+    tau[1] = xi[4] + dp[1] + xi[2] * d[0] - xi[0] * d[2]
+    tau[2] = xi[5] + dp[2] + xi[0] * d[1] - xi[1] * d[0]
+    nrm = math.sqrt(tau[0] ** 2 + tau[1] ** 2 + tau[2] ** 2)
+    for a in range(3):
+        t[a] = tau[a] / nrm
+    phi[0] = d[1] * t[2] - d[2] * t[1]
+    phi[1] = d[2] * t[0] - d[0] * t[2]
+    phi[2] = d[0] * t[1] - d[1] * t[0]
+    phi[3], phi[4], phi[5] = t[0], t[1], t[2]
+    return nrm
+
+
+@_njit_inline
+def _coadjoint_momentum(Msk, eta, Meta, co):  # noqa: ANN001, ANN202
+    """M_s η into Meta and ad_ηᵀ (M_s η) = (m × ω + f × v; f × ω) into co (6,) each, at one Gauss node."""
+    for a in range(6):
+        Meta[a] = Msk[a] * eta[a]
+    co[0] = Meta[1] * eta[2] - Meta[2] * eta[1] + Meta[4] * eta[5] - Meta[5] * eta[4]
+    co[1] = Meta[2] * eta[0] - Meta[0] * eta[2] + Meta[5] * eta[3] - Meta[3] * eta[5]
+    co[2] = Meta[0] * eta[1] - Meta[1] * eta[0] + Meta[3] * eta[4] - Meta[4] * eta[3]
+    co[3] = Meta[4] * eta[2] - Meta[5] * eta[1]
+    co[4] = Meta[5] * eta[0] - Meta[3] * eta[2]
+    co[5] = Meta[3] * eta[1] - Meta[4] * eta[0]
+
+
 @_njit
 def dynamics_kernel(  # noqa: ANN201, PLR0913, PLR0915 - one flat kernel on purpose
     q, qd, Phi1, Phi2, h, is_gauss, w_node, Ms_node, g0, grav, K, D, xs, Phi_a, d_a, dp_a, W_a, sign, q_ref, tau_ref, nrm_ref
@@ -317,15 +359,7 @@ def dynamics_kernel(  # noqa: ANN201, PLR0913, PLR0915 - one flat kernel on purp
             _matvec(Ainv, Sd, Jdq)
             wk = w_node[k + 1]
             Msk = Ms_node[k + 1]
-            for a in range(6):
-                Meta[a] = Msk[a] * eta[a]
-            # ad_ηᵀ (M_s η): (m × ω + f × v; f × ω)
-            co[0] = Meta[1] * eta[2] - Meta[2] * eta[1] + Meta[4] * eta[5] - Meta[5] * eta[4]
-            co[1] = Meta[2] * eta[0] - Meta[0] * eta[2] + Meta[5] * eta[3] - Meta[3] * eta[5]
-            co[2] = Meta[0] * eta[1] - Meta[1] * eta[0] + Meta[3] * eta[4] - Meta[4] * eta[3]
-            co[3] = Meta[4] * eta[2] - Meta[5] * eta[1]
-            co[4] = Meta[5] * eta[0] - Meta[3] * eta[2]
-            co[5] = Meta[3] * eta[1] - Meta[4] * eta[0]
+            _coadjoint_momentum(Msk, eta, Meta, co)
             for a in range(6):
                 f[a] = wk * (Msk[a] * Jdq[a] - co[a])
             # gravity: (0; ρA Rᵀ g_vec)
@@ -358,22 +392,8 @@ def dynamics_kernel(  # noqa: ANN201, PLR0913, PLR0915 - one flat kernel on purp
         phi = np.empty(6)
         dx = np.empty(6)
         for p in range(P):
-            for a in range(6):
-                acc = xs[a]
-                for j in range(n):
-                    acc += Phi_a[p, a, j] * q[j]
-                xi[a] = acc
             d = d_a[p]
-            tau[0] = xi[3] + dp_a[p, 0] + xi[1] * d[2] - xi[2] * d[1]
-            tau[1] = xi[4] + dp_a[p, 1] + xi[2] * d[0] - xi[0] * d[2]
-            tau[2] = xi[5] + dp_a[p, 2] + xi[0] * d[1] - xi[1] * d[0]
-            nrm = math.sqrt(tau[0] ** 2 + tau[1] ** 2 + tau[2] ** 2)
-            for a in range(3):
-                t[a] = tau[a] / nrm
-            phi[0] = d[1] * t[2] - d[2] * t[1]
-            phi[1] = d[2] * t[0] - d[0] * t[2]
-            phi[2] = d[0] * t[1] - d[1] * t[0]
-            phi[3], phi[4], phi[5] = t[0], t[1], t[2]
+            nrm = _actuation_point(Phi_a, p, xs, q, d, dp_a[p], xi, tau, t, phi)
             for j in range(n):
                 acc = 0.0
                 for a in range(6):

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from collocate.soft.kernel import _C4, _CSTEP, _Ad, _ad, _coeffs, _mm, _mm_add, _njit
+from collocate.soft.kernel import _C4, _CSTEP, _actuation_point, _Ad, _ad, _coeffs, _mm, _mm_add, _njit
 from collocate.soft.lie import _EXP_COEFFS, _TAN_COEFFS
 
 
@@ -386,23 +386,12 @@ def actuation_derivatives_kernel(q, Phi_a, d_a, dp_a, W_a, sign, xs):  # noqa: A
     Gp = np.empty(n)
     xi = np.empty(6)
     tau = np.empty(3)
+    t = np.empty(3)
     phi = np.empty(6)
     for p in range(P):
-        for a in range(6):
-            acc = xs[a]
-            for j in range(n):
-                acc += Phi_a[p, a, j] * q[j]
-            xi[a] = acc
         d = d_a[p]
-        tau[0] = xi[3] + dp_a[p, 0] + xi[1] * d[2] - xi[2] * d[1]
-        tau[1] = xi[4] + dp_a[p, 1] + xi[2] * d[0] - xi[0] * d[2]
-        tau[2] = xi[5] + dp_a[p, 2] + xi[0] * d[1] - xi[1] * d[0]
-        nrm = np.sqrt(tau[0] * tau[0] + tau[1] * tau[1] + tau[2] * tau[2])
-        t0, t1, t2 = tau[0] / nrm, tau[1] / nrm, tau[2] / nrm
-        phi[0] = d[1] * t2 - d[2] * t1
-        phi[1] = d[2] * t0 - d[0] * t2
-        phi[2] = d[0] * t1 - d[1] * t0
-        phi[3], phi[4], phi[5] = t0, t1, t2
+        nrm = _actuation_point(Phi_a, p, xs, q, d, dp_a[p], xi, tau, t, phi)
+        t0, t1, t2 = t[0], t[1], t[2]
         for j in range(n):
             acc = 0.0
             for a in range(6):

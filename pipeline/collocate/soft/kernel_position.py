@@ -36,7 +36,7 @@ import math
 
 import numpy as np
 
-from collocate.soft.kernel import _Ad, _ad, _matvec, _mm, _mm_add, _mv_add, _njit
+from collocate.soft.kernel import _Ad, _ad, _coadjoint_momentum, _matvec, _mm, _mm_add, _mv_add, _njit
 from collocate.soft.kernel_hessian import _ad_add, _advance_pose, _jacobian_step_tangent, _magnus_step
 from collocate.soft.kernel_velocity import _strain_rates
 
@@ -211,15 +211,8 @@ def _gauss_point(n, wk, Msk, grav, g, S, dS, Sq, Sd, dSd, eta, dEta, qdd, Ainv, 
     _matvec(Ainv, acc_s, etad)
     Meta = np.empty(6)
     F = np.empty(6)
-    for a in range(6):
-        Meta[a] = Msk[a] * eta[a]
     co = np.empty(6)  # ad_ηᵀ (M_s η), as in the dynamics kernel
-    co[0] = Meta[1] * eta[2] - Meta[2] * eta[1] + Meta[4] * eta[5] - Meta[5] * eta[4]
-    co[1] = Meta[2] * eta[0] - Meta[0] * eta[2] + Meta[5] * eta[3] - Meta[3] * eta[5]
-    co[2] = Meta[0] * eta[1] - Meta[1] * eta[0] + Meta[3] * eta[4] - Meta[4] * eta[3]
-    co[3] = Meta[4] * eta[2] - Meta[5] * eta[1]
-    co[4] = Meta[5] * eta[0] - Meta[3] * eta[2]
-    co[5] = Meta[3] * eta[1] - Meta[4] * eta[0]
+    _coadjoint_momentum(Msk, eta, Meta, co)
     for a in range(6):
         F[a] = wk * (Msk[a] * etad[a] - co[a])
     rg = np.empty(3)  # Rᵀ g_vec

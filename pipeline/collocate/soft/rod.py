@@ -478,10 +478,7 @@ class Rod:
         if not self.m or not self.strain.linear:
             return np.stack([self.actuation_matrix(q) for q in Q])
         xi = np.stack([self.Phi_act @ q for q in Q]) + self.xi_star  # (k, P, 6), as _strain per row
-        ds = self.dskew_act
-        tau = xi[..., 3:] + self.dp_act - (ds @ xi[..., :3, None])[..., 0]  # actuator_tau per row
-        t = tau / np.sqrt(np.einsum("kpi,kpi->kp", tau, tau))[..., None]  # wrench_and_length per row
-        phi_a = np.concatenate([(ds @ t[..., None])[..., 0], t], -1)
+        phi_a = wrench_and_length(xi, self.d_act, self.dp_act, self.dskew_act)[0]
         return np.einsum("pai,kpa->kip", self.Phi_act, phi_a) @ self.W_act.T * self.sign_act
 
     def actuation_coordinates(self, q: Array) -> Array:

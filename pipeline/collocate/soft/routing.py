@@ -177,12 +177,13 @@ def build_actuator(spec: Mapping[str, Any], total_length: float, index: int) -> 
 def wrench_and_length(
     xi: Array, d: Array, dprime: Array, d_skew: Array | None = None
 ) -> tuple[Array, Array]:
-    """Φ_a (p, 6) and ‖τ‖ (p,) of eq. (19) at points with strain ξ (p, 6), offset d and d' (p, 3).
+    """Φ_a (..., p, 6) and ‖τ‖ (..., p) of eq. (19) at points with strain ξ (..., p, 6), offset d and d' (p, 3).
 
-    ``τ = k × d + ν + d' = ν + d' − d̃ k``; ``d_skew`` = d̃ (p, 3, 3) may be passed precomputed.
+    ``τ = k × d + ν + d' = ν + d' − d̃ k``; ``d_skew`` = d̃ (p, 3, 3) may be passed precomputed. Leading axes of ξ
+    (a stack of configurations) get the operations of one configuration each (same bits per row).
     """
     ds = skew(d) if d_skew is None else d_skew
-    tau = xi[:, 3:] + dprime - (ds @ xi[:, :3, None])[:, :, 0]
-    nrm = np.sqrt(np.einsum("pi,pi->p", tau, tau))
-    t = tau / nrm[:, None]
-    return np.concatenate([(ds @ t[:, :, None])[:, :, 0], t], -1), nrm
+    tau = xi[..., 3:] + dprime - (ds @ xi[..., :3, None])[..., 0]
+    nrm = np.sqrt(np.einsum("...i,...i->...", tau, tau))
+    t = tau / nrm[..., None]
+    return np.concatenate([(ds @ t[..., None])[..., 0], t], -1), nrm
